@@ -1,0 +1,2 @@
+//! The `vlf` command-line program.
+fn main() {}

@@ -1,0 +1,574 @@
+//! The scene model: shapes, materials and views, validated on construction.
+//!
+//! This module owns what a scene *is* (geometry in world space, the vlf
+//! material, named views). It knows nothing of files (see `mitsuba`) nor of
+//! the light field (see `field`).
+
+use glam::Vec3;
+use thiserror::Error;
+
+/// An RGB triple of linear radiance, reflectance or power.
+pub type Rgb = Vec3;
+
+/// What went wrong with a scene, naming the object and the fault.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum SceneError {
+    /// An object's geometry or material is invalid.
+    #[error("object {index} ('{name}'): {problem}")]
+    InvalidObject {
+        /// Index of the object in the scene.
+        index: usize,
+        /// The object's name.
+        name: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// A view is invalid.
+    #[error("view {index} ('{name}'): {problem}")]
+    InvalidView {
+        /// Index of the view in the scene.
+        index: usize,
+        /// The view's name.
+        name: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The scene as a whole is unusable.
+    #[error("scene: {0}")]
+    Invalid(String),
+}
+
+/// The vlf material: diffuse `kd` plus ideal (or glossy) specular `ks`, and emission.
+///
+/// `kd + ks <= 1` per channel. `glossiness` is the Beckmann/GGX-style roughness
+/// `alpha` of the specular lobe: 0 is an ideal mirror.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Material {
+    /// Diffuse albedo per channel.
+    pub kd: Rgb,
+    /// Specular reflectance per channel.
+    pub ks: Rgb,
+    /// Roughness of the specular lobe (0 = ideal specular).
+    pub glossiness: f32,
+    /// Emitted radiance (W sr^-1 m^-2) from the front side.
+    pub emission: Rgb,
+}
+
+impl Default for Material {
+    /// Mitsuba's default: diffuse with reflectance 0.5, no emission.
+    fn default() -> Self {
+        Material {
+            kd: Vec3::splat(0.5),
+            ks: Vec3::ZERO,
+            glossiness: 0.0,
+            emission: Vec3::ZERO,
+        }
+    }
+}
+
+impl Material {
+    /// A purely diffuse material.
+    pub fn diffuse(kd: Rgb) -> Self {
+        Material {
+            kd,
+            ..Material::black()
+        }
+    }
+
+    /// A black, non-emitting material.
+    pub fn black() -> Self {
+        Material {
+            kd: Vec3::ZERO,
+            ks: Vec3::ZERO,
+            glossiness: 0.0,
+            emission: Vec3::ZERO,
+        }
+    }
+
+    /// Whether this material emits light.
+    pub fn is_emitter(&self) -> bool {
+        self.emission.max_element() > 0.0
+    }
+
+    /// Whether this material reflects anything specularly.
+    pub fn is_specular(&self) -> bool {
+        self.ks.max_element() > 0.0
+    }
+
+    /// Whether the specular lobe is glossy rather than ideal.
+    pub fn is_glossy(&self) -> bool {
+        self.is_specular() && self.glossiness > 0.0
+    }
+
+    /// Checks the physical constraints; returns what is wrong, if anything.
+    pub fn check(&self) -> Result<(), String> {
+        for (label, v) in [("kd", self.kd), ("ks", self.ks), ("emission", self.emission)] {
+            if !v.is_finite() {
+                return Err(format!("{label} {v} is not finite"));
+            }
+            if v.min_element() < 0.0 {
+                return Err(format!("{label} {v} is negative"));
+            }
+        }
+        let sum = self.kd + self.ks;
+        if sum.max_element() > 1.0 + 1e-5 {
+            return Err(format!(
+                "kd + ks = {sum} exceeds 1 in some channel (kd {}, ks {})",
+                self.kd, self.ks
+            ));
+        }
+        if !self.glossiness.is_finite() || self.glossiness < 0.0 || self.glossiness > 1.0 {
+            return Err(format!("glossiness {} is outside [0, 1]", self.glossiness));
+        }
+        Ok(())
+    }
+}
+
+/// A triangle mesh in world space.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions.
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals (same length as `positions`), if any.
+    pub normals: Option<Vec<Vec3>>,
+    /// Triangles as indices into `positions`; winding gives the front face.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// The three corners of triangle `t`.
+    pub fn corners(&self, t: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.triangles[t];
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
+    }
+
+    /// Fills `normals` with area-weighted smooth vertex normals (Mitsuba's default for OBJ).
+    pub fn compute_smooth_normals(&mut self) {
+        let mut normals = vec![Vec3::ZERO; self.positions.len()];
+        for t in 0..self.triangles.len() {
+            let [a, b, c] = self.corners(t);
+            let n = (b - a).cross(c - a);
+            for &v in &self.triangles[t] {
+                normals[v as usize] += n;
+            }
+        }
+        for n in &mut normals {
+            *n = n.normalize_or_zero();
+        }
+        self.normals = Some(normals);
+    }
+}
+
+/// The geometry of one object.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    /// A sphere; its outward side is the front.
+    Sphere {
+        /// Centre.
+        center: Vec3,
+        /// Radius (> 0).
+        radius: f32,
+    },
+    /// A planar parallelogram `origin + s*edge_u + t*edge_v`, s, t in [0, 1].
+    /// The front faces `edge_u x edge_v`.
+    Rectangle {
+        /// One corner.
+        origin: Vec3,
+        /// First edge from `origin`.
+        edge_u: Vec3,
+        /// Second edge from `origin`.
+        edge_v: Vec3,
+    },
+    /// A triangle mesh.
+    Mesh(Mesh),
+}
+
+impl Shape {
+    /// Axis-aligned bounding box `(min, max)`.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        match self {
+            Shape::Sphere { center, radius } => (*center - *radius, *center + *radius),
+            Shape::Rectangle {
+                origin,
+                edge_u,
+                edge_v,
+            } => {
+                let pts = [*origin, *origin + *edge_u, *origin + *edge_v, *origin + *edge_u + *edge_v];
+                bounds_of(&pts)
+            }
+            Shape::Mesh(mesh) => bounds_of(&mesh.positions),
+        }
+    }
+
+    /// Surface area.
+    pub fn area(&self) -> f32 {
+        match self {
+            Shape::Sphere { radius, .. } => 4.0 * std::f32::consts::PI * radius * radius,
+            Shape::Rectangle { edge_u, edge_v, .. } => edge_u.cross(*edge_v).length(),
+            Shape::Mesh(mesh) => (0..mesh.triangles.len())
+                .map(|t| {
+                    let [a, b, c] = mesh.corners(t);
+                    0.5 * (b - a).cross(c - a).length()
+                })
+                .sum(),
+        }
+    }
+
+    fn check(&self) -> Result<(), String> {
+        match self {
+            Shape::Sphere { center, radius } => {
+                if !center.is_finite() {
+                    return Err(format!("sphere centre {center} is not finite"));
+                }
+                if !(radius.is_finite() && *radius > 0.0) {
+                    return Err(format!("sphere radius {radius} must be positive and finite"));
+                }
+            }
+            Shape::Rectangle {
+                origin,
+                edge_u,
+                edge_v,
+            } => {
+                if !(origin.is_finite() && edge_u.is_finite() && edge_v.is_finite()) {
+                    return Err("rectangle has non-finite coordinates".into());
+                }
+                let area = edge_u.cross(*edge_v).length();
+                if area <= 1e-12 * (edge_u.length_squared() + edge_v.length_squared()).max(1e-30)
+                    || area == 0.0
+                {
+                    return Err("rectangle is degenerate (zero area)".into());
+                }
+            }
+            Shape::Mesh(mesh) => {
+                if mesh.triangles.is_empty() {
+                    return Err("mesh has no triangles".into());
+                }
+                if let Some(i) = mesh.positions.iter().position(|p| !p.is_finite()) {
+                    return Err(format!("mesh vertex {i} is not finite"));
+                }
+                if let Some(normals) = &mesh.normals {
+                    if normals.len() != mesh.positions.len() {
+                        return Err("mesh has a different number of normals and vertices".into());
+                    }
+                }
+                let count = mesh.positions.len() as u32;
+                for (t, tri) in mesh.triangles.iter().enumerate() {
+                    if let Some(&bad) = tri.iter().find(|&&v| v >= count) {
+                        return Err(format!(
+                            "triangle {t} refers to vertex {bad}, but the mesh has {count} vertices"
+                        ));
+                    }
+                    let [a, b, c] = mesh.corners(t);
+                    let n = (b - a).cross(c - a);
+                    let scale = (b - a).length_squared().max((c - a).length_squared());
+                    if n.length_squared() <= 1e-14 * scale * scale || scale == 0.0 {
+                        return Err(format!("triangle {t} is degenerate (zero area)"));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn bounds_of(points: &[Vec3]) -> (Vec3, Vec3) {
+    points.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    )
+}
+
+/// One object: a shape with a material.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Object {
+    /// A name for messages (the Mitsuba `id`, or a generated one).
+    pub name: String,
+    /// Geometry in world space.
+    pub shape: Shape,
+    /// Surface material.
+    pub material: Material,
+    /// Whether both sides reflect (and emit) light; otherwise only the front.
+    pub two_sided: bool,
+}
+
+/// Which image axis the field of view is measured along (Mitsuba's `fov_axis`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FovAxis {
+    /// Horizontal (Mitsuba's default).
+    #[default]
+    X,
+    /// Vertical.
+    Y,
+    /// Diagonal.
+    Diagonal,
+    /// The smaller of the two image axes.
+    Smaller,
+    /// The larger of the two image axes.
+    Larger,
+}
+
+/// A named camera: position, orientation, lens and film.
+#[derive(Debug, Clone, PartialEq)]
+pub struct View {
+    /// Name (the sensor's `id`, or `view0`, `view1`, ...).
+    pub name: String,
+    /// Eye position (centre of the lens).
+    pub origin: Vec3,
+    /// Unit viewing direction.
+    pub forward: Vec3,
+    /// Unit up vector, orthogonal to `forward`.
+    pub up: Vec3,
+    /// Field of view in degrees along `fov_axis`.
+    pub fov_deg: f32,
+    /// Axis along which `fov_deg` is measured.
+    pub fov_axis: FovAxis,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Thin-lens aperture radius (0 = pinhole).
+    pub aperture_radius: f32,
+    /// Distance to the plane in focus, along `forward`.
+    pub focus_distance: f32,
+}
+
+impl View {
+    /// A pinhole view looking from `origin` at `target` (Mitsuba's `lookat`).
+    pub fn look_at(name: &str, origin: Vec3, target: Vec3, up: Vec3, fov_deg: f32, width: u32, height: u32) -> Self {
+        let forward = (target - origin).normalize_or_zero();
+        let up = (up - forward * up.dot(forward)).normalize_or_zero();
+        View {
+            name: name.to_string(),
+            origin,
+            forward,
+            up,
+            fov_deg,
+            fov_axis: FovAxis::X,
+            width,
+            height,
+            aperture_radius: 0.0,
+            focus_distance: (target - origin).length(),
+        }
+    }
+
+    /// Unit vector towards the right of the image.
+    pub fn right(&self) -> Vec3 {
+        self.forward.cross(self.up)
+    }
+
+    /// Tangents of the half field of view along the image x and y axes.
+    pub fn tan_half_fov(&self) -> (f32, f32) {
+        let aspect = self.width as f32 / self.height as f32;
+        let t = (self.fov_deg.to_radians() * 0.5).tan();
+        match self.fov_axis {
+            FovAxis::X => (t, t / aspect),
+            FovAxis::Y => (t * aspect, t),
+            FovAxis::Diagonal => {
+                let d = (aspect * aspect + 1.0).sqrt();
+                (t * aspect / d, t / d)
+            }
+            FovAxis::Smaller => {
+                if aspect >= 1.0 {
+                    (t * aspect, t)
+                } else {
+                    (t, t / aspect)
+                }
+            }
+            FovAxis::Larger => {
+                if aspect >= 1.0 {
+                    (t, t / aspect)
+                } else {
+                    (t * aspect, t)
+                }
+            }
+        }
+    }
+
+    /// The direction through image position `(x, y)` in pixels (0,0 = top left corner).
+    pub fn direction_through(&self, x: f32, y: f32) -> Vec3 {
+        let (tx, ty) = self.tan_half_fov();
+        let ndc_x = 2.0 * x / self.width as f32 - 1.0;
+        let ndc_y = 1.0 - 2.0 * y / self.height as f32;
+        (self.forward + self.right() * (ndc_x * tx) + self.up * (ndc_y * ty)).normalize()
+    }
+
+    /// A ray through pixel position `(x, y)` and lens sample `lens` in the unit disk.
+    ///
+    /// Follows Mitsuba's thin lens: the focus plane lies at `focus_distance`
+    /// along `forward`; with `aperture_radius == 0` this is a pinhole.
+    pub fn ray(&self, x: f32, y: f32, lens: glam::Vec2) -> (Vec3, Vec3) {
+        let d = self.direction_through(x, y);
+        if self.aperture_radius <= 0.0 {
+            return (self.origin, d);
+        }
+        let focus = self.origin + d * (self.focus_distance / d.dot(self.forward));
+        let o = self.origin + (self.right() * lens.x + self.up * lens.y) * self.aperture_radius;
+        (o, (focus - o).normalize())
+    }
+
+    fn check(&self) -> Result<(), String> {
+        if !(self.origin.is_finite() && self.forward.is_finite() && self.up.is_finite()) {
+            return Err("position or orientation is not finite".into());
+        }
+        if (self.forward.length() - 1.0).abs() > 1e-3 || (self.up.length() - 1.0).abs() > 1e-3 {
+            return Err("viewing direction and up vector must be unit length and not parallel".into());
+        }
+        if self.forward.dot(self.up).abs() > 1e-3 {
+            return Err("up vector is not orthogonal to the viewing direction".into());
+        }
+        if !(self.fov_deg > 0.0 && self.fov_deg < 180.0) {
+            return Err(format!("field of view {} must lie in (0, 180) degrees", self.fov_deg));
+        }
+        if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
+            return Err(format!("image size {}x{} must be 1..=16384 on each side", self.width, self.height));
+        }
+        if !(self.aperture_radius.is_finite() && self.aperture_radius >= 0.0) {
+            return Err(format!("aperture radius {} must be >= 0", self.aperture_radius));
+        }
+        if !(self.focus_distance.is_finite() && self.focus_distance > 0.0) {
+            return Err(format!("focus distance {} must be > 0", self.focus_distance));
+        }
+        Ok(())
+    }
+}
+
+/// A validated scene: objects and views.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The objects, in file order.
+    pub objects: Vec<Object>,
+    /// The views, in file order (the first is the default).
+    pub views: Vec<View>,
+}
+
+impl Scene {
+    /// Builds a scene and checks every object and view.
+    pub fn new(objects: Vec<Object>, views: Vec<View>) -> Result<Self, SceneError> {
+        let scene = Scene { objects, views };
+        scene.validate()?;
+        Ok(scene)
+    }
+
+    /// Checks every object and view, naming the first that is invalid.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        if self.objects.is_empty() {
+            return Err(SceneError::Invalid("the scene has no objects".into()));
+        }
+        for (index, object) in self.objects.iter().enumerate() {
+            let fail = |problem: String| SceneError::InvalidObject {
+                index,
+                name: object.name.clone(),
+                problem,
+            };
+            object.shape.check().map_err(fail)?;
+            object.material.check().map_err(fail)?;
+        }
+        for (index, view) in self.views.iter().enumerate() {
+            view.check().map_err(|problem| SceneError::InvalidView {
+                index,
+                name: view.name.clone(),
+                problem,
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Axis-aligned bounding box of all objects.
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        self.objects.iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(lo, hi), o| {
+                let (a, b) = o.shape.bounds();
+                (lo.min(a), hi.max(b))
+            },
+        )
+    }
+
+    /// The bounding sphere `(centre, radius)` around the bounding box.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        let (lo, hi) = self.bounds();
+        let center = 0.5 * (lo + hi);
+        let radius = (0.5 * (hi - lo).length()).max(1e-6);
+        (center, radius * 1.001)
+    }
+
+    /// Total number of primitives (spheres, rectangles and triangles).
+    pub fn primitive_count(&self) -> usize {
+        self.objects
+            .iter()
+            .map(|o| match &o.shape {
+                Shape::Mesh(m) => m.triangles.len(),
+                _ => 1,
+            })
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sphere(radius: f32) -> Object {
+        Object {
+            name: "ball".into(),
+            shape: Shape::Sphere {
+                center: Vec3::ZERO,
+                radius,
+            },
+            material: Material::default(),
+            two_sided: false,
+        }
+    }
+
+    #[test]
+    fn rejects_bad_radius_with_name() {
+        for r in [0.0, -1.0, f32::NAN] {
+            let err = Scene::new(vec![sphere(r)], vec![]).unwrap_err();
+            let text = err.to_string();
+            assert!(text.contains("ball") && text.contains("radius"), "{text}");
+        }
+    }
+
+    #[test]
+    fn rejects_energy_gain() {
+        let mut o = sphere(1.0);
+        o.material.kd = Vec3::splat(0.6);
+        o.material.ks = Vec3::new(0.3, 0.5, 0.1);
+        let text = Scene::new(vec![o], vec![]).unwrap_err().to_string();
+        assert!(text.contains("kd + ks"), "{text}");
+    }
+
+    #[test]
+    fn rejects_degenerate_triangle() {
+        let mesh = Mesh {
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0],
+            normals: None,
+            triangles: vec![[0, 1, 2]],
+        };
+        let o = Object {
+            name: "m".into(),
+            shape: Shape::Mesh(mesh),
+            material: Material::default(),
+            two_sided: false,
+        };
+        let text = Scene::new(vec![o], vec![]).unwrap_err().to_string();
+        assert!(text.contains("degenerate"), "{text}");
+    }
+
+    #[test]
+    fn centre_pixel_looks_forward() {
+        let v = View::look_at("v", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 40.0, 300, 200);
+        let d = v.direction_through(150.0, 100.0);
+        assert!((d - Vec3::NEG_Z).length() < 1e-6);
+        // Right edge at half the horizontal field of view; image x grows to the right.
+        let r = v.direction_through(300.0, 100.0);
+        assert!(r.x > 0.0);
+        assert!((r.x.atan2(-r.z).to_degrees() - 20.0).abs() < 1e-3);
+        // Top row looks up.
+        assert!(v.direction_through(150.0, 0.0).y > 0.0);
+    }
+}

@@ -1,0 +1,1131 @@
+//! Mitsuba 3 XML scenes in, a validated vlf [`Scene`] out.
+//!
+//! This module owns reading scene files: XML parsing (with `$name`
+//! parameters from `<default>`, `<include>`, `id`/`ref`), transforms, mesh
+//! files (OBJ, PLY), the mapping of Mitsuba plugins onto the vlf scene model,
+//! and error messages that point at `FILE:LINE:COL`. It must not decide what
+//! a valid scene is: that is [`Scene::new`], whose complaints are mapped back
+//! to the element of the offending shape or sensor.
+//!
+//! # What is read, and how it maps
+//!
+//! | Mitsuba | vlf |
+//! |---|---|
+//! | `shape` `rectangle` (`[-1,1]^2`, z = 0, normal +z) | [`Shape::Rectangle`]; edges swapped under a mirroring `to_world` so the front is `M^-T z` |
+//! | `shape` `sphere` (`center`, `radius`) | [`Shape::Sphere`]; `to_world` must be a similarity (non-uniform scale: refused, or averaged when approximating) |
+//! | `shape` `obj`, `ply` (`filename`, `face_normals`, `flip_normals`) | [`Shape::Mesh`]; normals by `M^-T`; files without normals get smooth normals unless `face_normals` |
+//! | `shape` `cube`, `disk`, `cylinder` | [`Shape::Mesh`] (disk and cylinder with 128 segments) |
+//! | `bsdf` `diffuse` (`reflectance` = 0.5) | `kd = reflectance` |
+//! | `bsdf` `conductor` (`material="none"`, `specular_reflectance` = 1) | `ks = specular_reflectance`, `glossiness = 0` |
+//! | `bsdf` `roughconductor` (as above, `alpha` = 0.1) | `ks` as above, `glossiness = alpha` (`alpha_u`/`alpha_v` averaged, with a warning, when they differ) |
+//! | `bsdf` `blendbsdf` (`weight` w = 0.5) | `kd`, `ks` = `(1-w)*first + w*second`; glossiness from the specular part |
+//! | `bsdf` `twosided` | the nested BSDF with [`Object::two_sided`] set |
+//! | no `bsdf` | diffuse 0.5 |
+//! | `emitter` `area` inside a shape (`radiance` = 1) | `emission = radiance` |
+//! | `sensor` `perspective`, `thinlens` (`fov`, `fov_axis`, `focal_length`, `to_world`, `aperture_radius`, `focus_distance`) | [`View`] named by its `id`, else `view0`, `view1`, ... |
+//! | `film` `hdrfilm` (`width` = 768, `height` = 576) | [`View::width`], [`View::height`] |
+//! | `integrator`, `sampler`, `rfilter`, `near_clip`, `far_clip` | ignored |
+//!
+//! Anything the vlf model cannot represent is refused with an
+//! [`MitsubaError::Unsupported`] naming the element and its place, unless
+//! [`LoadOptions::approximate`] is set; then it is replaced by the nearest vlf
+//! equivalent and a warning says so:
+//!
+//! | refused by default | approximation |
+//! |---|---|
+//! | textures (`<texture>`, texture `ref`s, sampled spectra) | their mean (bitmaps: the image mean, checkerboard: the mean colour, otherwise 0.5 grey) |
+//! | `plastic`, `roughplastic` | `kd = (1-F0)*diffuse_reflectance`, `ks = F0*specular_reflectance` (F0 from the IORs, about 0.04) |
+//! | `dielectric`, `thindielectric`, `roughdielectric` | black, two-sided, `ks = F0` (about 0.04) |
+//! | `conductor` with a named metal or `eta`/`k` | `ks` from a table of normal-incidence reflectances (unknown metals 0.9 grey) or from the Fresnel formula at normal incidence |
+//! | `principled` | diffuse base colour plus a specular lobe of roughness `roughness^2` |
+//! | `mask`, `bumpmap`, `normalmap` | the nested BSDF |
+//! | other BSDF plugins | diffuse 0.5 |
+//! | non-area emitters (`point`, `constant`, `envmap`, ...), other sensors, `shapegroup`, `instance`, `serialized`, media | dropped |
+//! | an emitting two-sided rectangle or mesh (Mitsuba emits from the front only) | emits from both sides |
+//! | a camera `to_world` with scale, shear or mirroring | its orthonormalised rotation |
+//! | degenerate triangles in a mesh file | dropped |
+//!
+//! Meshes keep their winding under a mirroring `to_world`, as in Mitsuba
+//! (the geometric normal follows the transformed winding); the analytic
+//! shapes (`rectangle`, `disk`, `cylinder`) keep their frame's normal `M^-T n`.
+
+mod bsdf;
+mod mesh;
+mod parse;
+
+use crate::scene::{FovAxis, Material, Object, Scene, SceneError, Shape, View};
+use bsdf::BsdfInfo;
+use glam::{Mat4, Vec3};
+use parse::{attr, required_attr, Params, Props, Src, Xform};
+use roxmltree::Node;
+use std::collections::HashMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The built-in demo scene: the repository's copy of `paper_a_front.xml`.
+pub const DEMO_XML: &str = include_str!("../scenes/paper_a_front.xml");
+
+/// How strictly to map Mitsuba onto the vlf model.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// Replace what vlf cannot represent by the nearest equivalent (with a
+    /// warning) instead of refusing the scene.
+    pub approximate: bool,
+}
+
+/// A loaded scene and the warnings raised while mapping it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedScene {
+    /// The validated scene.
+    pub scene: Scene,
+    /// One line per approximation or ignored property, each starting with `FILE:LINE:COL:`.
+    pub warnings: Vec<String>,
+}
+
+/// A position in a scene file (1-based line and column).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Place {
+    /// The file (as given, or the include path).
+    pub file: String,
+    /// Line, from 1.
+    pub line: u32,
+    /// Column, from 1.
+    pub column: u32,
+}
+
+impl fmt::Display for Place {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}:{}", self.file, self.line, self.column)
+    }
+}
+
+/// Why a Mitsuba scene could not be loaded; every variant with a place prints `FILE:LINE:COL: ...`.
+#[derive(Debug, thiserror::Error)]
+pub enum MitsubaError {
+    /// The scene file itself could not be read.
+    #[error("{path}: cannot read scene file: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The XML is not well formed.
+    #[error("{place}: malformed XML: {message}")]
+    Xml {
+        /// Where the parser stopped.
+        place: Place,
+        /// The parser's message.
+        message: String,
+    },
+    /// A missing, unknown, mistyped or out-of-range element, attribute or value.
+    #[error("{place}: {message}")]
+    Invalid {
+        /// The offending element.
+        place: Place,
+        /// What is wrong.
+        message: String,
+    },
+    /// A feature the vlf model cannot represent (see [`LoadOptions::approximate`]).
+    #[error("{place}: {element} {message}; vlf cannot represent this (--approximate would use {substitute})")]
+    Unsupported {
+        /// The element.
+        place: Place,
+        /// The element as written, e.g. `<bsdf type="plastic">`.
+        element: String,
+        /// What vlf cannot represent.
+        message: String,
+        /// What approximating would put in its place.
+        substitute: String,
+    },
+    /// A mesh file is missing, unreadable or invalid.
+    #[error("{place}: mesh file '{file}': {message}")]
+    Mesh {
+        /// The shape element that refers to the file.
+        place: Place,
+        /// The mesh file.
+        file: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The mapped scene failed validation ([`Scene::new`]).
+    #[error("{place}: {source}")]
+    Scene {
+        /// The shape or sensor element of the offending object or view.
+        place: Place,
+        /// The validation error.
+        source: SceneError,
+    },
+}
+
+/// Loads a Mitsuba 3 XML scene file; relative paths inside resolve against its folder.
+pub fn load_file(path: &Path, options: &LoadOptions) -> Result<LoadedScene, MitsubaError> {
+    let xml = std::fs::read_to_string(path).map_err(|source| MitsubaError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let base = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut loader = Loader::new(options);
+    if let Ok(c) = path.canonicalize() {
+        loader.include_stack.push(c);
+    }
+    loader.run(&xml, &path.display().to_string(), &base)
+}
+
+/// Loads a Mitsuba 3 XML scene from a string; `source_name` names it in messages and
+/// `base_dir` resolves relative mesh and include paths.
+pub fn load_str(
+    xml: &str,
+    source_name: &str,
+    base_dir: &Path,
+    options: &LoadOptions,
+) -> Result<LoadedScene, MitsubaError> {
+    Loader::new(options).run(xml, source_name, base_dir)
+}
+
+/// The built-in demo scene ([`DEMO_XML`], the Cornell-style box of the paper).
+pub fn demo_scene() -> Scene {
+    load_str(
+        DEMO_XML,
+        "scenes/paper_a_front.xml",
+        Path::new("."),
+        &LoadOptions::default(),
+    )
+    .expect("the built-in demo scene (scenes/paper_a_front.xml) is valid; a test checks it")
+    .scene
+}
+
+/// Something registered under an `id`.
+#[derive(Debug, Clone)]
+enum Named {
+    Bsdf(BsdfInfo),
+    Shape(Vec<Object>),
+    Texture { ty: String, mean: Vec3, how: String },
+    Other(String),
+}
+
+impl Named {
+    fn kind(&self) -> String {
+        match self {
+            Named::Bsdf(_) => "BSDF".into(),
+            Named::Shape(_) => "shape".into(),
+            Named::Texture { .. } => "texture".into(),
+            Named::Other(tag) => tag.clone(),
+        }
+    }
+}
+
+/// The state of one load: everything mapped so far.
+struct Loader<'o> {
+    options: &'o LoadOptions,
+    params: Params,
+    warnings: Vec<String>,
+    named: HashMap<String, Named>,
+    defined_at: HashMap<String, Place>,
+    objects: Vec<Object>,
+    object_places: Vec<Place>,
+    views: Vec<View>,
+    view_places: Vec<Place>,
+    include_stack: Vec<PathBuf>,
+}
+
+const MAX_INCLUDE_DEPTH: usize = 32;
+
+impl<'o> Loader<'o> {
+    fn new(options: &'o LoadOptions) -> Self {
+        Loader {
+            options,
+            params: Params(HashMap::new()),
+            warnings: Vec::new(),
+            named: HashMap::new(),
+            defined_at: HashMap::new(),
+            objects: Vec::new(),
+            object_places: Vec::new(),
+            views: Vec::new(),
+            view_places: Vec::new(),
+            include_stack: Vec::new(),
+        }
+    }
+
+    fn run(mut self, xml: &str, file: &str, dir: &Path) -> Result<LoadedScene, MitsubaError> {
+        let doc = parse_xml(xml, file)?;
+        let root = doc.root_element();
+        let src = Src {
+            doc: &doc,
+            file,
+            dir,
+            legacy: false,
+        };
+        self.document(&src, root)?;
+        let objects = std::mem::take(&mut self.objects);
+        let views = std::mem::take(&mut self.views);
+        let scene = Scene::new(objects, views).map_err(|source| {
+            let place = match &source {
+                SceneError::InvalidObject { index, .. } => self.object_places.get(*index).cloned(),
+                SceneError::InvalidView { index, .. } => self.view_places.get(*index).cloned(),
+                SceneError::Invalid(_) => None,
+            };
+            MitsubaError::Scene {
+                place: place.unwrap_or_else(|| src.place(root)),
+                source,
+            }
+        })?;
+        Ok(LoadedScene {
+            scene,
+            warnings: self.warnings,
+        })
+    }
+
+    /// Refuses (default) or accepts with a warning something vlf cannot represent.
+    fn approximate(
+        &mut self,
+        place: &Place,
+        element: &str,
+        problem: &str,
+        substitute: &str,
+    ) -> Result<(), MitsubaError> {
+        if self.options.approximate {
+            self.warnings.push(format!(
+                "{place}: {element} {problem}; approximated by {substitute}"
+            ));
+            Ok(())
+        } else {
+            Err(MitsubaError::Unsupported {
+                place: place.clone(),
+                element: element.to_string(),
+                message: problem.to_string(),
+                substitute: substitute.to_string(),
+            })
+        }
+    }
+
+    /// Registers `id`; ids must be unique.
+    fn define(
+        &mut self,
+        src: &Src,
+        node: Node,
+        id: String,
+        what: Named,
+    ) -> Result<(), MitsubaError> {
+        if let Some(first) = self.defined_at.get(&id) {
+            return Err(src.invalid(node, format!("id '{id}' is already used at {first}")));
+        }
+        self.defined_at.insert(id.clone(), src.place(node));
+        self.named.insert(id, what);
+        Ok(())
+    }
+
+    fn warn_unused(&mut self, src: &Src, props: &Props) {
+        for p in props.unused() {
+            self.warnings.push(format!(
+                "{}: property '{}' of {} is not used by vlf; ignored",
+                src.place(p.node),
+                p.name,
+                props.what
+            ));
+        }
+    }
+
+    /// Processes a `<scene>` element (the top file or an included one).
+    fn document<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        root: Node<'a, 'i>,
+    ) -> Result<(), MitsubaError> {
+        if root.tag_name().name() != "scene" {
+            return Err(src.invalid(
+                root,
+                format!(
+                    "the root element must be <scene>, not <{}>",
+                    root.tag_name().name()
+                ),
+            ));
+        }
+        let legacy = match root.attribute("version") {
+            Some(v) => {
+                v.split('.')
+                    .next()
+                    .and_then(|m| m.trim().parse::<u32>().ok())
+                    .unwrap_or(3)
+                    < 2
+            }
+            None => false,
+        };
+        let src = Src { legacy, ..*src };
+        // Defaults first, so that `$name` works anywhere in the file; the first definition wins.
+        for d in root.children().filter(|n| n.has_tag_name("default")) {
+            let name = required_attr(&src, &self.params, d, "name")?;
+            let value = required_attr(&src, &self.params, d, "value")?;
+            self.params.0.entry(name).or_insert(value);
+        }
+        for child in root.children().filter(|n| n.is_element()) {
+            self.scene_child(&src, child)?;
+        }
+        Ok(())
+    }
+
+    fn scene_child<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<(), MitsubaError> {
+        let tag = node.tag_name().name();
+        match tag {
+            "default" | "integrator" | "sampler" => {}
+            "include" => self.include(src, node)?,
+            "shape" => {
+                self.shape(src, node)?;
+            }
+            "sensor" => self.sensor(src, node)?,
+            "bsdf" => {
+                let id = attr(src, &self.params, node, "id")?;
+                self.bsdf(src, node)?;
+                if id.is_none() {
+                    self.warnings.push(format!(
+                        "{}: a top-level <bsdf> without an 'id' cannot be used; ignored",
+                        src.place(node)
+                    ));
+                }
+            }
+            "texture" => {
+                let ty = required_attr(src, &self.params, node, "type")?;
+                let (mean, how) = if self.options.approximate {
+                    self.texture_mean(src, node)?
+                } else {
+                    (Vec3::splat(0.5), "its mean value".to_string())
+                };
+                if let Some(id) = attr(src, &self.params, node, "id")? {
+                    self.define(src, node, id, Named::Texture { ty, mean, how })?;
+                }
+            }
+            "emitter" => {
+                let ty = required_attr(src, &self.params, node, "type")?;
+                if ty == "area" {
+                    return Err(
+                        src.invalid(node, "an area emitter must be placed inside a <shape>")
+                    );
+                }
+                let problem = format!(
+                    "is a '{ty}' emitter; vlf lights the scene only with emitting surfaces"
+                );
+                self.approximate(
+                    &src.place(node),
+                    &format!("<emitter type=\"{ty}\">"),
+                    &problem,
+                    "nothing (it is dropped)",
+                )?;
+            }
+            "medium" | "phase" | "volume" => {
+                let ty = attr(src, &self.params, node, "type")?.unwrap_or_default();
+                self.approximate(
+                    &src.place(node),
+                    &format!("<{tag} type=\"{ty}\">"),
+                    "describes participating media, which vlf does not have",
+                    "nothing (it is dropped)",
+                )?;
+                if let Some(id) = attr(src, &self.params, node, "id")? {
+                    self.define(src, node, id, Named::Other(tag.to_string()))?;
+                }
+            }
+            "ref" => {
+                let id = required_attr(src, &self.params, node, "id")?;
+                match self.named.get(&id) {
+                    Some(Named::Shape(objects)) => {
+                        let objects = objects.clone();
+                        for o in objects {
+                            self.objects.push(o);
+                            self.object_places.push(src.place(node));
+                        }
+                    }
+                    Some(_) => {}
+                    None => {
+                        return Err(src.invalid(
+                            node,
+                            format!("no object with id '{id}' is defined before this point"),
+                        ))
+                    }
+                }
+            }
+            other => {
+                return Err(src.invalid(
+                    node,
+                    format!("unknown or misplaced element <{other}> inside <scene>"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn include(&mut self, src: &Src, node: Node) -> Result<(), MitsubaError> {
+        let file = required_attr(src, &self.params, node, "filename")?;
+        let path = src.dir.join(&file);
+        let canonical = path.canonicalize().unwrap_or_else(|_| path.clone());
+        if self.include_stack.contains(&canonical) {
+            return Err(src.invalid(
+                node,
+                format!("'{file}' includes itself (directly or indirectly)"),
+            ));
+        }
+        if self.include_stack.len() >= MAX_INCLUDE_DEPTH {
+            return Err(src.invalid(
+                node,
+                format!("includes nested deeper than {MAX_INCLUDE_DEPTH}"),
+            ));
+        }
+        let xml = std::fs::read_to_string(&path).map_err(|e| {
+            src.invalid(
+                node,
+                format!("cannot read included file '{}': {e}", path.display()),
+            )
+        })?;
+        let name = path.display().to_string();
+        let doc = parse_xml(&xml, &name)?;
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let inner = Src {
+            doc: &doc,
+            file: &name,
+            dir: &dir,
+            legacy: false,
+        };
+        self.include_stack.push(canonical);
+        let result = self.document(&inner, doc.root_element());
+        self.include_stack.pop();
+        result
+    }
+
+    /// Maps a `<shape>`; returns the objects it added (none if dropped).
+    fn shape<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<Vec<Object>, MitsubaError> {
+        let ty = required_attr(src, &self.params, node, "type")?;
+        let place = src.place(node);
+        let what = format!("<shape type=\"{ty}\">");
+        let props = Props::parse(src, &self.params, node)?;
+        let id = attr(src, &self.params, node, "id")?;
+        let (xf, xf_node) = props.transform(src, "to_world")?;
+        let xf_at = |n: Option<Node>| n.map(|n| src.place(n)).unwrap_or_else(|| place.clone());
+        if !xf.is_affine() {
+            return Err(MitsubaError::Invalid {
+                place: xf_at(xf_node),
+                message: format!(
+                    "to_world of {what} is projective; shapes need an affine transform"
+                ),
+            });
+        }
+        let det = xf.linear().determinant();
+        if !(det.is_finite() && det.abs() > 1e-12) {
+            return Err(MitsubaError::Invalid {
+                place: xf_at(xf_node),
+                message: format!("to_world of {what} is singular (determinant {det})"),
+            });
+        }
+        let flip = props.boolean(src, "flip_normals", false)?;
+        let mut name = id
+            .clone()
+            .unwrap_or_else(|| format!("{ty}{}", self.objects.len()));
+        let shape = match ty.as_str() {
+            "rectangle" => {
+                let o = xf.point(Vec3::new(-1.0, -1.0, 0.0));
+                let mut u = xf.point(Vec3::new(1.0, -1.0, 0.0)) - o;
+                let mut v = xf.point(Vec3::new(-1.0, 1.0, 0.0)) - o;
+                if (det < 0.0) != flip {
+                    std::mem::swap(&mut u, &mut v);
+                }
+                Shape::Rectangle {
+                    origin: o,
+                    edge_u: u,
+                    edge_v: v,
+                }
+            }
+            "sphere" => {
+                let center = props
+                    .point(src, "center")?
+                    .map(|p| p.0)
+                    .unwrap_or(Vec3::ZERO);
+                let (radius, radius_node) = props
+                    .float(src, "radius")?
+                    .map(|(r, n)| (r, Some(n)))
+                    .unwrap_or((1.0, None));
+                if radius.is_nan() || radius <= 0.0 {
+                    return Err(src.invalid(
+                        radius_node.unwrap_or(node),
+                        format!("sphere radius {radius} must be positive"),
+                    ));
+                }
+                let l = xf.linear();
+                let s = Vec3::new(l.x_axis.length(), l.y_axis.length(), l.z_axis.length());
+                let mean = (s.x + s.y + s.z) / 3.0;
+                let ortho = l.x_axis.dot(l.y_axis).abs()
+                    + l.y_axis.dot(l.z_axis).abs()
+                    + l.z_axis.dot(l.x_axis).abs();
+                if (s.max_element() - s.min_element()) > 1e-4 * mean || ortho > 1e-4 * mean * mean {
+                    self.approximate(
+                        &xf_at(xf_node),
+                        &what,
+                        &format!("has a non-uniform scale or shear in to_world (axis scales {s})"),
+                        &format!("a sphere of the mean scale {mean}"),
+                    )?;
+                }
+                if flip {
+                    self.approximate(
+                        &place,
+                        &what,
+                        "has flip_normals (an inward-facing sphere)",
+                        "an outward-facing sphere",
+                    )?;
+                }
+                Shape::Sphere {
+                    center: xf.point(center),
+                    radius: radius * mean,
+                }
+            }
+            "disk" => Shape::Mesh(self.place_mesh(mesh::disk(), &xf, flip, true)),
+            "cube" => Shape::Mesh(self.place_mesh(mesh::cube(), &xf, flip, false)),
+            "cylinder" => {
+                let p0 = props.point(src, "p0")?.map(|p| p.0).unwrap_or(Vec3::ZERO);
+                let p1 = props.point(src, "p1")?.map(|p| p.0).unwrap_or(Vec3::Z);
+                let (radius, rn) = props
+                    .float(src, "radius")?
+                    .map(|(r, n)| (r, Some(n)))
+                    .unwrap_or((1.0, None));
+                let axis = p1 - p0;
+                if radius.is_nan() || radius <= 0.0 || axis.length() == 0.0 {
+                    return Err(src.invalid(
+                        rn.unwrap_or(node),
+                        format!("cylinder needs radius > 0 (got {radius}) and p0 != p1"),
+                    ));
+                }
+                let (mut a, mut b) = axis.normalize().any_orthonormal_pair();
+                if a.cross(b).dot(axis) < 0.0 {
+                    std::mem::swap(&mut a, &mut b);
+                }
+                let local = Mat4::from_cols(
+                    (a * radius).extend(0.0),
+                    (b * radius).extend(0.0),
+                    axis.extend(0.0),
+                    p0.extend(1.0),
+                );
+                let full = Xform {
+                    matrix: xf.matrix * local,
+                    lookat_distance: None,
+                };
+                Shape::Mesh(self.place_mesh(mesh::cylinder(), &full, flip, true))
+            }
+            "obj" | "ply" => {
+                let (file, file_node) = props.string(src, "filename")?.ok_or_else(|| {
+                    src.invalid(node, format!("{what} needs a 'filename' string"))
+                })?;
+                let path = src.dir.join(&file);
+                let mesh_err = |message: String| MitsubaError::Mesh {
+                    place: src.place(file_node),
+                    file: path.display().to_string(),
+                    message,
+                };
+                let mut m = if ty == "obj" {
+                    mesh::load_obj(&path)
+                } else {
+                    mesh::load_ply(&path)
+                }
+                .map_err(mesh_err)?;
+                let face_normals = props.boolean(src, "face_normals", false)?;
+                if face_normals {
+                    m.normals = None;
+                }
+                let mut m = self.place_mesh(m, &xf, flip, false);
+                let degenerate: Vec<usize> = (0..m.triangles.len())
+                    .filter(|&t| mesh::is_degenerate(&m, t))
+                    .collect();
+                if let Some(&first) = degenerate.first() {
+                    if !self.options.approximate {
+                        return Err(mesh_err(format!(
+                            "{} degenerate (zero-area) triangle(s), the first is face {} (--approximate drops them)",
+                            degenerate.len(),
+                            first + 1
+                        )));
+                    }
+                    self.warnings.push(format!(
+                        "{}: mesh file '{}': {} degenerate (zero-area) triangle(s) dropped",
+                        src.place(file_node),
+                        path.display(),
+                        degenerate.len()
+                    ));
+                    let mut t = 0;
+                    m.triangles.retain(|_| {
+                        t += 1;
+                        !degenerate.contains(&(t - 1))
+                    });
+                    if m.triangles.is_empty() {
+                        return Err(mesh_err("every triangle is degenerate".into()));
+                    }
+                }
+                if m.normals.is_none() && !face_normals {
+                    m.compute_smooth_normals();
+                }
+                if id.is_none() {
+                    name = file.clone();
+                }
+                Shape::Mesh(m)
+            }
+            other => {
+                self.approximate(
+                    &place,
+                    &what,
+                    &format!("is a shape plugin '{other}' that vlf does not support"),
+                    "nothing (it is dropped)",
+                )?;
+                return Ok(Vec::new());
+            }
+        };
+        let material = self.shape_material(src, node, &props, &shape, &what)?;
+        self.warn_unused(src, &props);
+        let object = Object {
+            name,
+            shape,
+            material: material.material,
+            two_sided: material.two_sided,
+        };
+        if let Some(id) = id {
+            self.define(src, node, id, Named::Shape(vec![object.clone()]))?;
+        }
+        self.objects.push(object.clone());
+        self.object_places.push(place);
+        Ok(vec![object])
+    }
+
+    /// The BSDF and emission of a shape from its nested elements.
+    fn shape_material<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+        props: &Props<'a, 'i>,
+        shape: &Shape,
+        what: &str,
+    ) -> Result<BsdfInfo, MitsubaError> {
+        let mut bsdf: Option<BsdfInfo> = None;
+        let mut emission: Option<Vec3> = None;
+        let mut set_bsdf = |b: BsdfInfo, at: Node| -> Result<(), MitsubaError> {
+            if bsdf.replace(b).is_some() {
+                return Err(src.invalid(at, format!("{what} has more than one BSDF")));
+            }
+            Ok(())
+        };
+        for child in &props.children {
+            let tag = child.tag_name().name();
+            match tag {
+                "bsdf" => set_bsdf(self.bsdf(src, *child)?, *child)?,
+                "ref" => {
+                    let id = required_attr(src, &self.params, *child, "id")?;
+                    set_bsdf(self.bsdf_by_id(src, *child, &id)?, *child)?
+                }
+                "emitter" => {
+                    let ty = required_attr(src, &self.params, *child, "type")?;
+                    if ty != "area" {
+                        return Err(src.invalid(
+                            *child,
+                            format!(
+                                "only an 'area' emitter can be attached to a shape, not '{ty}'"
+                            ),
+                        ));
+                    }
+                    let ep = Props::parse(src, &self.params, *child)?;
+                    let radiance = self.color(src, &ep, "radiance", 1.0)?;
+                    self.warn_unused(src, &ep);
+                    if emission.replace(radiance).is_some() {
+                        return Err(
+                            src.invalid(*child, format!("{what} has more than one emitter"))
+                        );
+                    }
+                }
+                "medium" | "sensor" => {
+                    self.approximate(
+                        &src.place(*child),
+                        &format!("<{tag}> inside {what}"),
+                        "is not supported by vlf",
+                        "nothing (it is dropped)",
+                    )?;
+                }
+                other => {
+                    return Err(
+                        src.invalid(*child, format!("<{other}> is not allowed inside {what}"))
+                    )
+                }
+            }
+        }
+        for p in &props.props {
+            if let parse::Value::Ref(id) = &p.value {
+                let _ = props.get(&p.name);
+                match self.named.get(id) {
+                    Some(Named::Bsdf(_)) => {
+                        let b = self.bsdf_by_id(src, p.node, id)?;
+                        set_bsdf(b, p.node)?;
+                    }
+                    Some(Named::Other(_)) => {
+                        self.approximate(
+                            &src.place(p.node),
+                            &format!("<ref name=\"{}\">", p.name),
+                            "refers to a medium",
+                            "nothing (it is dropped)",
+                        )?;
+                    }
+                    Some(other) => {
+                        return Err(src.invalid(
+                            p.node,
+                            format!("'{id}' is a {}, not usable inside {what}", other.kind()),
+                        ))
+                    }
+                    None => {
+                        return Err(src.invalid(
+                            p.node,
+                            format!("no object with id '{id}' is defined before this point"),
+                        ))
+                    }
+                }
+            }
+        }
+        let mut info = bsdf.unwrap_or(BsdfInfo {
+            material: Material::default(),
+            two_sided: false,
+        });
+        if let Some(e) = emission {
+            info.material.emission = e;
+            if info.two_sided && !matches!(shape, Shape::Sphere { .. }) && e.max_element() > 0.0 {
+                self.approximate(
+                    &src.place(node),
+                    what,
+                    "is a two-sided emitter (Mitsuba's area lights emit from the front only)",
+                    "emission from both sides",
+                )?;
+            }
+        }
+        Ok(info)
+    }
+
+    /// Moves a mesh into the world: positions by `M`, normals by `M^-T`, then `flip_normals`.
+    /// `frame_oriented` shapes (disk, cylinder) also reverse the winding under a mirroring transform.
+    fn place_mesh(
+        &self,
+        mut m: crate::scene::Mesh,
+        xf: &Xform,
+        flip: bool,
+        frame_oriented: bool,
+    ) -> crate::scene::Mesh {
+        for p in &mut m.positions {
+            *p = xf.point(*p);
+        }
+        let nm = xf.normal_matrix();
+        let sign = if flip { -1.0 } else { 1.0 };
+        if let Some(normals) = m.normals.as_mut() {
+            for n in normals.iter_mut() {
+                *n = (nm * *n).normalize_or_zero() * sign;
+            }
+        }
+        let mirrored = xf.linear().determinant() < 0.0;
+        if flip != (frame_oriented && mirrored) {
+            for t in &mut m.triangles {
+                t.swap(1, 2);
+            }
+        }
+        m
+    }
+
+    /// Maps a `<sensor>` onto a view.
+    fn sensor<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<(), MitsubaError> {
+        let ty = required_attr(src, &self.params, node, "type")?;
+        let place = src.place(node);
+        let what = format!("<sensor type=\"{ty}\">");
+        let props = Props::parse(src, &self.params, node)?;
+        if ty != "perspective" && ty != "thinlens" {
+            return self.approximate(
+                &place,
+                &what,
+                &format!("is a '{ty}' sensor; vlf views are perspective or thin-lens cameras"),
+                "nothing (it is dropped)",
+            );
+        }
+        let (xf, xf_node) = props.transform(src, "to_world")?;
+        let xf_place = xf_node
+            .map(|n| src.place(n))
+            .unwrap_or_else(|| place.clone());
+        props.ignore(&[
+            "near_clip",
+            "shutter_open",
+            "shutter_close",
+            "srf",
+            "principal_point_offset_x",
+            "principal_point_offset_y",
+        ]);
+        let far_clip = props.float(src, "far_clip")?.map(|f| f.0).unwrap_or(1e4);
+
+        let (mut width, mut height) = (768u32, 576u32);
+        let mut films = 0;
+        for child in &props.children {
+            match child.tag_name().name() {
+                "film" => {
+                    films += 1;
+                    if films > 1 {
+                        return Err(src.invalid(*child, format!("{what} has more than one <film>")));
+                    }
+                    (width, height) = self.film(src, *child)?;
+                }
+                "sampler" => {}
+                other => {
+                    self.approximate(
+                        &src.place(*child),
+                        &format!("<{other}> inside {what}"),
+                        "is not supported by vlf",
+                        "nothing (it is dropped)",
+                    )?;
+                }
+            }
+        }
+
+        let fov = props.float(src, "fov")?;
+        let focal = props.string(src, "focal_length")?;
+        let axis = props.string(src, "fov_axis")?;
+        let fov_axis = match &axis {
+            None => FovAxis::X,
+            Some((a, an)) => match a.to_ascii_lowercase().as_str() {
+                "x" => FovAxis::X,
+                "y" => FovAxis::Y,
+                "diagonal" => FovAxis::Diagonal,
+                "smaller" => FovAxis::Smaller,
+                "larger" => FovAxis::Larger,
+                _ => {
+                    return Err(src.invalid(
+                        *an,
+                        format!("fov_axis '{a}' must be x, y, diagonal, smaller or larger"),
+                    ))
+                }
+            },
+        };
+        let (fov_deg, fov_axis) = match (fov, focal) {
+            (Some(_), Some((_, n))) => {
+                return Err(src.invalid(n, "give either 'fov' or 'focal_length', not both"));
+            }
+            (Some((f, n)), None) => {
+                if !(f > 0.0 && f < 180.0) {
+                    return Err(src.invalid(n, format!("fov {f} must lie in (0, 180) degrees")));
+                }
+                (f, fov_axis)
+            }
+            (None, focal) => {
+                let (text, at) = focal.unwrap_or(("50mm".into(), node));
+                let mm = text
+                    .trim()
+                    .trim_end_matches("mm")
+                    .trim()
+                    .parse::<f32>()
+                    .ok()
+                    .filter(|f| *f > 0.0 && f.is_finite());
+                let Some(mm) = mm else {
+                    return Err(
+                        src.invalid(at, format!("focal_length '{text}' must look like '50mm'"))
+                    );
+                };
+                let diag = (36.0f32 * 36.0 + 24.0 * 24.0).sqrt();
+                (
+                    (diag / (2.0 * mm)).atan().to_degrees() * 2.0,
+                    FovAxis::Diagonal,
+                )
+            }
+        };
+
+        if !xf.is_affine() {
+            return Err(MitsubaError::Invalid {
+                place: xf_place,
+                message: format!(
+                    "to_world of {what} is projective; a camera needs a rigid transform"
+                ),
+            });
+        }
+        let l = xf.linear();
+        let (x, y, z) = (l.x_axis, l.y_axis, l.z_axis);
+        let forward = z.normalize_or_zero();
+        let up = (y - forward * y.dot(forward)).normalize_or_zero();
+        if forward == Vec3::ZERO || up == Vec3::ZERO {
+            return Err(MitsubaError::Invalid {
+                place: xf_place,
+                message: format!("to_world of {what} is singular"),
+            });
+        }
+        let lengths = Vec3::new(x.length(), y.length(), z.length());
+        let shear = x.dot(y).abs() + y.dot(z).abs() + z.dot(x).abs();
+        if (lengths - Vec3::ONE).abs().max_element() > 1e-3 || shear > 1e-3 {
+            self.approximate(
+                &xf_place,
+                &what,
+                &format!("has scale or shear in to_world (axis lengths {lengths}), which Mitsuba refuses for cameras"),
+                "its orthonormalised rotation",
+            )?;
+        }
+        if forward.cross(up).dot(x) > 0.0 {
+            self.approximate(
+                &xf_place,
+                &what,
+                "has a mirroring to_world (the image would be flipped left to right)",
+                "the unmirrored camera",
+            )?;
+        }
+
+        let (aperture_radius, focus_distance) = if ty == "thinlens" {
+            let (a, an) = props
+                .float(src, "aperture_radius")?
+                .ok_or_else(|| src.invalid(node, "a thinlens sensor needs 'aperture_radius'"))?;
+            if a.is_nan() || a < 0.0 {
+                return Err(src.invalid(an, format!("aperture_radius {a} must be >= 0")));
+            }
+            let f = match props.float(src, "focus_distance")? {
+                Some((f, n)) if f.is_nan() || f <= 0.0 => {
+                    return Err(src.invalid(n, format!("focus_distance {f} must be > 0")));
+                }
+                Some((f, _)) => f,
+                None => far_clip,
+            };
+            (a, f)
+        } else {
+            let f = match props.float(src, "focus_distance")? {
+                Some((f, n)) if f.is_nan() || f <= 0.0 => {
+                    return Err(src.invalid(n, format!("focus_distance {f} must be > 0")));
+                }
+                Some((f, _)) => f,
+                None => xf.lookat_distance.unwrap_or(1.0),
+            };
+            (0.0, f)
+        };
+        self.warn_unused(src, &props);
+
+        let name = match attr(src, &self.params, node, "id")? {
+            Some(id) => id,
+            None => format!("view{}", self.views.len()),
+        };
+        self.views.push(View {
+            name,
+            origin: xf.point(Vec3::ZERO),
+            forward,
+            up,
+            fov_deg,
+            fov_axis,
+            width,
+            height,
+            aperture_radius,
+            focus_distance,
+        });
+        self.view_places.push(place);
+        Ok(())
+    }
+
+    /// Reads a `<film>`: its resolution.
+    fn film<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<(u32, u32), MitsubaError> {
+        let ty = required_attr(src, &self.params, node, "type")?;
+        let props = Props::parse(src, &self.params, node)?;
+        let what = props.what.clone();
+        if ty != "hdrfilm" {
+            self.approximate(
+                &src.place(node),
+                &what,
+                &format!("is a '{ty}' film"),
+                "an hdrfilm of the same size",
+            )?;
+        }
+        props.ignore(&[
+            "pixel_format",
+            "component_format",
+            "file_format",
+            "banner",
+            "high_quality_edges",
+            "sample_border",
+            "compensate",
+        ]);
+        let mut size = [768u32, 576];
+        for (i, key) in ["width", "height"].iter().enumerate() {
+            if let Some((v, n)) = props.integer(src, key)? {
+                if !(1..=16384).contains(&v) {
+                    return Err(src.invalid(n, format!("film {key} {v} must be 1..=16384")));
+                }
+                size[i] = v as u32;
+            }
+        }
+        for key in [
+            "crop_offset_x",
+            "crop_offset_y",
+            "crop_width",
+            "crop_height",
+        ] {
+            if let Some(p) = props.get(key) {
+                self.approximate(
+                    &src.place(p.node),
+                    &what,
+                    &format!("has '{key}' (a crop window)"),
+                    "the whole image",
+                )?;
+            }
+        }
+        for child in &props.children {
+            if child.tag_name().name() != "rfilter" {
+                return Err(src.invalid(
+                    *child,
+                    format!("<{}> is not allowed inside {what}", child.tag_name().name()),
+                ));
+            }
+        }
+        self.warn_unused(src, &props);
+        Ok((size[0], size[1]))
+    }
+}
+
+/// Parses XML, turning parser errors into `FILE:LINE:COL` errors.
+fn parse_xml<'i>(xml: &'i str, file: &str) -> Result<roxmltree::Document<'i>, MitsubaError> {
+    roxmltree::Document::parse(xml).map_err(|e| {
+        let pos = e.pos();
+        MitsubaError::Xml {
+            place: Place {
+                file: file.to_string(),
+                line: pos.row,
+                column: pos.col,
+            },
+            message: e.to_string(),
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn demo_scene_loads() {
+        let s = demo_scene();
+        assert_eq!(s.objects.len(), 7);
+        assert_eq!(s.views.len(), 1);
+    }
+
+    #[test]
+    fn substitution() {
+        let p = Params([("a".to_string(), "1".to_string())].into_iter().collect());
+        assert_eq!(p.substitute("x$a y $a").unwrap(), "x1 y 1");
+        assert!(p.substitute("$b").is_err());
+        assert_eq!(p.substitute("cost $").unwrap(), "cost $");
+    }
+
+    #[test]
+    fn snake_case_names() {
+        assert_eq!(parse::snake_case("toWorld"), "to_world");
+        assert_eq!(parse::snake_case("fov"), "fov");
+    }
+}

@@ -1,0 +1,610 @@
+//! Mitsuba BSDFs, textures and colour parameters mapped onto the vlf
+//! [`Material`]; see the table in the parent module's documentation.
+//!
+//! Only materials: geometry and sensors are handled in the parent module.
+
+use super::parse::{Props, Src, Value};
+use super::{Loader, MitsubaError, Named};
+use crate::scene::Material;
+use glam::Vec3;
+use roxmltree::Node;
+
+/// A mapped BSDF: the vlf material (no emission yet) and whether it is two-sided.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct BsdfInfo {
+    pub material: Material,
+    pub two_sided: bool,
+}
+
+/// Normal-incidence reflectance of Mitsuba's named conductors (linear RGB, approximate).
+const METALS: [(&str, [f32; 3]); 8] = [
+    ("Ag", [0.972, 0.960, 0.915]),
+    ("Al", [0.913, 0.922, 0.924]),
+    ("Au", [1.000, 0.766, 0.336]),
+    ("Cu", [0.955, 0.638, 0.538]),
+    ("Cr", [0.549, 0.556, 0.554]),
+    ("Ni_palik", [0.660, 0.609, 0.526]),
+    ("Hg", [0.781, 0.779, 0.779]),
+    ("W", [0.504, 0.498, 0.478]),
+];
+
+/// Fresnel reflectance at normal incidence between media of index `n1` and `n2`.
+fn dielectric_f0(n1: f32, n2: f32) -> f32 {
+    let r = (n1 - n2) / (n1 + n2);
+    r * r
+}
+
+impl Loader<'_> {
+    /// Maps a `<bsdf>` element (or a `<ref>` to one) onto a vlf material.
+    pub(super) fn bsdf<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<BsdfInfo, MitsubaError> {
+        if node.tag_name().name() == "ref" {
+            let id = super::parse::required_attr(src, &self.params, node, "id")?;
+            return self.bsdf_by_id(src, node, &id);
+        }
+        let props = Props::parse(src, &self.params, node)?;
+        let ty = super::parse::required_attr(src, &self.params, node, "type")?;
+        let place = src.place(node);
+        let what = props.what.clone();
+        let info = match ty.as_str() {
+            "diffuse" => {
+                let kd = self.reflectance(src, &props, "reflectance", 0.5)?;
+                BsdfInfo {
+                    material: Material::diffuse(kd),
+                    two_sided: false,
+                }
+            }
+            "conductor" | "roughconductor" => {
+                let spec = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
+                let material = props.string(src, "material")?;
+                let has_eta = props.get("eta").is_some() || props.get("k").is_some();
+                let f0 = match (&material, has_eta) {
+                    (Some((name, n)), true) if name != "none" => {
+                        return Err(src.invalid(*n, "give either 'eta'/'k' or 'material', not both"))
+                    }
+                    (_, true) => {
+                        let eta = self.color(src, &props, "eta", 0.0)?;
+                        let k = self.color(src, &props, "k", 1.0)?;
+                        let f0 = ((eta - 1.0) * (eta - 1.0) + k * k)
+                            / ((eta + 1.0) * (eta + 1.0) + k * k);
+                        if (f0 - Vec3::ONE).abs().max_element() > 1e-6 {
+                            self.approximate(
+                                &place,
+                                &what,
+                                "is a Fresnel conductor (eta, k), whose reflectance varies with angle",
+                                &format!("a mirror of its normal-incidence reflectance {f0}"),
+                            )?;
+                        }
+                        f0
+                    }
+                    (Some((name, n)), false) if name != "none" => {
+                        let f0 = METALS
+                            .iter()
+                            .find(|(m, _)| m == name)
+                            .map(|(_, c)| Vec3::from_array(*c))
+                            .unwrap_or(Vec3::splat(0.9));
+                        self.approximate(
+                            &src.place(*n),
+                            &what,
+                            &format!(
+                                "uses the measured metal '{name}' (vlf needs material=\"none\")"
+                            ),
+                            &format!("a mirror of reflectance {f0}"),
+                        )?;
+                        f0
+                    }
+                    _ => Vec3::ONE,
+                };
+                let glossiness = if ty == "roughconductor" {
+                    self.alpha(src, &props, &place)?
+                } else {
+                    0.0
+                };
+                BsdfInfo {
+                    material: Material {
+                        ks: (spec * f0).min(Vec3::ONE),
+                        glossiness,
+                        ..Material::black()
+                    },
+                    two_sided: false,
+                }
+            }
+            "blendbsdf" => {
+                let w = self.scalar(src, &props, "weight", 0.5)?;
+                if !(0.0..=1.0).contains(&w.0) {
+                    return Err(src.invalid(
+                        w.1.unwrap_or(node),
+                        format!("blendbsdf weight {} is outside [0, 1]", w.0),
+                    ));
+                }
+                let w = w.0;
+                let inner = self.nested_bsdfs(src, &props)?;
+                let [a, b] = inner.as_slice() else {
+                    return Err(src.invalid(
+                        node,
+                        format!(
+                            "blendbsdf needs exactly two nested BSDFs, found {}",
+                            inner.len()
+                        ),
+                    ));
+                };
+                let (a, b) = (*a, *b);
+                let ka = (1.0 - w) * a.material.ks.max_element();
+                let kb = w * b.material.ks.max_element();
+                let glossiness =
+                    if ka > 0.0 && kb > 0.0 && a.material.glossiness != b.material.glossiness {
+                        let g =
+                            (ka * a.material.glossiness + kb * b.material.glossiness) / (ka + kb);
+                        self.approximate(
+                            &place,
+                            &what,
+                            &format!(
+                                "blends two specular lobes of different roughness ({} and {})",
+                                a.material.glossiness, b.material.glossiness
+                            ),
+                            &format!("one lobe of roughness {g}"),
+                        )?;
+                        g
+                    } else if kb > 0.0 {
+                        b.material.glossiness
+                    } else if ka > 0.0 {
+                        a.material.glossiness
+                    } else {
+                        0.0
+                    };
+                if a.two_sided != b.two_sided {
+                    self.approximate(
+                        &place,
+                        &what,
+                        "blends a one-sided and a two-sided BSDF",
+                        "a two-sided material",
+                    )?;
+                }
+                BsdfInfo {
+                    material: Material {
+                        kd: (1.0 - w) * a.material.kd + w * b.material.kd,
+                        ks: (1.0 - w) * a.material.ks + w * b.material.ks,
+                        glossiness,
+                        emission: Vec3::ZERO,
+                    },
+                    two_sided: a.two_sided || b.two_sided,
+                }
+            }
+            "twosided" => {
+                let inner = self.nested_bsdfs(src, &props)?;
+                match inner.as_slice() {
+                    [one] => BsdfInfo {
+                        material: one.material,
+                        two_sided: true,
+                    },
+                    [front, back] => {
+                        if front.material != back.material {
+                            self.approximate(
+                                &place,
+                                &what,
+                                "has different front and back BSDFs",
+                                "the front BSDF on both sides",
+                            )?;
+                        }
+                        BsdfInfo {
+                            material: front.material,
+                            two_sided: true,
+                        }
+                    }
+                    _ => {
+                        return Err(src.invalid(
+                            node,
+                            format!(
+                                "twosided needs one or two nested BSDFs, found {}",
+                                inner.len()
+                            ),
+                        ))
+                    }
+                }
+            }
+            "plastic" | "roughplastic" => {
+                let ior =
+                    self.ior(&props, "int_ior", 1.49) / self.ior(&props, "ext_ior", 1.000_277);
+                let f0 = dielectric_f0(ior, 1.0);
+                self.approximate(
+                    &place,
+                    &what,
+                    "is a plastic (diffuse under a dielectric coating)",
+                    &format!("diffuse (1 - {f0:.3}) * diffuse_reflectance plus a specular {f0:.3} * specular_reflectance"),
+                )?;
+                let dr = self.reflectance(src, &props, "diffuse_reflectance", 0.5)?;
+                let sr = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
+                let glossiness = if ty == "roughplastic" {
+                    self.alpha(src, &props, &place)?
+                } else {
+                    0.0
+                };
+                props.ignore_all();
+                BsdfInfo {
+                    material: Material {
+                        kd: dr * (1.0 - f0),
+                        ks: sr * f0,
+                        glossiness,
+                        emission: Vec3::ZERO,
+                    },
+                    two_sided: false,
+                }
+            }
+            "dielectric" | "thindielectric" | "roughdielectric" => {
+                let ior =
+                    self.ior(&props, "int_ior", 1.5046) / self.ior(&props, "ext_ior", 1.000_277);
+                let f0 = dielectric_f0(ior, 1.0);
+                self.approximate(
+                    &place,
+                    &what,
+                    "is transparent (vlf has no refraction)",
+                    &format!("an opaque black mirror of reflectance {f0:.3}"),
+                )?;
+                let sr = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
+                let glossiness = if ty == "roughdielectric" {
+                    self.alpha(src, &props, &place)?
+                } else {
+                    0.0
+                };
+                props.ignore_all();
+                BsdfInfo {
+                    material: Material {
+                        ks: sr * f0,
+                        glossiness,
+                        ..Material::black()
+                    },
+                    two_sided: true,
+                }
+            }
+            "principled" => {
+                self.approximate(
+                    &place,
+                    &what,
+                    "is a principled (Disney) BSDF",
+                    "diffuse base_color * (1 - metallic) plus a specular lobe",
+                )?;
+                let base = self.reflectance(src, &props, "base_color", 0.5)?;
+                let metallic = self.scalar(src, &props, "metallic", 0.0)?.0.clamp(0.0, 1.0);
+                let specular = self.scalar(src, &props, "specular", 0.5)?.0.clamp(0.0, 1.0);
+                let roughness = self
+                    .scalar(src, &props, "roughness", 0.5)?
+                    .0
+                    .clamp(0.0, 1.0);
+                props.ignore_all();
+                let dielectric = 0.08 * specular;
+                BsdfInfo {
+                    material: Material {
+                        kd: base * (1.0 - metallic) * (1.0 - dielectric),
+                        ks: (base * metallic + Vec3::splat(dielectric * (1.0 - metallic)))
+                            .min(Vec3::ONE),
+                        glossiness: roughness * roughness,
+                        emission: Vec3::ZERO,
+                    },
+                    two_sided: false,
+                }
+            }
+            "mask" | "bumpmap" | "normalmap" => {
+                self.approximate(
+                    &place,
+                    &what,
+                    "needs textures vlf does not have",
+                    "the nested BSDF alone",
+                )?;
+                props.ignore_all();
+                let inner = self.nested_bsdfs(src, &props)?;
+                match inner.first() {
+                    Some(i) => *i,
+                    None => return Err(src.invalid(node, format!("{what} needs a nested BSDF"))),
+                }
+            }
+            "null" => {
+                self.approximate(
+                    &place,
+                    &what,
+                    "is invisible (vlf cannot pass rays through)",
+                    "black",
+                )?;
+                BsdfInfo {
+                    material: Material::black(),
+                    two_sided: true,
+                }
+            }
+            other => {
+                self.approximate(
+                    &place,
+                    &what,
+                    &format!("is a BSDF plugin '{other}' that vlf does not know"),
+                    "diffuse reflectance 0.5",
+                )?;
+                props.ignore_all();
+                BsdfInfo {
+                    material: Material::default(),
+                    two_sided: false,
+                }
+            }
+        };
+        for child in &props.children {
+            let tag = child.tag_name().name();
+            if tag != "bsdf" && tag != "ref" {
+                return Err(src.invalid(*child, format!("<{tag}> is not allowed inside {what}")));
+            }
+        }
+        self.warn_unused(src, &props);
+        if let Some(id) = super::parse::attr(src, &self.params, node, "id")? {
+            self.define(src, node, id, Named::Bsdf(info))?;
+        }
+        Ok(info)
+    }
+
+    /// The BSDF registered under `id`.
+    pub(super) fn bsdf_by_id(
+        &mut self,
+        src: &Src,
+        node: Node,
+        id: &str,
+    ) -> Result<BsdfInfo, MitsubaError> {
+        match self.named.get(id) {
+            Some(Named::Bsdf(info)) => Ok(*info),
+            Some(other) => {
+                Err(src.invalid(node, format!("'{id}' is a {}, not a BSDF", other.kind())))
+            }
+            None => Err(src.invalid(
+                node,
+                format!("no BSDF with id '{id}' is defined before this point"),
+            )),
+        }
+    }
+
+    /// The nested `<bsdf>`s and BSDF `<ref>`s of a wrapper, in order.
+    fn nested_bsdfs<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+    ) -> Result<Vec<BsdfInfo>, MitsubaError> {
+        let mut out = Vec::new();
+        for child in props
+            .children
+            .iter()
+            .filter(|c| matches!(c.tag_name().name(), "bsdf" | "ref"))
+        {
+            out.push(self.bsdf(src, *child)?);
+        }
+        for p in &props.props {
+            if let Value::Ref(id) = &p.value {
+                if matches!(self.named.get(id), Some(Named::Bsdf(_))) {
+                    let _ = props.get(&p.name);
+                    out.push(self.bsdf_by_id(src, p.node, id)?);
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// Roughness from `alpha`, or `alpha_u`/`alpha_v` (averaged, with a warning, when they differ).
+    fn alpha<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        place: &super::Place,
+    ) -> Result<f32, MitsubaError> {
+        props.ignore(&["distribution", "sample_visible"]);
+        let (alpha, node) = if props.get("alpha_u").is_some() || props.get("alpha_v").is_some() {
+            let (u, nu) = self.scalar(src, props, "alpha_u", 0.1)?;
+            let (v, nv) = self.scalar(src, props, "alpha_v", 0.1)?;
+            if u != v {
+                self.warnings.push(format!(
+                    "{place}: {}: anisotropic roughness alpha_u = {u}, alpha_v = {v} averaged to {}",
+                    props.what,
+                    0.5 * (u + v)
+                ));
+            }
+            (0.5 * (u + v), nu.or(nv))
+        } else {
+            self.scalar(src, props, "alpha", 0.1)?
+        };
+        if !(0.0..=1.0).contains(&alpha) {
+            return Err(MitsubaError::Invalid {
+                place: node.map(|n| src.place(n)).unwrap_or_else(|| place.clone()),
+                message: format!("roughness alpha {alpha} is outside [0, 1]"),
+            });
+        }
+        Ok(alpha)
+    }
+
+    /// An index of refraction given as a number; named media fall back to `default`.
+    fn ior(&self, props: &Props, name: &str, default: f32) -> f32 {
+        match props.get(name).map(|p| &p.value) {
+            Some(Value::Float(f)) if *f > 0.0 => *f,
+            Some(Value::Integer(i)) if *i > 0 => *i as f32,
+            _ => default,
+        }
+    }
+
+    /// A reflectance-like colour: finite and in [0, 1] per channel.
+    pub(super) fn reflectance<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        name: &str,
+        default: f32,
+    ) -> Result<Vec3, MitsubaError> {
+        let c = self.color(src, props, name, default)?;
+        if c.max_element() > 1.0 {
+            let node = props.get(name).map(|p| p.node).unwrap_or(props.node);
+            return Err(src.invalid(
+                node,
+                format!(
+                    "'{name}' of {} is {c}; a reflectance must lie in [0, 1]",
+                    props.what
+                ),
+            ));
+        }
+        Ok(c)
+    }
+
+    /// A non-negative colour parameter (rgb, uniform spectrum, float; textures only when approximating).
+    pub(super) fn color<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        name: &str,
+        default: f32,
+    ) -> Result<Vec3, MitsubaError> {
+        let Some(p) = props.get(name) else {
+            return Ok(Vec3::splat(default));
+        };
+        let place = src.place(p.node);
+        let c = match &p.value {
+            Value::Color(c) => *c,
+            Value::Float(f) => Vec3::splat(*f),
+            Value::Integer(i) => Vec3::splat(*i as f32),
+            Value::SampledSpectrum(mean) => {
+                self.approximate(
+                    &place,
+                    &format!("<spectrum name=\"{name}\">"),
+                    "is a sampled spectrum (vlf is RGB)",
+                    &format!("its mean value {mean}"),
+                )?;
+                Vec3::splat(*mean)
+            }
+            Value::Texture(node) => {
+                let (mean, how) = if self.options.approximate {
+                    self.texture_mean(src, *node)?
+                } else {
+                    (Vec3::splat(0.5), "its mean value".to_string())
+                };
+                let ty = node.attribute("type").unwrap_or("?");
+                self.approximate(
+                    &place,
+                    &format!("<{} type=\"{ty}\" name=\"{name}\">", node.tag_name().name()),
+                    "is a texture (vlf materials are uniform)",
+                    &format!("{how} {mean}"),
+                )?;
+                mean
+            }
+            Value::Ref(id) => match self.named.get(id) {
+                Some(Named::Texture { ty, mean, how }) => {
+                    let (ty, mean, how) = (ty.clone(), *mean, how.clone());
+                    self.approximate(
+                        &place,
+                        &format!("<ref name=\"{name}\" id=\"{id}\">"),
+                        &format!("refers to a {ty} texture (vlf materials are uniform)"),
+                        &format!("{how} {mean}"),
+                    )?;
+                    mean
+                }
+                Some(other) => {
+                    return Err(src.invalid(
+                        p.node,
+                        format!("'{id}' is a {}, not a texture", other.kind()),
+                    ))
+                }
+                None => {
+                    return Err(src.invalid(
+                        p.node,
+                        format!("no texture with id '{id}' is defined before this point"),
+                    ))
+                }
+            },
+            other => {
+                return Err(src.invalid(
+                    p.node,
+                    format!(
+                        "'{name}' of {} must be a colour, not a {:?}",
+                        props.what, other
+                    ),
+                ))
+            }
+        };
+        if !c.is_finite() || c.min_element() < 0.0 {
+            return Err(src.invalid(
+                p.node,
+                format!(
+                    "'{name}' of {} is {c}; it must be finite and >= 0",
+                    props.what
+                ),
+            ));
+        }
+        Ok(c)
+    }
+
+    /// A scalar parameter (float; rgb or texture reduced to its mean when approximating).
+    pub(super) fn scalar<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        name: &str,
+        default: f32,
+    ) -> Result<(f32, Option<Node<'a, 'i>>), MitsubaError> {
+        let Some(p) = props.get(name) else {
+            return Ok((default, None));
+        };
+        match &p.value {
+            Value::Float(f) => Ok((*f, Some(p.node))),
+            Value::Integer(i) => Ok((*i as f32, Some(p.node))),
+            Value::Color(c) if c.x == c.y && c.y == c.z => Ok((c.x, Some(p.node))),
+            _ => {
+                let c = self.color(src, props, name, default)?;
+                let m = (c.x + c.y + c.z) / 3.0;
+                if c.x != c.y || c.y != c.z {
+                    self.approximate(
+                        &src.place(p.node),
+                        &format!("'{name}' of {}", props.what),
+                        "is a colour where vlf needs one number",
+                        &format!("its mean {m}"),
+                    )?;
+                }
+                Ok((m, Some(p.node)))
+            }
+        }
+    }
+
+    /// The mean of a texture, and how it was found.
+    pub(super) fn texture_mean<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<(Vec3, String), MitsubaError> {
+        let ty = super::parse::attr(src, &self.params, node, "type")?.unwrap_or_default();
+        let props = Props::parse(src, &self.params, node)?;
+        props.ignore_all();
+        Ok(match ty.as_str() {
+            "bitmap" => {
+                let Some((file, _)) = props.string(src, "filename")? else {
+                    return Ok((
+                        Vec3::splat(0.5),
+                        "0.5 grey (bitmap without filename)".into(),
+                    ));
+                };
+                let path = src.dir.join(&file);
+                match crate::image::Image::load(&path) {
+                    Ok(img) if !img.pixels.is_empty() => {
+                        let sum: Vec3 = img.pixels.iter().copied().sum();
+                        let mean = sum / img.pixels.len() as f32;
+                        if mean.is_finite() {
+                            (mean.max(Vec3::ZERO), format!("the mean of '{file}'"))
+                        } else {
+                            (
+                                Vec3::splat(0.5),
+                                format!("0.5 grey ('{file}' has non-finite pixels)"),
+                            )
+                        }
+                    }
+                    _ => (
+                        Vec3::splat(0.5),
+                        format!("0.5 grey ('{file}' could not be read)"),
+                    ),
+                }
+            }
+            "checkerboard" => {
+                let c0 = self.color(src, &props, "color0", 0.4)?;
+                let c1 = self.color(src, &props, "color1", 0.2)?;
+                (0.5 * (c0 + c1), "the mean of its two colours".into())
+            }
+            _ => (Vec3::splat(0.5), format!("0.5 grey (texture type '{ty}')")),
+        })
+    }
+}

@@ -1,0 +1,268 @@
+//! Mesh sources for the Mitsuba loader: OBJ and PLY files, and the tessellated
+//! built-in shapes (`cube`, `disk`, `cylinder`), all in object space.
+//!
+//! Placing meshes in the world (transforms, `flip_normals`) is the parent's job.
+
+use crate::scene::Mesh;
+use glam::Vec3;
+use std::path::Path;
+
+/// Segments around a tessellated disk or cylinder.
+pub(super) const SEGMENTS: u32 = 128;
+
+/// Reads an OBJ file; all its objects and groups become one mesh.
+pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
+    let options = tobj::LoadOptions {
+        single_index: true,
+        triangulate: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let (models, _materials) = tobj::load_obj(path, &options).map_err(|e| match e {
+        tobj::LoadError::OpenFileFailed => match std::fs::metadata(path) {
+            Err(io) => format!("cannot open: {io}"),
+            Ok(_) => "cannot open".to_string(),
+        },
+        other => format!("not a valid OBJ file: {other}"),
+    })?;
+    let mut mesh = Mesh {
+        positions: Vec::new(),
+        normals: Some(Vec::new()),
+        triangles: Vec::new(),
+    };
+    for model in &models {
+        let m = &model.mesh;
+        let base = mesh.positions.len() as u32;
+        let count = m.positions.len() / 3;
+        if m.positions.len() % 3 != 0 || m.indices.len() % 3 != 0 {
+            return Err(format!(
+                "object '{}' has malformed vertex or face data",
+                model.name
+            ));
+        }
+        mesh.positions.extend(
+            m.positions
+                .chunks_exact(3)
+                .map(|p| Vec3::new(p[0], p[1], p[2])),
+        );
+        if m.normals.len() == m.positions.len() {
+            if let Some(n) = mesh.normals.as_mut() {
+                n.extend(
+                    m.normals
+                        .chunks_exact(3)
+                        .map(|p| Vec3::new(p[0], p[1], p[2])),
+                );
+            }
+        } else {
+            mesh.normals = None;
+        }
+        for tri in m.indices.chunks_exact(3) {
+            if let Some(&bad) = tri.iter().find(|&&i| i as usize >= count) {
+                return Err(format!(
+                    "object '{}': a face refers to vertex {} but there are only {count} vertices",
+                    model.name,
+                    bad + 1
+                ));
+            }
+            mesh.triangles
+                .push([base + tri[0], base + tri[1], base + tri[2]]);
+        }
+    }
+    check(&mesh)?;
+    Ok(mesh)
+}
+
+/// Reads an ASCII or binary PLY file (`vertex` x/y/z[/nx/ny/nz], `face` vertex_indices).
+pub(super) fn load_ply(path: &Path) -> Result<Mesh, String> {
+    use ply_rs_bw::parser::Parser;
+    use ply_rs_bw::ply::{DefaultElement, Property};
+    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    let ply = Parser::<DefaultElement>::new()
+        .read_ply(&mut file)
+        .map_err(|e| format!("not a valid PLY file: {e}"))?;
+    let scalar = |p: Option<&Property>| -> Option<f32> {
+        Some(match p? {
+            Property::Float(v) => *v,
+            Property::Double(v) => *v as f32,
+            Property::Char(v) => *v as f32,
+            Property::UChar(v) => *v as f32,
+            Property::Short(v) => *v as f32,
+            Property::UShort(v) => *v as f32,
+            Property::Int(v) => *v as f32,
+            Property::UInt(v) => *v as f32,
+            _ => return None,
+        })
+    };
+    let vertices = ply.payload.get("vertex").ok_or("has no 'vertex' element")?;
+    let mut positions = Vec::with_capacity(vertices.len());
+    let mut normals = Some(Vec::with_capacity(vertices.len()));
+    for (i, v) in vertices.iter().enumerate() {
+        let p = match (scalar(v.get("x")), scalar(v.get("y")), scalar(v.get("z"))) {
+            (Some(x), Some(y), Some(z)) => Vec3::new(x, y, z),
+            _ => return Err(format!("vertex {i} lacks numeric x, y, z")),
+        };
+        positions.push(p);
+        match (
+            scalar(v.get("nx")),
+            scalar(v.get("ny")),
+            scalar(v.get("nz")),
+        ) {
+            (Some(x), Some(y), Some(z)) => {
+                if let Some(n) = normals.as_mut() {
+                    n.push(Vec3::new(x, y, z))
+                }
+            }
+            _ => normals = None,
+        }
+    }
+    let faces = ply.payload.get("face").ok_or("has no 'face' element")?;
+    let count = positions.len();
+    let mut triangles = Vec::with_capacity(faces.len());
+    for (f, face) in faces.iter().enumerate() {
+        let list = face
+            .get("vertex_indices")
+            .or_else(|| face.get("vertex_index"));
+        let idx: Vec<i64> = match list {
+            Some(Property::ListChar(v)) => v.iter().map(|&i| i as i64).collect(),
+            Some(Property::ListUChar(v)) => v.iter().map(|&i| i as i64).collect(),
+            Some(Property::ListShort(v)) => v.iter().map(|&i| i as i64).collect(),
+            Some(Property::ListUShort(v)) => v.iter().map(|&i| i as i64).collect(),
+            Some(Property::ListInt(v)) => v.iter().map(|&i| i as i64).collect(),
+            Some(Property::ListUInt(v)) => v.iter().map(|&i| i as i64).collect(),
+            _ => return Err(format!("face {f} has no integer 'vertex_indices' list")),
+        };
+        if idx.len() < 3 {
+            return Err(format!(
+                "face {f} has {} vertices (needs at least 3)",
+                idx.len()
+            ));
+        }
+        if let Some(&bad) = idx.iter().find(|&&i| i < 0 || i as usize >= count) {
+            return Err(format!(
+                "face {f} refers to vertex {bad} but there are only {count} vertices"
+            ));
+        }
+        for k in 1..idx.len() - 1 {
+            triangles.push([idx[0] as u32, idx[k] as u32, idx[k + 1] as u32]);
+        }
+    }
+    let mesh = Mesh {
+        positions,
+        normals,
+        triangles,
+    };
+    check(&mesh)?;
+    Ok(mesh)
+}
+
+/// Rejects empty meshes, non-finite data and out-of-range indices.
+pub(super) fn check(mesh: &Mesh) -> Result<(), String> {
+    if mesh.triangles.is_empty() {
+        return Err("contains no triangles".into());
+    }
+    if let Some(i) = mesh.positions.iter().position(|p| !p.is_finite()) {
+        return Err(format!(
+            "vertex {} ({}) is not finite",
+            i + 1,
+            mesh.positions[i]
+        ));
+    }
+    if let Some(n) = &mesh.normals {
+        if let Some(i) = n.iter().position(|p| !p.is_finite()) {
+            return Err(format!("normal of vertex {} is not finite", i + 1));
+        }
+    }
+    let count = mesh.positions.len() as u32;
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        if let Some(&bad) = tri.iter().find(|&&v| v >= count) {
+            return Err(format!(
+                "triangle {t} refers to vertex {bad} but there are only {count} vertices"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether triangle `t` has (numerically) zero area, by the same test as `Scene::new`.
+pub(super) fn is_degenerate(mesh: &Mesh, t: usize) -> bool {
+    let [a, b, c] = mesh.corners(t);
+    let n = (b - a).cross(c - a);
+    let scale = (b - a).length_squared().max((c - a).length_squared());
+    n.length_squared() <= 1e-14 * scale * scale || scale == 0.0
+}
+
+/// Mitsuba's `cube`: [-1, 1]^3, 24 vertices with per-face normals, outward winding.
+pub(super) fn cube() -> Mesh {
+    let mut positions = Vec::with_capacity(24);
+    let mut normals = Vec::with_capacity(24);
+    let mut triangles = Vec::with_capacity(12);
+    for axis in 0..3 {
+        for sign in [1.0f32, -1.0] {
+            let mut n = Vec3::ZERO;
+            n[axis] = sign;
+            let mut u = Vec3::ZERO;
+            let mut v = Vec3::ZERO;
+            u[(axis + 1) % 3] = 1.0;
+            v[(axis + 2) % 3] = 1.0;
+            if sign < 0.0 {
+                std::mem::swap(&mut u, &mut v);
+            }
+            let base = positions.len() as u32;
+            for p in [n - u - v, n + u - v, n + u + v, n - u + v] {
+                positions.push(p);
+                normals.push(n);
+            }
+            triangles.push([base, base + 1, base + 2]);
+            triangles.push([base, base + 2, base + 3]);
+        }
+    }
+    Mesh {
+        positions,
+        normals: Some(normals),
+        triangles,
+    }
+}
+
+/// Mitsuba's `disk`: the unit disk at z = 0 facing +z, as a fan of `SEGMENTS` triangles.
+pub(super) fn disk() -> Mesh {
+    let mut positions = vec![Vec3::ZERO];
+    for i in 0..SEGMENTS {
+        let a = i as f32 / SEGMENTS as f32 * std::f32::consts::TAU;
+        positions.push(Vec3::new(a.cos(), a.sin(), 0.0));
+    }
+    let triangles = (0..SEGMENTS)
+        .map(|i| [0, i + 1, (i + 1) % SEGMENTS + 1])
+        .collect();
+    let normals = vec![Vec3::Z; positions.len()];
+    Mesh {
+        positions,
+        normals: Some(normals),
+        triangles,
+    }
+}
+
+/// Mitsuba's `cylinder` in its local frame: radius 1, z in [0, 1], open ends, outward.
+pub(super) fn cylinder() -> Mesh {
+    let mut positions = Vec::new();
+    let mut normals = Vec::new();
+    for i in 0..SEGMENTS {
+        let a = i as f32 / SEGMENTS as f32 * std::f32::consts::TAU;
+        let n = Vec3::new(a.cos(), a.sin(), 0.0);
+        positions.push(n);
+        positions.push(n + Vec3::Z);
+        normals.push(n);
+        normals.push(n);
+    }
+    let mut triangles = Vec::new();
+    for i in 0..SEGMENTS {
+        let j = (i + 1) % SEGMENTS;
+        let (a0, b0, a1, b1) = (2 * i, 2 * i + 1, 2 * j, 2 * j + 1);
+        triangles.push([a0, a1, b1]);
+        triangles.push([a0, b1, b0]);
+    }
+    Mesh {
+        positions,
+        normals: Some(normals),
+        triangles,
+    }
+}

@@ -860,3 +860,81 @@ fn silhouettes_match_references() {
         );
     }
 }
+
+#[test]
+fn camera_and_emitter_corner_cases() {
+    assert!(!LoadOptions::default().approximate);
+    for (tf, word) in [
+        ("<scale x=\"-1\"/>", "mirroring"),
+        ("<scale value=\"2\"/>", "scale"),
+    ] {
+        let xml = scene(&format!(
+            "<shape type=\"sphere\"/>\n<sensor type=\"perspective\"><transform name=\"to_world\">{tf}</transform></sensor>"
+        ));
+        let e = err(&xml);
+        assert!(e.starts_with("test.xml:3:") && e.contains(word), "{e}");
+        let l = load_with(&xml, true).unwrap();
+        assert_eq!(l.warnings.len(), 1, "{:?}", l.warnings);
+        let v = &l.scene.views[0];
+        assert!((v.forward.length() - 1.0).abs() < 1e-5 && (v.up.length() - 1.0).abs() < 1e-5);
+    }
+    let xml = scene(
+        "<shape type=\"rectangle\"><bsdf type=\"twosided\"><bsdf type=\"diffuse\"/></bsdf>\
+         <emitter type=\"area\"><rgb name=\"radiance\" value=\"2\"/></emitter></shape>",
+    );
+    let e = err(&xml);
+    assert!(
+        e.starts_with("test.xml:2:1:") && e.contains("two-sided emitter"),
+        "{e}"
+    );
+    let l = load_with(&xml, true).unwrap();
+    assert!(
+        l.scene.objects[0].two_sided && l.scene.objects[0].material.emission == Vec3::splat(2.0)
+    );
+    // Mitsuba 0.x files use camelCase property names.
+    let s = ok("<scene version=\"0.6.0\">\n<shape type=\"sphere\"><transform name=\"toWorld\"><translate x=\"3\"/></transform></shape>\n</scene>");
+    assert!(matches!(s.objects[0].shape, Shape::Sphere { center, .. } if center.x == 3.0));
+    // Unknown properties are reported, not silently dropped.
+    let l = load(&scene(
+        "<shape type=\"sphere\"><float name=\"wobble\" value=\"1\"/></shape>",
+    ))
+    .unwrap();
+    assert!(
+        l.warnings.len() == 1
+            && l.warnings[0].contains("wobble")
+            && l.warnings[0].starts_with("test.xml:2:22:")
+    );
+}
+
+#[test]
+fn malformed_mesh_files_error_without_panicking() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &str); 9] = [
+        ("obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n"),
+        ("obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -5 1 2\n"),
+        ("obj", "v 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+        ("obj", "v 0 0 0\nf 1\n"),
+        ("obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n"),
+        ("obj", "# nothing\n"),
+        ("ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n"),
+        ("ply", "not a ply file\n"),
+        ("ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 -1\n"),
+    ];
+    for (i, (ty, text)) in cases.iter().enumerate() {
+        let file = dir.path().join(format!("m{i}.{ty}"));
+        std::fs::write(&file, text).unwrap();
+        let xml = scene(&format!(
+            "<shape type=\"{ty}\"><string name=\"filename\" value=\"m{i}.{ty}\"/></shape>"
+        ));
+        match mitsuba::load_str(&xml, "test.xml", dir.path(), &LoadOptions::default()) {
+            Ok(l) => panic!("case {i} loaded: {:?}", l.scene.objects[0].shape),
+            Err(e) => {
+                let e = e.to_string();
+                assert!(
+                    e.starts_with("test.xml:2:") && e.contains(&format!("m{i}.{ty}")),
+                    "{e}"
+                );
+            }
+        }
+    }
+}

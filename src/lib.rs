@@ -10,12 +10,14 @@
 #![deny(missing_docs)]
 
 pub mod atomic_write;
+pub mod build;
 pub mod bvh;
 pub mod directions;
 pub mod field;
 pub mod fieldfile;
 pub mod image;
 pub mod metrics;
+pub mod primitive;
 pub mod mitsuba;
 pub mod propagate;
 pub mod reference;

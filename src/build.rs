@@ -1,0 +1,108 @@
+//! The build pipeline: scene -> rasterised subfields -> propagated radiance,
+//! with the memory check made before anything large is allocated.
+//!
+//! Owns the order of the phases and their timings; the phases themselves live
+//! in `field` and `propagate`.
+
+use crate::bvh::Bvh;
+use crate::field::{estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT};
+use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
+use crate::propagate::{propagate, propagation_bytes, CycleReport, PropagationParams};
+use crate::scene::Scene;
+use std::time::Instant;
+
+/// Hooks through which a build reports progress (all optional no-ops by default).
+pub struct BuildHooks<'a> {
+    /// Called when a phase starts, with its name and its number of steps.
+    pub phase: &'a mut dyn FnMut(&str, u64),
+    /// Called from any thread when steps of the current phase are done.
+    pub tick: &'a (dyn Fn(u64) + Sync),
+    /// Called when a cycle's books close.
+    pub cycle: &'a mut dyn FnMut(&CycleReport),
+}
+
+/// The memory a build of `scene` at `params` is expected to need, in bytes.
+pub fn estimate_build_bytes(scene: &Scene, params: FieldParams) -> u64 {
+    let tints = estimate_tints(scene, params);
+    let specular_area: f64 = scene
+        .objects
+        .iter()
+        .filter(|o| o.material.is_specular())
+        .map(|o| o.shape.area() as f64)
+        .sum();
+    let area: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
+    let share = if area > 0.0 { specular_area / area } else { 0.0 };
+    let (_, radius) = scene.bounding_sphere();
+    let h = 2.0 * radius as f64 / params.n as f64;
+    let elements = (area / (h * h)).ceil() as u64;
+    tints * BUILD_BYTES_PER_TINT + propagation_bytes(tints, share, elements)
+}
+
+/// Memory the system reports as available, in bytes (None if unknown).
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Peak resident memory of this process so far, in bytes (0 if unknown).
+pub fn peak_resident_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
+        })
+        .map(|kb| kb * 1024)
+        .unwrap_or(0)
+}
+
+/// Rasterises and propagates `scene` into a light field.
+pub fn build_field(
+    scene: &Scene,
+    scene_name: &str,
+    params: FieldParams,
+    prop: &PropagationParams,
+    hooks: &mut BuildHooks,
+) -> LightField {
+    let k = crate::directions::DirectionSet::hemicube(params.m).len() as u64;
+    (hooks.phase)("rasterise + link", 2 * k);
+    let start = Instant::now();
+    let geometry = FieldGeometry::build(scene, params, hooks.tick);
+    let rasterise_seconds = start.elapsed().as_secs_f64();
+    let bvh = Bvh::build(scene);
+    let occluded = |o, d, t| bvh.occluded(o, d, t);
+    let start = Instant::now();
+    let steps = crate::propagate::cycle_steps(&geometry);
+    let mut cycles = Vec::new();
+    let phase = &mut *hooks.phase;
+    let on_cycle = &mut *hooks.cycle;
+    let mut cycle_no = 0u32;
+    phase("cycle 1", steps);
+    let (radiance, _) = propagate(&geometry, prop, &occluded, hooks.tick, &mut |r: &CycleReport| {
+        cycles.push(CycleBooks::from(r));
+        on_cycle(r);
+        cycle_no += 1;
+        phase(&format!("cycle {}", cycle_no + 1), steps);
+    });
+    let propagate_seconds = start.elapsed().as_secs_f64();
+    LightField {
+        geometry,
+        radiance,
+        views: scene.views.clone(),
+        build: BuildInfo {
+            scene: scene_name.to_string(),
+            transport: format!("{:?}", prop.transport).to_lowercase(),
+            direct: format!("{:?}", prop.direct).to_lowercase(),
+            threshold: prop.threshold,
+            max_cycles: prop.max_cycles,
+            rasterise_seconds,
+            link_seconds: 0.0,
+            propagate_seconds,
+            peak_bytes: peak_resident_bytes(),
+            cycles,
+        },
+    }
+}

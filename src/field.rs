@@ -1,0 +1,807 @@
+//! The light field's geometry: parallel subfields, one per direction, each an
+//! `n x n` grid of parallel rays holding depth-sorted T-intersections, and the
+//! diffuse elements ("the T-intersection nearest the normal").
+//!
+//! Owns rasterising primitives into the subfields and every look-up that maps
+//! a point or a ray to field addresses. Radiance lives in `propagate`.
+//!
+//! Storage per subfield is CSR: one offset table over the rays of the
+//! subfield's bounding rectangle and one array per T-intersection field.
+
+use crate::directions::{Direction, DirectionSet};
+use crate::primitive::{primitives_of, PrimKind, Primitive};
+use crate::scene::{Material, Scene};
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// Direction bit of a T-intersection: light leaving the surface there travels
+/// along `+w` ("same"); without it, along `-w` ("opposite").
+pub const SAME: u32 = 1 << 31;
+/// Marks "no element".
+pub const NO_ELEMENT: u32 = u32::MAX;
+
+/// Resolution of a field: `n x n` rays per subfield, `m x m` hemicube vertices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FieldParams {
+    /// Rays per side of each subfield grid.
+    pub n: u32,
+    /// Vertices per side of the hemicube's top face.
+    pub m: u32,
+}
+
+impl FieldParams {
+    /// Checks the parameters, saying what is wrong.
+    pub fn check(&self) -> Result<(), String> {
+        if !(2..=20000).contains(&self.n) {
+            return Err(format!("n = {} must lie in 2..=20000", self.n));
+        }
+        if !(2..=256).contains(&self.m) {
+            return Err(format!("m = {} must lie in 2..=256", self.m));
+        }
+        Ok(())
+    }
+}
+
+/// The ray grid shared by all subfields: the disk of the bounding sphere.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    /// Centre of the bounding sphere.
+    pub center: Vec3,
+    /// Radius of the bounding sphere.
+    pub radius: f32,
+    /// Cells per side.
+    pub n: u32,
+    /// Cell side `2R / n`.
+    pub h: f32,
+}
+
+impl Grid {
+    /// The grid for `n` cells across the sphere `(center, radius)`.
+    pub fn new(center: Vec3, radius: f32, n: u32) -> Self {
+        Grid {
+            center,
+            radius,
+            n,
+            h: 2.0 * radius / n as f32,
+        }
+    }
+
+    /// Continuous cell coordinate of plane coordinate `s` (cell `i` spans `[i, i+1)`).
+    #[inline]
+    pub fn cell_coord(&self, s: f32) -> f32 {
+        (s + self.radius) / self.h
+    }
+
+    /// Plane coordinate of the centre of cell `i`.
+    #[inline]
+    pub fn cell_centre(&self, i: i32) -> f32 {
+        -self.radius + (i as f32 + 0.5) * self.h
+    }
+
+    /// Plane coordinates `(s, t, z)` of point `p` in the frame of `dir`.
+    #[inline]
+    pub fn to_frame(&self, dir: &Direction, p: Vec3) -> Vec3 {
+        let q = p - self.center;
+        Vec3::new(q.dot(dir.a), q.dot(dir.b), q.dot(dir.w))
+    }
+
+    /// World point of cell `(i, j)` at depth `z` in the frame of `dir`.
+    #[inline]
+    pub fn point(&self, dir: &Direction, i: i32, j: i32, z: f32) -> Vec3 {
+        self.center + dir.a * self.cell_centre(i) + dir.b * self.cell_centre(j) + dir.w * z
+    }
+}
+
+/// One parallel subfield: the rays of one direction that can meet the scene.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Subfield {
+    /// First cell column of the stored rectangle.
+    pub i0: i32,
+    /// First cell row of the stored rectangle.
+    pub j0: i32,
+    /// Columns stored.
+    pub cols: u32,
+    /// Rows stored.
+    pub rows: u32,
+    /// CSR offsets: T-intersections of ray `(i, j)` are
+    /// `offsets[r]..offsets[r + 1]` with `r = (j - j0) * cols + (i - i0)`.
+    pub offsets: Vec<u32>,
+    /// Depth `z` along `w` from the grid centre, ascending within a ray.
+    pub depth: Vec<f32>,
+    /// Primitive index, with [`SAME`] set when light leaves along `+w`.
+    pub prim: Vec<u32>,
+    /// Global id of the diffuse element each T-intersection reads its
+    /// irradiance from ([`NO_ELEMENT`] if none).
+    pub element: Vec<u32>,
+}
+
+impl Subfield {
+    /// Number of T-intersections.
+    pub fn len(&self) -> usize {
+        self.depth.len()
+    }
+
+    /// Whether the subfield holds no T-intersections.
+    pub fn is_empty(&self) -> bool {
+        self.depth.is_empty()
+    }
+
+    /// Index range of the T-intersections of cell `(i, j)`, if stored.
+    #[inline]
+    pub fn ray(&self, i: i32, j: i32) -> Option<Range<usize>> {
+        let (ci, cj) = (i - self.i0, j - self.j0);
+        if ci < 0 || cj < 0 || ci >= self.cols as i32 || cj >= self.rows as i32 {
+            return None;
+        }
+        let r = (cj as u32 * self.cols + ci as u32) as usize;
+        Some(self.offsets[r] as usize..self.offsets[r + 1] as usize)
+    }
+
+    /// Iterates `(i, j, range)` over all stored rays.
+    pub fn rays(&self) -> impl Iterator<Item = (i32, i32, Range<usize>)> + '_ {
+        (0..self.rows).flat_map(move |cj| {
+            (0..self.cols).map(move |ci| {
+                let r = (cj * self.cols + ci) as usize;
+                (
+                    self.i0 + ci as i32,
+                    self.j0 + cj as i32,
+                    self.offsets[r] as usize..self.offsets[r + 1] as usize,
+                )
+            })
+        })
+    }
+
+    /// The segment partner of T-intersection `t` within ray `range`: the next
+    /// one if light leaves along `+w`, the previous one otherwise. `None` if
+    /// the light leaves the scene.
+    #[inline]
+    pub fn partner(&self, t: usize, range: &Range<usize>) -> Option<usize> {
+        if self.prim[t] & SAME != 0 {
+            (t + 1 < range.end).then_some(t + 1)
+        } else {
+            (t > range.start).then(|| t - 1)
+        }
+    }
+}
+
+/// The diffuse elements: T-intersections that lie on the ray nearest to the
+/// surface normal at their point. Each stands for a patch of about
+/// `h^2 / |n . w|` of surface and carries the irradiance accumulator.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Elements {
+    /// Subfield of each element.
+    pub subfield: Vec<u32>,
+    /// Index of the element's T-intersection within its subfield.
+    pub tint: Vec<u32>,
+    /// World position.
+    pub position: Vec<Vec3>,
+    /// Shading normal (front side).
+    pub normal: Vec<Vec3>,
+    /// Primitive.
+    pub prim: Vec<u32>,
+}
+
+impl Elements {
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        self.tint.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.tint.is_empty()
+    }
+}
+
+/// The field's geometry: directions, grid, primitives, subfields and elements.
+#[derive(Debug, Clone)]
+pub struct FieldGeometry {
+    /// Resolution.
+    pub params: FieldParams,
+    /// The ray grid.
+    pub grid: Grid,
+    /// The hemicube directions.
+    pub directions: DirectionSet,
+    /// Primitives, indexed by the ids stored in T-intersections.
+    pub primitives: Vec<Primitive>,
+    /// Materials, indexed by object id.
+    pub materials: Vec<Material>,
+    /// One subfield per direction.
+    pub subfields: Vec<Subfield>,
+    /// The diffuse elements.
+    pub elements: Elements,
+}
+
+/// A surface point found in the field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceHit {
+    /// Distance along the query ray.
+    pub t: f32,
+    /// World position.
+    pub point: Vec3,
+    /// Primitive id.
+    pub prim: u32,
+}
+
+/// A rough upper estimate of the bytes a build of `scene` at `params` needs,
+/// from the surface area (a surface of area `A` meets `A |cos| / h^2` rays per
+/// subfield, `|cos|` averaging 1/2).
+pub fn estimate_tints(scene: &Scene, params: FieldParams) -> u64 {
+    let (_, radius) = scene.bounding_sphere();
+    let h = 2.0 * radius as f64 / params.n as f64;
+    let area: f64 = scene
+        .objects
+        .iter()
+        .map(|o| o.shape.area() as f64 * if o.two_sided { 2.0 } else { 1.0 })
+        .sum();
+    let directions = DirectionSet::hemicube(params.m).len() as f64;
+    (directions * area / (2.0 * h * h)).ceil() as u64
+}
+
+/// Bytes per T-intersection while building: depth, primitive, element and a
+/// transient copy during element linking, plus the sort buffer share.
+pub const BUILD_BYTES_PER_TINT: u64 = 16;
+
+impl FieldGeometry {
+    /// Rasterises every primitive of `scene` into the subfields of a field of
+    /// resolution `params`, then finds the diffuse elements and links every
+    /// T-intersection to its element. `progress` is called once per subfield
+    /// rasterised and once per subfield linked.
+    pub fn build(scene: &Scene, params: FieldParams, progress: &(dyn Fn(u64) + Sync)) -> Self {
+        let (center, radius) = scene.bounding_sphere();
+        let grid = Grid::new(center, radius, params.n);
+        let directions = DirectionSet::hemicube(params.m);
+        let primitives = primitives_of(scene);
+        let bounds = scene.bounds();
+        let subfields: Vec<Subfield> = directions
+            .directions()
+            .par_iter()
+            .map(|dir| {
+                let sub = rasterise_subfield(&grid, dir, &primitives, bounds);
+                progress(1);
+                sub
+            })
+            .collect();
+        let mut geometry = FieldGeometry {
+            params,
+            grid,
+            directions,
+            primitives,
+            materials: crate::primitive::materials_of(scene),
+            subfields,
+            elements: Elements::default(),
+        };
+        geometry.link_elements(progress);
+        geometry
+    }
+
+    /// Total number of T-intersections.
+    pub fn tint_count(&self) -> u64 {
+        self.subfields.iter().map(|s| s.len() as u64).sum()
+    }
+
+    /// Total number of stored rays.
+    pub fn ray_count(&self) -> u64 {
+        self.subfields.iter().map(|s| (s.cols * s.rows) as u64).sum()
+    }
+
+    /// The world point of T-intersection `t` of ray `(i, j)` in subfield `k`.
+    #[inline]
+    pub fn tint_point(&self, k: usize, i: i32, j: i32, t: usize) -> Vec3 {
+        self.grid.point(self.directions.get(k), i, j, self.subfields[k].depth[t])
+    }
+
+    /// The material of primitive `prim` (bit [`SAME`] ignored).
+    #[inline]
+    pub fn material_of(&self, prim: u32) -> &Material {
+        &self.materials[self.primitives[(prim & !SAME) as usize].object as usize]
+    }
+
+    /// Finds the elements (pass 1) and links every T-intersection to the
+    /// element nearest its point on the same surface side (pass 2).
+    fn link_elements(&mut self, progress: &(dyn Fn(u64) + Sync)) {
+        let grid = self.grid;
+        let dirs = &self.directions;
+        let prims = &self.primitives;
+        // Pass 1: which T-intersections are elements (normal rounds to their own direction).
+        let own: Vec<Vec<(u32, Vec3, Vec3)>> = self
+            .subfields
+            .par_iter()
+            .enumerate()
+            .map(|(k, sub)| {
+                let dir = dirs.get(k);
+                let mut list = Vec::new();
+                for (i, j, range) in sub.rays() {
+                    for t in range {
+                        let prim = &prims[(sub.prim[t] & !SAME) as usize];
+                        let p = grid.point(dir, i, j, sub.depth[t]);
+                        if dirs.nearest(prim.geometric_normal(p)).index as usize == k {
+                            list.push((t as u32, p, prim.shading_normal(p)));
+                        }
+                    }
+                }
+                list
+            })
+            .collect();
+        let mut elements = Elements::default();
+        let mut own_ids: Vec<Vec<u32>> = self.subfields.iter().map(|s| vec![NO_ELEMENT; s.len()]).collect();
+        for (k, list) in own.into_iter().enumerate() {
+            for (t, p, n) in list {
+                own_ids[k][t as usize] = elements.len() as u32;
+                elements.subfield.push(k as u32);
+                elements.tint.push(t);
+                elements.position.push(p);
+                elements.normal.push(n);
+                elements.prim.push(self.subfields[k].prim[t as usize] & !SAME);
+            }
+        }
+        // Pass 2: every T-intersection finds its element.
+        let subfields = &self.subfields;
+        let links: Vec<Vec<u32>> = subfields
+            .par_iter()
+            .enumerate()
+            .map(|(k, sub)| {
+                let dir = dirs.get(k);
+                let mut link = vec![NO_ELEMENT; sub.len()];
+                for (i, j, range) in sub.rays() {
+                    for t in range {
+                        if own_ids[k][t] != NO_ELEMENT {
+                            link[t] = own_ids[k][t];
+                            continue;
+                        }
+                        let id = sub.prim[t] & !SAME;
+                        let p = grid.point(dir, i, j, sub.depth[t]);
+                        link[t] = find_element(&grid, dirs, prims, subfields, &own_ids, id, p);
+                    }
+                }
+                progress(1);
+                link
+            })
+            .collect();
+        for (sub, link) in self.subfields.iter_mut().zip(links) {
+            sub.element = link;
+        }
+        self.elements = elements;
+    }
+
+    /// The T-intersection of primitive-side `prim` nearest to point `p` on ray
+    /// `(i, j)` of subfield `k`, with a depth tolerance.
+    #[inline]
+    pub fn tint_near(&self, k: usize, i: i32, j: i32, p: Vec3, prim: u32, tolerance: f32) -> Option<usize> {
+        let sub = &self.subfields[k];
+        let range = sub.ray(i, j)?;
+        let z = (p - self.grid.center).dot(self.directions.get(k).w);
+        let object = self.primitives[(prim & !SAME) as usize];
+        let mut best = None;
+        let mut best_dz = tolerance;
+        for t in range {
+            let other = &self.primitives[(sub.prim[t] & !SAME) as usize];
+            if other.object != object.object || other.flipped != object.flipped {
+                continue;
+            }
+            let dz = (sub.depth[t] - z).abs();
+            if dz <= best_dz {
+                best_dz = dz;
+                best = Some(t);
+            }
+        }
+        best
+    }
+
+    /// The nearest cell `(i, j)` to point `p` in subfield `k`.
+    #[inline]
+    pub fn nearest_cell(&self, k: usize, p: Vec3) -> (i32, i32) {
+        let f = self.grid.to_frame(self.directions.get(k), p);
+        (
+            self.grid.cell_coord(f.x).floor() as i32,
+            self.grid.cell_coord(f.y).floor() as i32,
+        )
+    }
+
+    /// Bilinear footprint of point `p` in subfield `k`: the four cells around
+    /// it and their weights.
+    #[inline]
+    pub fn bilinear_cells(&self, k: usize, p: Vec3) -> [(i32, i32, f32); 4] {
+        let f = self.grid.to_frame(self.directions.get(k), p);
+        let u = Vec2::new(self.grid.cell_coord(f.x) - 0.5, self.grid.cell_coord(f.y) - 0.5);
+        let base = u.floor();
+        let fr = u - base;
+        let (i, j) = (base.x as i32, base.y as i32);
+        [
+            (i, j, (1.0 - fr.x) * (1.0 - fr.y)),
+            (i + 1, j, fr.x * (1.0 - fr.y)),
+            (i, j + 1, (1.0 - fr.x) * fr.y),
+            (i + 1, j + 1, fr.x * fr.y),
+        ]
+    }
+}
+
+/// Searches the 3x3 cells around `p` in the subfield nearest the normal (then
+/// its neighbouring directions) for the closest element of the same object side.
+fn find_element(
+    grid: &Grid,
+    dirs: &DirectionSet,
+    prims: &[Primitive],
+    subfields: &[Subfield],
+    own_ids: &[Vec<u32>],
+    prim_id: u32,
+    p: Vec3,
+) -> u32 {
+    let prim = &prims[prim_id as usize];
+    let n = prim.geometric_normal(p);
+    let nearest = dirs.nearest(n);
+    let mut candidates = vec![nearest.index];
+    for (o, _) in dirs.neighbours(n) {
+        if !candidates.contains(&o.index) {
+            candidates.push(o.index);
+        }
+    }
+    let limit = 3.0 * grid.h;
+    for k in candidates {
+        let k = k as usize;
+        let dir = dirs.get(k);
+        let sub = &subfields[k];
+        let f = grid.to_frame(dir, p);
+        let (ci, cj) = (grid.cell_coord(f.x).floor() as i32, grid.cell_coord(f.y).floor() as i32);
+        let mut best = (NO_ELEMENT, limit * limit);
+        for dj in -1..=1 {
+            for di in -1..=1 {
+                let Some(range) = sub.ray(ci + di, cj + dj) else { continue };
+                for t in range {
+                    let id = own_ids[k][t];
+                    if id == NO_ELEMENT {
+                        continue;
+                    }
+                    let other = &prims[(sub.prim[t] & !SAME) as usize];
+                    if other.object != prim.object || other.flipped != prim.flipped {
+                        continue;
+                    }
+                    let q = grid.point(dir, ci + di, cj + dj, sub.depth[t]);
+                    let d2 = (q - p).length_squared();
+                    if d2 < best.1 {
+                        best = (id, d2);
+                    }
+                }
+            }
+        }
+        if best.0 != NO_ELEMENT {
+            return best.0;
+        }
+    }
+    NO_ELEMENT
+}
+
+/// Maps an f32 to a u32 whose unsigned order is the float order.
+#[inline]
+fn ordered_bits(z: f32) -> u32 {
+    let b = z.to_bits();
+    if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
+
+/// Rasterises all primitives into the subfield of direction `dir`.
+pub fn rasterise_subfield(grid: &Grid, dir: &Direction, prims: &[Primitive], bounds: (Vec3, Vec3)) -> Subfield {
+    // The stored rectangle: the projection of the scene's bounding box.
+    let (lo, hi) = bounds;
+    let (mut smin, mut smax) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+    for c in 0..8 {
+        let p = Vec3::new(
+            if c & 1 == 0 { lo.x } else { hi.x },
+            if c & 2 == 0 { lo.y } else { hi.y },
+            if c & 4 == 0 { lo.z } else { hi.z },
+        );
+        let f = grid.to_frame(dir, p);
+        smin = smin.min(f.truncate());
+        smax = smax.max(f.truncate());
+    }
+    let n = grid.n as i32;
+    let i0 = (grid.cell_coord(smin.x).floor() as i32).clamp(0, n - 1);
+    let j0 = (grid.cell_coord(smin.y).floor() as i32).clamp(0, n - 1);
+    let i1 = (grid.cell_coord(smax.x).floor() as i32).clamp(0, n - 1);
+    let j1 = (grid.cell_coord(smax.y).floor() as i32).clamp(0, n - 1);
+    let cols = (i1 - i0 + 1) as u32;
+    let rows = (j1 - j0 + 1) as u32;
+    let mut raster = Raster {
+        grid,
+        i0,
+        j0,
+        i1,
+        j1,
+        cols,
+        entries: Vec::new(),
+    };
+    for (id, prim) in prims.iter().enumerate() {
+        raster.primitive(dir, id as u32, prim);
+    }
+    let mut entries = raster.entries;
+    entries.sort_unstable();
+    let mut offsets = vec![0u32; (cols * rows) as usize + 1];
+    for &(key, _) in &entries {
+        offsets[(key >> 32) as usize + 1] += 1;
+    }
+    for r in 0..(cols * rows) as usize {
+        offsets[r + 1] += offsets[r];
+    }
+    let depth = entries.iter().map(|&(key, _)| unordered(key as u32)).collect();
+    let prim = entries.iter().map(|&(_, p)| p).collect();
+    Subfield {
+        i0,
+        j0,
+        cols,
+        rows,
+        offsets,
+        depth,
+        prim,
+        element: Vec::new(),
+    }
+}
+
+#[inline]
+fn unordered(b: u32) -> f32 {
+    f32::from_bits(if b & 0x8000_0000 != 0 { b & 0x7fff_ffff } else { !b })
+}
+
+struct Raster<'a> {
+    grid: &'a Grid,
+    i0: i32,
+    j0: i32,
+    i1: i32,
+    j1: i32,
+    cols: u32,
+    /// `(cell << 32 | ordered depth, prim | SAME)`; sorting puts "opposite"
+    /// before "same" at equal depth (two-sided surfaces).
+    entries: Vec<(u64, u32)>,
+}
+
+impl Raster<'_> {
+    #[inline]
+    fn push(&mut self, i: i32, j: i32, z: f32, prim: u32) {
+        let cell = ((j - self.j0) as u32 * self.cols + (i - self.i0) as u32) as u64;
+        self.entries.push((cell << 32 | ordered_bits(z) as u64, prim));
+    }
+
+    /// Cell range `[a, b]` whose centres lie in `[lo, hi]`, clipped to the rectangle.
+    fn span(&self, lo: f32, hi: f32, first: i32, last: i32) -> (i32, i32) {
+        let a = (self.grid.cell_coord(lo) - 0.5).ceil() as i32;
+        let b = (self.grid.cell_coord(hi) - 0.5).floor() as i32;
+        (a.max(first), b.min(last))
+    }
+
+    fn primitive(&mut self, dir: &Direction, id: u32, prim: &Primitive) {
+        match prim.kind {
+            PrimKind::Sphere { center, radius } => {
+                let c = self.grid.to_frame(dir, center);
+                let (ia, ib) = self.span(c.x - radius, c.x + radius, self.i0, self.i1);
+                let (ja, jb) = self.span(c.y - radius, c.y + radius, self.j0, self.j1);
+                // Outward normal at the near root faces -w: "opposite"; far root "same".
+                let (near_bit, far_bit) = if prim.flipped { (SAME, 0) } else { (0, SAME) };
+                for j in ja..=jb {
+                    let dt = self.grid.cell_centre(j) - c.y;
+                    for i in ia..=ib {
+                        let ds = self.grid.cell_centre(i) - c.x;
+                        let d2 = radius * radius - ds * ds - dt * dt;
+                        if d2 > 0.0 {
+                            let dz = d2.sqrt();
+                            self.push(i, j, c.z - dz, id | near_bit);
+                            self.push(i, j, c.z + dz, id | far_bit);
+                        }
+                    }
+                }
+            }
+            PrimKind::Quad { origin, edge_u, edge_v } => {
+                let n = prim.geometric_normal(origin);
+                let bit = if n.dot(dir.w) > 0.0 { SAME } else { 0 };
+                let p = [origin, origin + edge_u, origin + edge_u + edge_v, origin + edge_v]
+                    .map(|q| self.grid.to_frame(dir, q));
+                self.triangle(id | bit, [p[0], p[1], p[2]]);
+                self.triangle(id | bit, [p[0], p[2], p[3]]);
+            }
+            PrimKind::Triangle { corners, .. } => {
+                let n = prim.geometric_normal(corners[0]);
+                let bit = if n.dot(dir.w) > 0.0 { SAME } else { 0 };
+                self.triangle(id | bit, corners.map(|q| self.grid.to_frame(dir, q)));
+            }
+        }
+    }
+
+    /// Edge-function rasterisation with a consistent tie rule: edge functions
+    /// are evaluated in a canonical vertex order so a shared edge gives exactly
+    /// opposite values in its two triangles, and a centre exactly on an edge
+    /// belongs to the triangle for which the edge is "top-left".
+    fn triangle(&mut self, prim: u32, v: [Vec3; 3]) {
+        let mut v = v;
+        let area = cross2(v[1] - v[0], v[2] - v[0]);
+        if area == 0.0 || !area.is_finite() {
+            return; // edge-on: no ray of this subfield crosses it
+        }
+        if area < 0.0 {
+            v.swap(1, 2);
+        }
+        let area = area.abs();
+        let lo = v[0].min(v[1]).min(v[2]);
+        let hi = v[0].max(v[1]).max(v[2]);
+        let (ia, ib) = self.span(lo.x, hi.x, self.i0, self.i1);
+        let (ja, jb) = self.span(lo.y, hi.y, self.j0, self.j1);
+        let edges = [(v[1], v[2]), (v[2], v[0]), (v[0], v[1])];
+        let top_left = edges.map(|(a, b)| {
+            let d = b - a;
+            d.y < 0.0 || (d.y == 0.0 && d.x > 0.0)
+        });
+        for j in ja..=jb {
+            let t = self.grid.cell_centre(j);
+            for i in ia..=ib {
+                let s = self.grid.cell_centre(i);
+                let mut bary = [0.0f32; 3];
+                let mut inside = true;
+                for e in 0..3 {
+                    let f = edge_function(edges[e].0, edges[e].1, s, t);
+                    if f < 0.0 || (f == 0.0 && !top_left[e]) {
+                        inside = false;
+                        break;
+                    }
+                    bary[e] = f;
+                }
+                if inside {
+                    let z = (bary[0] * v[0].z + bary[1] * v[1].z + bary[2] * v[2].z) / area;
+                    self.push(i, j, z, prim);
+                }
+            }
+        }
+    }
+}
+
+#[inline]
+fn cross2(a: Vec3, b: Vec3) -> f32 {
+    a.x * b.y - a.y * b.x
+}
+
+/// `cross(b - a, p - a)` evaluated in a canonical vertex order, so that the
+/// edge `(b, a)` gives exactly the negated value.
+#[inline]
+fn edge_function(a: Vec3, b: Vec3, s: f32, t: f32) -> f32 {
+    let swap = (a.x, a.y) > (b.x, b.y);
+    let (p, q) = if swap { (b, a) } else { (a, b) };
+    let f = (q.x - p.x) * (t - p.y) - (q.y - p.y) * (s - p.x);
+    if swap {
+        -f
+    } else {
+        f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Mesh, Object, Shape};
+
+    fn object(shape: Shape) -> Object {
+        Object {
+            name: "o".into(),
+            shape,
+            material: Material::default(),
+            two_sided: false,
+        }
+    }
+
+    fn test_scene() -> Scene {
+        let mut mesh = Mesh {
+            positions: vec![
+                Vec3::new(-0.5, -0.5, 0.2),
+                Vec3::new(0.6, -0.4, -0.3),
+                Vec3::new(0.1, 0.7, 0.4),
+                Vec3::new(-0.6, 0.5, -0.5),
+            ],
+            normals: None,
+            triangles: vec![[0, 1, 2], [0, 2, 3]],
+        };
+        mesh.compute_smooth_normals();
+        Scene::new(
+            vec![
+                object(Shape::Sphere {
+                    center: Vec3::new(0.3, 0.2, -0.1),
+                    radius: 0.35,
+                }),
+                object(Shape::Rectangle {
+                    origin: Vec3::new(-1.0, -1.0, -1.0),
+                    edge_u: Vec3::X * 2.0,
+                    edge_v: Vec3::Y * 2.0,
+                }),
+                object(Shape::Mesh(mesh)),
+            ],
+            vec![],
+        )
+        .unwrap()
+    }
+
+    /// Every ray's T-intersection list equals brute-force ray casting against
+    /// all primitives (same primitives, same order, same depths).
+    #[test]
+    fn tints_agree_with_brute_force_ray_casting() {
+        let scene = test_scene();
+        let geo = FieldGeometry::build(&scene, FieldParams { n: 40, m: 4 }, &|_| {});
+        let mut checked = 0;
+        let mut mismatched = 0;
+        for (k, sub) in geo.subfields.iter().enumerate() {
+            let dir = geo.directions.get(k);
+            for (i, j, range) in sub.rays() {
+                let origin = geo.grid.point(dir, i, j, -2.0 * geo.grid.radius);
+                let mut hits: Vec<(f32, u32)> = Vec::new();
+                for (id, prim) in geo.primitives.iter().enumerate() {
+                    let mut t0 = 0.0;
+                    while let Some(t) = prim.intersect(origin, dir.w, t0, 10.0) {
+                        hits.push((t - 2.0 * geo.grid.radius, id as u32));
+                        t0 = t + 1e-4;
+                    }
+                }
+                hits.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let stored: Vec<(f32, u32)> = range.map(|t| (sub.depth[t], sub.prim[t] & !SAME)).collect();
+                // A ray through a primitive's edge may differ by the tie
+                // rule (or the ray caster's tolerance); such rays must be rare.
+                if stored.len() != hits.len() {
+                    mismatched += 1;
+                    continue;
+                }
+                for (a, b) in stored.iter().zip(&hits) {
+                    assert_eq!(a.1, b.1, "subfield {k} ray ({i},{j})");
+                    assert!((a.0 - b.0).abs() < 1e-4, "subfield {k} ray ({i},{j}): {} vs {}", a.0, b.0);
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked > 10_000, "{checked}");
+        assert!(mismatched * 1000 < checked, "{mismatched} of {checked} rays disagree");
+    }
+
+    #[test]
+    fn shared_mesh_edge_is_hit_once() {
+        // Two triangles sharing an edge: no ray crosses the quad they form twice or never.
+        let mesh = Mesh {
+            positions: vec![
+                Vec3::new(-0.7, -0.7, 0.0),
+                Vec3::new(0.7, -0.7, 0.1),
+                Vec3::new(0.7, 0.7, 0.0),
+                Vec3::new(-0.7, 0.7, -0.1),
+            ],
+            normals: None,
+            triangles: vec![[0, 1, 2], [0, 2, 3]],
+        };
+        let scene = Scene::new(vec![object(Shape::Mesh(mesh))], vec![]).unwrap();
+        let geo = FieldGeometry::build(&scene, FieldParams { n: 64, m: 5 }, &|_| {});
+        for (k, sub) in geo.subfields.iter().enumerate() {
+            let dir = geo.directions.get(k);
+            for (i, j, range) in sub.rays() {
+                assert!(range.len() <= 1, "subfield {k}: double hit");
+                let origin = geo.grid.point(dir, i, j, -2.0 * geo.grid.radius);
+                let brute = geo
+                    .primitives
+                    .iter()
+                    .filter(|p| p.intersect(origin, dir.w, 0.0, 10.0).is_some())
+                    .count();
+                if brute == 2 {
+                    assert_eq!(range.len(), 1, "shared edge ray lost");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_tint_has_an_element_and_partners_face_each_other() {
+        let scene = test_scene();
+        let geo = FieldGeometry::build(&scene, FieldParams { n: 60, m: 6 }, &|_| {});
+        let total = geo.tint_count() as usize;
+        let linked: usize = geo
+            .subfields
+            .iter()
+            .map(|s| s.element.iter().filter(|&&e| e != NO_ELEMENT).count())
+            .sum();
+        assert!(linked as f64 > 0.995 * total as f64, "{linked} of {total}");
+        // Elements of the rectangle: about area / h^2 * |n.w|.
+        let rect_elems = geo.elements.prim.iter().filter(|&&p| geo.primitives[p as usize].object == 1).count();
+        let expected = 4.0 / (geo.grid.h * geo.grid.h);
+        assert!((rect_elems as f32 / expected - 1.0).abs() < 0.1, "{rect_elems} vs {expected}");
+    }
+}

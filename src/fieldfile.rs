@@ -1,0 +1,574 @@
+//! The propagated light field as one value ([`LightField`]) and its versioned
+//! binary file: magic, format version, build parameters, the scene's views,
+//! the subfields and radiance, and a CRC-32 over everything.
+//!
+//! Layout (little endian): `b"VLFFIELD"`, `u32` version, `u32` flags, then
+//! sections, then a trailer of `u64` payload length, `u32` CRC-32 of all
+//! bytes before the trailer, and `b"VEND"`. The trailer is checked before any
+//! section is parsed, so a truncated or damaged file is reported as such and
+//! never half-read. See `docs/file-format.md`.
+
+use crate::atomic_write::write_atomically_with;
+use crate::directions::DirectionSet;
+use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT, SAME};
+use crate::primitive::{PrimKind, Primitive};
+use crate::propagate::{specular_slots, CycleReport, Radiance};
+use crate::scene::{FovAxis, Material, View};
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::Path;
+use thiserror::Error;
+
+/// File magic.
+pub const MAGIC: &[u8; 8] = b"VLFFIELD";
+/// Current format version.
+pub const VERSION: u32 = 1;
+const TRAILER_MAGIC: &[u8; 4] = b"VEND";
+
+/// Errors reading or writing a field file.
+#[derive(Debug, Error)]
+pub enum FieldFileError {
+    /// I/O failure.
+    #[error("{path}: {source}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Not a vlf field file at all.
+    #[error("{path}: not a vlf field file (bad magic)")]
+    Foreign {
+        /// File.
+        path: String,
+    },
+    /// A field file of another format version.
+    #[error("{path}: field file format version {found}, this vlf reads version {expected}")]
+    Version {
+        /// File.
+        path: String,
+        /// Version in the file.
+        found: u32,
+        /// Version supported.
+        expected: u32,
+    },
+    /// Truncated or corrupted.
+    #[error("{path}: damaged field file: {problem}")]
+    Damaged {
+        /// File.
+        path: String,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// Build metadata kept in the file and shown by `vlf info`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct BuildInfo {
+    /// Scene file the field was built from.
+    pub scene: String,
+    /// Transport used.
+    pub transport: String,
+    /// First-bounce method.
+    pub direct: String,
+    /// Relative unshot threshold.
+    pub threshold: f32,
+    /// Cycle limit.
+    pub max_cycles: u32,
+    /// Seconds spent rasterising.
+    pub rasterise_seconds: f64,
+    /// Seconds spent linking elements.
+    pub link_seconds: f64,
+    /// Seconds spent propagating.
+    pub propagate_seconds: f64,
+    /// Peak resident memory of the build in bytes (0 if unknown).
+    pub peak_bytes: u64,
+    /// Per-cycle energy books.
+    pub cycles: Vec<CycleBooks>,
+}
+
+/// One cycle's books in plain numbers (RGB, watts).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct CycleBooks {
+    /// Cycle number.
+    pub cycle: u32,
+    /// Power shot.
+    pub shot: [f32; 3],
+    /// Power absorbed.
+    pub absorbed: [f32; 3],
+    /// Power escaped.
+    pub escaped: [f32; 3],
+    /// Power left unshot.
+    pub unshot: [f32; 3],
+    /// Wall time.
+    pub seconds: f64,
+}
+
+impl From<&CycleReport> for CycleBooks {
+    fn from(r: &CycleReport) -> Self {
+        CycleBooks {
+            cycle: r.cycle,
+            shot: r.shot.to_array(),
+            absorbed: r.absorbed.to_array(),
+            escaped: r.escaped.to_array(),
+            unshot: r.unshot.to_array(),
+            seconds: r.seconds,
+        }
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct Header {
+    n: u32,
+    m: u32,
+    grid_center: [f32; 3],
+    grid_radius: f32,
+    tints: u64,
+    elements: u64,
+    build: BuildInfo,
+}
+
+/// A propagated light field: geometry, radiance, views and build record.
+#[derive(Debug, Clone)]
+pub struct LightField {
+    /// Subfields, primitives and elements.
+    pub geometry: FieldGeometry,
+    /// Propagated radiance.
+    pub radiance: Radiance,
+    /// The scene's views.
+    pub views: Vec<View>,
+    /// How it was built.
+    pub build: BuildInfo,
+}
+
+impl LightField {
+    /// Total outgoing radiance of T-intersection `t` of subfield `k`.
+    #[inline]
+    pub fn radiance_out(&self, k: usize, t: usize) -> Vec3 {
+        let sub = &self.geometry.subfields[k];
+        let m = self.geometry.material_of(sub.prim[t]);
+        let mut l = m.emission;
+        let e = sub.element[t];
+        if e != NO_ELEMENT {
+            l += m.kd * std::f32::consts::FRAC_1_PI * self.radiance.irradiance[e as usize];
+        }
+        let slot = self.radiance.slots[k][t];
+        if slot != crate::propagate::NO_SLOT {
+            l += self.radiance.specular[k][slot as usize];
+        }
+        l
+    }
+
+    /// The size in bytes of the field's arrays in memory.
+    pub fn memory_bytes(&self) -> u64 {
+        let g = &self.geometry;
+        let subs: u64 = g
+            .subfields
+            .iter()
+            .map(|s| (s.offsets.len() * 4 + s.len() * 12) as u64)
+            .sum();
+        let slots: u64 = self.radiance.slots.iter().map(|s| s.len() as u64 * 4).sum();
+        let spec: u64 = self.radiance.specular.iter().map(|s| s.len() as u64 * 12).sum();
+        subs + slots + spec + g.elements.len() as u64 * 48
+    }
+
+    /// Writes the field to `path` through a temporary file.
+    pub fn save(&self, path: &Path) -> Result<(), FieldFileError> {
+        let name = path.display().to_string();
+        write_atomically_with(path, |file| {
+            let mut w = CrcWriter {
+                inner: file,
+                crc: crc32fast::Hasher::new(),
+                len: 0,
+            };
+            self.write_payload(&mut w)?;
+            let crc = w.crc.clone().finalize();
+            let len = w.len;
+            let file = w.inner;
+            file.write_all(&len.to_le_bytes())?;
+            file.write_all(&crc.to_le_bytes())?;
+            file.write_all(TRAILER_MAGIC)
+        })
+        .map_err(|source| FieldFileError::Io { path: name, source })
+    }
+
+    fn write_payload(&self, w: &mut CrcWriter) -> std::io::Result<()> {
+        let g = &self.geometry;
+        w.bytes(MAGIC)?;
+        w.u32(VERSION)?;
+        w.u32(0)?;
+        let header = Header {
+            n: g.params.n,
+            m: g.params.m,
+            grid_center: g.grid.center.to_array(),
+            grid_radius: g.grid.radius,
+            tints: g.tint_count(),
+            elements: g.elements.len() as u64,
+            build: self.build.clone(),
+        };
+        let json = serde_json::to_vec(&header).map_err(std::io::Error::other)?;
+        w.u32(json.len() as u32)?;
+        w.bytes(&json)?;
+        w.u32(g.materials.len() as u32)?;
+        for m in &g.materials {
+            w.vec3(m.kd)?;
+            w.vec3(m.ks)?;
+            w.f32(m.glossiness)?;
+            w.vec3(m.emission)?;
+        }
+        w.u32(g.primitives.len() as u32)?;
+        for p in &g.primitives {
+            w.u32(p.object)?;
+            w.u32(p.flipped as u32)?;
+            match p.kind {
+                PrimKind::Sphere { center, radius } => {
+                    w.u32(0)?;
+                    w.vec3(center)?;
+                    w.f32(radius)?;
+                }
+                PrimKind::Quad { origin, edge_u, edge_v } => {
+                    w.u32(1)?;
+                    w.vec3(origin)?;
+                    w.vec3(edge_u)?;
+                    w.vec3(edge_v)?;
+                }
+                PrimKind::Triangle { corners, normals } => {
+                    w.u32(2)?;
+                    for c in corners.iter().chain(normals.iter()) {
+                        w.vec3(*c)?;
+                    }
+                }
+            }
+        }
+        w.u32(self.views.len() as u32)?;
+        for v in &self.views {
+            w.u32(v.name.len() as u32)?;
+            w.bytes(v.name.as_bytes())?;
+            w.vec3(v.origin)?;
+            w.vec3(v.forward)?;
+            w.vec3(v.up)?;
+            w.f32(v.fov_deg)?;
+            w.u32(fov_axis_code(v.fov_axis))?;
+            w.u32(v.width)?;
+            w.u32(v.height)?;
+            w.f32(v.aperture_radius)?;
+            w.f32(v.focus_distance)?;
+        }
+        w.u32(g.subfields.len() as u32)?;
+        for (k, s) in g.subfields.iter().enumerate() {
+            w.u32(s.i0 as u32)?;
+            w.u32(s.j0 as u32)?;
+            w.u32(s.cols)?;
+            w.u32(s.rows)?;
+            w.u32(s.len() as u32)?;
+            w.bytes(bytemuck::cast_slice(&s.offsets))?;
+            w.bytes(bytemuck::cast_slice(&s.depth))?;
+            w.bytes(bytemuck::cast_slice(&s.prim))?;
+            w.bytes(bytemuck::cast_slice(&s.element))?;
+            let spec = &self.radiance.specular[k];
+            w.u32(spec.len() as u32)?;
+            for v in spec {
+                w.vec3(*v)?;
+            }
+        }
+        let e = &g.elements;
+        w.u32(e.len() as u32)?;
+        w.bytes(bytemuck::cast_slice(&e.subfield))?;
+        w.bytes(bytemuck::cast_slice(&e.tint))?;
+        w.bytes(bytemuck::cast_slice(&e.prim))?;
+        for i in 0..e.len() {
+            w.vec3(e.position[i])?;
+            w.vec3(e.normal[i])?;
+            w.vec3(self.radiance.irradiance[i])?;
+        }
+        Ok(())
+    }
+
+    /// Reads a field file, checking magic, version, length and checksum before
+    /// parsing, and every index after.
+    pub fn load(path: &Path) -> Result<LightField, FieldFileError> {
+        let name = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| FieldFileError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        Self::from_bytes(&bytes, &name)
+    }
+
+    /// Parses a field from the bytes of a file named `name` (for messages).
+    pub fn from_bytes(bytes: &[u8], name: &str) -> Result<LightField, FieldFileError> {
+        let damaged = |problem: &str| FieldFileError::Damaged {
+            path: name.to_string(),
+            problem: problem.to_string(),
+        };
+        if bytes.len() < 16 || &bytes[..8] != MAGIC {
+            return Err(FieldFileError::Foreign { path: name.into() });
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+        if version != VERSION {
+            return Err(FieldFileError::Version {
+                path: name.into(),
+                found: version,
+                expected: VERSION,
+            });
+        }
+        if bytes.len() < 16 + 16 || &bytes[bytes.len() - 4..] != TRAILER_MAGIC {
+            return Err(damaged("truncated (no end marker)"));
+        }
+        let body = bytes.len() - 16;
+        let len = u64::from_le_bytes(bytes[body..body + 8].try_into().expect("8 bytes"));
+        if len != body as u64 {
+            return Err(damaged("truncated or extended (length does not match)"));
+        }
+        let crc = u32::from_le_bytes(bytes[body + 8..body + 12].try_into().expect("4 bytes"));
+        if crc32fast::hash(&bytes[..body]) != crc {
+            return Err(damaged("checksum mismatch"));
+        }
+        let mut r = Reader {
+            bytes: &bytes[..body],
+            pos: 16,
+        };
+        parse(&mut r).map_err(|p| damaged(&p))
+    }
+}
+
+fn fov_axis_code(a: FovAxis) -> u32 {
+    match a {
+        FovAxis::X => 0,
+        FovAxis::Y => 1,
+        FovAxis::Diagonal => 2,
+        FovAxis::Smaller => 3,
+        FovAxis::Larger => 4,
+    }
+}
+
+fn parse(r: &mut Reader) -> Result<LightField, String> {
+    let json_len = r.u32()? as usize;
+    let header: Header = serde_json::from_slice(r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
+    let params = FieldParams {
+        n: header.n,
+        m: header.m,
+    };
+    params.check()?;
+    let material_count = r.u32()? as usize;
+    let mut materials = Vec::with_capacity(material_count.min(1 << 20));
+    for _ in 0..material_count {
+        materials.push(Material {
+            kd: r.vec3()?,
+            ks: r.vec3()?,
+            glossiness: r.f32()?,
+            emission: r.vec3()?,
+        });
+    }
+    let prim_count = r.u32()? as usize;
+    let mut primitives = Vec::with_capacity(prim_count.min(1 << 24));
+    for _ in 0..prim_count {
+        let object = r.u32()?;
+        if object as usize >= material_count {
+            return Err(format!("primitive refers to object {object} of {material_count}"));
+        }
+        let flipped = r.u32()? != 0;
+        let kind = match r.u32()? {
+            0 => PrimKind::Sphere {
+                center: r.vec3()?,
+                radius: r.f32()?,
+            },
+            1 => PrimKind::Quad {
+                origin: r.vec3()?,
+                edge_u: r.vec3()?,
+                edge_v: r.vec3()?,
+            },
+            2 => {
+                let c = [r.vec3()?, r.vec3()?, r.vec3()?];
+                let n = [r.vec3()?, r.vec3()?, r.vec3()?];
+                PrimKind::Triangle { corners: c, normals: n }
+            }
+            other => return Err(format!("unknown primitive kind {other}")),
+        };
+        primitives.push(Primitive { object, kind, flipped });
+    }
+    let view_count = r.u32()? as usize;
+    let mut views = Vec::new();
+    for _ in 0..view_count {
+        let len = r.u32()? as usize;
+        let name = String::from_utf8(r.take(len)?.to_vec()).map_err(|_| "view name is not UTF-8".to_string())?;
+        let origin = r.vec3()?;
+        let forward = r.vec3()?;
+        let up = r.vec3()?;
+        let fov_deg = r.f32()?;
+        let fov_axis = match r.u32()? {
+            0 => FovAxis::X,
+            1 => FovAxis::Y,
+            2 => FovAxis::Diagonal,
+            3 => FovAxis::Smaller,
+            4 => FovAxis::Larger,
+            other => return Err(format!("unknown fov axis {other}")),
+        };
+        views.push(View {
+            name,
+            origin,
+            forward,
+            up,
+            fov_deg,
+            fov_axis,
+            width: r.u32()?,
+            height: r.u32()?,
+            aperture_radius: r.f32()?,
+            focus_distance: r.f32()?,
+        });
+    }
+    let directions = DirectionSet::hemicube(params.m);
+    let sub_count = r.u32()? as usize;
+    if sub_count != directions.len() {
+        return Err(format!("{sub_count} subfields, expected {}", directions.len()));
+    }
+    let mut subfields = Vec::with_capacity(sub_count);
+    let mut specular = Vec::with_capacity(sub_count);
+    for _ in 0..sub_count {
+        let i0 = r.u32()? as i32;
+        let j0 = r.u32()? as i32;
+        let cols = r.u32()?;
+        let rows = r.u32()?;
+        let len = r.u32()? as usize;
+        let cells = (cols as usize)
+            .checked_mul(rows as usize)
+            .filter(|&c| c <= (params.n as usize).pow(2))
+            .ok_or("subfield rectangle larger than the grid")?;
+        let offsets: Vec<u32> = r.array(cells + 1)?;
+        if offsets[0] != 0 || offsets[cells] as usize != len || offsets.windows(2).any(|w| w[0] > w[1]) {
+            return Err("subfield offsets are not a valid table".into());
+        }
+        let depth: Vec<f32> = r.array(len)?;
+        let prim: Vec<u32> = r.array(len)?;
+        if prim.iter().any(|&p| (p & !SAME) as usize >= prim_count) {
+            return Err("T-intersection refers to a missing primitive".into());
+        }
+        let element: Vec<u32> = r.array(len)?;
+        let spec_len = r.u32()? as usize;
+        let mut spec = Vec::with_capacity(spec_len.min(len));
+        for _ in 0..spec_len {
+            spec.push(r.vec3()?);
+        }
+        subfields.push(Subfield {
+            i0,
+            j0,
+            cols,
+            rows,
+            offsets,
+            depth,
+            prim,
+            element,
+        });
+        specular.push(spec);
+    }
+    let element_count = r.u32()? as usize;
+    let sub_ids: Vec<u32> = r.array(element_count)?;
+    let tint: Vec<u32> = r.array(element_count)?;
+    let eprim: Vec<u32> = r.array(element_count)?;
+    let mut position = Vec::with_capacity(element_count);
+    let mut normal = Vec::with_capacity(element_count);
+    let mut irradiance = Vec::with_capacity(element_count);
+    for _ in 0..element_count {
+        position.push(r.vec3()?);
+        normal.push(r.vec3()?);
+        irradiance.push(r.vec3()?);
+    }
+    if r.pos != r.bytes.len() {
+        return Err("trailing bytes after the last section".into());
+    }
+    for s in &subfields {
+        if s.element.iter().any(|&e| e != NO_ELEMENT && e as usize >= element_count) {
+            return Err("T-intersection refers to a missing element".into());
+        }
+    }
+    let grid = Grid::new(Vec3::from_array(header.grid_center), header.grid_radius, params.n);
+    let geometry = FieldGeometry {
+        params,
+        grid,
+        directions,
+        primitives,
+        materials,
+        subfields,
+        elements: Elements {
+            subfield: sub_ids,
+            tint,
+            position,
+            normal,
+            prim: eprim,
+        },
+    };
+    let slots = specular_slots(&geometry);
+    for (k, s) in slots.iter().enumerate() {
+        let count = s.iter().filter(|&&x| x != crate::propagate::NO_SLOT).count();
+        if count != specular[k].len() {
+            return Err("specular radiance does not match the specular T-intersections".into());
+        }
+    }
+    Ok(LightField {
+        geometry,
+        radiance: Radiance {
+            irradiance,
+            slots,
+            specular,
+        },
+        views,
+        build: header.build,
+    })
+}
+
+struct CrcWriter<'a> {
+    inner: &'a mut std::io::BufWriter<std::fs::File>,
+    crc: crc32fast::Hasher,
+    len: u64,
+}
+
+impl CrcWriter<'_> {
+    fn bytes(&mut self, b: &[u8]) -> std::io::Result<()> {
+        self.crc.update(b);
+        self.len += b.len() as u64;
+        self.inner.write_all(b)
+    }
+    fn u32(&mut self, v: u32) -> std::io::Result<()> {
+        self.bytes(&v.to_le_bytes())
+    }
+    fn f32(&mut self, v: f32) -> std::io::Result<()> {
+        self.bytes(&v.to_le_bytes())
+    }
+    fn vec3(&mut self, v: Vec3) -> std::io::Result<()> {
+        self.bytes(bytemuck::cast_slice(&v.to_array()))
+    }
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+}
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], String> {
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.bytes.len());
+        let end = end.ok_or_else(|| format!("section ends early at byte {}", self.pos))?;
+        let s = &self.bytes[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+    }
+    fn f32(&mut self) -> Result<f32, String> {
+        Ok(f32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+    }
+    fn vec3(&mut self) -> Result<Vec3, String> {
+        Ok(Vec3::new(self.f32()?, self.f32()?, self.f32()?))
+    }
+    fn array<T: bytemuck::Pod>(&mut self, count: usize) -> Result<Vec<T>, String> {
+        let size = std::mem::size_of::<T>();
+        let n = count.checked_mul(size).ok_or("array size overflows")?;
+        let raw = self.take(n)?;
+        Ok(raw
+            .chunks_exact(size)
+            .map(|c| bytemuck::pod_read_unaligned(c))
+            .collect())
+    }
+}

@@ -1,0 +1,282 @@
+//! Primitives: the scene flattened into spheres, quads and triangles that the
+//! field rasterises, with their normals and exact ray intersections.
+//!
+//! A two-sided object contributes each primitive twice, the second copy
+//! `flipped`, so that every primitive reflects and emits from its front only.
+
+use crate::scene::{Material, Scene, Shape};
+use glam::Vec3;
+
+/// The geometry of one primitive in world space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PrimKind {
+    /// A sphere.
+    Sphere {
+        /// Centre.
+        center: Vec3,
+        /// Radius.
+        radius: f32,
+    },
+    /// A parallelogram `origin + s*edge_u + t*edge_v`, s, t in [0, 1].
+    Quad {
+        /// Corner.
+        origin: Vec3,
+        /// First edge.
+        edge_u: Vec3,
+        /// Second edge.
+        edge_v: Vec3,
+    },
+    /// A triangle with per-corner shading normals.
+    Triangle {
+        /// Corners.
+        corners: [Vec3; 3],
+        /// Shading normals at the corners (front-facing).
+        normals: [Vec3; 3],
+    },
+}
+
+/// One primitive with the object (and so the material) it belongs to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Primitive {
+    /// Index of the owning object in the scene.
+    pub object: u32,
+    /// Geometry.
+    pub kind: PrimKind,
+    /// Whether the front is the geometric back (the second copy of a two-sided object).
+    pub flipped: bool,
+}
+
+impl Primitive {
+    /// Geometric front normal at point `p` on the primitive.
+    pub fn geometric_normal(&self, p: Vec3) -> Vec3 {
+        let n = match self.kind {
+            PrimKind::Sphere { center, .. } => (p - center).normalize_or_zero(),
+            PrimKind::Quad { edge_u, edge_v, .. } => edge_u.cross(edge_v).normalize(),
+            PrimKind::Triangle { corners: [a, b, c], .. } => (b - a).cross(c - a).normalize(),
+        };
+        if self.flipped {
+            -n
+        } else {
+            n
+        }
+    }
+
+    /// Shading normal at point `p` (interpolated vertex normals on meshes), on
+    /// the same side as the geometric normal.
+    pub fn shading_normal(&self, p: Vec3) -> Vec3 {
+        let ng = self.geometric_normal(p);
+        if let PrimKind::Triangle {
+            corners: [a, b, c],
+            normals,
+        } = self.kind
+        {
+            let area = (b - a).cross(c - a);
+            let inv = 1.0 / area.length_squared();
+            let u = (c - b).cross(p - b).dot(area) * inv;
+            let v = (a - c).cross(p - c).dot(area) * inv;
+            let w = 1.0 - u - v;
+            let mut n = (normals[0] * u + normals[1] * v + normals[2] * w).normalize_or_zero();
+            if self.flipped {
+                n = -n;
+            }
+            if n.dot(ng) <= 0.0 {
+                return ng;
+            }
+            return n;
+        }
+        ng
+    }
+
+    /// Distance `t > t_min` along the ray to the supporting surface (sphere or
+    /// plane) whose front normal has the sign `front_sign` relative to `w`
+    /// (`n . w > 0` if `front_sign`), ignoring the primitive's edges.
+    pub fn surface_hit(&self, origin: Vec3, dir: Vec3, w: Vec3, same: bool) -> Option<f32> {
+        match self.kind {
+            PrimKind::Sphere { center, radius } => {
+                let oc = origin - center;
+                let b = oc.dot(dir);
+                let c = oc.length_squared() - radius * radius;
+                let disc = b * b - c;
+                if disc < 0.0 {
+                    return None;
+                }
+                let s = disc.sqrt();
+                // Pick the root on the side of the sphere the T-intersection lies on.
+                [-b - s, -b + s].into_iter().find(|&t| {
+                    let n = self.geometric_normal(origin + dir * t);
+                    (n.dot(w) > 0.0) == same
+                })
+            }
+            _ => {
+                let p0 = self.anchor();
+                let n = self.geometric_normal(p0);
+                let denom = n.dot(dir);
+                if denom.abs() < 1e-12 {
+                    return None;
+                }
+                Some((p0 - origin).dot(n) / denom)
+            }
+        }
+    }
+
+    /// Exact closest intersection `t` in `(t_min, t_max)`, with the edges.
+    pub fn intersect(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
+        match self.kind {
+            PrimKind::Sphere { center, radius } => {
+                let oc = origin - center;
+                let b = oc.dot(dir);
+                let c = oc.length_squared() - radius * radius;
+                let disc = b * b - c;
+                if disc < 0.0 {
+                    return None;
+                }
+                let s = disc.sqrt();
+                [-b - s, -b + s].into_iter().find(|&t| t > t_min && t < t_max)
+            }
+            PrimKind::Quad {
+                origin: q,
+                edge_u,
+                edge_v,
+            } => {
+                let n = edge_u.cross(edge_v);
+                let denom = n.dot(dir);
+                if denom.abs() < 1e-12 {
+                    return None;
+                }
+                let t = (q - origin).dot(n) / denom;
+                if !(t > t_min && t < t_max) {
+                    return None;
+                }
+                let rel = origin + dir * t - q;
+                let nn = n.length_squared();
+                let s = rel.cross(edge_v).dot(n) / nn;
+                let r = edge_u.cross(rel).dot(n) / nn;
+                ((0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r)).then_some(t)
+            }
+            PrimKind::Triangle { corners: [a, b, c], .. } => {
+                let e1 = b - a;
+                let e2 = c - a;
+                let pv = dir.cross(e2);
+                let det = e1.dot(pv);
+                if det.abs() < 1e-14 {
+                    return None;
+                }
+                let inv = 1.0 / det;
+                let tv = origin - a;
+                let u = tv.dot(pv) * inv;
+                if !(0.0..=1.0).contains(&u) {
+                    return None;
+                }
+                let qv = tv.cross(e1);
+                let v = dir.dot(qv) * inv;
+                if v < 0.0 || u + v > 1.0 {
+                    return None;
+                }
+                let t = e2.dot(qv) * inv;
+                (t > t_min && t < t_max).then_some(t)
+            }
+        }
+    }
+
+    fn anchor(&self) -> Vec3 {
+        match self.kind {
+            PrimKind::Sphere { center, .. } => center,
+            PrimKind::Quad { origin, .. } => origin,
+            PrimKind::Triangle { corners, .. } => corners[0],
+        }
+    }
+}
+
+/// Flattens a scene into primitives, object by object, in file order.
+pub fn primitives_of(scene: &Scene) -> Vec<Primitive> {
+    let mut out = Vec::new();
+    for (index, object) in scene.objects.iter().enumerate() {
+        let object_id = index as u32;
+        let sides: &[bool] = if object.two_sided { &[false, true] } else { &[false] };
+        for &flipped in sides {
+            match &object.shape {
+                Shape::Sphere { center, radius } => out.push(Primitive {
+                    object: object_id,
+                    kind: PrimKind::Sphere {
+                        center: *center,
+                        radius: *radius,
+                    },
+                    flipped,
+                }),
+                Shape::Rectangle {
+                    origin,
+                    edge_u,
+                    edge_v,
+                } => out.push(Primitive {
+                    object: object_id,
+                    kind: PrimKind::Quad {
+                        origin: *origin,
+                        edge_u: *edge_u,
+                        edge_v: *edge_v,
+                    },
+                    flipped,
+                }),
+                Shape::Mesh(mesh) => {
+                    for t in 0..mesh.triangles.len() {
+                        let corners = mesh.corners(t);
+                        let ng = (corners[1] - corners[0]).cross(corners[2] - corners[0]).normalize();
+                        let normals = match &mesh.normals {
+                            Some(ns) => mesh.triangles[t].map(|v| {
+                                let n = ns[v as usize];
+                                if n.dot(ng) > 0.0 {
+                                    n
+                                } else {
+                                    ng
+                                }
+                            }),
+                            None => [ng; 3],
+                        };
+                        out.push(Primitive {
+                            object: object_id,
+                            kind: PrimKind::Triangle { corners, normals },
+                            flipped,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The materials of the scene's objects, indexed by object id.
+pub fn materials_of(scene: &Scene) -> Vec<Material> {
+    scene.objects.iter().map(|o| o.material).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quad_and_triangle_hits() {
+        let quad = Primitive {
+            object: 0,
+            kind: PrimKind::Quad {
+                origin: Vec3::new(-1.0, -1.0, 0.0),
+                edge_u: Vec3::X * 2.0,
+                edge_v: Vec3::Y * 2.0,
+            },
+            flipped: false,
+        };
+        assert_eq!(quad.intersect(Vec3::Z, -Vec3::Z, 0.0, 10.0), Some(1.0));
+        assert_eq!(quad.intersect(Vec3::new(1.5, 0.0, 1.0), -Vec3::Z, 0.0, 10.0), None);
+        assert_eq!(quad.geometric_normal(Vec3::ZERO), Vec3::Z);
+        let tri = Primitive {
+            object: 0,
+            kind: PrimKind::Triangle {
+                corners: [Vec3::ZERO, Vec3::X, Vec3::Y],
+                normals: [Vec3::Z; 3],
+            },
+            flipped: true,
+        };
+        assert!(tri.intersect(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z, 0.0, 10.0).is_some());
+        assert!(tri.intersect(Vec3::new(0.8, 0.8, 1.0), -Vec3::Z, 0.0, 10.0).is_none());
+        assert_eq!(tri.geometric_normal(Vec3::ZERO), -Vec3::Z);
+    }
+}

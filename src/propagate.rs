@@ -1,0 +1,794 @@
+//! Radiance propagation through the field in progressive-refinement cycles
+//! (paper section 4), with the energy books of every cycle.
+//!
+//! Owns the radiance state: irradiance per diffuse element and specular
+//! radiance per T-intersection of a specular object. The outgoing radiance of
+//! any T-intersection is derived from them (`emission + kd/pi E + S`), so the
+//! field stores no radiance twice.
+//!
+//! Two transports share the same cycle structure:
+//! - [`Transport::Paper`]: the paper's push. Every ray carrying unshot
+//!   radiance deposits its power into the accumulator of the element nearest
+//!   the receiver's normal (with the cycle-number trick instead of a reset
+//!   pass) and into the ray nearest the mirrored (or, glossy, a cone of)
+//!   direction(s).
+//! - [`Transport::Smooth`] (default): a pull. Each element gathers the unshot
+//!   radiance arriving along every direction of the set through its own
+//!   point (each direction sampled exactly once: no moire), and each specular
+//!   T-intersection copies `ks` times the radiance arriving from its mirrored
+//!   direction (no double counting, no holes).
+//!
+//! With [`DirectLighting::Sampled`] (default) the first diffuse bounce from
+//! the emitters is computed by sampling the emitters with shadow rays instead
+//! of through the field's quantised directions.
+
+use crate::directions::Oriented;
+use crate::field::{FieldGeometry, NO_ELEMENT, SAME};
+use crate::primitive::PrimKind;
+use glam::Vec3;
+use rayon::prelude::*;
+use std::f32::consts::PI;
+use std::time::Instant;
+
+/// Marks a T-intersection without specular storage.
+pub const NO_SLOT: u32 = u32::MAX;
+/// Directions are processed in this many fixed chunks, each with its own
+/// accumulation buffer, summed in order: the result is independent of the
+/// number of threads.
+const CHUNKS: usize = 32;
+
+/// How radiance moves between surfaces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Transport {
+    /// The paper's push into nearest-normal accumulators and nearest reflected rays.
+    Paper,
+    /// Gather per element over all directions; specular pull.
+    #[default]
+    Smooth,
+}
+
+/// How the first bounce from the emitters is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum DirectLighting {
+    /// Through the field like every other bounce (the paper).
+    Field,
+    /// By sampling the emitters with shadow rays.
+    #[default]
+    Sampled,
+}
+
+/// Settings of a propagation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PropagationParams {
+    /// Transport.
+    pub transport: Transport,
+    /// First bounce.
+    pub direct: DirectLighting,
+    /// Stop when the unshot power falls below this fraction of the emitted power.
+    pub threshold: f32,
+    /// Stop after this many cycles (cycle 0 is the emission).
+    pub max_cycles: u32,
+    /// Shadow-ray samples per element and emitter for sampled direct light.
+    pub direct_samples: u32,
+    /// Samples of a glossy lobe.
+    pub glossy_samples: u32,
+}
+
+impl Default for PropagationParams {
+    fn default() -> Self {
+        PropagationParams {
+            transport: Transport::Smooth,
+            direct: DirectLighting::Sampled,
+            threshold: 0.01,
+            max_cycles: 50,
+            direct_samples: 64,
+            glossy_samples: 16,
+        }
+    }
+}
+
+/// The energy books of one cycle (RGB power, W).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CycleReport {
+    /// Cycle number (0 = emission).
+    pub cycle: u32,
+    /// Power that was unshot at the start of the cycle and was shot.
+    pub shot: Vec3,
+    /// Power absorbed by the receivers (or hitting back faces).
+    pub absorbed: Vec3,
+    /// Power that left the scene.
+    pub escaped: Vec3,
+    /// Power received and waiting to be shot in the next cycle.
+    pub unshot: Vec3,
+    /// Wall time of the cycle in seconds.
+    pub seconds: f64,
+}
+
+/// The propagated radiance of a field.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Radiance {
+    /// Total irradiance received by each element over all cycles (emission excluded).
+    pub irradiance: Vec<Vec3>,
+    /// Per subfield, the slot of each T-intersection in `specular` ([`NO_SLOT`] if none).
+    pub slots: Vec<Vec<u32>>,
+    /// Per subfield, total specular radiance leaving each slotted T-intersection.
+    pub specular: Vec<Vec<Vec3>>,
+}
+
+/// Progress ticks one propagation cycle reports.
+pub fn cycle_steps(geo: &FieldGeometry) -> u64 {
+    (CHUNKS + geo.subfields.len()) as u64
+}
+
+/// Assigns specular slots to the T-intersections of specular objects.
+pub fn specular_slots(geo: &FieldGeometry) -> Vec<Vec<u32>> {
+    geo.subfields
+        .par_iter()
+        .map(|sub| {
+            let mut next = 0u32;
+            sub.prim
+                .iter()
+                .map(|&p| {
+                    if geo.material_of(p).is_specular() {
+                        next += 1;
+                        next - 1
+                    } else {
+                        NO_SLOT
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Bytes the radiance state needs during propagation for `tints`
+/// T-intersections of which `specular_share` belong to specular objects,
+/// with `elements` elements.
+pub fn propagation_bytes(tints: u64, specular_share: f64, elements: u64) -> u64 {
+    let slots = 4 * tints;
+    let specular = (36.0 * specular_share * tints as f64) as u64; // total, unshot, next
+    let elems = elements * (12 * 3 + 16 + 12 * CHUNKS as u64 / 4);
+    slots + specular + elems
+}
+
+/// What the current cycle shoots: the unshot irradiance per element and the
+/// unshot specular radiance per slot, plus whether emission is still unshot.
+struct Unshot {
+    irradiance: Vec<Vec3>,
+    specular: Vec<Vec<Vec3>>,
+    emission: bool,
+}
+
+/// Propagates radiance through `geo` in cycles until the unshot power falls
+/// below the threshold. `occluded(origin, dir, t_max)` answers shadow rays for
+/// sampled direct light. `on_cycle` receives each cycle's books as it closes.
+pub fn propagate(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    occluded: &(dyn Fn(Vec3, Vec3, f32) -> bool + Sync),
+    progress: &(dyn Fn(u64) + Sync),
+    on_cycle: &mut dyn FnMut(&CycleReport),
+) -> (Radiance, Vec<CycleReport>) {
+    let slots = specular_slots(geo);
+    let slot_counts: Vec<usize> = slots
+        .iter()
+        .map(|s| s.iter().filter(|&&x| x != NO_SLOT).count())
+        .collect();
+    let zero_spec = || slot_counts.iter().map(|&c| vec![Vec3::ZERO; c]).collect::<Vec<_>>();
+    let mut radiance = Radiance {
+        irradiance: vec![Vec3::ZERO; geo.elements.len()],
+        slots,
+        specular: zero_spec(),
+    };
+    let mut unshot = Unshot {
+        irradiance: vec![Vec3::ZERO; geo.elements.len()],
+        specular: zero_spec(),
+        emission: true,
+    };
+    let mut reports = Vec::new();
+    let start = Instant::now();
+    let mut shot = books_pass(geo, &radiance.slots, &unshot);
+    let emitted = shot;
+    let mut cycle = 0;
+    let mut cycle_start = start;
+    loop {
+        let escaped = escaped_pass(geo, &radiance.slots, &unshot);
+        let done_by_count = cycle + 1 >= params.max_cycles;
+        let next = if done_by_count {
+            None
+        } else {
+            Some(match params.transport {
+                Transport::Smooth => gather_smooth(geo, params, &radiance.slots, &unshot, &slot_counts, occluded, progress),
+                Transport::Paper => push_paper(geo, params, &radiance.slots, &unshot, &slot_counts, cycle + 1, progress),
+            })
+        };
+        let next_shot = match &next {
+            Some(n) => books_pass(geo, &radiance.slots, n),
+            None => Vec3::ZERO,
+        };
+        let report = CycleReport {
+            cycle,
+            shot,
+            absorbed: shot - escaped - next_shot,
+            escaped,
+            unshot: if next.is_some() { next_shot } else { shot - escaped },
+            seconds: cycle_start.elapsed().as_secs_f64(),
+        };
+        // When stopping by count, what was shot is neither absorbed nor escaped
+        // yet: it stays unshot.
+        let report = if next.is_none() {
+            CycleReport {
+                absorbed: Vec3::ZERO,
+                escaped: Vec3::ZERO,
+                unshot: shot,
+                ..report
+            }
+        } else {
+            report
+        };
+        on_cycle(&report);
+        reports.push(report);
+        cycle_start = Instant::now();
+        let Some(next) = next else { break };
+        for (total, add) in radiance.irradiance.iter_mut().zip(&next.irradiance) {
+            *total += *add;
+        }
+        for (total, add) in radiance.specular.iter_mut().zip(&next.specular) {
+            for (t, a) in total.iter_mut().zip(add) {
+                *t += *a;
+            }
+        }
+        unshot = next;
+        shot = next_shot;
+        cycle += 1;
+        if shot.max_element() <= params.threshold * emitted.max_element() {
+            // Nothing left worth shooting: close the books with what remains unshot.
+            let report = CycleReport {
+                cycle,
+                shot,
+                absorbed: Vec3::ZERO,
+                escaped: Vec3::ZERO,
+                unshot: shot,
+                seconds: 0.0,
+            };
+            on_cycle(&report);
+            reports.push(report);
+            break;
+        }
+    }
+    (radiance, reports)
+}
+
+/// The unshot radiance leaving T-intersection `t` of subfield `k`.
+#[inline]
+fn unshot_out(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot, k: usize, t: usize) -> Vec3 {
+    let sub = &geo.subfields[k];
+    let material = geo.material_of(sub.prim[t]);
+    let mut out = Vec3::ZERO;
+    if unshot.emission {
+        out += material.emission;
+    }
+    let e = sub.element[t];
+    if e != NO_ELEMENT && material.kd != Vec3::ZERO {
+        out += material.kd / PI * unshot.irradiance[e as usize];
+    }
+    let slot = slots[k][t];
+    if slot != NO_SLOT {
+        out += unshot.specular[k][slot as usize];
+    }
+    out
+}
+
+/// Total unshot power `sum L h^2 dw`.
+fn books_pass(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot) -> Vec3 {
+    let h2 = geo.grid.h * geo.grid.h;
+    (0..geo.subfields.len())
+        .into_par_iter()
+        .with_min_len(8)
+        .map(|k| {
+            let dw = geo.directions.get(k).weight;
+            let mut sum = Vec3::ZERO;
+            for t in 0..geo.subfields[k].len() {
+                sum += unshot_out(geo, slots, unshot, k, t);
+            }
+            sum * (h2 * dw)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(Vec3::ZERO, |a, b| a + b)
+}
+
+/// Unshot power that leaves the scene (no partner along the ray).
+fn escaped_pass(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot) -> Vec3 {
+    let h2 = geo.grid.h * geo.grid.h;
+    (0..geo.subfields.len())
+        .into_par_iter()
+        .with_min_len(8)
+        .map(|k| {
+            let sub = &geo.subfields[k];
+            let dw = geo.directions.get(k).weight;
+            let mut sum = Vec3::ZERO;
+            for (_, _, range) in sub.rays() {
+                for t in range.clone() {
+                    if sub.partner(t, &range).is_none() {
+                        sum += unshot_out(geo, slots, unshot, k, t);
+                    }
+                }
+            }
+            sum * (h2 * dw)
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(Vec3::ZERO, |a, b| a + b)
+}
+
+/// Whether the partner `p` of `t` faces back towards `t` (light arrives at its front).
+#[inline]
+fn faces_back(prim: &[u32], t: usize, p: usize) -> bool {
+    (prim[t] & SAME) != (prim[p] & SAME)
+}
+
+/// The radiance arriving at point `x` on primitive side `prim` travelling
+/// against oriented direction `towards_source` (i.e. coming from there), read
+/// from the nearest ray of that direction. `None` if the field has no
+/// T-intersection of this surface there.
+#[inline]
+fn arriving(
+    geo: &FieldGeometry,
+    slots: &[Vec<u32>],
+    unshot: &Unshot,
+    o: Oriented,
+    x: Vec3,
+    prim: u32,
+    tolerance: f32,
+) -> Option<Vec3> {
+    let k = o.index as usize;
+    let (i, j) = geo.nearest_cell(k, x);
+    let t = geo.tint_near(k, i, j, x, prim, tolerance)?;
+    let sub = &geo.subfields[k];
+    // The surface must send light towards the source, i.e. along `o`.
+    let along_plus = !o.flipped;
+    if (sub.prim[t] & SAME != 0) != along_plus {
+        return None;
+    }
+    let range = sub.ray(i, j)?;
+    Some(match sub.partner(t, &range) {
+        Some(p) if faces_back(&sub.prim, t, p) => unshot_out(geo, slots, unshot, k, p),
+        _ => Vec3::ZERO,
+    })
+}
+
+/// Depth tolerance for finding a surface's T-intersection near a point when
+/// the ray meets the surface at `cos` to its normal.
+#[inline]
+fn depth_tolerance(h: f32, cos: f32) -> f32 {
+    let c = cos.abs().max(0.05);
+    h * (1.0 + (1.0 - c * c).sqrt() / c)
+}
+
+/// Deterministic low-discrepancy point `i` of `n` in [0,1)^2, scrambled by `seed`.
+#[inline]
+pub fn sample_2d(i: u32, n: u32, seed: u32) -> (f32, f32) {
+    let u = (i as f32 + 0.5) / n as f32;
+    let v = radical_inverse(i);
+    let r1 = (hash(seed) >> 8) as f32 / (1u32 << 24) as f32;
+    let r2 = (hash(seed ^ 0x9e37_79b9) >> 8) as f32 / (1u32 << 24) as f32;
+    ((u + r1).fract(), (v + r2).fract())
+}
+
+#[inline]
+fn radical_inverse(mut i: u32) -> f32 {
+    i = i.reverse_bits();
+    (i >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// A 32-bit integer hash (lowbias32).
+#[inline]
+pub fn hash(mut x: u32) -> u32 {
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^= x >> 16;
+    x
+}
+
+/// Orthonormal frame around unit `n`.
+#[inline]
+fn frame(n: Vec3) -> (Vec3, Vec3) {
+    n.any_orthonormal_pair()
+}
+
+/// Direction `i` of `count` samples of the glossy lobe (Beckmann roughness
+/// `alpha`) around the mirror direction of `out` about `n`; `None` below the
+/// horizon. Deterministic in `(i, seed)`.
+pub fn glossy_direction(n: Vec3, out: Vec3, alpha: f32, i: u32, count: u32, seed: u32) -> Option<Vec3> {
+    let (u, v) = sample_2d(i, count, seed);
+    // Beckmann half-vector: tan^2 theta = -alpha^2 ln(1 - u).
+    let tan2 = -alpha * alpha * (1.0 - u).max(1e-7).ln();
+    let cos_t = 1.0 / (1.0 + tan2).sqrt();
+    let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+    let phi = 2.0 * PI * v;
+    let (a, b) = frame(n);
+    let half = (a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + n * cos_t).normalize();
+    let r = 2.0 * out.dot(half) * half - out;
+    (r.dot(n) > 0.0).then_some(r)
+}
+
+fn gather_smooth(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    slots: &[Vec<u32>],
+    unshot: &Unshot,
+    slot_counts: &[usize],
+    occluded: &(dyn Fn(Vec3, Vec3, f32) -> bool + Sync),
+    progress: &(dyn Fn(u64) + Sync),
+) -> Unshot {
+    let elements = &geo.elements;
+    let count = elements.len();
+    let h = geo.grid.h;
+    let first = unshot.emission;
+    let sampled = first && params.direct == DirectLighting::Sampled;
+    // In the sampled first bounce the only unshot light is the emission, which
+    // the diffuse receivers see through the emitter samples instead; the field
+    // still carries it for the specular pull.
+    let gather_field = !sampled;
+    let receives: Vec<bool> = (0..count)
+        .map(|e| geo.material_of(elements.prim[e]).kd != Vec3::ZERO)
+        .collect();
+    let k_count = geo.directions.len();
+    let chunk_len = k_count.div_ceil(CHUNKS);
+    let mut irradiance = if gather_field {
+        let partial: Vec<(Vec<Vec3>, Vec<f32>, Vec<f32>)> = (0..CHUNKS)
+            .into_par_iter()
+            .map(|c| {
+                let mut e_sum = vec![Vec3::ZERO; count];
+                let mut found = vec![0.0f32; count];
+                let mut all = vec![0.0f32; count];
+                for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
+                    let dir = geo.directions.get(k);
+                    for e in 0..count {
+                        if !receives[e] {
+                            continue;
+                        }
+                        let n = elements.normal[e];
+                        let cos = n.dot(dir.w);
+                        let weight = cos.abs() * dir.weight;
+                        all[e] += weight;
+                        if cos.abs() < 0.02 {
+                            continue;
+                        }
+                        // Light arrives from the side the normal faces.
+                        let o = Oriented {
+                            index: k as u32,
+                            flipped: cos < 0.0,
+                        };
+                        let x = elements.position[e];
+                        let tol = depth_tolerance(h, cos);
+                        if let Some(l) = arriving(geo, slots, unshot, o, x, elements.prim[e], tol) {
+                            e_sum[e] += l * weight;
+                            found[e] += weight;
+                        }
+                    }
+                }
+                progress(1);
+                (e_sum, found, all)
+            })
+            .collect();
+        let mut e_sum = vec![Vec3::ZERO; count];
+        let mut found = vec![0.0f32; count];
+        let mut all = vec![0.0f32; count];
+        for (es, fs, al) in &partial {
+            for e in 0..count {
+                e_sum[e] += es[e];
+                found[e] += fs[e];
+                all[e] += al[e];
+            }
+        }
+        // Directions whose ray misses this surface near the point (edges,
+        // grazing) are filled with the mean of the others.
+        (0..count)
+            .map(|e| if found[e] > 0.0 { e_sum[e] * (all[e] / found[e]) } else { Vec3::ZERO })
+            .collect()
+    } else {
+        progress(CHUNKS as u64);
+        vec![Vec3::ZERO; count]
+    };
+    if sampled {
+        let direct = sampled_direct(geo, params.direct_samples, occluded);
+        for (e, d) in irradiance.iter_mut().zip(direct) {
+            *e += d;
+        }
+    }
+    let specular = specular_pull(geo, params, slots, unshot, slot_counts, progress);
+    Unshot {
+        irradiance,
+        specular,
+        emission: false,
+    }
+}
+
+/// Specular (and glossy) pull: every specular T-intersection copies `ks`
+/// times the radiance arriving from its mirrored direction(s).
+fn specular_pull(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    slots: &[Vec<u32>],
+    unshot: &Unshot,
+    slot_counts: &[usize],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Vec<Vec<Vec3>> {
+    let h = geo.grid.h;
+    (0..geo.subfields.len())
+        .into_par_iter()
+        .map(|k| {
+            let sub = &geo.subfields[k];
+            let dir = geo.directions.get(k);
+            let mut out = vec![Vec3::ZERO; slot_counts[k]];
+            progress(1);
+            if slot_counts[k] == 0 {
+                return out;
+            }
+            for (i, j, range) in sub.rays() {
+                for t in range {
+                    let slot = slots[k][t];
+                    if slot == NO_SLOT {
+                        continue;
+                    }
+                    let prim_id = sub.prim[t] & !SAME;
+                    let material = geo.material_of(prim_id);
+                    let x = geo.grid.point(dir, i, j, sub.depth[t]);
+                    let prim = &geo.primitives[prim_id as usize];
+                    let n = prim.shading_normal(x);
+                    let leaving = if sub.prim[t] & SAME != 0 { dir.w } else { -dir.w };
+                    let mut sum = Vec3::ZERO;
+                    let mut taken = 0u32;
+                    let lookup = |r: Vec3| {
+                        let o = geo.directions.nearest(r);
+                        let tol = depth_tolerance(h, r.dot(n));
+                        arriving(geo, slots, unshot, o, x, prim_id, tol)
+                    };
+                    if material.is_glossy() {
+                        let count = params.glossy_samples.max(1);
+                        let seed = hash(k as u32 ^ hash(t as u32));
+                        for s in 0..count {
+                            if let Some(r) = glossy_direction(n, leaving, material.glossiness, s, count, seed) {
+                                if let Some(l) = lookup(r) {
+                                    sum += l;
+                                }
+                            }
+                            taken += 1;
+                        }
+                    } else {
+                        let r = 2.0 * leaving.dot(n) * n - leaving;
+                        if let Some(l) = lookup(r) {
+                            sum += l;
+                        }
+                        taken = 1;
+                    }
+                    out[slot as usize] = material.ks * sum / taken as f32;
+                }
+            }
+            out
+        })
+        .collect()
+}
+
+/// The paper's push, one cycle: sequential so that scattered deposits are
+/// deterministic.
+fn push_paper(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    slots: &[Vec<u32>],
+    unshot: &Unshot,
+    slot_counts: &[usize],
+    cycle: u32,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Unshot {
+    let elements = &geo.elements;
+    let mut accumulator: Vec<(Vec3, u32)> = vec![(Vec3::ZERO, u32::MAX); elements.len()];
+    let mut specular: Vec<Vec<Vec3>> = slot_counts.iter().map(|&c| vec![Vec3::ZERO; c]).collect();
+    let element_cos: Vec<f32> = (0..elements.len())
+        .map(|e| elements.normal[e].dot(geo.directions.get(elements.subfield[e] as usize).w).abs().max(1e-3))
+        .collect();
+    progress(CHUNKS as u64);
+    for (k, sub) in geo.subfields.iter().enumerate() {
+        progress(1);
+        let dir = geo.directions.get(k);
+        for (i, j, range) in sub.rays() {
+            for s in range.clone() {
+                let Some(r) = sub.partner(s, &range) else { continue };
+                if !faces_back(&sub.prim, s, r) {
+                    continue; // hits a back face: absorbed
+                }
+                let l = unshot_out(geo, slots, unshot, k, s);
+                if l == Vec3::ZERO {
+                    continue;
+                }
+                let material = geo.material_of(sub.prim[r]);
+                // Diffuse: into the accumulator nearest the normal.
+                let e = sub.element[r];
+                if material.kd != Vec3::ZERO && e != NO_ELEMENT {
+                    let acc = &mut accumulator[e as usize];
+                    if acc.1 != cycle {
+                        *acc = (Vec3::ZERO, cycle); // the cycle-number trick
+                    }
+                    acc.0 += l * (dir.weight * element_cos[e as usize]);
+                }
+                // Specular: into the ray nearest the reflected direction (or a cone).
+                if material.is_specular() {
+                    let prim_id = sub.prim[r] & !SAME;
+                    let x = geo.grid.point(dir, i, j, sub.depth[r]);
+                    let n = geo.primitives[prim_id as usize].shading_normal(x);
+                    let travel = if sub.prim[s] & SAME != 0 { dir.w } else { -dir.w };
+                    let back = -travel;
+                    let mut deposit = |out_dir: Vec3, share: f32| {
+                        let o = geo.directions.nearest(out_dir);
+                        let k2 = o.index as usize;
+                        let (i2, j2) = geo.nearest_cell(k2, x);
+                        let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
+                        if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
+                            let sub2 = &geo.subfields[k2];
+                            let along_plus = !o.flipped;
+                            if (sub2.prim[t2] & SAME != 0) == along_plus {
+                                let slot = slots[k2][t2];
+                                let dw2 = geo.directions.get(k2).weight;
+                                // Power-preserving: L' dw' = ks L dw.
+                                specular[k2][slot as usize] += material.ks * l * (share * dir.weight / dw2);
+                            }
+                        }
+                    };
+                    if material.is_glossy() {
+                        let count = params.glossy_samples.max(1);
+                        let seed = hash(k as u32 ^ hash(r as u32));
+                        for c in 0..count {
+                            if let Some(d) = glossy_direction(n, back, material.glossiness, c, count, seed) {
+                                deposit(d, 1.0 / count as f32);
+                            }
+                        }
+                    } else {
+                        deposit(2.0 * back.dot(n) * n - back, 1.0);
+                    }
+                }
+            }
+        }
+    }
+    let irradiance = accumulator
+        .into_iter()
+        .map(|(e, c)| if c == cycle { e } else { Vec3::ZERO })
+        .collect();
+    Unshot {
+        irradiance,
+        specular,
+        emission: false,
+    }
+}
+
+/// Irradiance at every element straight from the emitters, by sampling them
+/// (spheres by the cone they subtend, planar emitters by area) with shadow rays.
+pub fn sampled_direct(
+    geo: &FieldGeometry,
+    samples: u32,
+    occluded: &(dyn Fn(Vec3, Vec3, f32) -> bool + Sync),
+) -> Vec<Vec3> {
+    let emitters: Vec<usize> = (0..geo.primitives.len())
+        .filter(|&p| geo.material_of(p as u32).is_emitter())
+        .collect();
+    let elements = &geo.elements;
+    let samples = samples.max(1);
+    (0..elements.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|e| {
+            if geo.material_of(elements.prim[e]).kd == Vec3::ZERO {
+                return Vec3::ZERO;
+            }
+            let x = elements.position[e];
+            let n = elements.normal[e];
+            let origin = x + n * (1e-4 * geo.grid.radius);
+            let mut total = Vec3::ZERO;
+            for &p in &emitters {
+                if p as u32 == elements.prim[e] {
+                    continue;
+                }
+                let prim = &geo.primitives[p];
+                let le = geo.materials[prim.object as usize].emission;
+                let seed = hash(e as u32 ^ hash(p as u32 + 1));
+                let mut sum = 0.0;
+                for s in 0..samples {
+                    let (u, v) = sample_2d(s, samples, seed);
+                    if let Some((dir, dist, weight)) = sample_emitter(prim, x, u, v) {
+                        let cos = n.dot(dir);
+                        if cos > 0.0 && !occluded(origin, dir, dist * (1.0 - 1e-4)) {
+                            sum += cos * weight;
+                        }
+                    }
+                }
+                total += le * (sum / samples as f32);
+            }
+            total
+        })
+        .collect()
+}
+
+/// One sample of emitter `prim` seen from `x`: direction, distance and
+/// `1 / pdf` in solid angle (zero-weight samples return `None`).
+fn sample_emitter(prim: &crate::primitive::Primitive, x: Vec3, u: f32, v: f32) -> Option<(Vec3, f32, f32)> {
+    match prim.kind {
+        PrimKind::Sphere { center, radius } => {
+            let to_c = center - x;
+            let d2 = to_c.length_squared();
+            if d2 <= radius * radius || prim.flipped {
+                return None;
+            }
+            let d = d2.sqrt();
+            let axis = to_c / d;
+            let cos_max = (1.0 - radius * radius / d2).max(0.0).sqrt();
+            let cos_t = 1.0 - u * (1.0 - cos_max);
+            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+            let phi = 2.0 * PI * v;
+            let (a, b) = frame(axis);
+            let dir = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + axis * cos_t;
+            // Distance to the sphere along dir.
+            let bq = -dir.dot(to_c);
+            let c = d2 - radius * radius;
+            let disc = (bq * bq - c).max(0.0);
+            let dist = -bq - disc.sqrt();
+            Some((dir, dist, 2.0 * PI * (1.0 - cos_max)))
+        }
+        PrimKind::Quad { origin, edge_u, edge_v } => {
+            let y = origin + edge_u * u + edge_v * v;
+            let area = edge_u.cross(edge_v).length();
+            planar_sample(prim, x, y, area)
+        }
+        PrimKind::Triangle { corners: [a, b, c], .. } => {
+            let su = u.sqrt();
+            let y = a * (1.0 - su) + b * (su * (1.0 - v)) + c * (su * v);
+            let area = 0.5 * (b - a).cross(c - a).length();
+            planar_sample(prim, x, y, area)
+        }
+    }
+}
+
+fn planar_sample(prim: &crate::primitive::Primitive, x: Vec3, y: Vec3, area: f32) -> Option<(Vec3, f32, f32)> {
+    let to_y = y - x;
+    let d2 = to_y.length_squared();
+    let dist = d2.sqrt();
+    let dir = to_y / dist;
+    let cos_y = -prim.geometric_normal(y).dot(dir);
+    (cos_y > 0.0).then(|| (dir, dist, area * cos_y / d2))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn glossy_lobe_concentrates_near_mirror() {
+        let n = Vec3::Z;
+        let out = Vec3::new(0.5, 0.0, 0.8660254);
+        let mirror = Vec3::new(-0.5, 0.0, 0.8660254);
+        let mut mean_cos = 0.0;
+        for i in 0..64 {
+            let r = glossy_direction(n, out, 0.1, i, 64, 7).unwrap();
+            mean_cos += r.dot(mirror) / 64.0;
+        }
+        assert!(mean_cos > 0.97, "{mean_cos}");
+    }
+
+    #[test]
+    fn sphere_emitter_sample_weights_sum_to_solid_angle() {
+        let prim = crate::primitive::Primitive {
+            object: 0,
+            kind: PrimKind::Sphere {
+                center: Vec3::new(0.0, 0.0, 2.0),
+                radius: 0.5,
+            },
+            flipped: false,
+        };
+        let (_, dist, w) = sample_emitter(&prim, Vec3::ZERO, 0.0, 0.0).unwrap();
+        assert!((dist - 1.5).abs() < 1e-4);
+        let expected = 2.0 * PI * (1.0 - (1.0f32 - 0.0625).sqrt());
+        assert!((w - expected).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,465 @@
+//! Forming images from a propagated field, in constant time per frame.
+//!
+//! Two eyes:
+//! - [`Reconstruction::Lens`]: the paper's section 5. A thin lens (a square planar
+//!   polygon) is rasterised into every subfield; each ray striking it carries
+//!   the radiance of the segment holding the lens point, is refracted by the
+//!   thin-lens formula through the subfield's focal point and accumulated on
+//!   the image-plane pixel it reaches.
+//! - pixel-driven (default): each pixel's camera ray (pinhole, or thin lens
+//!   with lens samples) is looked up in the field, either with the paper's
+//!   nearest ray ([`Reconstruction::Nearest`]) or interpolated with depth
+//!   correction ([`Reconstruction::Interpolated`]): the surface point the
+//!   ray sees is found by marching the ray through the nearest subfield's
+//!   cells (and meeting the candidate primitives exactly), then diffuse light
+//!   is read from the elements around that point and specular light is
+//!   followed through the field again.
+//!
+//! The cost per pixel or per subfield never depends on the number of objects.
+
+use crate::field::{FieldGeometry, SurfaceHit, NO_ELEMENT, SAME};
+use crate::fieldfile::LightField;
+use crate::image::Image;
+use crate::propagate::{glossy_direction, hash, sample_2d};
+use crate::scene::View;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+/// How an image is formed from the field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Reconstruction {
+    /// Pixel-driven: nearest direction, nearest ray (the paper's approximation).
+    Nearest,
+    /// Pixel-driven: depth-corrected interpolation over neighbouring rays and directions.
+    #[default]
+    Interpolated,
+    /// The paper's eye: a thin lens rasterised into the subfields and an image plane.
+    Lens,
+}
+
+/// Per-frame settings; none of them needs a rebuild.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderSettings {
+    /// Image formation.
+    pub reconstruction: Reconstruction,
+    /// Samples per pixel (pixel area and lens); 0 chooses 1 for a pinhole and 16 for a thin lens.
+    pub samples: u32,
+    /// How many specular bounces are followed through the field before the
+    /// stored radiance is used.
+    pub specular_depth: u32,
+    /// Samples of a glossy lobe at the first bounce.
+    pub glossy_samples: u32,
+    /// Lens half-size for the paper eye when the view is a pinhole, in multiples of the ray spacing.
+    pub paper_lens_cells: f32,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            reconstruction: Reconstruction::Interpolated,
+            samples: 0,
+            specular_depth: 2,
+            glossy_samples: 8,
+            paper_lens_cells: 4.0,
+        }
+    }
+}
+
+/// Renders `view` of `field`.
+pub fn render(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
+    match settings.reconstruction {
+        Reconstruction::Nearest | Reconstruction::Interpolated => render_pixels(field, view, settings),
+        Reconstruction::Lens => render_paper_lens(field, view, settings),
+    }
+}
+
+fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
+    let (w, h) = (view.width, view.height);
+    let samples = match settings.samples {
+        0 if view.aperture_radius > 0.0 => 16,
+        0 => 1,
+        s => s,
+    };
+    let mut img = Image::new(w, h);
+    img.pixels.par_chunks_mut(w as usize).enumerate().for_each(|(y, row)| {
+        for (x, px) in row.iter_mut().enumerate() {
+            let seed = hash((y as u32) * w + x as u32);
+            let mut sum = Vec3::ZERO;
+            for s in 0..samples {
+                let (jx, jy, lens) = if samples == 1 {
+                    (0.5, 0.5, Vec2::ZERO)
+                } else {
+                    let (u, v) = sample_2d(s, samples, seed);
+                    let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
+                    (u, v, concentric_disk(a, b))
+                };
+                let (o, d) = view.ray(x as f32 + jx, y as f32 + jy, lens);
+                sum += if settings.reconstruction == Reconstruction::Nearest {
+                    nearest_radiance(field, o, d)
+                } else {
+                    interpolated_radiance(field, o, d, 0, settings, seed ^ s)
+                };
+            }
+            *px = sum / samples as f32;
+        }
+    });
+    img
+}
+
+/// Shirley-Chiu mapping of the unit square onto the unit disk.
+fn concentric_disk(u: f32, v: f32) -> Vec2 {
+    let a = 2.0 * u - 1.0;
+    let b = 2.0 * v - 1.0;
+    if a == 0.0 && b == 0.0 {
+        return Vec2::ZERO;
+    }
+    let (r, phi) = if a.abs() > b.abs() {
+        (a, std::f32::consts::FRAC_PI_4 * (b / a))
+    } else {
+        (b, std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (a / b))
+    };
+    Vec2::new(r * phi.cos(), r * phi.sin())
+}
+
+/// The paper's look-up: nearest direction, nearest ray through the eye, and
+/// the radiance of the T-intersection that sends light towards it.
+pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
+    let geo = &field.geometry;
+    let oriented = geo.directions.nearest(d);
+    let k = oriented.index as usize;
+    let (i, j) = geo.nearest_cell(k, o);
+    let sub = &geo.subfields[k];
+    let Some(range) = sub.ray(i, j) else { return Vec3::ZERO };
+    let z = (o - geo.grid.center).dot(geo.directions.get(k).w);
+    let found = if !oriented.flipped {
+        range.clone().find(|&t| sub.depth[t] > z)
+    } else {
+        range.clone().rev().find(|&t| sub.depth[t] < z)
+    };
+    match found {
+        // It must send light back along the ray, towards the eye.
+        Some(t) if (sub.prim[t] & SAME != 0) == oriented.flipped => field.radiance_out(k, t),
+        _ => Vec3::ZERO,
+    }
+}
+
+/// Finds the first surface along ray `(o, d)` (unit `d`) beyond `t_min` by
+/// marching through the cells of the nearest subfield and meeting each
+/// candidate primitive exactly. Cost is bounded by the cells crossed.
+pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<SurfaceHit> {
+    let grid = &geo.grid;
+    let oriented = geo.directions.nearest(d);
+    let k = oriented.index as usize;
+    let dir = geo.directions.get(k);
+    let sub = &geo.subfields[k];
+    // Clip the ray to the bounding sphere.
+    let oc = o - grid.center;
+    let b = oc.dot(d);
+    let c = oc.length_squared() - grid.radius * grid.radius;
+    let disc = b * b - c;
+    if disc <= 0.0 {
+        return None;
+    }
+    let sq = disc.sqrt();
+    let (t_in, t_out) = ((-b - sq).max(t_min), -b + sq);
+    if t_in >= t_out {
+        return None;
+    }
+    let f0 = grid.to_frame(dir, o);
+    let dv = Vec3::new(d.dot(dir.a), d.dot(dir.b), d.dot(dir.w));
+    // Cell-space DDA.
+    let u0 = Vec2::new(grid.cell_coord(f0.x + dv.x * t_in), grid.cell_coord(f0.y + dv.y * t_in));
+    let du = Vec2::new(dv.x, dv.y) / grid.h;
+    let mut cell = (u0.x.floor() as i32, u0.y.floor() as i32);
+    let step = (if du.x >= 0.0 { 1 } else { -1 }, if du.y >= 0.0 { 1 } else { -1 });
+    let next_boundary = |c: i32, s: i32| (c + (s > 0) as i32) as f32;
+    let mut t_next = Vec2::new(
+        if du.x != 0.0 { t_in + (next_boundary(cell.0, step.0) - u0.x) / du.x } else { f32::INFINITY },
+        if du.y != 0.0 { t_in + (next_boundary(cell.1, step.1) - u0.y) / du.y } else { f32::INFINITY },
+    );
+    let t_delta = Vec2::new(
+        if du.x != 0.0 { (1.0 / du.x).abs() } else { f32::INFINITY },
+        if du.y != 0.0 { (1.0 / du.y).abs() } else { f32::INFINITY },
+    );
+    let margin = 2.0 * grid.h;
+    let mut best: Option<SurfaceHit> = None;
+    let mut t_enter = t_in;
+    loop {
+        let t_exit = t_next.x.min(t_next.y).min(t_out);
+        if let Some(range) = sub.ray(cell.0, cell.1) {
+            for t in range {
+                // Depth of the camera ray where it would meet this surface sample.
+                let tz = if dv.z.abs() > 1e-6 { (sub.depth[t] - f0.z) / dv.z } else { t_enter };
+                if tz < t_enter - margin || tz > t_exit + margin {
+                    continue;
+                }
+                let prim_id = sub.prim[t] & !SAME;
+                let prim = &geo.primitives[prim_id as usize];
+                let same = sub.prim[t] & SAME != 0;
+                let Some(th) = prim.surface_hit(o, d, dir.w, same) else { continue };
+                if th <= t_min {
+                    continue;
+                }
+                // The exact hit must lie in (or next to) this cell's column.
+                let p = o + d * th;
+                let fp = grid.to_frame(dir, p);
+                let (ci, cj) = (grid.cell_coord(fp.x), grid.cell_coord(fp.y));
+                if (ci - (cell.0 as f32 + 0.5)).abs() > 1.5 || (cj - (cell.1 as f32 + 0.5)).abs() > 1.5 {
+                    continue;
+                }
+                let facing = prim.geometric_normal(p).dot(d) < 0.0;
+                let better = match &best {
+                    None => true,
+                    Some(b) => {
+                        th < b.t - 1e-6
+                            || ((th - b.t).abs() <= 1e-6 && facing && {
+                                let bp = &geo.primitives[b.prim as usize];
+                                bp.geometric_normal(b.point).dot(d) >= 0.0
+                            })
+                    }
+                };
+                if better {
+                    best = Some(SurfaceHit { t: th, point: p, prim: prim_id });
+                }
+            }
+        }
+        if let Some(b) = &best {
+            if b.t <= t_exit {
+                return best;
+            }
+        }
+        if t_exit >= t_out {
+            return best;
+        }
+        t_enter = t_exit;
+        if t_next.x < t_next.y {
+            cell.0 += step.0;
+            t_next.x += t_delta.x;
+        } else {
+            cell.1 += step.1;
+            t_next.y += t_delta.y;
+        }
+    }
+}
+
+/// Irradiance at `p` on primitive `prim`, interpolated bilinearly over the
+/// elements of the subfield nearest the normal.
+pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
+    let geo = &field.geometry;
+    let primitive = &geo.primitives[prim as usize];
+    let n = primitive.geometric_normal(p);
+    let k = geo.directions.nearest(n).index as usize;
+    let cos = n.dot(geo.directions.get(k).w).abs().max(0.05);
+    let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
+    let mut sum = Vec3::ZERO;
+    let mut weight = 0.0;
+    for (i, j, w) in geo.bilinear_cells(k, p) {
+        if w <= 0.0 {
+            continue;
+        }
+        if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
+            let e = geo.subfields[k].element[t];
+            if e != NO_ELEMENT {
+                sum += field.radiance.irradiance[e as usize] * w;
+                weight += w;
+            }
+        }
+    }
+    if weight > 0.0 {
+        return sum / weight;
+    }
+    // Fall back to the element linked to the nearest T-intersection.
+    let (i, j) = geo.nearest_cell(k, p);
+    geo.tint_near(k, i, j, p, prim, 4.0 * tol)
+        .map(|t| geo.subfields[k].element[t])
+        .filter(|&e| e != NO_ELEMENT)
+        .map(|e| field.radiance.irradiance[e as usize])
+        .unwrap_or(Vec3::ZERO)
+}
+
+/// The stored radiance leaving `p` on `prim` along `out` (unit), blended over
+/// the neighbouring directions and, in each, the rays around `p`.
+pub fn stored_radiance(field: &LightField, p: Vec3, prim: u32, out: Vec3) -> Vec3 {
+    let geo = &field.geometry;
+    let n = geo.primitives[prim as usize].geometric_normal(p);
+    let cos = out.dot(n).abs().max(0.05);
+    let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
+    let mut sum = Vec3::ZERO;
+    let mut weight = 0.0;
+    for (o, wd) in geo.directions.neighbours(out) {
+        if wd <= 0.0 {
+            continue;
+        }
+        let k = o.index as usize;
+        let want_same = !o.flipped;
+        for (i, j, wr) in geo.bilinear_cells(k, p) {
+            if wr <= 0.0 {
+                continue;
+            }
+            if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
+                if (geo.subfields[k].prim[t] & SAME != 0) == want_same {
+                    sum += field.radiance_out(k, t) * (wd * wr);
+                    weight += wd * wr;
+                }
+            }
+        }
+    }
+    if weight > 0.0 {
+        sum / weight
+    } else {
+        Vec3::ZERO
+    }
+}
+
+/// Radiance arriving at `o` from direction `-d`: the surface the ray sees,
+/// its emission and diffuse light from the elements, and specular light
+/// followed through the field for `specular_depth` bounces.
+pub fn interpolated_radiance(field: &LightField, o: Vec3, d: Vec3, depth: u32, settings: &RenderSettings, seed: u32) -> Vec3 {
+    let geo = &field.geometry;
+    let Some(hit) = march(geo, o, d, 1e-4 * geo.grid.radius) else { return Vec3::ZERO };
+    let prim = &geo.primitives[hit.prim as usize];
+    let ng = prim.geometric_normal(hit.point);
+    if ng.dot(d) >= 0.0 {
+        return Vec3::ZERO; // the back of a one-sided surface
+    }
+    let material = geo.materials[prim.object as usize];
+    let mut l = material.emission;
+    if material.kd != Vec3::ZERO {
+        l += material.kd * std::f32::consts::FRAC_1_PI * interpolated_irradiance(field, hit.point, hit.prim);
+    }
+    if material.is_specular() {
+        let view = -d;
+        if depth >= settings.specular_depth {
+            // Use what propagation stored for this surface's specular part.
+            let total = stored_radiance(field, hit.point, hit.prim, view);
+            let diffuse = material.emission
+                + material.kd * std::f32::consts::FRAC_1_PI * interpolated_irradiance(field, hit.point, hit.prim);
+            return (total - diffuse).max(Vec3::ZERO) + l;
+        }
+        let n = prim.shading_normal(hit.point);
+        let origin = hit.point + ng * (1e-4 * geo.grid.radius);
+        if material.is_glossy() {
+            let count = if depth == 0 { settings.glossy_samples.max(1) } else { 1 };
+            let mut sum = Vec3::ZERO;
+            for s in 0..count {
+                if let Some(r) = glossy_direction(n, view, material.glossiness, s, count, seed) {
+                    sum += interpolated_radiance(field, origin, r, depth + 1, settings, hash(seed ^ s));
+                }
+            }
+            l += material.ks * sum / count as f32;
+        } else {
+            let r = 2.0 * view.dot(n) * n - view;
+            l += material.ks * interpolated_radiance(field, origin, r, depth + 1, settings, seed);
+        }
+    }
+    l
+}
+
+/// The paper's eye: rasterise the lens into every subfield, refract each ray
+/// that strikes it through the thin lens onto the image plane.
+fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
+    let geo = &field.geometry;
+    let grid = &geo.grid;
+    let (w, h) = (view.width as usize, view.height as usize);
+    let right = view.right();
+    let (tan_x, tan_y) = view.tan_half_fov();
+    let half = if view.aperture_radius > 0.0 {
+        view.aperture_radius
+    } else {
+        settings.paper_lens_cells * grid.h
+    };
+    // Image plane at distance v behind the lens; the lens focuses the plane at
+    // `focus_distance`: 1/f = 1/u + 1/v.
+    let v = 1.0f32;
+    let u = view.focus_distance;
+    let focal = 1.0 / (1.0 / u + 1.0 / v);
+    let centre = view.origin;
+    let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(a, b)| centre + (right * a + view.up * b) * half);
+    // Fixed chunks of subfields, each with its own partial image, summed in
+    // order: the same bytes for any number of threads.
+    const CHUNKS: usize = 16;
+    let k_count = geo.subfields.len();
+    let chunk_len = k_count.div_ceil(CHUNKS);
+    let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
+        .into_par_iter()
+        .map(|c| {
+            let mut sum = vec![Vec3::ZERO; w * h];
+            let mut wsum = vec![0.0f32; w * h];
+            for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
+                let dir = geo.directions.get(k);
+                let sub = &geo.subfields[k];
+                for flipped in [false, true] {
+                    let travel = if flipped { -dir.w } else { dir.w };
+                    let cos = -travel.dot(view.forward);
+                    if cos <= 1e-3 {
+                        continue; // not travelling into the lens from the front
+                    }
+                    // Focal point of this bundle of parallel rays.
+                    let focus_point = centre + travel * (focal / cos);
+                    let proj = corners.map(|c| grid.to_frame(dir, c));
+                    let lo = proj.iter().fold(Vec2::splat(f32::INFINITY), |a, p| a.min(p.truncate()));
+                    let hi = proj.iter().fold(Vec2::splat(f32::NEG_INFINITY), |a, p| a.max(p.truncate()));
+                    let ia = (grid.cell_coord(lo.x) - 0.5).ceil() as i32;
+                    let ib = (grid.cell_coord(hi.x) - 0.5).floor() as i32;
+                    let ja = (grid.cell_coord(lo.y) - 0.5).ceil() as i32;
+                    let jb = (grid.cell_coord(hi.y) - 0.5).floor() as i32;
+                    for j in ja..=jb {
+                        for i in ia..=ib {
+                            let Some(range) = sub.ray(i, j) else { continue };
+                            // Where this ray meets the lens plane.
+                            let base = grid.point(dir, i, j, 0.0);
+                            let denom = dir.w.dot(view.forward);
+                            let zq = (centre - base).dot(view.forward) / denom;
+                            let q = base + dir.w * zq;
+                            let local = q - centre;
+                            if local.dot(right).abs() > half || local.dot(view.up).abs() > half {
+                                continue;
+                            }
+                            // The segment holding q: the T-intersection before q in the travel direction.
+                            let found = if !flipped {
+                                range.clone().rev().find(|&t| sub.depth[t] < zq)
+                            } else {
+                                range.clone().find(|&t| sub.depth[t] > zq)
+                            };
+                            let Some(t) = found else { continue };
+                            if (sub.prim[t] & SAME != 0) == flipped {
+                                continue; // a back face faces the lens
+                            }
+                            let radiance = field.radiance_out(k, t);
+                            // Refract through the focal point onto the image plane.
+                            let image_point = q + (focus_point - q) * (v / focal);
+                            let rel = image_point - centre;
+                            let x = -rel.dot(right) / (v * tan_x);
+                            let y = rel.dot(view.up) / (v * tan_y);
+                            let px = ((x + 1.0) * 0.5 * w as f32).floor();
+                            let py = ((y + 1.0) * 0.5 * h as f32).floor();
+                            if px < 0.0 || py < 0.0 || px >= w as f32 || py >= h as f32 {
+                                continue;
+                            }
+                            let idx = py as usize * w + px as usize;
+                            let weight = dir.weight * cos;
+                            sum[idx] += radiance * weight;
+                            wsum[idx] += weight;
+                        }
+                    }
+                }
+            }
+            (sum, wsum)
+        })
+        .collect();
+    let mut sum = vec![Vec3::ZERO; w * h];
+    let mut wsum = vec![0.0f32; w * h];
+    for (s, ws) in partial {
+        for i in 0..w * h {
+            sum[i] += s[i];
+            wsum[i] += ws[i];
+        }
+    }
+    let mut img = Image::new(view.width, view.height);
+    for i in 0..w * h {
+        if wsum[i] > 0.0 {
+            img.pixels[i] = sum[i] / wsum[i];
+        }
+    }
+    img
+}

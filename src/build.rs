@@ -7,7 +7,8 @@
 use crate::bvh::Bvh;
 use crate::field::{estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT};
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
-use crate::propagate::{propagate, propagation_bytes, CycleReport, PropagationParams};
+use crate::propagate::{propagate, propagation_bytes, CycleReport, PropagationParams, SceneRays};
+use glam::Vec3;
 use crate::scene::Scene;
 use std::time::Instant;
 
@@ -73,7 +74,7 @@ pub fn build_field(
     let geometry = FieldGeometry::build(scene, params, hooks.tick);
     let rasterise_seconds = start.elapsed().as_secs_f64();
     let bvh = Bvh::build(scene);
-    let occluded = |o, d, t| bvh.occluded(o, d, t);
+    let rays = BvhRays { bvh: &bvh, scene };
     let start = Instant::now();
     let steps = crate::propagate::cycle_steps(&geometry);
     let mut cycles = Vec::new();
@@ -81,7 +82,7 @@ pub fn build_field(
     let on_cycle = &mut *hooks.cycle;
     let mut cycle_no = 0u32;
     phase("cycle 1", steps);
-    let (radiance, _) = propagate(&geometry, prop, &occluded, hooks.tick, &mut |r: &CycleReport| {
+    let (radiance, _) = propagate(&geometry, prop, &rays, hooks.tick, &mut |r: &CycleReport| {
         cycles.push(CycleBooks::from(r));
         on_cycle(r);
         cycle_no += 1;
@@ -104,5 +105,26 @@ pub fn build_field(
             peak_bytes: peak_resident_bytes(),
             cycles,
         },
+    }
+}
+
+/// Exact scene queries through a BVH.
+pub struct BvhRays<'a> {
+    /// The hierarchy.
+    pub bvh: &'a Bvh,
+    /// The scene it was built from (for materials).
+    pub scene: &'a Scene,
+}
+
+impl SceneRays for BvhRays<'_> {
+    fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool {
+        self.bvh.occluded(origin, dir, t_max)
+    }
+
+    fn emission_seen(&self, origin: Vec3, dir: Vec3) -> Vec3 {
+        match self.bvh.intersect(origin, dir, f32::INFINITY) {
+            Some(hit) if hit.geometric_normal.dot(dir) < 0.0 => self.scene.objects[hit.object as usize].material.emission,
+            _ => Vec3::ZERO,
+        }
     }
 }

@@ -23,3 +23,4 @@ pub mod propagate;
 pub mod reference;
 pub mod render;
 pub mod scene;
+pub mod viewer;

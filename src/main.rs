@@ -355,8 +355,8 @@ fn build_with_progress(scene: &Scene, name: &str, opts: &FieldOptions) -> Result
             r.seconds
         );
         match current.lock().expect("progress lock").as_ref() {
-            Some(b) => b.println(line),
-            None => eprintln!("{line}"),
+            Some(b) if !b.is_hidden() => b.println(line),
+            _ => eprintln!("{line}"),
         }
     };
     let field = build_field(

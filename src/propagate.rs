@@ -36,6 +36,8 @@ pub const NO_SLOT: u32 = u32::MAX;
 /// accumulation buffer, summed in order: the result is independent of the
 /// number of threads.
 const CHUNKS: usize = 32;
+/// Samples of the cone of a direction cell when prefiltering reflected emission.
+const CONE_SAMPLES: u32 = 16;
 
 /// How radiance moves between surfaces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -115,6 +117,16 @@ pub struct Radiance {
     pub specular: Vec<Vec<Vec3>>,
 }
 
+/// Exact ray queries against the scene (a BVH), used where the first bounce
+/// from the emitters is sampled rather than read off the field.
+pub trait SceneRays: Sync {
+    /// Whether anything blocks the segment `origin + t dir`, `0 < t < t_max`.
+    fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool;
+    /// The emitted radiance of the first surface along the ray (zero if it
+    /// does not emit towards the ray's origin or nothing is hit).
+    fn emission_seen(&self, origin: Vec3, dir: Vec3) -> Vec3;
+}
+
 /// Progress ticks one propagation cycle reports.
 pub fn cycle_steps(geo: &FieldGeometry) -> u64 {
     (CHUNKS + geo.subfields.len()) as u64
@@ -165,7 +177,7 @@ struct Unshot {
 pub fn propagate(
     geo: &FieldGeometry,
     params: &PropagationParams,
-    occluded: &(dyn Fn(Vec3, Vec3, f32) -> bool + Sync),
+    rays: &dyn SceneRays,
     progress: &(dyn Fn(u64) + Sync),
     on_cycle: &mut dyn FnMut(&CycleReport),
 ) -> (Radiance, Vec<CycleReport>) {
@@ -198,7 +210,7 @@ pub fn propagate(
             None
         } else {
             Some(match params.transport {
-                Transport::Smooth => gather_smooth(geo, params, &radiance.slots, &unshot, &slot_counts, occluded, progress),
+                Transport::Smooth => gather_smooth(geo, params, &radiance.slots, &unshot, &slot_counts, rays, progress),
                 Transport::Paper => push_paper(geo, params, &radiance.slots, &unshot, &slot_counts, cycle + 1, progress),
             })
         };
@@ -421,7 +433,7 @@ fn gather_smooth(
     slots: &[Vec<u32>],
     unshot: &Unshot,
     slot_counts: &[usize],
-    occluded: &(dyn Fn(Vec3, Vec3, f32) -> bool + Sync),
+    rays: &dyn SceneRays,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Unshot {
     let elements = &geo.elements;
@@ -495,12 +507,12 @@ fn gather_smooth(
         vec![Vec3::ZERO; count]
     };
     if sampled {
-        let direct = sampled_direct(geo, params.direct_samples, occluded);
+        let direct = sampled_direct(geo, params.direct_samples, rays);
         for (e, d) in irradiance.iter_mut().zip(direct) {
             *e += d;
         }
     }
-    let specular = specular_pull(geo, params, slots, unshot, slot_counts, progress);
+    let specular = specular_pull(geo, params, slots, unshot, slot_counts, sampled.then_some(rays), progress);
     Unshot {
         irradiance,
         specular,
@@ -516,15 +528,42 @@ fn specular_pull(
     slots: &[Vec<u32>],
     unshot: &Unshot,
     slot_counts: &[usize],
+    sampled_emission: Option<&dyn SceneRays>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Vec<Vec<Vec3>> {
     let h = geo.grid.h;
+    // Bounding spheres of the emitters, to find the T-intersections whose
+    // reflected beam can see one.
+    let emitters: Vec<(Vec3, f32)> = geo
+        .primitives
+        .iter()
+        .enumerate()
+        .filter(|(p, _)| geo.material_of(*p as u32).is_emitter())
+        .map(|(_, prim)| match prim.kind {
+            PrimKind::Sphere { center, radius } => (center, radius),
+            PrimKind::Quad { origin, edge_u, edge_v } => {
+                (origin + 0.5 * (edge_u + edge_v), 0.5 * (edge_u + edge_v).length().max((edge_u - edge_v).length()))
+            }
+            PrimKind::Triangle { corners: [a, b, c], .. } => {
+                let m = (a + b + c) / 3.0;
+                (m, (a - m).length().max((b - m).length()).max((c - m).length()))
+            }
+        })
+        .collect();
+    let may_see_emitter = |x: Vec3, r: Vec3, cone: f32| {
+        emitters.iter().any(|&(c, rad)| {
+            let v = c - x;
+            let dist = v.length();
+            dist <= rad || v.dot(r) / dist >= (cone + (rad / dist).asin()).min(PI).cos()
+        })
+    };
     (0..geo.subfields.len())
         .into_par_iter()
         .map(|k| {
             let sub = &geo.subfields[k];
             let dir = geo.directions.get(k);
             let mut out = vec![Vec3::ZERO; slot_counts[k]];
+            let cone = (dir.weight / PI).sqrt();
             progress(1);
             if slot_counts[k] == 0 {
                 return out;
@@ -543,7 +582,35 @@ fn specular_pull(
                     let leaving = if sub.prim[t] & SAME != 0 { dir.w } else { -dir.w };
                     let mut sum = Vec3::ZERO;
                     let mut taken = 0u32;
+                    let origin = x + n * (1e-4 * geo.grid.radius);
                     let lookup = |r: Vec3| {
+                        if let Some(scene) = sampled_emission {
+                            // First bounce of the emission: the reflected beam
+                            // stands for the cone of its direction cell, so
+                            // average the emitters over that cone instead of
+                            // reading one quantised ray (which would break a
+                            // small emitter's reflection into blobs).
+                            if !may_see_emitter(x, r, cone) {
+                                return Some(Vec3::ZERO);
+                            }
+                            if material.is_glossy() {
+                                return Some(scene.emission_seen(origin, r));
+                            }
+                            let mut sum = Vec3::ZERO;
+                            let (a, b) = frame(r);
+                            let seed = hash(k as u32 ^ hash(t as u32 ^ 0x51ed));
+                            for s in 0..CONE_SAMPLES {
+                                let (u, v) = sample_2d(s, CONE_SAMPLES, seed);
+                                let cos_t = 1.0 - u * (1.0 - cone.cos());
+                                let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                                let phi = 2.0 * PI * v;
+                                let w = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
+                                if w.dot(n) > 0.0 {
+                                    sum += scene.emission_seen(origin, w);
+                                }
+                            }
+                            return Some(sum / CONE_SAMPLES as f32);
+                        }
                         let o = geo.directions.nearest(r);
                         let tol = depth_tolerance(h, r.dot(n));
                         arriving(geo, slots, unshot, o, x, prim_id, tol)
@@ -669,7 +736,7 @@ fn push_paper(
 pub fn sampled_direct(
     geo: &FieldGeometry,
     samples: u32,
-    occluded: &(dyn Fn(Vec3, Vec3, f32) -> bool + Sync),
+    rays: &dyn SceneRays,
 ) -> Vec<Vec3> {
     let emitters: Vec<usize> = (0..geo.primitives.len())
         .filter(|&p| geo.material_of(p as u32).is_emitter())
@@ -697,9 +764,11 @@ pub fn sampled_direct(
                 let mut sum = 0.0;
                 for s in 0..samples {
                     let (u, v) = sample_2d(s, samples, seed);
-                    if let Some((dir, dist, weight)) = sample_emitter(prim, x, u, v) {
+                    // Sampled from the offset origin, so the shadow ray stops
+                    // short of the emitter itself by a margin larger than rounding.
+                    if let Some((dir, dist, weight)) = sample_emitter(prim, origin, u, v) {
                         let cos = n.dot(dir);
-                        if cos > 0.0 && !occluded(origin, dir, dist * (1.0 - 1e-4)) {
+                        if cos > 0.0 && !rays.occluded(origin, dir, dist * (1.0 - 1e-3) - 1e-4 * geo.grid.radius) {
                             sum += cos * weight;
                         }
                     }

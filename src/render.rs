@@ -49,7 +49,8 @@ pub struct RenderSettings {
     pub specular_depth: u32,
     /// Samples of a glossy lobe at the first bounce.
     pub glossy_samples: u32,
-    /// Lens half-size for the paper eye when the view is a pinhole, in multiples of the ray spacing.
+    /// Lens half-size for the paper eye when the view is a pinhole, in
+    /// direction cells seen from the plane in focus.
     pub paper_lens_cells: f32,
 }
 
@@ -60,7 +61,7 @@ impl Default for RenderSettings {
             samples: 0,
             specular_depth: 2,
             glossy_samples: 8,
-            paper_lens_cells: 4.0,
+            paper_lens_cells: 1.0,
         }
     }
 }
@@ -127,10 +128,14 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
     let geo = &field.geometry;
     let oriented = geo.directions.nearest(d);
     let k = oriented.index as usize;
-    let (i, j) = geo.nearest_cell(k, o);
+    let w = geo.directions.get(k).w;
+    // The ray's address: where it crosses the subfield's base plane (through
+    // the grid centre, normal to w), rounded to the nearest ray.
+    let z = (o - geo.grid.center).dot(w);
+    let cross = o - d * (z / d.dot(w));
+    let (i, j) = geo.nearest_cell(k, cross);
     let sub = &geo.subfields[k];
     let Some(range) = sub.ray(i, j) else { return Vec3::ZERO };
-    let z = (o - geo.grid.center).dot(geo.directions.get(k).w);
     let found = if !oriented.flipped {
         range.clone().find(|&t| sub.depth[t] > z)
     } else {
@@ -200,14 +205,21 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                 if th <= t_min {
                     continue;
                 }
-                // The exact hit must lie in (or next to) this cell's column.
+                // The exact hit must lie in (or next to) this cell's column,
+                // near the depth the field recorded there.
                 let p = o + d * th;
                 let fp = grid.to_frame(dir, p);
                 let (ci, cj) = (grid.cell_coord(fp.x), grid.cell_coord(fp.y));
                 if (ci - (cell.0 as f32 + 0.5)).abs() > 1.5 || (cj - (cell.1 as f32 + 0.5)).abs() > 1.5 {
                     continue;
                 }
-                let facing = prim.geometric_normal(p).dot(d) < 0.0;
+                let ng = prim.geometric_normal(p);
+                let cos = ng.dot(dir.w).abs().max(0.05);
+                let slope = (1.0 - cos * cos).sqrt() / cos;
+                if (fp.z - sub.depth[t]).abs() > 1.5 * grid.h * (1.0 + 2.0 * slope) {
+                    continue;
+                }
+                let facing = ng.dot(d) < 0.0;
                 let better = match &best {
                     None => true,
                     Some(b) => {
@@ -363,10 +375,13 @@ fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings)
     let (w, h) = (view.width as usize, view.height as usize);
     let right = view.right();
     let (tan_x, tan_y) = view.tan_half_fov();
+    // A pinhole view gets a lens that subtends about one direction cell from
+    // the plane in focus, so that every focused point sends rays of several
+    // subfields through it.
     let half = if view.aperture_radius > 0.0 {
         view.aperture_radius
     } else {
-        settings.paper_lens_cells * grid.h
+        (view.focus_distance * settings.paper_lens_cells * 2.0 / (geo.params.m as f32 - 1.0)).max(2.0 * grid.h)
     };
     // Image plane at distance v behind the lens; the lens focuses the plane at
     // `focus_distance`: 1/f = 1/u + 1/v.

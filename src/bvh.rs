@@ -7,6 +7,9 @@
 //! the geometry, so it does not borrow the scene. It knows nothing of
 //! materials or light.
 
+// `!(x > 0.0)` is meant: it also refuses NaN, which `x <= 0.0` would let through.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::scene::{Scene, Shape};
 use glam::Vec3;
 

@@ -25,6 +25,9 @@
 //! each pixel sums its samples in order, so an image is the same bytes for
 //! any number of threads.
 
+// `!(x > 0.0)` is meant: it also refuses NaN, which `x <= 0.0` would let through.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::bvh::{Bvh, Hit};
 use crate::image::Image;
 use crate::scene::{Material, Scene, Shape, View};

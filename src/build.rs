@@ -8,8 +8,8 @@ use crate::bvh::Bvh;
 use crate::field::{estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT};
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
 use crate::propagate::{propagate, propagation_bytes, CycleReport, PropagationParams, SceneRays};
-use glam::Vec3;
 use crate::scene::Scene;
+use glam::Vec3;
 use std::time::Instant;
 
 /// Hooks through which a build reports progress (all optional no-ops by default).
@@ -32,7 +32,11 @@ pub fn estimate_build_bytes(scene: &Scene, params: FieldParams) -> u64 {
         .map(|o| o.shape.area() as f64)
         .sum();
     let area: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
-    let share = if area > 0.0 { specular_area / area } else { 0.0 };
+    let share = if area > 0.0 {
+        specular_area / area
+    } else {
+        0.0
+    };
     let (_, radius) = scene.bounding_sphere();
     let h = 2.0 * radius as f64 / params.n as f64;
     let elements = (area / (h * h)).ceil() as u64;
@@ -52,9 +56,11 @@ pub fn peak_resident_bytes() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
+            t.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .and_then(|v| v.parse::<u64>().ok())
+            })
         })
         .map(|kb| kb * 1024)
         .unwrap_or(0)
@@ -82,12 +88,18 @@ pub fn build_field(
     let on_cycle = &mut *hooks.cycle;
     let mut cycle_no = 0u32;
     phase("cycle 1", steps);
-    let (radiance, _) = propagate(&geometry, prop, &rays, hooks.tick, &mut |r: &CycleReport| {
-        cycles.push(CycleBooks::from(r));
-        on_cycle(r);
-        cycle_no += 1;
-        phase(&format!("cycle {}", cycle_no + 1), steps);
-    });
+    let (radiance, _) = propagate(
+        &geometry,
+        prop,
+        &rays,
+        hooks.tick,
+        &mut |r: &CycleReport| {
+            cycles.push(CycleBooks::from(r));
+            on_cycle(r);
+            cycle_no += 1;
+            phase(&format!("cycle {}", cycle_no + 1), steps);
+        },
+    );
     let propagate_seconds = start.elapsed().as_secs_f64();
     LightField {
         geometry,
@@ -123,7 +135,9 @@ impl SceneRays for BvhRays<'_> {
 
     fn emission_seen(&self, origin: Vec3, dir: Vec3) -> Vec3 {
         match self.bvh.intersect(origin, dir, f32::INFINITY) {
-            Some(hit) if hit.geometric_normal.dot(dir) < 0.0 => self.scene.objects[hit.object as usize].material.emission,
+            Some(hit) if hit.geometric_normal.dot(dir) < 0.0 => {
+                self.scene.objects[hit.object as usize].material.emission
+            }
             _ => Vec3::ZERO,
         }
     }

@@ -63,7 +63,7 @@ impl DirectionSet {
         let mut lut = vec![u32::MAX; (m * m * (max_row + 1)) as usize];
         let slot = |i: u32, j: u32, r: u32| ((r * m + j) * m + i) as usize;
         for r in 0..=max_row {
-            let z = if r == max_row && (m - 1) % 2 == 0 {
+            let z = if r == max_row && (m - 1).is_multiple_of(2) {
                 0.0
             } else {
                 1.0 - r as f64 * delta
@@ -93,7 +93,7 @@ impl DirectionSet {
             }
         }
         // Equator vertices whose opposite was kept map to it, flipped.
-        if (m - 1) % 2 == 0 {
+        if (m - 1).is_multiple_of(2) {
             let r = max_row;
             for j in 0..m {
                 for i in 0..m {
@@ -217,7 +217,12 @@ impl DirectionSet {
             (r0, f - r0 as f32)
         };
         let corners = |cell: [(u32, u32, u32); 4], fu: f32, fv: f32| {
-            let w = [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv];
+            let w = [
+                (1.0 - fu) * (1.0 - fv),
+                fu * (1.0 - fv),
+                (1.0 - fu) * fv,
+                fu * fv,
+            ];
             let mut out = [(self.entry(cell[0].0, cell[0].1, cell[0].2, flipped), 0.0); 4];
             for q in 0..4 {
                 out[q] = (self.entry(cell[q].0, cell[q].1, cell[q].2, flipped), w[q]);
@@ -228,21 +233,33 @@ impl DirectionSet {
             FacePoint::Top(p) => {
                 let (i, fu) = split(p.x);
                 let (j, fv) = split(p.y);
-                corners([(i, j, 0), (i + 1, j, 0), (i, j + 1, 0), (i + 1, j + 1, 0)], fu, fv)
+                corners(
+                    [(i, j, 0), (i + 1, j, 0), (i, j + 1, 0), (i + 1, j + 1, 0)],
+                    fu,
+                    fv,
+                )
             }
             FacePoint::SideX { positive, y, z } => {
                 let i = if positive { last } else { 0 };
                 let (j, fu) = split(y);
                 let (r, fv) = split_row(z);
                 let r1 = (r + 1).min(self.max_row);
-                corners([(i, j, r), (i, j + 1, r), (i, j, r1), (i, j + 1, r1)], fu, fv)
+                corners(
+                    [(i, j, r), (i, j + 1, r), (i, j, r1), (i, j + 1, r1)],
+                    fu,
+                    fv,
+                )
             }
             FacePoint::SideY { positive, x, z } => {
                 let j = if positive { last } else { 0 };
                 let (i, fu) = split(x);
                 let (r, fv) = split_row(z);
                 let r1 = (r + 1).min(self.max_row);
-                corners([(i, j, r), (i + 1, j, r), (i, j, r1), (i + 1, j, r1)], fu, fv)
+                corners(
+                    [(i, j, r), (i + 1, j, r), (i, j, r1), (i + 1, j, r1)],
+                    fu,
+                    fv,
+                )
             }
         }
     }
@@ -275,7 +292,11 @@ fn cell_solid_angle(p: [f64; 3], delta: f64, top: bool) -> f64 {
     let h = delta / 2.0;
     let clip = |c: f64| ((c - h).max(-1.0), (c + h).min(1.0));
     let mut total = 0.0;
-    let (z0, z1) = if top { (1.0 - h, 1.0) } else { (p[2] - h, (p[2] + h).min(1.0)) };
+    let (z0, z1) = if top {
+        (1.0 - h, 1.0)
+    } else {
+        (p[2] - h, (p[2] + h).min(1.0))
+    };
     if top {
         let (x0, x1) = clip(p[0]);
         let (y0, y1) = clip(p[1]);
@@ -314,7 +335,10 @@ mod tests {
         for m in [2, 3, 4, 5, 8, 16, 17] {
             let set = DirectionSet::hemicube(m);
             let sum: f64 = set.directions().iter().map(|d| d.weight as f64).sum();
-            assert!((sum - 2.0 * std::f64::consts::PI).abs() < 1e-4, "m={m}: {sum}");
+            assert!(
+                (sum - 2.0 * std::f64::consts::PI).abs() < 1e-4,
+                "m={m}: {sum}"
+            );
         }
     }
 
@@ -324,13 +348,16 @@ mod tests {
             let set = DirectionSet::hemicube(m);
             let rows = (m - 1) / 2;
             let mut expected = m * m + rows * 4 * (m - 1);
-            if (m - 1) % 2 == 0 {
+            if (m - 1).is_multiple_of(2) {
                 expected -= 2 * (m - 1); // half the equator ring is dropped
             }
             assert_eq!(set.len() as u32, expected, "m={m}");
             for (a, da) in set.directions().iter().enumerate() {
                 for db in &set.directions()[a + 1..] {
-                    assert!(da.w.dot(db.w).abs() < 1.0 - 1e-6, "duplicate line direction");
+                    assert!(
+                        da.w.dot(db.w).abs() < 1.0 - 1e-6,
+                        "duplicate line direction"
+                    );
                 }
                 assert!((da.a.cross(da.b) - da.w).length() < 1e-5);
             }
@@ -373,8 +400,20 @@ mod tests {
     fn every_direction_is_its_own_nearest() {
         let set = DirectionSet::hemicube(16);
         for (k, d) in set.directions().iter().enumerate() {
-            assert_eq!(set.nearest(d.w), Oriented { index: k as u32, flipped: false });
-            assert_eq!(set.nearest(-d.w), Oriented { index: k as u32, flipped: true });
+            assert_eq!(
+                set.nearest(d.w),
+                Oriented {
+                    index: k as u32,
+                    flipped: false
+                }
+            );
+            assert_eq!(
+                set.nearest(-d.w),
+                Oriented {
+                    index: k as u32,
+                    flipped: true
+                }
+            );
         }
     }
 

@@ -211,6 +211,17 @@ pub struct FieldGeometry {
     pub subfields: Vec<Subfield>,
     /// The diffuse elements.
     pub elements: Elements,
+    /// Per primitive, its surface: object and side (`object << 1 | flipped`).
+    /// T-intersections of one surface are interchangeable for look-ups.
+    pub surfaces: Vec<u32>,
+}
+
+/// The surface id of each primitive (see [`FieldGeometry::surfaces`]).
+pub fn surfaces_of(primitives: &[Primitive]) -> Vec<u32> {
+    primitives
+        .iter()
+        .map(|p| (p.object << 1) | p.flipped as u32)
+        .collect()
 }
 
 /// A surface point found in the field.
@@ -267,6 +278,7 @@ impl FieldGeometry {
             params,
             grid,
             directions,
+            surfaces: surfaces_of(&primitives),
             primitives,
             materials: crate::primitive::materials_of(scene),
             subfields,
@@ -283,13 +295,17 @@ impl FieldGeometry {
 
     /// Total number of stored rays.
     pub fn ray_count(&self) -> u64 {
-        self.subfields.iter().map(|s| (s.cols * s.rows) as u64).sum()
+        self.subfields
+            .iter()
+            .map(|s| (s.cols * s.rows) as u64)
+            .sum()
     }
 
     /// The world point of T-intersection `t` of ray `(i, j)` in subfield `k`.
     #[inline]
     pub fn tint_point(&self, k: usize, i: i32, j: i32, t: usize) -> Vec3 {
-        self.grid.point(self.directions.get(k), i, j, self.subfields[k].depth[t])
+        self.grid
+            .point(self.directions.get(k), i, j, self.subfields[k].depth[t])
     }
 
     /// The material of primitive `prim` (bit [`SAME`] ignored).
@@ -325,7 +341,11 @@ impl FieldGeometry {
             })
             .collect();
         let mut elements = Elements::default();
-        let mut own_ids: Vec<Vec<u32>> = self.subfields.iter().map(|s| vec![NO_ELEMENT; s.len()]).collect();
+        let mut own_ids: Vec<Vec<u32>> = self
+            .subfields
+            .iter()
+            .map(|s| vec![NO_ELEMENT; s.len()])
+            .collect();
         for (k, list) in own.into_iter().enumerate() {
             for (t, p, n) in list {
                 own_ids[k][t as usize] = elements.len() as u32;
@@ -333,7 +353,9 @@ impl FieldGeometry {
                 elements.tint.push(t);
                 elements.position.push(p);
                 elements.normal.push(n);
-                elements.prim.push(self.subfields[k].prim[t as usize] & !SAME);
+                elements
+                    .prim
+                    .push(self.subfields[k].prim[t as usize] & !SAME);
             }
         }
         // Pass 2: every T-intersection finds its element.
@@ -368,16 +390,23 @@ impl FieldGeometry {
     /// The T-intersection of primitive-side `prim` nearest to point `p` on ray
     /// `(i, j)` of subfield `k`, with a depth tolerance.
     #[inline]
-    pub fn tint_near(&self, k: usize, i: i32, j: i32, p: Vec3, prim: u32, tolerance: f32) -> Option<usize> {
+    pub fn tint_near(
+        &self,
+        k: usize,
+        i: i32,
+        j: i32,
+        p: Vec3,
+        prim: u32,
+        tolerance: f32,
+    ) -> Option<usize> {
         let sub = &self.subfields[k];
         let range = sub.ray(i, j)?;
         let z = (p - self.grid.center).dot(self.directions.get(k).w);
-        let object = self.primitives[(prim & !SAME) as usize];
+        let surface = self.surfaces[(prim & !SAME) as usize];
         let mut best = None;
         let mut best_dz = tolerance;
         for t in range {
-            let other = &self.primitives[(sub.prim[t] & !SAME) as usize];
-            if other.object != object.object || other.flipped != object.flipped {
+            if self.surfaces[(sub.prim[t] & !SAME) as usize] != surface {
                 continue;
             }
             let dz = (sub.depth[t] - z).abs();
@@ -404,7 +433,10 @@ impl FieldGeometry {
     #[inline]
     pub fn bilinear_cells(&self, k: usize, p: Vec3) -> [(i32, i32, f32); 4] {
         let f = self.grid.to_frame(self.directions.get(k), p);
-        let u = Vec2::new(self.grid.cell_coord(f.x) - 0.5, self.grid.cell_coord(f.y) - 0.5);
+        let u = Vec2::new(
+            self.grid.cell_coord(f.x) - 0.5,
+            self.grid.cell_coord(f.y) - 0.5,
+        );
         let base = u.floor();
         let fr = u - base;
         let (i, j) = (base.x as i32, base.y as i32);
@@ -443,11 +475,16 @@ fn find_element(
         let dir = dirs.get(k);
         let sub = &subfields[k];
         let f = grid.to_frame(dir, p);
-        let (ci, cj) = (grid.cell_coord(f.x).floor() as i32, grid.cell_coord(f.y).floor() as i32);
+        let (ci, cj) = (
+            grid.cell_coord(f.x).floor() as i32,
+            grid.cell_coord(f.y).floor() as i32,
+        );
         let mut best = (NO_ELEMENT, limit * limit);
         for dj in -1..=1 {
             for di in -1..=1 {
-                let Some(range) = sub.ray(ci + di, cj + dj) else { continue };
+                let Some(range) = sub.ray(ci + di, cj + dj) else {
+                    continue;
+                };
                 for t in range {
                     let id = own_ids[k][t];
                     if id == NO_ELEMENT {
@@ -484,7 +521,12 @@ fn ordered_bits(z: f32) -> u32 {
 }
 
 /// Rasterises all primitives into the subfield of direction `dir`.
-pub fn rasterise_subfield(grid: &Grid, dir: &Direction, prims: &[Primitive], bounds: (Vec3, Vec3)) -> Subfield {
+pub fn rasterise_subfield(
+    grid: &Grid,
+    dir: &Direction,
+    prims: &[Primitive],
+    bounds: (Vec3, Vec3),
+) -> Subfield {
     // The stored rectangle: the projection of the scene's bounding box.
     let (lo, hi) = bounds;
     let (mut smin, mut smax) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
@@ -526,7 +568,10 @@ pub fn rasterise_subfield(grid: &Grid, dir: &Direction, prims: &[Primitive], bou
     for r in 0..(cols * rows) as usize {
         offsets[r + 1] += offsets[r];
     }
-    let depth = entries.iter().map(|&(key, _)| unordered(key as u32)).collect();
+    let depth = entries
+        .iter()
+        .map(|&(key, _)| unordered(key as u32))
+        .collect();
     let prim = entries.iter().map(|&(_, p)| p).collect();
     Subfield {
         i0,
@@ -542,7 +587,11 @@ pub fn rasterise_subfield(grid: &Grid, dir: &Direction, prims: &[Primitive], bou
 
 #[inline]
 fn unordered(b: u32) -> f32 {
-    f32::from_bits(if b & 0x8000_0000 != 0 { b & 0x7fff_ffff } else { !b })
+    f32::from_bits(if b & 0x8000_0000 != 0 {
+        b & 0x7fff_ffff
+    } else {
+        !b
+    })
 }
 
 struct Raster<'a> {
@@ -561,7 +610,8 @@ impl Raster<'_> {
     #[inline]
     fn push(&mut self, i: i32, j: i32, z: f32, prim: u32) {
         let cell = ((j - self.j0) as u32 * self.cols + (i - self.i0) as u32) as u64;
-        self.entries.push((cell << 32 | ordered_bits(z) as u64, prim));
+        self.entries
+            .push((cell << 32 | ordered_bits(z) as u64, prim));
     }
 
     /// Cell range `[a, b]` whose centres lie in `[lo, hi]`, clipped to the rectangle.
@@ -592,11 +642,20 @@ impl Raster<'_> {
                     }
                 }
             }
-            PrimKind::Quad { origin, edge_u, edge_v } => {
+            PrimKind::Quad {
+                origin,
+                edge_u,
+                edge_v,
+            } => {
                 let n = prim.geometric_normal(origin);
                 let bit = if n.dot(dir.w) > 0.0 { SAME } else { 0 };
-                let p = [origin, origin + edge_u, origin + edge_u + edge_v, origin + edge_v]
-                    .map(|q| self.grid.to_frame(dir, q));
+                let p = [
+                    origin,
+                    origin + edge_u,
+                    origin + edge_u + edge_v,
+                    origin + edge_v,
+                ]
+                .map(|q| self.grid.to_frame(dir, q));
                 self.triangle(id | bit, [p[0], p[1], p[2]]);
                 self.triangle(id | bit, [p[0], p[2], p[3]]);
             }
@@ -738,7 +797,8 @@ mod tests {
                     }
                 }
                 hits.sort_by(|a, b| a.0.total_cmp(&b.0));
-                let stored: Vec<(f32, u32)> = range.map(|t| (sub.depth[t], sub.prim[t] & !SAME)).collect();
+                let stored: Vec<(f32, u32)> =
+                    range.map(|t| (sub.depth[t], sub.prim[t] & !SAME)).collect();
                 // A ray through a primitive's edge may differ by the tie
                 // rule (or the ray caster's tolerance); such rays must be rare.
                 if stored.len() != hits.len() {
@@ -747,13 +807,21 @@ mod tests {
                 }
                 for (a, b) in stored.iter().zip(&hits) {
                     assert_eq!(a.1, b.1, "subfield {k} ray ({i},{j})");
-                    assert!((a.0 - b.0).abs() < 1e-4, "subfield {k} ray ({i},{j}): {} vs {}", a.0, b.0);
+                    assert!(
+                        (a.0 - b.0).abs() < 1e-4,
+                        "subfield {k} ray ({i},{j}): {} vs {}",
+                        a.0,
+                        b.0
+                    );
                 }
                 checked += 1;
             }
         }
         assert!(checked > 10_000, "{checked}");
-        assert!(mismatched * 1000 < checked, "{mismatched} of {checked} rays disagree");
+        assert!(
+            mismatched * 1000 < checked,
+            "{mismatched} of {checked} rays disagree"
+        );
     }
 
     #[test]
@@ -800,8 +868,16 @@ mod tests {
             .sum();
         assert!(linked as f64 > 0.995 * total as f64, "{linked} of {total}");
         // Elements of the rectangle: about area / h^2 * |n.w|.
-        let rect_elems = geo.elements.prim.iter().filter(|&&p| geo.primitives[p as usize].object == 1).count();
+        let rect_elems = geo
+            .elements
+            .prim
+            .iter()
+            .filter(|&&p| geo.primitives[p as usize].object == 1)
+            .count();
         let expected = 4.0 / (geo.grid.h * geo.grid.h);
-        assert!((rect_elems as f32 / expected - 1.0).abs() < 0.1, "{rect_elems} vs {expected}");
+        assert!(
+            (rect_elems as f32 / expected - 1.0).abs() < 0.1,
+            "{rect_elems} vs {expected}"
+        );
     }
 }

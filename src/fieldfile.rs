@@ -169,7 +169,12 @@ impl LightField {
             .map(|s| (s.offsets.len() * 4 + s.len() * 12) as u64)
             .sum();
         let slots: u64 = self.radiance.slots.iter().map(|s| s.len() as u64 * 4).sum();
-        let spec: u64 = self.radiance.specular.iter().map(|s| s.len() as u64 * 12).sum();
+        let spec: u64 = self
+            .radiance
+            .specular
+            .iter()
+            .map(|s| s.len() as u64 * 12)
+            .sum();
         subs + slots + spec + g.elements.len() as u64 * 48
     }
 
@@ -227,7 +232,11 @@ impl LightField {
                     w.vec3(center)?;
                     w.f32(radius)?;
                 }
-                PrimKind::Quad { origin, edge_u, edge_v } => {
+                PrimKind::Quad {
+                    origin,
+                    edge_u,
+                    edge_v,
+                } => {
                     w.u32(1)?;
                     w.vec3(origin)?;
                     w.vec3(edge_u)?;
@@ -345,7 +354,8 @@ fn fov_axis_code(a: FovAxis) -> u32 {
 
 fn parse(r: &mut Reader) -> Result<LightField, String> {
     let json_len = r.u32()? as usize;
-    let header: Header = serde_json::from_slice(r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
+    let header: Header =
+        serde_json::from_slice(r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
     let params = FieldParams {
         n: header.n,
         m: header.m,
@@ -366,7 +376,9 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
     for _ in 0..prim_count {
         let object = r.u32()?;
         if object as usize >= material_count {
-            return Err(format!("primitive refers to object {object} of {material_count}"));
+            return Err(format!(
+                "primitive refers to object {object} of {material_count}"
+            ));
         }
         let flipped = r.u32()? != 0;
         let kind = match r.u32()? {
@@ -382,17 +394,25 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
             2 => {
                 let c = [r.vec3()?, r.vec3()?, r.vec3()?];
                 let n = [r.vec3()?, r.vec3()?, r.vec3()?];
-                PrimKind::Triangle { corners: c, normals: n }
+                PrimKind::Triangle {
+                    corners: c,
+                    normals: n,
+                }
             }
             other => return Err(format!("unknown primitive kind {other}")),
         };
-        primitives.push(Primitive { object, kind, flipped });
+        primitives.push(Primitive {
+            object,
+            kind,
+            flipped,
+        });
     }
     let view_count = r.u32()? as usize;
     let mut views = Vec::new();
     for _ in 0..view_count {
         let len = r.u32()? as usize;
-        let name = String::from_utf8(r.take(len)?.to_vec()).map_err(|_| "view name is not UTF-8".to_string())?;
+        let name = String::from_utf8(r.take(len)?.to_vec())
+            .map_err(|_| "view name is not UTF-8".to_string())?;
         let origin = r.vec3()?;
         let forward = r.vec3()?;
         let up = r.vec3()?;
@@ -421,7 +441,10 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
     let directions = DirectionSet::hemicube(params.m);
     let sub_count = r.u32()? as usize;
     if sub_count != directions.len() {
-        return Err(format!("{sub_count} subfields, expected {}", directions.len()));
+        return Err(format!(
+            "{sub_count} subfields, expected {}",
+            directions.len()
+        ));
     }
     let mut subfields = Vec::with_capacity(sub_count);
     let mut specular = Vec::with_capacity(sub_count);
@@ -436,7 +459,10 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
             .filter(|&c| c <= (params.n as usize).pow(2))
             .ok_or("subfield rectangle larger than the grid")?;
         let offsets: Vec<u32> = r.array(cells + 1)?;
-        if offsets[0] != 0 || offsets[cells] as usize != len || offsets.windows(2).any(|w| w[0] > w[1]) {
+        if offsets[0] != 0
+            || offsets[cells] as usize != len
+            || offsets.windows(2).any(|w| w[0] > w[1])
+        {
             return Err("subfield offsets are not a valid table".into());
         }
         let depth: Vec<f32> = r.array(len)?;
@@ -478,15 +504,23 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
         return Err("trailing bytes after the last section".into());
     }
     for s in &subfields {
-        if s.element.iter().any(|&e| e != NO_ELEMENT && e as usize >= element_count) {
+        if s.element
+            .iter()
+            .any(|&e| e != NO_ELEMENT && e as usize >= element_count)
+        {
             return Err("T-intersection refers to a missing element".into());
         }
     }
-    let grid = Grid::new(Vec3::from_array(header.grid_center), header.grid_radius, params.n);
+    let grid = Grid::new(
+        Vec3::from_array(header.grid_center),
+        header.grid_radius,
+        params.n,
+    );
     let geometry = FieldGeometry {
         params,
         grid,
         directions,
+        surfaces: crate::field::surfaces_of(&primitives),
         primitives,
         materials,
         subfields,
@@ -500,7 +534,10 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
     };
     let slots = specular_slots(&geometry);
     for (k, s) in slots.iter().enumerate() {
-        let count = s.iter().filter(|&&x| x != crate::propagate::NO_SLOT).count();
+        let count = s
+            .iter()
+            .filter(|&&x| x != crate::propagate::NO_SLOT)
+            .count();
         if count != specular[k].len() {
             return Err("specular radiance does not match the specular T-intersections".into());
         }
@@ -554,10 +591,14 @@ impl Reader<'_> {
         Ok(s)
     }
     fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
     fn f32(&mut self) -> Result<f32, String> {
-        Ok(f32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes")))
+        Ok(f32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
     }
     fn vec3(&mut self) -> Result<Vec3, String> {
         Ok(Vec3::new(self.f32()?, self.f32()?, self.f32()?))

@@ -74,7 +74,10 @@ impl Image {
     pub fn to_srgb8(&self) -> Vec<u8> {
         self.pixels
             .iter()
-            .flat_map(|p| p.to_array().map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8))
+            .flat_map(|p| {
+                p.to_array()
+                    .map(|c| (linear_to_srgb(c) * 255.0 + 0.5) as u8)
+            })
             .collect()
     }
 
@@ -89,7 +92,12 @@ impl Image {
                 let encoder = image::codecs::png::PngEncoder::new(&mut out);
                 use image::ImageEncoder;
                 encoder
-                    .write_image(&self.to_srgb8(), self.width, self.height, image::ExtendedColorType::Rgb8)
+                    .write_image(
+                        &self.to_srgb8(),
+                        self.width,
+                        self.height,
+                        image::ExtendedColorType::Rgb8,
+                    )
                     .map_err(|e| ImageError::Codec {
                         path: name.clone(),
                         message: e.to_string(),
@@ -121,7 +129,9 @@ impl Image {
         );
         let img = exr::image::Image::from_layer(layer);
         let mut cursor = std::io::Cursor::new(Vec::new());
-        img.write().to_buffered(&mut cursor).map_err(|e| e.to_string())?;
+        img.write()
+            .to_buffered(&mut cursor)
+            .map_err(|e| e.to_string())?;
         Ok(cursor.into_inner())
     }
 
@@ -141,7 +151,9 @@ impl Image {
                         let (w, h) = (resolution.width(), resolution.height());
                         (w, h, vec![Vec3::ZERO; w * h])
                     },
-                    |(w, _h, px): &mut (usize, usize, Vec<Vec3>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                    |(w, _h, px): &mut (usize, usize, Vec<Vec3>),
+                     pos,
+                     (r, g, b, _a): (f32, f32, f32, f32)| {
                         px[pos.y() * *w + pos.x()] = Vec3::new(r, g, b);
                     },
                 )
@@ -154,13 +166,25 @@ impl Image {
                 })
             }
             "png" => {
-                let img = image::open(path).map_err(|e| codec(e.to_string()))?.to_rgb8();
+                let img = image::open(path)
+                    .map_err(|e| codec(e.to_string()))?
+                    .to_rgb8();
                 let (width, height) = img.dimensions();
                 let pixels = img
                     .pixels()
-                    .map(|p| Vec3::new(srgb_to_linear(p[0]), srgb_to_linear(p[1]), srgb_to_linear(p[2])))
+                    .map(|p| {
+                        Vec3::new(
+                            srgb_to_linear(p[0]),
+                            srgb_to_linear(p[1]),
+                            srgb_to_linear(p[2]),
+                        )
+                    })
                     .collect();
-                Ok(Image { width, height, pixels })
+                Ok(Image {
+                    width,
+                    height,
+                    pixels,
+                })
             }
             _ => Err(ImageError::Format { path: name }),
         }
@@ -176,7 +200,11 @@ fn extension(path: &Path) -> String {
 
 /// The sRGB transfer function of a linear value, clamped to [0, 1].
 pub fn linear_to_srgb(c: f32) -> f32 {
-    let c = if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 };
+    let c = if c.is_finite() {
+        c.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     if c <= 0.003_130_8 {
         12.92 * c
     } else {

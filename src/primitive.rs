@@ -52,7 +52,9 @@ impl Primitive {
         let n = match self.kind {
             PrimKind::Sphere { center, .. } => (p - center).normalize_or_zero(),
             PrimKind::Quad { edge_u, edge_v, .. } => edge_u.cross(edge_v).normalize(),
-            PrimKind::Triangle { corners: [a, b, c], .. } => (b - a).cross(c - a).normalize(),
+            PrimKind::Triangle {
+                corners: [a, b, c], ..
+            } => (b - a).cross(c - a).normalize(),
         };
         if self.flipped {
             -n
@@ -131,7 +133,9 @@ impl Primitive {
                     return None;
                 }
                 let s = disc.sqrt();
-                [-b - s, -b + s].into_iter().find(|&t| t > t_min && t < t_max)
+                [-b - s, -b + s]
+                    .into_iter()
+                    .find(|&t| t > t_min && t < t_max)
             }
             PrimKind::Quad {
                 origin: q,
@@ -153,7 +157,9 @@ impl Primitive {
                 let r = edge_u.cross(rel).dot(n) / nn;
                 ((0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r)).then_some(t)
             }
-            PrimKind::Triangle { corners: [a, b, c], .. } => {
+            PrimKind::Triangle {
+                corners: [a, b, c], ..
+            } => {
                 let e1 = b - a;
                 let e2 = c - a;
                 let pv = dir.cross(e2);
@@ -192,7 +198,11 @@ pub fn primitives_of(scene: &Scene) -> Vec<Primitive> {
     let mut out = Vec::new();
     for (index, object) in scene.objects.iter().enumerate() {
         let object_id = index as u32;
-        let sides: &[bool] = if object.two_sided { &[false, true] } else { &[false] };
+        let sides: &[bool] = if object.two_sided {
+            &[false, true]
+        } else {
+            &[false]
+        };
         for &flipped in sides {
             match &object.shape {
                 Shape::Sphere { center, radius } => out.push(Primitive {
@@ -219,7 +229,9 @@ pub fn primitives_of(scene: &Scene) -> Vec<Primitive> {
                 Shape::Mesh(mesh) => {
                     for t in 0..mesh.triangles.len() {
                         let corners = mesh.corners(t);
-                        let ng = (corners[1] - corners[0]).cross(corners[2] - corners[0]).normalize();
+                        let ng = (corners[1] - corners[0])
+                            .cross(corners[2] - corners[0])
+                            .normalize();
                         let normals = match &mesh.normals {
                             Some(ns) => mesh.triangles[t].map(|v| {
                                 let n = ns[v as usize];
@@ -265,7 +277,10 @@ mod tests {
             flipped: false,
         };
         assert_eq!(quad.intersect(Vec3::Z, -Vec3::Z, 0.0, 10.0), Some(1.0));
-        assert_eq!(quad.intersect(Vec3::new(1.5, 0.0, 1.0), -Vec3::Z, 0.0, 10.0), None);
+        assert_eq!(
+            quad.intersect(Vec3::new(1.5, 0.0, 1.0), -Vec3::Z, 0.0, 10.0),
+            None
+        );
         assert_eq!(quad.geometric_normal(Vec3::ZERO), Vec3::Z);
         let tri = Primitive {
             object: 0,
@@ -275,8 +290,12 @@ mod tests {
             },
             flipped: true,
         };
-        assert!(tri.intersect(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z, 0.0, 10.0).is_some());
-        assert!(tri.intersect(Vec3::new(0.8, 0.8, 1.0), -Vec3::Z, 0.0, 10.0).is_none());
+        assert!(tri
+            .intersect(Vec3::new(0.2, 0.2, 1.0), -Vec3::Z, 0.0, 10.0)
+            .is_some());
+        assert!(tri
+            .intersect(Vec3::new(0.8, 0.8, 1.0), -Vec3::Z, 0.0, 10.0)
+            .is_none());
         assert_eq!(tri.geometric_normal(Vec3::ZERO), -Vec3::Z);
     }
 }

@@ -74,6 +74,8 @@ pub struct PropagationParams {
     pub direct_samples: u32,
     /// Samples of a glossy lobe.
     pub glossy_samples: u32,
+    /// From the third gather on, read every this-many-th direction (1 = all).
+    pub late_stride: usize,
 }
 
 impl Default for PropagationParams {
@@ -85,6 +87,7 @@ impl Default for PropagationParams {
             max_cycles: 50,
             direct_samples: 64,
             glossy_samples: 16,
+            late_stride: 4,
         }
     }
 }
@@ -169,6 +172,29 @@ struct Unshot {
     irradiance: Vec<Vec3>,
     specular: Vec<Vec<Vec3>>,
     emission: bool,
+    shades: std::sync::Arc<Vec<Shade>>,
+}
+
+/// What the hot loops need of a primitive's material, in one cache line.
+struct Shade {
+    kd_over_pi: Vec3,
+    emission: Vec3,
+    diffuse: bool,
+}
+
+fn shades_of(geo: &FieldGeometry) -> std::sync::Arc<Vec<Shade>> {
+    std::sync::Arc::new(
+        (0..geo.primitives.len())
+            .map(|p| {
+                let m = geo.material_of(p as u32);
+                Shade {
+                    kd_over_pi: m.kd / PI,
+                    emission: m.emission,
+                    diffuse: m.kd != Vec3::ZERO,
+                }
+            })
+            .collect(),
+    )
 }
 
 /// Propagates radiance through `geo` in cycles until the unshot power falls
@@ -186,7 +212,12 @@ pub fn propagate(
         .iter()
         .map(|s| s.iter().filter(|&&x| x != NO_SLOT).count())
         .collect();
-    let zero_spec = || slot_counts.iter().map(|&c| vec![Vec3::ZERO; c]).collect::<Vec<_>>();
+    let zero_spec = || {
+        slot_counts
+            .iter()
+            .map(|&c| vec![Vec3::ZERO; c])
+            .collect::<Vec<_>>()
+    };
     let mut radiance = Radiance {
         irradiance: vec![Vec3::ZERO; geo.elements.len()],
         slots,
@@ -196,34 +227,48 @@ pub fn propagate(
         irradiance: vec![Vec3::ZERO; geo.elements.len()],
         specular: zero_spec(),
         emission: true,
+        shades: shades_of(geo),
     };
     let mut reports = Vec::new();
     let start = Instant::now();
-    let mut shot = books_pass(geo, &radiance.slots, &unshot);
+    let (mut shot, mut escaped) = shot_and_escaped(geo, &radiance.slots, &unshot);
     let emitted = shot;
     let mut cycle = 0;
     let mut cycle_start = start;
     loop {
-        let escaped = escaped_pass(geo, &radiance.slots, &unshot);
         let done_by_count = cycle + 1 >= params.max_cycles;
         let next = if done_by_count {
             None
         } else {
             Some(match params.transport {
-                Transport::Smooth => gather_smooth(geo, params, &radiance.slots, &unshot, &slot_counts, rays, progress),
-                Transport::Paper => push_paper(geo, params, &radiance.slots, &unshot, &slot_counts, cycle + 1, progress),
+                Transport::Smooth => gather_smooth(
+                    geo,
+                    params,
+                    &radiance.slots,
+                    &unshot,
+                    rays,
+                    cycle + 1,
+                    progress,
+                ),
+                Transport::Paper => {
+                    push_paper(geo, params, &radiance.slots, &unshot, cycle + 1, progress)
+                }
             })
         };
-        let next_shot = match &next {
-            Some(n) => books_pass(geo, &radiance.slots, n),
-            None => Vec3::ZERO,
+        let (next_shot, next_escaped) = match &next {
+            Some(n) => shot_and_escaped(geo, &radiance.slots, n),
+            None => (Vec3::ZERO, Vec3::ZERO),
         };
         let report = CycleReport {
             cycle,
             shot,
             absorbed: shot - escaped - next_shot,
             escaped,
-            unshot: if next.is_some() { next_shot } else { shot - escaped },
+            unshot: if next.is_some() {
+                next_shot
+            } else {
+                shot - escaped
+            },
             seconds: cycle_start.elapsed().as_secs_f64(),
         };
         // When stopping by count, what was shot is neither absorbed nor escaped
@@ -252,6 +297,7 @@ pub fn propagate(
         }
         unshot = next;
         shot = next_shot;
+        escaped = next_escaped;
         cycle += 1;
         if shot.max_element() <= params.threshold * emitted.max_element() {
             // Nothing left worth shooting: close the books with what remains unshot.
@@ -273,16 +319,22 @@ pub fn propagate(
 
 /// The unshot radiance leaving T-intersection `t` of subfield `k`.
 #[inline]
-fn unshot_out(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot, k: usize, t: usize) -> Vec3 {
+fn unshot_out(
+    geo: &FieldGeometry,
+    slots: &[Vec<u32>],
+    unshot: &Unshot,
+    k: usize,
+    t: usize,
+) -> Vec3 {
     let sub = &geo.subfields[k];
-    let material = geo.material_of(sub.prim[t]);
+    let shade = &unshot.shades[(sub.prim[t] & !SAME) as usize];
     let mut out = Vec3::ZERO;
     if unshot.emission {
-        out += material.emission;
+        out += shade.emission;
     }
     let e = sub.element[t];
-    if e != NO_ELEMENT && material.kd != Vec3::ZERO {
-        out += material.kd / PI * unshot.irradiance[e as usize];
+    if e != NO_ELEMENT && shade.diffuse {
+        out += shade.kd_over_pi * unshot.irradiance[e as usize];
     }
     let slot = slots[k][t];
     if slot != NO_SLOT {
@@ -291,27 +343,9 @@ fn unshot_out(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot, k: usize
     out
 }
 
-/// Total unshot power `sum L h^2 dw`.
-fn books_pass(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot) -> Vec3 {
-    let h2 = geo.grid.h * geo.grid.h;
-    (0..geo.subfields.len())
-        .into_par_iter()
-        .with_min_len(8)
-        .map(|k| {
-            let dw = geo.directions.get(k).weight;
-            let mut sum = Vec3::ZERO;
-            for t in 0..geo.subfields[k].len() {
-                sum += unshot_out(geo, slots, unshot, k, t);
-            }
-            sum * (h2 * dw)
-        })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .fold(Vec3::ZERO, |a, b| a + b)
-}
-
-/// Unshot power that leaves the scene (no partner along the ray).
-fn escaped_pass(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot) -> Vec3 {
+/// Total unshot power `sum L h^2 dw`, and the part of it that leaves the
+/// scene (no partner along the ray), in one sweep.
+fn shot_and_escaped(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot) -> (Vec3, Vec3) {
     let h2 = geo.grid.h * geo.grid.h;
     (0..geo.subfields.len())
         .into_par_iter()
@@ -319,19 +353,21 @@ fn escaped_pass(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot) -> Vec
         .map(|k| {
             let sub = &geo.subfields[k];
             let dw = geo.directions.get(k).weight;
-            let mut sum = Vec3::ZERO;
+            let (mut shot, mut escaped) = (Vec3::ZERO, Vec3::ZERO);
             for (_, _, range) in sub.rays() {
                 for t in range.clone() {
+                    let l = unshot_out(geo, slots, unshot, k, t);
+                    shot += l;
                     if sub.partner(t, &range).is_none() {
-                        sum += unshot_out(geo, slots, unshot, k, t);
+                        escaped += l;
                     }
                 }
             }
-            sum * (h2 * dw)
+            (shot * (h2 * dw), escaped * (h2 * dw))
         })
         .collect::<Vec<_>>()
         .into_iter()
-        .fold(Vec3::ZERO, |a, b| a + b)
+        .fold((Vec3::ZERO, Vec3::ZERO), |a, b| (a.0 + b.0, a.1 + b.1))
 }
 
 /// Whether the partner `p` of `t` faces back towards `t` (light arrives at its front).
@@ -414,7 +450,14 @@ fn frame(n: Vec3) -> (Vec3, Vec3) {
 /// Direction `i` of `count` samples of the glossy lobe (Beckmann roughness
 /// `alpha`) around the mirror direction of `out` about `n`; `None` below the
 /// horizon. Deterministic in `(i, seed)`.
-pub fn glossy_direction(n: Vec3, out: Vec3, alpha: f32, i: u32, count: u32, seed: u32) -> Option<Vec3> {
+pub fn glossy_direction(
+    n: Vec3,
+    out: Vec3,
+    alpha: f32,
+    i: u32,
+    count: u32,
+    seed: u32,
+) -> Option<Vec3> {
     let (u, v) = sample_2d(i, count, seed);
     // Beckmann half-vector: tan^2 theta = -alpha^2 ln(1 - u).
     let tan2 = -alpha * alpha * (1.0 - u).max(1e-7).ln();
@@ -432,8 +475,8 @@ fn gather_smooth(
     params: &PropagationParams,
     slots: &[Vec<u32>],
     unshot: &Unshot,
-    slot_counts: &[usize],
     rays: &dyn SceneRays,
+    cycle: u32,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Unshot {
     let elements = &geo.elements;
@@ -445,6 +488,14 @@ fn gather_smooth(
     // the diffuse receivers see through the emitter samples instead; the field
     // still carries it for the specular pull.
     let gather_field = !sampled;
+    // Light that has already bounced twice is smooth: from the third gather
+    // on, every `stride`-th direction is read and the rest are filled with
+    // their mean (the normalisation below), a quarter of the work.
+    let stride = if params.transport == Transport::Smooth && cycle >= 3 {
+        params.late_stride.max(1)
+    } else {
+        1
+    };
     let receives: Vec<bool> = (0..count)
         .map(|e| geo.material_of(elements.prim[e]).kd != Vec3::ZERO)
         .collect();
@@ -459,6 +510,7 @@ fn gather_smooth(
                 let mut all = vec![0.0f32; count];
                 for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
                     let dir = geo.directions.get(k);
+                    let gathered = k % stride == 0;
                     for e in 0..count {
                         if !receives[e] {
                             continue;
@@ -467,7 +519,7 @@ fn gather_smooth(
                         let cos = n.dot(dir.w);
                         let weight = cos.abs() * dir.weight;
                         all[e] += weight;
-                        if cos.abs() < 0.02 {
+                        if !gathered || cos.abs() < 0.02 {
                             continue;
                         }
                         // Light arrives from the side the normal faces.
@@ -500,7 +552,13 @@ fn gather_smooth(
         // Directions whose ray misses this surface near the point (edges,
         // grazing) are filled with the mean of the others.
         (0..count)
-            .map(|e| if found[e] > 0.0 { e_sum[e] * (all[e] / found[e]) } else { Vec3::ZERO })
+            .map(|e| {
+                if found[e] > 0.0 {
+                    e_sum[e] * (all[e] / found[e])
+                } else {
+                    Vec3::ZERO
+                }
+            })
             .collect()
     } else {
         progress(CHUNKS as u64);
@@ -512,11 +570,19 @@ fn gather_smooth(
             *e += d;
         }
     }
-    let specular = specular_pull(geo, params, slots, unshot, slot_counts, sampled.then_some(rays), progress);
+    let specular = specular_pull(
+        geo,
+        params,
+        slots,
+        unshot,
+        sampled.then_some(rays),
+        progress,
+    );
     Unshot {
         irradiance,
         specular,
         emission: false,
+        shades: unshot.shades.clone(),
     }
 }
 
@@ -527,7 +593,6 @@ fn specular_pull(
     params: &PropagationParams,
     slots: &[Vec<u32>],
     unshot: &Unshot,
-    slot_counts: &[usize],
     sampled_emission: Option<&dyn SceneRays>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Vec<Vec<Vec3>> {
@@ -541,12 +606,22 @@ fn specular_pull(
         .filter(|(p, _)| geo.material_of(*p as u32).is_emitter())
         .map(|(_, prim)| match prim.kind {
             PrimKind::Sphere { center, radius } => (center, radius),
-            PrimKind::Quad { origin, edge_u, edge_v } => {
-                (origin + 0.5 * (edge_u + edge_v), 0.5 * (edge_u + edge_v).length().max((edge_u - edge_v).length()))
-            }
-            PrimKind::Triangle { corners: [a, b, c], .. } => {
+            PrimKind::Quad {
+                origin,
+                edge_u,
+                edge_v,
+            } => (
+                origin + 0.5 * (edge_u + edge_v),
+                0.5 * (edge_u + edge_v).length().max((edge_u - edge_v).length()),
+            ),
+            PrimKind::Triangle {
+                corners: [a, b, c], ..
+            } => {
                 let m = (a + b + c) / 3.0;
-                (m, (a - m).length().max((b - m).length()).max((c - m).length()))
+                (
+                    m,
+                    (a - m).length().max((b - m).length()).max((c - m).length()),
+                )
             }
         })
         .collect();
@@ -562,10 +637,12 @@ fn specular_pull(
         .map(|k| {
             let sub = &geo.subfields[k];
             let dir = geo.directions.get(k);
-            let mut out = vec![Vec3::ZERO; slot_counts[k]];
+            // The unshot arrays have one entry per specular slot.
+            let slot_count = unshot.specular[k].len();
+            let mut out = vec![Vec3::ZERO; slot_count];
             let cone = (dir.weight / PI).sqrt();
             progress(1);
-            if slot_counts[k] == 0 {
+            if slot_count == 0 {
                 return out;
             }
             for (i, j, range) in sub.rays() {
@@ -579,7 +656,11 @@ fn specular_pull(
                     let x = geo.grid.point(dir, i, j, sub.depth[t]);
                     let prim = &geo.primitives[prim_id as usize];
                     let n = prim.shading_normal(x);
-                    let leaving = if sub.prim[t] & SAME != 0 { dir.w } else { -dir.w };
+                    let leaving = if sub.prim[t] & SAME != 0 {
+                        dir.w
+                    } else {
+                        -dir.w
+                    };
                     let mut sum = Vec3::ZERO;
                     let mut taken = 0u32;
                     let origin = x + n * (1e-4 * geo.grid.radius);
@@ -604,7 +685,8 @@ fn specular_pull(
                                 let cos_t = 1.0 - u * (1.0 - cone.cos());
                                 let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
                                 let phi = 2.0 * PI * v;
-                                let w = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
+                                let w =
+                                    a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
                                 if w.dot(n) > 0.0 {
                                     sum += scene.emission_seen(origin, w);
                                 }
@@ -619,7 +701,9 @@ fn specular_pull(
                         let count = params.glossy_samples.max(1);
                         let seed = hash(k as u32 ^ hash(t as u32));
                         for s in 0..count {
-                            if let Some(r) = glossy_direction(n, leaving, material.glossiness, s, count, seed) {
+                            if let Some(r) =
+                                glossy_direction(n, leaving, material.glossiness, s, count, seed)
+                            {
                                 if let Some(l) = lookup(r) {
                                     sum += l;
                                 }
@@ -648,15 +732,23 @@ fn push_paper(
     params: &PropagationParams,
     slots: &[Vec<u32>],
     unshot: &Unshot,
-    slot_counts: &[usize],
     cycle: u32,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Unshot {
     let elements = &geo.elements;
     let mut accumulator: Vec<(Vec3, u32)> = vec![(Vec3::ZERO, u32::MAX); elements.len()];
-    let mut specular: Vec<Vec<Vec3>> = slot_counts.iter().map(|&c| vec![Vec3::ZERO; c]).collect();
+    let mut specular: Vec<Vec<Vec3>> = unshot
+        .specular
+        .iter()
+        .map(|s| vec![Vec3::ZERO; s.len()])
+        .collect();
     let element_cos: Vec<f32> = (0..elements.len())
-        .map(|e| elements.normal[e].dot(geo.directions.get(elements.subfield[e] as usize).w).abs().max(1e-3))
+        .map(|e| {
+            elements.normal[e]
+                .dot(geo.directions.get(elements.subfield[e] as usize).w)
+                .abs()
+                .max(1e-3)
+        })
         .collect();
     progress(CHUNKS as u64);
     for (k, sub) in geo.subfields.iter().enumerate() {
@@ -664,7 +756,9 @@ fn push_paper(
         let dir = geo.directions.get(k);
         for (i, j, range) in sub.rays() {
             for s in range.clone() {
-                let Some(r) = sub.partner(s, &range) else { continue };
+                let Some(r) = sub.partner(s, &range) else {
+                    continue;
+                };
                 if !faces_back(&sub.prim, s, r) {
                     continue; // hits a back face: absorbed
                 }
@@ -687,7 +781,11 @@ fn push_paper(
                     let prim_id = sub.prim[r] & !SAME;
                     let x = geo.grid.point(dir, i, j, sub.depth[r]);
                     let n = geo.primitives[prim_id as usize].shading_normal(x);
-                    let travel = if sub.prim[s] & SAME != 0 { dir.w } else { -dir.w };
+                    let travel = if sub.prim[s] & SAME != 0 {
+                        dir.w
+                    } else {
+                        -dir.w
+                    };
                     let back = -travel;
                     let mut deposit = |out_dir: Vec3, share: f32| {
                         let o = geo.directions.nearest(out_dir);
@@ -701,7 +799,8 @@ fn push_paper(
                                 let slot = slots[k2][t2];
                                 let dw2 = geo.directions.get(k2).weight;
                                 // Power-preserving: L' dw' = ks L dw.
-                                specular[k2][slot as usize] += material.ks * l * (share * dir.weight / dw2);
+                                specular[k2][slot as usize] +=
+                                    material.ks * l * (share * dir.weight / dw2);
                             }
                         }
                     };
@@ -709,7 +808,9 @@ fn push_paper(
                         let count = params.glossy_samples.max(1);
                         let seed = hash(k as u32 ^ hash(r as u32));
                         for c in 0..count {
-                            if let Some(d) = glossy_direction(n, back, material.glossiness, c, count, seed) {
+                            if let Some(d) =
+                                glossy_direction(n, back, material.glossiness, c, count, seed)
+                            {
                                 deposit(d, 1.0 / count as f32);
                             }
                         }
@@ -728,16 +829,13 @@ fn push_paper(
         irradiance,
         specular,
         emission: false,
+        shades: unshot.shades.clone(),
     }
 }
 
 /// Irradiance at every element straight from the emitters, by sampling them
 /// (spheres by the cone they subtend, planar emitters by area) with shadow rays.
-pub fn sampled_direct(
-    geo: &FieldGeometry,
-    samples: u32,
-    rays: &dyn SceneRays,
-) -> Vec<Vec3> {
+pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -> Vec<Vec3> {
     let emitters: Vec<usize> = (0..geo.primitives.len())
         .filter(|&p| geo.material_of(p as u32).is_emitter())
         .collect();
@@ -768,7 +866,13 @@ pub fn sampled_direct(
                     // short of the emitter itself by a margin larger than rounding.
                     if let Some((dir, dist, weight)) = sample_emitter(prim, origin, u, v) {
                         let cos = n.dot(dir);
-                        if cos > 0.0 && !rays.occluded(origin, dir, dist * (1.0 - 1e-3) - 1e-4 * geo.grid.radius) {
+                        if cos > 0.0
+                            && !rays.occluded(
+                                origin,
+                                dir,
+                                dist * (1.0 - 1e-3) - 1e-4 * geo.grid.radius,
+                            )
+                        {
                             sum += cos * weight;
                         }
                     }
@@ -782,7 +886,12 @@ pub fn sampled_direct(
 
 /// One sample of emitter `prim` seen from `x`: direction, distance and
 /// `1 / pdf` in solid angle (zero-weight samples return `None`).
-fn sample_emitter(prim: &crate::primitive::Primitive, x: Vec3, u: f32, v: f32) -> Option<(Vec3, f32, f32)> {
+fn sample_emitter(
+    prim: &crate::primitive::Primitive,
+    x: Vec3,
+    u: f32,
+    v: f32,
+) -> Option<(Vec3, f32, f32)> {
     match prim.kind {
         PrimKind::Sphere { center, radius } => {
             let to_c = center - x;
@@ -805,12 +914,18 @@ fn sample_emitter(prim: &crate::primitive::Primitive, x: Vec3, u: f32, v: f32) -
             let dist = -bq - disc.sqrt();
             Some((dir, dist, 2.0 * PI * (1.0 - cos_max)))
         }
-        PrimKind::Quad { origin, edge_u, edge_v } => {
+        PrimKind::Quad {
+            origin,
+            edge_u,
+            edge_v,
+        } => {
             let y = origin + edge_u * u + edge_v * v;
             let area = edge_u.cross(edge_v).length();
             planar_sample(prim, x, y, area)
         }
-        PrimKind::Triangle { corners: [a, b, c], .. } => {
+        PrimKind::Triangle {
+            corners: [a, b, c], ..
+        } => {
             let su = u.sqrt();
             let y = a * (1.0 - su) + b * (su * (1.0 - v)) + c * (su * v);
             let area = 0.5 * (b - a).cross(c - a).length();
@@ -819,7 +934,12 @@ fn sample_emitter(prim: &crate::primitive::Primitive, x: Vec3, u: f32, v: f32) -
     }
 }
 
-fn planar_sample(prim: &crate::primitive::Primitive, x: Vec3, y: Vec3, area: f32) -> Option<(Vec3, f32, f32)> {
+fn planar_sample(
+    prim: &crate::primitive::Primitive,
+    x: Vec3,
+    y: Vec3,
+    area: f32,
+) -> Option<(Vec3, f32, f32)> {
     let to_y = y - x;
     let d2 = to_y.length_squared();
     let dist = d2.sqrt();

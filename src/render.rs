@@ -69,7 +69,9 @@ impl Default for RenderSettings {
 /// Renders `view` of `field`.
 pub fn render(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
     match settings.reconstruction {
-        Reconstruction::Nearest | Reconstruction::Interpolated => render_pixels(field, view, settings),
+        Reconstruction::Nearest | Reconstruction::Interpolated => {
+            render_pixels(field, view, settings)
+        }
         Reconstruction::Lens => render_paper_lens(field, view, settings),
     }
 }
@@ -82,28 +84,31 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
         s => s,
     };
     let mut img = Image::new(w, h);
-    img.pixels.par_chunks_mut(w as usize).enumerate().for_each(|(y, row)| {
-        for (x, px) in row.iter_mut().enumerate() {
-            let seed = hash((y as u32) * w + x as u32);
-            let mut sum = Vec3::ZERO;
-            for s in 0..samples {
-                let (jx, jy, lens) = if samples == 1 {
-                    (0.5, 0.5, Vec2::ZERO)
-                } else {
-                    let (u, v) = sample_2d(s, samples, seed);
-                    let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
-                    (u, v, concentric_disk(a, b))
-                };
-                let (o, d) = view.ray(x as f32 + jx, y as f32 + jy, lens);
-                sum += if settings.reconstruction == Reconstruction::Nearest {
-                    nearest_radiance(field, o, d)
-                } else {
-                    interpolated_radiance(field, o, d, 0, settings, seed ^ s)
-                };
+    img.pixels
+        .par_chunks_mut(w as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                let seed = hash((y as u32) * w + x as u32);
+                let mut sum = Vec3::ZERO;
+                for s in 0..samples {
+                    let (jx, jy, lens) = if samples == 1 {
+                        (0.5, 0.5, Vec2::ZERO)
+                    } else {
+                        let (u, v) = sample_2d(s, samples, seed);
+                        let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
+                        (u, v, concentric_disk(a, b))
+                    };
+                    let (o, d) = view.ray(x as f32 + jx, y as f32 + jy, lens);
+                    sum += if settings.reconstruction == Reconstruction::Nearest {
+                        nearest_radiance(field, o, d)
+                    } else {
+                        interpolated_radiance(field, o, d, 0, settings, seed ^ s)
+                    };
+                }
+                *px = sum / samples as f32;
             }
-            *px = sum / samples as f32;
-        }
-    });
+        });
     img
 }
 
@@ -117,7 +122,10 @@ fn concentric_disk(u: f32, v: f32) -> Vec2 {
     let (r, phi) = if a.abs() > b.abs() {
         (a, std::f32::consts::FRAC_PI_4 * (b / a))
     } else {
-        (b, std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (a / b))
+        (
+            b,
+            std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (a / b),
+        )
     };
     Vec2::new(r * phi.cos(), r * phi.sin())
 }
@@ -135,7 +143,9 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
     let cross = o - d * (z / d.dot(w));
     let (i, j) = geo.nearest_cell(k, cross);
     let sub = &geo.subfields[k];
-    let Some(range) = sub.ray(i, j) else { return Vec3::ZERO };
+    let Some(range) = sub.ray(i, j) else {
+        return Vec3::ZERO;
+    };
     let found = if !oriented.flipped {
         range.clone().find(|&t| sub.depth[t] > z)
     } else {
@@ -173,18 +183,40 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
     let f0 = grid.to_frame(dir, o);
     let dv = Vec3::new(d.dot(dir.a), d.dot(dir.b), d.dot(dir.w));
     // Cell-space DDA.
-    let u0 = Vec2::new(grid.cell_coord(f0.x + dv.x * t_in), grid.cell_coord(f0.y + dv.y * t_in));
+    let u0 = Vec2::new(
+        grid.cell_coord(f0.x + dv.x * t_in),
+        grid.cell_coord(f0.y + dv.y * t_in),
+    );
     let du = Vec2::new(dv.x, dv.y) / grid.h;
     let mut cell = (u0.x.floor() as i32, u0.y.floor() as i32);
-    let step = (if du.x >= 0.0 { 1 } else { -1 }, if du.y >= 0.0 { 1 } else { -1 });
+    let step = (
+        if du.x >= 0.0 { 1 } else { -1 },
+        if du.y >= 0.0 { 1 } else { -1 },
+    );
     let next_boundary = |c: i32, s: i32| (c + (s > 0) as i32) as f32;
     let mut t_next = Vec2::new(
-        if du.x != 0.0 { t_in + (next_boundary(cell.0, step.0) - u0.x) / du.x } else { f32::INFINITY },
-        if du.y != 0.0 { t_in + (next_boundary(cell.1, step.1) - u0.y) / du.y } else { f32::INFINITY },
+        if du.x != 0.0 {
+            t_in + (next_boundary(cell.0, step.0) - u0.x) / du.x
+        } else {
+            f32::INFINITY
+        },
+        if du.y != 0.0 {
+            t_in + (next_boundary(cell.1, step.1) - u0.y) / du.y
+        } else {
+            f32::INFINITY
+        },
     );
     let t_delta = Vec2::new(
-        if du.x != 0.0 { (1.0 / du.x).abs() } else { f32::INFINITY },
-        if du.y != 0.0 { (1.0 / du.y).abs() } else { f32::INFINITY },
+        if du.x != 0.0 {
+            (1.0 / du.x).abs()
+        } else {
+            f32::INFINITY
+        },
+        if du.y != 0.0 {
+            (1.0 / du.y).abs()
+        } else {
+            f32::INFINITY
+        },
     );
     let margin = 2.0 * grid.h;
     let mut best: Option<SurfaceHit> = None;
@@ -194,14 +226,20 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
         if let Some(range) = sub.ray(cell.0, cell.1) {
             for t in range {
                 // Depth of the camera ray where it would meet this surface sample.
-                let tz = if dv.z.abs() > 1e-6 { (sub.depth[t] - f0.z) / dv.z } else { t_enter };
+                let tz = if dv.z.abs() > 1e-6 {
+                    (sub.depth[t] - f0.z) / dv.z
+                } else {
+                    t_enter
+                };
                 if tz < t_enter - margin || tz > t_exit + margin {
                     continue;
                 }
                 let prim_id = sub.prim[t] & !SAME;
                 let prim = &geo.primitives[prim_id as usize];
                 let same = sub.prim[t] & SAME != 0;
-                let Some(th) = prim.surface_hit(o, d, dir.w, same) else { continue };
+                let Some(th) = prim.surface_hit(o, d, dir.w, same) else {
+                    continue;
+                };
                 if th <= t_min {
                     continue;
                 }
@@ -210,7 +248,9 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                 let p = o + d * th;
                 let fp = grid.to_frame(dir, p);
                 let (ci, cj) = (grid.cell_coord(fp.x), grid.cell_coord(fp.y));
-                if (ci - (cell.0 as f32 + 0.5)).abs() > 1.5 || (cj - (cell.1 as f32 + 0.5)).abs() > 1.5 {
+                if (ci - (cell.0 as f32 + 0.5)).abs() > 1.5
+                    || (cj - (cell.1 as f32 + 0.5)).abs() > 1.5
+                {
                     continue;
                 }
                 let ng = prim.geometric_normal(p);
@@ -231,7 +271,11 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                     }
                 };
                 if better {
-                    best = Some(SurfaceHit { t: th, point: p, prim: prim_id });
+                    best = Some(SurfaceHit {
+                        t: th,
+                        point: p,
+                        prim: prim_id,
+                    });
                 }
             }
         }
@@ -326,9 +370,18 @@ pub fn stored_radiance(field: &LightField, p: Vec3, prim: u32, out: Vec3) -> Vec
 /// Radiance arriving at `o` from direction `-d`: the surface the ray sees,
 /// its emission and diffuse light from the elements, and specular light
 /// followed through the field for `specular_depth` bounces.
-pub fn interpolated_radiance(field: &LightField, o: Vec3, d: Vec3, depth: u32, settings: &RenderSettings, seed: u32) -> Vec3 {
+pub fn interpolated_radiance(
+    field: &LightField,
+    o: Vec3,
+    d: Vec3,
+    depth: u32,
+    settings: &RenderSettings,
+    seed: u32,
+) -> Vec3 {
     let geo = &field.geometry;
-    let Some(hit) = march(geo, o, d, 1e-4 * geo.grid.radius) else { return Vec3::ZERO };
+    let Some(hit) = march(geo, o, d, 1e-4 * geo.grid.radius) else {
+        return Vec3::ZERO;
+    };
     let prim = &geo.primitives[hit.prim as usize];
     let ng = prim.geometric_normal(hit.point);
     if ng.dot(d) >= 0.0 {
@@ -337,7 +390,9 @@ pub fn interpolated_radiance(field: &LightField, o: Vec3, d: Vec3, depth: u32, s
     let material = geo.materials[prim.object as usize];
     let mut l = material.emission;
     if material.kd != Vec3::ZERO {
-        l += material.kd * std::f32::consts::FRAC_1_PI * interpolated_irradiance(field, hit.point, hit.prim);
+        l += material.kd
+            * std::f32::consts::FRAC_1_PI
+            * interpolated_irradiance(field, hit.point, hit.prim);
     }
     if material.is_specular() {
         let view = -d;
@@ -345,17 +400,30 @@ pub fn interpolated_radiance(field: &LightField, o: Vec3, d: Vec3, depth: u32, s
             // Use what propagation stored for this surface's specular part.
             let total = stored_radiance(field, hit.point, hit.prim, view);
             let diffuse = material.emission
-                + material.kd * std::f32::consts::FRAC_1_PI * interpolated_irradiance(field, hit.point, hit.prim);
+                + material.kd
+                    * std::f32::consts::FRAC_1_PI
+                    * interpolated_irradiance(field, hit.point, hit.prim);
             return (total - diffuse).max(Vec3::ZERO) + l;
         }
         let n = prim.shading_normal(hit.point);
         let origin = hit.point + ng * (1e-4 * geo.grid.radius);
         if material.is_glossy() {
-            let count = if depth == 0 { settings.glossy_samples.max(1) } else { 1 };
+            let count = if depth == 0 {
+                settings.glossy_samples.max(1)
+            } else {
+                1
+            };
             let mut sum = Vec3::ZERO;
             for s in 0..count {
                 if let Some(r) = glossy_direction(n, view, material.glossiness, s, count, seed) {
-                    sum += interpolated_radiance(field, origin, r, depth + 1, settings, hash(seed ^ s));
+                    sum += interpolated_radiance(
+                        field,
+                        origin,
+                        r,
+                        depth + 1,
+                        settings,
+                        hash(seed ^ s),
+                    );
                 }
             }
             l += material.ks * sum / count as f32;
@@ -381,7 +449,8 @@ fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings)
     let half = if view.aperture_radius > 0.0 {
         view.aperture_radius
     } else {
-        (view.focus_distance * settings.paper_lens_cells * 2.0 / (geo.params.m as f32 - 1.0)).max(2.0 * grid.h)
+        (view.focus_distance * settings.paper_lens_cells * 2.0 / (geo.params.m as f32 - 1.0))
+            .max(2.0 * grid.h)
     };
     // Image plane at distance v behind the lens; the lens focuses the plane at
     // `focus_distance`: 1/f = 1/u + 1/v.
@@ -389,7 +458,8 @@ fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings)
     let u = view.focus_distance;
     let focal = 1.0 / (1.0 / u + 1.0 / v);
     let centre = view.origin;
-    let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(a, b)| centre + (right * a + view.up * b) * half);
+    let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .map(|(a, b)| centre + (right * a + view.up * b) * half);
     // Fixed chunks of subfields, each with its own partial image, summed in
     // order: the same bytes for any number of threads.
     const CHUNKS: usize = 16;
@@ -412,8 +482,12 @@ fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings)
                     // Focal point of this bundle of parallel rays.
                     let focus_point = centre + travel * (focal / cos);
                     let proj = corners.map(|c| grid.to_frame(dir, c));
-                    let lo = proj.iter().fold(Vec2::splat(f32::INFINITY), |a, p| a.min(p.truncate()));
-                    let hi = proj.iter().fold(Vec2::splat(f32::NEG_INFINITY), |a, p| a.max(p.truncate()));
+                    let lo = proj
+                        .iter()
+                        .fold(Vec2::splat(f32::INFINITY), |a, p| a.min(p.truncate()));
+                    let hi = proj
+                        .iter()
+                        .fold(Vec2::splat(f32::NEG_INFINITY), |a, p| a.max(p.truncate()));
                     let ia = (grid.cell_coord(lo.x) - 0.5).ceil() as i32;
                     let ib = (grid.cell_coord(hi.x) - 0.5).floor() as i32;
                     let ja = (grid.cell_coord(lo.y) - 0.5).ceil() as i32;

@@ -102,7 +102,11 @@ impl Material {
 
     /// Checks the physical constraints; returns what is wrong, if anything.
     pub fn check(&self) -> Result<(), String> {
-        for (label, v) in [("kd", self.kd), ("ks", self.ks), ("emission", self.emission)] {
+        for (label, v) in [
+            ("kd", self.kd),
+            ("ks", self.ks),
+            ("emission", self.emission),
+        ] {
             if !v.is_finite() {
                 return Err(format!("{label} {v} is not finite"));
             }
@@ -197,7 +201,12 @@ impl Shape {
                 edge_u,
                 edge_v,
             } => {
-                let pts = [*origin, *origin + *edge_u, *origin + *edge_v, *origin + *edge_u + *edge_v];
+                let pts = [
+                    *origin,
+                    *origin + *edge_u,
+                    *origin + *edge_v,
+                    *origin + *edge_u + *edge_v,
+                ];
                 bounds_of(&pts)
             }
             Shape::Mesh(mesh) => bounds_of(&mesh.positions),
@@ -225,7 +234,9 @@ impl Shape {
                     return Err(format!("sphere centre {center} is not finite"));
                 }
                 if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(format!("sphere radius {radius} must be positive and finite"));
+                    return Err(format!(
+                        "sphere radius {radius} must be positive and finite"
+                    ));
                 }
             }
             Shape::Rectangle {
@@ -338,7 +349,15 @@ pub struct View {
 
 impl View {
     /// A pinhole view looking from `origin` at `target` (Mitsuba's `lookat`).
-    pub fn look_at(name: &str, origin: Vec3, target: Vec3, up: Vec3, fov_deg: f32, width: u32, height: u32) -> Self {
+    pub fn look_at(
+        name: &str,
+        origin: Vec3,
+        target: Vec3,
+        up: Vec3,
+        fov_deg: f32,
+        width: u32,
+        height: u32,
+    ) -> Self {
         let forward = (target - origin).normalize_or_zero();
         let up = (up - forward * up.dot(forward)).normalize_or_zero();
         View {
@@ -415,22 +434,36 @@ impl View {
             return Err("position or orientation is not finite".into());
         }
         if (self.forward.length() - 1.0).abs() > 1e-3 || (self.up.length() - 1.0).abs() > 1e-3 {
-            return Err("viewing direction and up vector must be unit length and not parallel".into());
+            return Err(
+                "viewing direction and up vector must be unit length and not parallel".into(),
+            );
         }
         if self.forward.dot(self.up).abs() > 1e-3 {
             return Err("up vector is not orthogonal to the viewing direction".into());
         }
         if !(self.fov_deg > 0.0 && self.fov_deg < 180.0) {
-            return Err(format!("field of view {} must lie in (0, 180) degrees", self.fov_deg));
+            return Err(format!(
+                "field of view {} must lie in (0, 180) degrees",
+                self.fov_deg
+            ));
         }
         if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
-            return Err(format!("image size {}x{} must be 1..=16384 on each side", self.width, self.height));
+            return Err(format!(
+                "image size {}x{} must be 1..=16384 on each side",
+                self.width, self.height
+            ));
         }
         if !(self.aperture_radius.is_finite() && self.aperture_radius >= 0.0) {
-            return Err(format!("aperture radius {} must be >= 0", self.aperture_radius));
+            return Err(format!(
+                "aperture radius {} must be >= 0",
+                self.aperture_radius
+            ));
         }
         if !(self.focus_distance.is_finite() && self.focus_distance > 0.0) {
-            return Err(format!("focus distance {} must be > 0", self.focus_distance));
+            return Err(format!(
+                "focus distance {} must be > 0",
+                self.focus_distance
+            ));
         }
         Ok(())
     }
@@ -561,7 +594,15 @@ mod tests {
 
     #[test]
     fn centre_pixel_looks_forward() {
-        let v = View::look_at("v", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 40.0, 300, 200);
+        let v = View::look_at(
+            "v",
+            Vec3::new(0.0, 0.0, 3.0),
+            Vec3::ZERO,
+            Vec3::Y,
+            40.0,
+            300,
+            200,
+        );
         let d = v.direction_through(150.0, 100.0);
         assert!((d - Vec3::NEG_Z).length() < 1e-6);
         // Right edge at half the horizontal field of view; image x grows to the right.

@@ -1,0 +1,68 @@
+//! Image regression against the Mitsuba 3 references: a small field's error
+//! must stay below a bound measured with an honest margin.
+
+use std::path::Path;
+use vlf::build::{build_field, BuildHooks};
+use vlf::field::FieldParams;
+use vlf::image::Image;
+use vlf::metrics::compare;
+use vlf::propagate::PropagationParams;
+use vlf::render::{render, Reconstruction, RenderSettings};
+
+#[test]
+fn demo_at_low_resolution_stays_close_to_mitsuba() {
+    let reference = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/refs/paper_a_front.exr");
+    if !reference.exists() {
+        eprintln!("skipped: {} is missing", reference.display());
+        return;
+    }
+    let reference = Image::load(&reference).expect("reference");
+    let field = build_field(
+        &vlf::mitsuba::demo_scene(),
+        "demo",
+        FieldParams { n: 100, m: 8 },
+        &PropagationParams::default(),
+        &mut BuildHooks {
+            phase: &mut |_, _| {},
+            tick: &|_| {},
+            cycle: &mut |_| {},
+        },
+    );
+    let view = &field.views[0];
+    let mut scores = Vec::new();
+    for mode in [Reconstruction::Interpolated, Reconstruction::Nearest] {
+        let img = render(
+            &field,
+            view,
+            &RenderSettings {
+                reconstruction: mode,
+                ..RenderSettings::default()
+            },
+        );
+        let m = compare(&reference, &img).expect("same size");
+        eprintln!("{mode:?}: {m}");
+        scores.push(m);
+    }
+    // Measured at n = 100, m = 8 (2026-12): FLIP 0.110, relMSE 0.020; the
+    // bounds leave about 25% (FLIP) and 50% (relMSE) for platform rounding.
+    assert!(
+        scores[0].flip < BOUND_INTERPOLATED_FLIP,
+        "interpolated: {}",
+        scores[0]
+    );
+    assert!(
+        scores[0].relmse < BOUND_INTERPOLATED_RELMSE,
+        "interpolated: {}",
+        scores[0]
+    );
+    // The default must beat the paper's nearest-ray look-up.
+    assert!(
+        scores[0].flip < scores[1].flip,
+        "{} vs {}",
+        scores[0],
+        scores[1]
+    );
+}
+
+const BOUND_INTERPOLATED_FLIP: f64 = 0.14;
+const BOUND_INTERPOLATED_RELMSE: f64 = 0.03;

@@ -3,6 +3,8 @@
 mod cli {
     pub mod compare;
     pub mod reference;
+    pub mod view;
+    pub mod walk;
 }
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -43,6 +45,10 @@ enum Command {
     Compare(cli::compare::CompareArgs),
     /// Path-trace ground truth of a scene with the built-in reference renderer.
     Reference(cli::reference::ReferenceArgs),
+    /// Walk through a field in a window: move the eye, change the lens, take screenshots.
+    View(cli::view::ViewArgs),
+    /// Render a key-framed camera path to numbered PNG frames (and a video with ffmpeg).
+    Walk(cli::walk::WalkArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -254,6 +260,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Demo(args) => demo(&args),
         Command::Compare(args) => cli::compare::run(&args),
         Command::Reference(args) => cli::reference::run(&args),
+        Command::View(args) => cli::view::run(&args),
+        Command::Walk(args) => cli::walk::run(&args),
     }
 }
 

@@ -23,7 +23,7 @@ use crate::image::{linear_to_srgb, Image};
 use crate::render::{render, Reconstruction, RenderSettings};
 use crate::scene::View;
 use glam::{Vec2, Vec3};
-use std::sync::mpsc::{channel, Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{channel, Receiver, Sender};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -171,13 +171,23 @@ pub struct Camera {
 impl Camera {
     /// A camera at `view`, looking the same way.
     pub fn from_view(view: &View) -> Camera {
-        let up = if view.up.is_finite() && view.up.length() > 0.5 { view.up.normalize() } else { Vec3::Y };
+        let up = if view.up.is_finite() && view.up.length() > 0.5 {
+            view.up.normalize()
+        } else {
+            Vec3::Y
+        };
         let mut forward = (view.forward - up * view.forward.dot(up)).normalize_or_zero();
         let mut pitch = 0.0;
         if forward == Vec3::ZERO {
             forward = up.any_orthonormal_vector();
         } else if view.forward.length() > 0.5 {
-            pitch = view.forward.normalize().dot(up).clamp(-1.0, 1.0).asin().clamp(-MAX_PITCH, MAX_PITCH);
+            pitch = view
+                .forward
+                .normalize()
+                .dot(up)
+                .clamp(-1.0, 1.0)
+                .asin()
+                .clamp(-MAX_PITCH, MAX_PITCH);
         }
         Camera {
             eye: view.origin,
@@ -217,7 +227,8 @@ impl Camera {
         let s = scale.max(1);
         let mut v = self.lens.clone();
         v.origin = self.eye;
-        if self.yaw != 0.0 || self.pitch != 0.0 || self.lens.forward.dot(self.world_up).abs() > 1e-6 {
+        if self.yaw != 0.0 || self.pitch != 0.0 || self.lens.forward.dot(self.world_up).abs() > 1e-6
+        {
             v.forward = self.forward();
             v.up = self.up();
         }
@@ -357,9 +368,22 @@ impl Viewer {
     /// A viewer starting at `views[index]` (the window's size is the view's film).
     ///
     /// `views` must not be empty; an out-of-range index starts at the first view.
-    pub fn new(views: Vec<View>, index: usize, settings: RenderSettings, config: ViewerConfig) -> Viewer {
+    pub fn new(
+        views: Vec<View>,
+        index: usize,
+        settings: RenderSettings,
+        config: ViewerConfig,
+    ) -> Viewer {
         let views = if views.is_empty() {
-            vec![View::look_at("default", Vec3::new(0.0, 0.0, 3.0), Vec3::ZERO, Vec3::Y, 40.0, 320, 240)]
+            vec![View::look_at(
+                "default",
+                Vec3::new(0.0, 0.0, 3.0),
+                Vec3::ZERO,
+                Vec3::Y,
+                40.0,
+                320,
+                240,
+            )]
         } else {
             views
         };
@@ -437,7 +461,11 @@ impl Viewer {
     /// Applies one tick of input.
     pub fn update(&mut self, input: &Input) -> Vec<Action> {
         let mut actions = Vec::new();
-        let dt = if input.dt.is_finite() { input.dt.clamp(0.0, 0.25) } else { 0.0 };
+        let dt = if input.dt.is_finite() {
+            input.dt.clamp(0.0, 0.25)
+        } else {
+            0.0
+        };
         self.clock += dt as f64;
         let held = |c: Control| input.held.contains(&c);
         let axis = |plus: Control, minus: Control| (held(plus) as i32 - held(minus) as i32) as f32;
@@ -447,16 +475,28 @@ impl Viewer {
             axis(Control::Forward, Control::Back),
         );
         let turn_keys = axis(Control::TurnRight, Control::TurnLeft);
-        let look = if input.look.is_finite() { input.look } else { Vec2::ZERO };
+        let look = if input.look.is_finite() {
+            input.look
+        } else {
+            Vec2::ZERO
+        };
         let mut moved = false;
         if local != Vec3::ZERO && dt > 0.0 {
-            let speed = self.config.move_speed * if held(Control::Fast) { self.config.fast_factor } else { 1.0 };
+            let speed = self.config.move_speed
+                * if held(Control::Fast) {
+                    self.config.fast_factor
+                } else {
+                    1.0
+                };
             self.camera.translate(local * (speed * dt));
             moved = true;
         }
         if look != Vec2::ZERO || (turn_keys != 0.0 && dt > 0.0) {
             let s = self.config.look_sensitivity;
-            self.camera.turn(look.x * s + turn_keys * self.config.turn_speed * dt, -look.y * s);
+            self.camera.turn(
+                look.x * s + turn_keys * self.config.turn_speed * dt,
+                -look.y * s,
+            );
             moved = true;
         }
         if moved {
@@ -482,7 +522,11 @@ impl Viewer {
             }
             Control::ApertureDown => {
                 let a = lens.aperture_radius / 1.5;
-                lens.aperture_radius = if a < self.config.aperture_step * 0.999 { 0.0 } else { a };
+                lens.aperture_radius = if a < self.config.aperture_step * 0.999 {
+                    0.0
+                } else {
+                    a
+                };
             }
             Control::FocusNearer => lens.focus_distance = (lens.focus_distance / 1.1).max(1e-3),
             Control::FocusFarther => lens.focus_distance = (lens.focus_distance * 1.1).min(1e6),
@@ -574,7 +618,10 @@ impl Viewer {
             return None;
         }
         let frame = self.latest.as_ref()?;
-        if frame.request.scale != 1 || frame.request.view != self.camera.view(1) || frame.request.settings != self.settings {
+        if frame.request.scale != 1
+            || frame.request.view != self.camera.view(1)
+            || frame.request.settings != self.settings
+        {
             return None;
         }
         self.screenshot_pending = false;
@@ -589,14 +636,21 @@ impl Viewer {
     /// The status line: frame time, frames per second, then the settings.
     pub fn status_lines(&self) -> Vec<String> {
         let lens = &self.camera.lens;
-        let (w, h) = self.latest.as_ref().map_or((0, 0), |f| (f.request.view.width, f.request.view.height));
+        let (w, h) = self
+            .latest
+            .as_ref()
+            .map_or((0, 0), |f| (f.request.view.width, f.request.view.height));
         let first = format!(
             "{:.1} ms {:.1} fps {}x{}{}",
             self.stats.last_seconds * 1e3,
             self.stats.fps(),
             w,
             h,
-            if self.scale() > 1 { format!(" 1/{}", self.scale()) } else { String::new() }
+            if self.scale() > 1 {
+                format!(" 1/{}", self.scale())
+            } else {
+                String::new()
+            }
         );
         let second = format!(
             "{} fov {:.1} ap {:.3} focus {:.2} ev {:+.1}",
@@ -661,7 +715,11 @@ impl SrgbLut {
 
     fn channel(&self, c: f32) -> u32 {
         let v = c * self.scale;
-        let i = if v.is_finite() { v.clamp(0.0, (Self::SIZE - 1) as f32) as usize } else { 0 };
+        let i = if v.is_finite() {
+            v.clamp(0.0, (Self::SIZE - 1) as f32) as usize
+        } else {
+            0
+        };
         self.table[i] as u32
     }
 
@@ -671,7 +729,14 @@ impl SrgbLut {
 }
 
 /// Draws `lines` of 8x8 text at (`x`, `y`) over a dark band, clipped to the buffer.
-pub fn draw_text_block(buffer: &mut [u32], width: usize, height: usize, x: usize, y: usize, lines: &[&str]) {
+pub fn draw_text_block(
+    buffer: &mut [u32],
+    width: usize,
+    height: usize,
+    x: usize,
+    y: usize,
+    lines: &[&str],
+) {
     if buffer.len() < width * height {
         return;
     }
@@ -686,7 +751,11 @@ pub fn draw_text_block(buffer: &mut [u32], width: usize, height: usize, x: usize
     for (row, line) in lines.iter().enumerate() {
         for (col, ch) in line.chars().enumerate() {
             let code = ch as usize;
-            let glyph = if code < 128 { font8x8::legacy::BASIC_LEGACY[code] } else { font8x8::legacy::BASIC_LEGACY[b'?' as usize] };
+            let glyph = if code < 128 {
+                font8x8::legacy::BASIC_LEGACY[code]
+            } else {
+                font8x8::legacy::BASIC_LEGACY[b'?' as usize]
+            };
             let (gx, gy) = (x + 2 + col * 8, y + 2 + row * 10);
             for (gyo, bits) in glyph.iter().enumerate() {
                 for gxo in 0..8 {
@@ -714,17 +783,19 @@ impl RenderWorker {
     pub fn spawn(field: Arc<LightField>) -> std::io::Result<RenderWorker> {
         let (req_tx, req_rx) = channel::<FrameRequest>();
         let (frame_tx, frame_rx) = channel::<Frame>();
-        let handle = std::thread::Builder::new().name("vlf-render".into()).spawn(move || {
-            while let Ok(mut request) = req_rx.recv() {
-                // Only the newest request matters.
-                while let Ok(newer) = req_rx.try_recv() {
-                    request = newer;
+        let handle = std::thread::Builder::new()
+            .name("vlf-render".into())
+            .spawn(move || {
+                while let Ok(mut request) = req_rx.recv() {
+                    // Only the newest request matters.
+                    while let Ok(newer) = req_rx.try_recv() {
+                        request = newer;
+                    }
+                    if frame_tx.send(render_request(&field, &request)).is_err() {
+                        break;
+                    }
                 }
-                if frame_tx.send(render_request(&field, &request)).is_err() {
-                    break;
-                }
-            }
-        })?;
+            })?;
         Ok(RenderWorker {
             requests: Some(req_tx),
             frames: frame_rx,
@@ -734,7 +805,9 @@ impl RenderWorker {
 
     /// Queues a request; returns at once. False if the thread has stopped.
     pub fn submit(&self, request: FrameRequest) -> bool {
-        self.requests.as_ref().is_some_and(|tx| tx.send(request).is_ok())
+        self.requests
+            .as_ref()
+            .is_some_and(|tx| tx.send(request).is_ok())
     }
 
     /// A finished frame, if one is ready. `Err(())` if the thread has stopped.
@@ -749,10 +822,7 @@ impl RenderWorker {
 
     /// Waits up to `timeout` for a finished frame.
     pub fn recv_timeout(&self, timeout: Duration) -> Option<Frame> {
-        match self.frames.recv_timeout(timeout) {
-            Ok(f) => Some(f),
-            Err(RecvTimeoutError::Timeout | RecvTimeoutError::Disconnected) => None,
-        }
+        self.frames.recv_timeout(timeout).ok()
     }
 }
 
@@ -920,7 +990,15 @@ pub mod path {
     impl CameraSample {
         /// The view of this sample, with the name and film size given.
         pub fn view(&self, name: &str, width: u32, height: u32) -> View {
-            let mut v = View::look_at(name, self.eye, self.look_at, self.up, self.fov, width, height);
+            let mut v = View::look_at(
+                name,
+                self.eye,
+                self.look_at,
+                self.up,
+                self.fov,
+                width,
+                height,
+            );
             v.fov_axis = FovAxis::X;
             v.aperture_radius = self.aperture;
             v.focus_distance = self.focus_distance;
@@ -945,18 +1023,31 @@ pub mod path {
         }
 
         /// Parses and validates the text of a path file named `file` (for messages).
-        pub fn parse(text: &str, file: &str, defaults: Option<&View>) -> Result<CameraPath, PathError> {
+        pub fn parse(
+            text: &str,
+            file: &str,
+            defaults: Option<&View>,
+        ) -> Result<CameraPath, PathError> {
             let spec: PathFile = serde_json::from_str(text).map_err(|e| PathError::Syntax {
                 file: file.to_string(),
                 line: e.line(),
                 column: e.column(),
-                message: e.to_string().split(" at line ").next().unwrap_or_default().to_string(),
+                message: e
+                    .to_string()
+                    .split(" at line ")
+                    .next()
+                    .unwrap_or_default()
+                    .to_string(),
             })?;
             Self::from_spec(&spec, file, defaults)
         }
 
         /// Validates a parsed path file.
-        pub fn from_spec(spec: &PathFile, file: &str, defaults: Option<&View>) -> Result<CameraPath, PathError> {
+        pub fn from_spec(
+            spec: &PathFile,
+            file: &str,
+            defaults: Option<&View>,
+        ) -> Result<CameraPath, PathError> {
             let path_err = |message: String| PathError::Path {
                 file: file.to_string(),
                 message,
@@ -974,7 +1065,9 @@ pub mod path {
                 }
             }
             if spec.keyframes.is_empty() {
-                return Err(path_err("\"keyframes\" is empty: a path needs at least one key frame".into()));
+                return Err(path_err(
+                    "\"keyframes\" is empty: a path needs at least one key frame".into(),
+                ));
             }
             let mut up = defaults.map_or(Vec3::Y, |v| v.up);
             let mut fov = defaults.map_or(40.0, |v| v.fov_deg);
@@ -1018,7 +1111,9 @@ pub mod path {
                     up = u.normalize();
                 }
                 if dir.normalize().cross(up).length() < 1e-3 {
-                    return Err(err("up is parallel to the viewing direction (look_at - eye)".into()));
+                    return Err(err(
+                        "up is parallel to the viewing direction (look_at - eye)".into(),
+                    ));
                 }
                 if let Some(f) = k.fov {
                     if !(f > 0.0 && f < 180.0) {
@@ -1088,9 +1183,16 @@ pub mod path {
                     focus_distance: 3.0,
                 };
             };
-            let t = if t.is_finite() { t.clamp(self.start(), self.end()) } else { self.start() };
+            let t = if t.is_finite() {
+                t.clamp(self.start(), self.end())
+            } else {
+                self.start()
+            };
             // The segment [i, i + 1] holding t.
-            let i = keys.partition_point(|k| k.time <= t).saturating_sub(1).min(last.saturating_sub(1));
+            let i = keys
+                .partition_point(|k| k.time <= t)
+                .saturating_sub(1)
+                .min(last.saturating_sub(1));
             if last == 0 {
                 return sample_of(first, first.eye, first.look_at, first.up);
             }
@@ -1189,11 +1291,17 @@ pub mod path {
 
     fn hermite(p0: Vec3, p1: Vec3, m0: Vec3, m1: Vec3, s: f32) -> Vec3 {
         let (s2, s3) = (s * s, s * s * s);
-        p0 * (2.0 * s3 - 3.0 * s2 + 1.0) + m0 * (s3 - 2.0 * s2 + s) + p1 * (-2.0 * s3 + 3.0 * s2) + m1 * (s3 - s2)
+        p0 * (2.0 * s3 - 3.0 * s2 + 1.0)
+            + m0 * (s3 - 2.0 * s2 + s)
+            + p1 * (-2.0 * s3 + 3.0 * s2)
+            + m1 * (s3 - s2)
     }
 
     fn hermite_scalar(p0: f32, p1: f32, m0: f32, m1: f32, s: f32) -> f32 {
         let (s2, s3) = (s * s, s * s * s);
-        p0 * (2.0 * s3 - 3.0 * s2 + 1.0) + m0 * (s3 - 2.0 * s2 + s) + p1 * (-2.0 * s3 + 3.0 * s2) + m1 * (s3 - s2)
+        p0 * (2.0 * s3 - 3.0 * s2 + 1.0)
+            + m0 * (s3 - 2.0 * s2 + s)
+            + p1 * (-2.0 * s3 + 3.0 * s2)
+            + m1 * (s3 - s2)
     }
 }

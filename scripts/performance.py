@@ -1,0 +1,694 @@
+#!/usr/bin/env python3
+"""Performance of vlf against issue 5's targets and the paper's figures.
+
+Measures, on the demo scene ../shared/scenes/paper_a_front.xml (the built-in
+demo), at n=300 m=16:
+  - build wall time and peak resident memory (/usr/bin/time -v), the engine's
+    own --stats (phases, cycles, T-intersections, bytes per T-intersection),
+  - the field file's size, its load time, and the 300x300 frame time with
+    interpolated and nearest reconstruction (`vlf render --stats --frames 20`,
+    best of 2 runs), and the interpolated frame's FLIP against the reference;
+then how build time and memory grow with n (100, 200, 300 at m=16) and with m
+(8, 12, 16 at n=300); the paper's Figure 1(c) setting n=1000 m=8 (SKIP_BIG=1
+skips it); frame time against scene complexity (the demo box with 1 small
+sphere and with 1000 small spheres on a grid, Mitsuba XML written by this
+script, both built at n=200 m=12); and Mitsuba 3's FLIP-against-time curve
+(scripts/mitsuba_curve.py) for the headline ratio: the time Mitsuba needs to
+reach vlf's FLIP on the same view against vlf's frame time, and how many
+views pay back the build. Writes docs/performance.md and
+docs/images/performance/{results,mitsuba_curve}.json.
+
+    python3 scripts/performance.py             # everything (tens of minutes on 2 cores)
+    SKIP_BIG=1 python3 scripts/performance.py  # without n=1000 m=8
+
+Environment (all optional): SKIP_BIG=1, SKIP_MITSUBA=1 (reuse
+docs/images/performance/mitsuba_curve.json if there, else the figures in
+../shared/tools/README.md), SETTING=300x16, N_SWEEP=100,200,300,
+M_SWEEP=8,12,16, BIG=1000x8, BIG_TIMEOUT=1800 (seconds), COMPLEX=200x12,
+FRAMES=20, VLF=path (else cargo build --release), NO_CARGO=1,
+WORK=/tmp/vlf-performance, DOC_ONLY=1 (rewrite the doc from results.json).
+"""
+
+import datetime
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+
+REPO = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+SHARED = "../shared"
+SCENE = "../shared/scenes/paper_a_front.xml"
+REF = "../shared/refs/paper_a_front.exr"
+IMG_DIR = "docs/images/performance"
+DOC = "docs/performance.md"
+RESULTS = os.path.join(IMG_DIR, "results.json")
+MITSUBA_JSON = os.path.join(IMG_DIR, "mitsuba_curve.json")
+GB = 1e9  # targets in GB / MB are read as powers of ten
+MB = 1e6
+
+
+def log(msg):
+    print("[performance %s] %s" % (time.strftime("%H:%M:%S"), msg), flush=True)
+
+
+def env_setting(name, default):
+    n, m = os.environ.get(name, default).lower().split("x")
+    return int(n), int(m)
+
+
+def env_list(name, default):
+    return [int(x) for x in os.environ.get(name, default).split(",")]
+
+
+def sh(cmd):
+    return subprocess.run(cmd, shell=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True).stdout.strip()
+
+
+def vlf_binary(work):
+    """The vlf binary, copied into `work` so that a rebuild by someone else mid-run cannot change it."""
+    if os.environ.get("VLF"):
+        src = os.path.abspath(os.environ["VLF"])
+    else:
+        src = os.path.join(REPO, "target", "release", "vlf")
+        if not os.environ.get("NO_CARGO"):
+            log("cargo build --release")
+            if subprocess.run(["cargo", "build", "--release", "--quiet"]).returncode != 0:
+                if not os.path.exists(src):
+                    sys.exit("cargo build --release failed and there is no target/release/vlf")
+                log("cargo build --release FAILED: using the existing target/release/vlf")
+    dst = os.path.join(work, "vlf")
+    shutil.copy2(src, dst)
+    return dst
+
+
+def timed(cmd, logfile, timeout=None):
+    """Run cmd under /usr/bin/time -v. Returns dict: rc, out, wall, rss_kib, timed_out."""
+    full = ["/usr/bin/time", "-v"] + cmd
+    p = subprocess.Popen(full, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    t0 = time.monotonic()
+    timed_out = False
+    try:
+        out, _ = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        timed_out = True
+        # kill vlf (the child of time) so that time still reports its peak memory
+        try:
+            with open("/proc/%d/task/%d/children" % (p.pid, p.pid)) as f:
+                for c in f.read().split():
+                    os.kill(int(c), signal.SIGKILL)
+        except OSError:
+            p.kill()
+        out, _ = p.communicate()
+    wall = time.monotonic() - t0
+    with open(logfile, "w") as f:
+        f.write(" ".join(cmd) + "\n" + out)
+    r = {"rc": p.returncode, "out": out, "wall": wall, "rss_kib": None, "timed_out": timed_out}
+    m = re.search(r"Elapsed \(wall clock\) time.*?: (?:(\d+):)?(\d+):([\d.]+)", out)
+    if m:
+        r["wall"] = int(m.group(1) or 0) * 3600 + int(m.group(2)) * 60 + float(m.group(3))
+    m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", out)
+    if m:
+        r["rss_kib"] = int(m.group(1))
+    return r
+
+
+def size_bytes(s):
+    m = re.match(r"([\d.]+)\s*([KMGT]?i?B)", s)
+    if not m:
+        return None
+    mult = {"B": 1, "KiB": 1024, "MiB": 1024 ** 2, "GiB": 1024 ** 3, "TiB": 1024 ** 4,
+            "KB": 1e3, "MB": 1e6, "GB": 1e9, "TB": 1e12}.get(m.group(2), 1)
+    return float(m.group(1)) * mult
+
+
+def parse_build(out):
+    d = {}
+    pats = {
+        "engine_total_s": r"built in ([\d.]+) s",
+        "rasterise_s": r"rasterise \+ link ([\d.]+) s",
+        "propagate_s": r"propagate ([\d.]+) s",
+        "cycles": r"\((\d+) cycles\)",
+        "rays": r"\brays[ :=]+(\d+)",
+        "t_intersections": r"T-intersections[ :=]+(\d+)",
+        "elements": r"elements[ :=]+(\d+)",
+        "bytes_per_t": r"([\d.]+) bytes per T-intersection",
+        "saved_s": r"saved in ([\d.]+) s",
+    }
+    for k, p in pats.items():
+        m = re.search(p, out)
+        if m:
+            d[k] = float(m.group(1)) if "." in m.group(1) else int(m.group(1))
+    m = re.search(r"\bfield ([\d.]+ ?[KMGT]i?B)", out)
+    if m:
+        d["field_mem_bytes"] = size_bytes(m.group(1))
+    m = re.search(r"peak resident ([\d.]+ ?[KMGT]i?B)", out)
+    if m:
+        d["engine_peak_bytes"] = size_bytes(m.group(1))
+    d["cycle_s"] = [float(x) for x in re.findall(r"^cycle\s+\d+:.*\|\s*([\d.]+) s\s*$", out, re.M)]
+    d["stats_lines"] = [l for l in out.splitlines()
+                        if re.match(r"\s*(field:|built in|stats:|saved in|wrote )", l)]
+    return d
+
+
+def build(vlf, scene, n, m, work, tag, timeout=None):
+    field = os.path.join(work, tag + ".vlf")
+    log("build %s n=%d m=%d" % (os.path.basename(scene), n, m))
+    r = timed([vlf, "build", scene, "-n", str(n), "-m", str(m), "-o", field, "--stats"],
+              os.path.join(work, tag + ".build.log"), timeout)
+    b = {"n": n, "m": m, "rc": r["rc"], "wall_s": r["wall"], "rss_kib": r["rss_kib"], "timed_out": r["timed_out"],
+         "field": field}
+    b.update(parse_build(r["out"]))
+    b["file_bytes"] = os.path.getsize(field) if os.path.exists(field) and r["rc"] == 0 else None
+    if r["rc"] != 0:
+        tail = [l for l in r["out"].splitlines() if l.strip() and not l.startswith("\t")]
+        b["error"] = "timed out after %.0f s" % r["wall"] if r["timed_out"] else (tail[-1] if tail else "rc %d" % r["rc"])
+        log("  FAILED: %s" % b["error"])
+    else:
+        log("  %.1f s wall, peak %.0f MiB, file %.0f MiB" % (r["wall"], (r["rss_kib"] or 0) / 1024,
+                                                          (b["file_bytes"] or 0) / 2 ** 20))
+    return b
+
+
+def render_stats(vlf, field, mode, work, tag, frames, out_img=None):
+    out_img = out_img or os.path.join(work, tag + ".png")
+    r = timed([vlf, "render", field, "-o", out_img, "--view", "0", "--width", "300", "--height", "300",
+               "--reconstruction", mode, "--stats", "--frames", str(frames)], os.path.join(work, tag + ".render.log"))
+    d = {"rc": r["rc"], "wall_s": r["wall"], "rss_kib": r["rss_kib"], "mode": mode}
+    m = re.search(r"^load:\s*([\d.]+)\s*(ms|s)\b", r["out"], re.M)
+    if m:
+        d["load_s"] = float(m.group(1)) / (1000 if m.group(2) == "ms" else 1)
+    m = re.search(r"^frame:\s*([\d.]+)\s*ms", r["out"], re.M)
+    if m:
+        d["frame_ms"] = float(m.group(1))
+    m = re.search(r"^first frame:\s*([\d.]+)\s*ms", r["out"], re.M)
+    if m:
+        d["first_frame_ms"] = float(m.group(1))
+    d["stats_lines"] = [l for l in r["out"].splitlines() if re.match(r"\s*(load|first frame|frame|field in|peak)", l)]
+    if r["rc"] != 0:
+        d["error"] = (r["out"].strip().splitlines() or ["rc %d" % r["rc"]])[-1]
+    return d
+
+
+def best_render(vlf, field, mode, work, tag, frames, repeats=2, out_img=None):
+    """Best (lowest frame time) of `repeats` runs; loads reported from the same run."""
+    runs = [render_stats(vlf, field, mode, work, "%s_%d" % (tag, i), frames, out_img) for i in range(repeats)]
+    ok = [x for x in runs if "frame_ms" in x]
+    best = min(ok, key=lambda x: x["frame_ms"]) if ok else runs[-1]
+    best["all_frame_ms"] = [x.get("frame_ms") for x in runs]
+    best["all_load_s"] = [x.get("load_s") for x in runs]
+    log("  render %-12s frame %s ms (runs %s), load %s s" % (
+        mode, best.get("frame_ms"), best["all_frame_ms"], best.get("load_s")))
+    return best
+
+
+def compare(vlf, img):
+    out = sh("%s compare %s %s" % (vlf, REF, img))
+    m = re.search(r"rmse=(\S+)\s+relmse=(\S+)\s+flip=(\S+)", out.splitlines()[-1] if out else "")
+    return {"rmse": float(m.group(1)), "relmse": float(m.group(2)), "flip": float(m.group(3))} if m else None
+
+
+def drop(b):
+    try:
+        os.remove(b["field"])
+    except OSError:
+        pass
+
+
+def complexity_scenes(work):
+    """The demo box with its light, with 1 small sphere and with 1000 on a 10x10x10 grid."""
+    tree = ET.parse(SCENE)
+    root = tree.getroot()
+    for sh_ in list(root.findall("shape")):
+        if sh_.get("type") == "sphere" and sh_.find("emitter") is None:
+            root.remove(sh_)
+    sensor = root.find("sensor")
+    idx = list(root).index(sensor) if sensor is not None else len(root)
+    radius = 0.035
+
+    def sphere(x, y, z):
+        e = ET.Element("shape", {"type": "sphere"})
+        ET.SubElement(e, "point", {"name": "center", "x": "%.4f" % x, "y": "%.4f" % y, "z": "%.4f" % z})
+        ET.SubElement(e, "float", {"name": "radius", "value": str(radius)})
+        b = ET.SubElement(e, "bsdf", {"type": "diffuse"})
+        ET.SubElement(b, "rgb", {"name": "reflectance", "value": "0.5,0.5,0.9"})
+        return e
+
+    # grid: x, z in [-0.8, 0.8], y in [-0.8, 0.3] (below the light at y = 0.55, r = 0.12)
+    lin = lambda a, b, k: [a + (b - a) * i / (k - 1) for i in range(k)]
+    grid = [(x, y, z) for x in lin(-0.8, 0.8, 10) for y in lin(-0.8, 0.3, 10) for z in lin(-0.8, 0.8, 10)]
+    paths = {}
+    for name, spheres in (("spheres_1", [(0.0, -0.25, 0.0)]), ("spheres_1000", grid)):
+        t = ET.ElementTree(ET.fromstring(ET.tostring(root)))
+        r = t.getroot()
+        for k, c in enumerate(spheres):
+            r.insert(idx + k, sphere(*c))
+        p = os.path.join(work, name + ".xml")
+        t.write(p)
+        paths[name] = (p, len(spheres))
+    return paths
+
+
+def paper_figures():
+    """The paper's own figures, read from its text (section 5)."""
+    f = {"source": "../shared/paper/virtual-light-fields.txt"}
+    try:
+        t = open(os.path.join(SHARED, "paper", "virtual-light-fields.txt")).read()
+    except OSError:
+        t = ""
+    pats = {
+        "a_minutes": r"just over (\d+) minutes",
+        "a_machine": r"minutes on an? ([A-Za-z0-9 ]+?),",
+        "a_gb": r"used about ([\d.]+) ?Gb memory!",
+        "a_image_s": r"Each image took about ([\d.]+) seconds",
+        "c_hours": r"took ([\d.]+) hours to converge",
+        "c_gb": r"hours to converge, and used about ([\d.]+) ?Gb",
+    }
+    for k, p in pats.items():
+        m = re.search(p, t)
+        f[k] = (m.group(1) if k == "a_machine" else float(m.group(1))) if m else None
+    return f
+
+
+def readme_mitsuba():
+    """Mitsuba 3's curve as given in ../shared/tools/README.md (fallback)."""
+    try:
+        t = open(os.path.join(SHARED, "tools", "README.md")).read()
+    except OSError:
+        return []
+    m = re.search(r"For scale, Mitsuba 3 itself(.*?)(?:\n\n|$)", t, re.S)
+    if not m:
+        return []
+    pts = re.findall(r"([\d.]+) at (\d+) spp \(([\d.]+) s\)", m.group(1))
+    return [{"spp": int(s), "seconds": float(sec), "flip": float(fl)} for fl, s, sec in pts]
+
+
+def time_to_reach(points, flip):
+    """Seconds Mitsuba needs to reach `flip`, interpolating log(time) against log(FLIP).
+    Returns (seconds, kind) with kind 'interpolated', 'at most' or 'more than'."""
+    pts = sorted([p for p in points if p.get("flip") is not None], key=lambda p: p["seconds"])
+    if not pts:
+        return None, None
+    if pts[0]["flip"] <= flip:
+        return pts[0]["seconds"], "at most"
+    for a, b in zip(pts, pts[1:]):
+        if b["flip"] <= flip < a["flip"]:
+            u = (math.log(flip) - math.log(a["flip"])) / (math.log(b["flip"]) - math.log(a["flip"]))
+            return math.exp(math.log(a["seconds"]) + u * (math.log(b["seconds"]) - math.log(a["seconds"]))), \
+                "interpolated"
+    return pts[-1]["seconds"], "more than"
+
+
+def main():
+    os.chdir(REPO)
+    if os.environ.get("DOC_ONLY"):
+        with open(RESULTS) as f:
+            write_doc(json.load(f))
+        log("wrote %s from %s" % (DOC, RESULTS))
+        return
+    work = os.environ.get("WORK", "/tmp/vlf-performance")
+    os.makedirs(work, exist_ok=True)
+    os.makedirs(IMG_DIR, exist_ok=True)
+    frames = int(os.environ.get("FRAMES", "20"))
+    N, M = env_setting("SETTING", "300x16")
+    vlf = vlf_binary(work)
+    started = time.monotonic()
+    res = {
+        "date": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"),
+        "git": sh("git describe --always --dirty"),
+        "nproc": sh("nproc"),
+        "lscpu": sh("lscpu | head"),
+        "free": subprocess.run(["free", "-h"], stdout=subprocess.PIPE, text=True).stdout.rstrip(),
+        "loadavg_start": os.getloadavg()[0],
+        "setting": [N, M],
+        "frames": frames,
+        "paper": paper_figures(),
+        "command": " ".join("%s=%s" % (k, os.environ[k]) for k in
+                            ("SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "BIG", "COMPLEX", "FRAMES")
+                            if os.environ.get(k)) + (" " if any(os.environ.get(k) for k in (
+                                "SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "BIG", "COMPLEX",
+                                "FRAMES")) else "") + "python3 scripts/performance.py",
+    }
+
+    def save():
+        res["total_s"] = time.monotonic() - started
+        with open(RESULTS, "w") as f:
+            json.dump(res, f, indent=1)
+
+    # 1. the headline build and its frames
+    head = build(vlf, SCENE, N, M, work, "demo_n%d_m%d" % (N, M))
+    res["head"] = head
+    if head["rc"] == 0:
+        exr = os.path.join(work, "demo_interpolated.exr")
+        res["render_interpolated"] = best_render(vlf, head["field"], "interpolated", work, "demo_interp", frames,
+                                                 out_img=exr)
+        res["render_nearest"] = best_render(vlf, head["field"], "nearest", work, "demo_nearest", frames)
+        res["flip"] = compare(vlf, exr)
+        log("  interpolated FLIP %s" % res["flip"])
+    save()
+
+    # 2. growth with n and with m
+    res["n_sweep"], res["m_sweep"] = [], []
+    for n in env_list("N_SWEEP", "100,200,300"):
+        b = head if (n, M) == (N, M) else build(vlf, SCENE, n, M, work, "sweep_n%d_m%d" % (n, M))
+        res["n_sweep"].append({k: v for k, v in b.items() if k != "stats_lines"})
+        if b is not head:
+            drop(b)
+        save()
+    for m in env_list("M_SWEEP", "8,12,16"):
+        b = head if (N, m) == (N, M) else build(vlf, SCENE, N, m, work, "sweep_n%d_m%d" % (N, m))
+        res["m_sweep"].append({k: v for k, v in b.items() if k != "stats_lines"})
+        if b is not head:
+            drop(b)
+        save()
+    drop(head)
+
+    # 3. the Figure 1(c) setting
+    bn, bm = env_setting("BIG", "1000x8")
+    if os.environ.get("SKIP_BIG"):
+        res["big"] = {"n": bn, "m": bm, "skipped": True}
+        log("n=%d m=%d skipped (SKIP_BIG=1)" % (bn, bm))
+    else:
+        b = build(vlf, SCENE, bn, bm, work, "big_n%d_m%d" % (bn, bm), timeout=float(os.environ.get("BIG_TIMEOUT",
+                                                                                                    "1800")))
+        b["timeout_s"] = float(os.environ.get("BIG_TIMEOUT", "1800"))
+        res["big"] = b
+        drop(b)
+    save()
+
+    # 4. frame time against scene complexity
+    cn, cm = env_setting("COMPLEX", "200x12")
+    res["complexity"] = {"n": cn, "m": cm, "scenes": {}}
+    for name, (path, count) in complexity_scenes(work).items():
+        b = build(vlf, path, cn, cm, work, "%s_n%d_m%d" % (name, cn, cm))
+        entry = {"spheres": count, "build": {k: v for k, v in b.items() if k != "stats_lines"}}
+        if b["rc"] == 0:
+            entry["interpolated"] = best_render(vlf, b["field"], "interpolated", work, name + "_interp", frames)
+            entry["nearest"] = best_render(vlf, b["field"], "nearest", work, name + "_nearest", frames)
+        drop(b)
+        res["complexity"]["scenes"][name] = entry
+        save()
+
+    # 5. Mitsuba's curve on the same view
+    target_flip = res.get("flip", {}) and res["flip"]["flip"]
+    if os.environ.get("SKIP_MITSUBA"):
+        log("Mitsuba curve not rerun (SKIP_MITSUBA=1)")
+        res["mitsuba_rerun"] = False
+    else:
+        cmd = [sys.executable, "scripts/mitsuba_curve.py", "--json", MITSUBA_JSON]
+        if target_flip:
+            cmd += ["--reach", str(target_flip)]
+        env = dict(os.environ, VLF=vlf)
+        log("Mitsuba curve: " + " ".join(cmd))
+        p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        print(p.stdout, flush=True)
+        res["mitsuba_rerun"] = True
+        res["mitsuba_stdout"] = p.stdout
+    try:
+        with open(MITSUBA_JSON) as f:
+            res["mitsuba"] = json.load(f)
+    except (OSError, ValueError):
+        res["mitsuba"] = {"ok": False, "error": "no mitsuba_curve.json"}
+    res["mitsuba_readme"] = readme_mitsuba()
+    save()
+    write_doc(res)
+    log("wrote %s (%.0f s)" % (DOC, res["total_s"]))
+
+
+def f1(v, spec=".1f", unit=""):
+    return "n/a" if v is None else format(v, spec) + unit
+
+
+def mib(kib):
+    return None if kib is None else kib / 1024
+
+
+def verdict(ok):
+    return "n/a" if ok is None else ("**met**" if ok else "**missed**")
+
+
+def write_doc(r):
+    N, M = r["setting"]
+    pp = r["paper"]
+    head = r.get("head", {})
+    ri = r.get("render_interpolated", {})
+    rn = r.get("render_nearest", {})
+    big = r.get("big", {})
+    L = []
+    L.append("# Performance: vlf against issue 5's targets and the paper\n")
+    L.append("Generated by `scripts/performance.py` on %s (engine `%s`, %.0f min run). Regenerate this page and "
+             "`docs/images/performance/*.json` from the repository root with:\n" % (r["date"], r["git"],
+                                                                                      r.get("total_s", 0) / 60))
+    L.append("    python3 scripts/performance.py\n")
+    L.append("(`SKIP_BIG=1` skips the n = 1000, m = 8 build; this page was made with `%s`.) The Mitsuba 3 curve "
+             "comes from `python3 scripts/mitsuba_curve.py`, which the script runs.\n" % r["command"])
+    L.append("**All timings are from a %s-core machine shared with other engineers compiling** (1-minute load "
+             "average %.1f when the run started), so they are noisy and pessimistic; frame times are the best of 2 "
+             "runs of %d frames. Machine:\n" % (r["nproc"], r["loadavg_start"], r["frames"]))
+    L.append("```\n$ nproc\n%s\n$ lscpu | head\n%s\n$ free -h\n%s\n```\n" % (r["nproc"], r["lscpu"], r["free"]))
+    L.append("Scene: `%s` (the built-in demo, the paper's Figure 1(a) box) at n = %d, m = %d, default transport, "
+             "built to convergence (the default threshold). GB and MB in the targets are read as 10^9 and 10^6 "
+             "bytes; measured sizes are given in MiB/GiB (2^20, 2^30).\n" % (SCENE, N, M))
+
+    # targets
+    L.append("## Targets\n")
+    L.append("| what | target (issue 5) | measured here | paper (%s) | verdict |" % (pp.get("a_machine") or "SGI Onyx 2"))
+    L.append("|---|---|---|---|---|")
+    ok_all = []
+
+    def row(what, target, measured, paper, ok):
+        ok_all.append((what, ok))
+        L.append("| %s | %s | %s | %s | %s |" % (what, target, measured, paper, verdict(ok)))
+
+    bw = head.get("wall_s") if head.get("rc") == 0 else None
+    row("build n = %d, m = %d (wall)" % (N, M), "<= 20 s", f1(bw, ".1f", " s"),
+        f1(pp.get("a_minutes"), ".0f", " min (5 cycles)"), None if bw is None else bw <= 20)
+    rss = head.get("rss_kib")
+    row("build peak resident memory", "<= 1 GB", f1(rss and rss * 1024 / 2 ** 30, ".2f", " GiB"),
+        f1(pp.get("a_gb"), ".0f", " GB"), None if rss is None else rss * 1024 <= 1 * GB)
+    fn = rn.get("frame_ms")
+    row("300 x 300 frame, nearest", "<= 5 ms", f1(fn, ".2f", " ms"), f1(pp.get("a_image_s"), ".0f", " s per image"),
+        None if fn is None else fn <= 5)
+    fi = ri.get("frame_ms")
+    row("300 x 300 frame, interpolated (default)", "<= 15 ms", f1(fi, ".2f", " ms"),
+        f1(pp.get("a_image_s"), ".0f", " s per image"), None if fi is None else fi <= 15)
+    fb = head.get("file_bytes")
+    row("field file size", "<= 300 MB", f1(fb and fb / 2 ** 20, ".0f", " MiB"), "not given",
+        None if fb is None else fb <= 300 * MB)
+    loads = [x for x in (ri.get("load_s"), rn.get("load_s")) if x is not None]
+    ld = max(loads) if loads else None
+    row("field load time", "<= 1 s", f1(ld, ".2f", " s") + (" (worse of the two render runs)" if ld else ""),
+        "not given", None if ld is None else ld <= 1)
+    if big.get("skipped"):
+        row("n = %d, m = %d build" % (big["n"], big["m"]), "<= 5 min", "skipped (SKIP_BIG=1)",
+            f1(pp.get("c_hours"), ".2f", " h"), None)
+        row("n = %d, m = %d peak memory" % (big["n"], big["m"]), "<= 12 GB", "skipped (SKIP_BIG=1)",
+            f1(pp.get("c_gb"), ".1f", " GB"), None)
+    elif big:
+        bws = big.get("wall_s")
+        if big.get("rc") == 0:
+            meas, ok = f1(bws / 60, ".1f", " min") + " (%.0f s)" % bws, bws <= 300
+        elif big.get("timed_out"):
+            meas, ok = "> %.0f min (stopped at the %.0f s limit)" % (big["timeout_s"] / 60, big["timeout_s"]), False
+        else:
+            meas, ok = "failed after %.0f s: %s" % (bws, big.get("error", "")), False
+        row("n = %d, m = %d build" % (big["n"], big["m"]), "<= 5 min", meas, f1(pp.get("c_hours"), ".2f", " h"), ok)
+        brss = big.get("rss_kib")
+        row("n = %d, m = %d peak memory" % (big["n"], big["m"]), "<= 12 GB",
+            f1(brss and brss * 1024 / 2 ** 30, ".2f", " GiB") + ("" if big.get("rc") == 0 else " (when stopped)"),
+            f1(pp.get("c_gb"), ".1f", " GB"), None if brss is None else (brss * 1024 <= 12 * GB and big.get("rc") == 0))
+    cx = r.get("complexity", {}).get("scenes", {})
+    if "spheres_1" in cx and "spheres_1000" in cx:
+        parts, oks = [], []
+        for mode in ("interpolated", "nearest"):
+            a = cx["spheres_1"].get(mode, {}).get("frame_ms")
+            b = cx["spheres_1000"].get(mode, {}).get("frame_ms")
+            if a and b:
+                d = (b - a) / a
+                parts.append("%s %.2f vs %.2f ms (%+.1f%%)" % (mode, a, b, 100 * d))
+                oks.append(abs(d) <= 0.10)
+        row("frame time, 1 vs 1000 spheres (n = %d, m = %d)" % (r["complexity"]["n"], r["complexity"]["m"]),
+            "within 10%", "; ".join(parts) or "n/a", "not given", all(oks) if oks else None)
+    met = [w for w, ok in ok_all if ok]
+    missed = [w for w, ok in ok_all if ok is False]
+    L.append("\nMet: %s. Missed: %s.\n" % (", ".join(met) or "none", ", ".join(missed) or "none"))
+    L.append("Paper figures are read from `%s` (section 5): Figure 1(a), n = 300, m = 16, \"just over %s minutes\", "
+             "\"about %s Gb\", \"about %s seconds\" per 300 x 300 image; Figure 1(c), n = 1000, m = 8, %s hours, "
+             "%s Gb.\n" % (pp["source"], f1(pp.get("a_minutes"), ".0f"), f1(pp.get("a_gb"), ".0f"),
+                           f1(pp.get("a_image_s"), ".0f"), f1(pp.get("c_hours"), ".2f"), f1(pp.get("c_gb"), ".1f")))
+
+    # headline ratio
+    L.append("## Headline: a new view from the field against a new path-traced view\n")
+    flip = (r.get("flip") or {}).get("flip")
+    mit = r.get("mitsuba", {})
+    readme = r.get("mitsuba_readme", [])
+    if mit.get("ok"):
+        pts, src = mit["points"], "measured here by `scripts/mitsuba_curve.py` (Mitsuba %s, variant `%s`)" % (
+            mit.get("mitsuba_version"), mit.get("variant"))
+        if mit.get("variant_failures"):
+            src += "; variants that did not run here: " + ", ".join(
+                "`%s` (%s)" % (k, v.replace("|", "/")) for k, v in mit["variant_failures"].items())
+        if not r.get("mitsuba_rerun"):
+            src += " (from an earlier run's `docs/images/performance/mitsuba_curve.json`)"
+    else:
+        pts, src = readme, ("**fallback**: Mitsuba could not be run here (%s), so this uses the figures in "
+                            "`../shared/tools/README.md`" % mit.get("error", "unknown"))
+    L.append("Mitsuba 3 on `%s`, 300 x 300, render time only (scene loading excluded), FLIP against the 4096-spp "
+             "reference; %s:\n" % (SCENE, src))
+    L.append("| spp | seconds | FLIP |")
+    L.append("|---|---|---|")
+    for p in sorted(pts, key=lambda p: p["spp"]):
+        L.append("| %d | %.2f | %s |" % (p["spp"], p["seconds"], f1(p.get("flip"), ".4f")))
+    if mit.get("ok") and readme:
+        L.append("\nFor comparison, `../shared/tools/README.md` gives (its own run, same machine type): " +
+                 ", ".join("%d spp %.1f s FLIP %.3f" % (p["spp"], p["seconds"], p["flip"]) for p in readme) + ".")
+    L.append("")
+    if flip is not None and fi is not None and pts:
+        t, kind = time_to_reach(pts, flip)
+        L.append("vlf at n = %d, m = %d, default (`interpolated`) reconstruction, first view: FLIP **%.4f** "
+                 "(RMSE %.5f, relMSE %.5f) in **%.2f ms** per frame.\n" % (
+                     N, M, flip, r["flip"]["rmse"], r["flip"]["relmse"], fi))
+        if kind == "interpolated":
+            L.append("Mitsuba reaches FLIP %.4f in about **%.2f s** (log-log interpolation between the bracketing "
+                     "points of its curve), so a new view from the field is **%.0fx** faster than path tracing it "
+                     "to the same FLIP." % (flip, t, t / (fi / 1000)))
+        elif kind == "at most":
+            L.append("Mitsuba is already at or below FLIP %.4f with its fewest samples, in at most **%.2f s**; a new "
+                     "view from the field is then at most **%.0fx** faster than path tracing it to the same FLIP." % (
+                         flip, t, t / (fi / 1000)))
+        else:
+            L.append("Mitsuba does not reach FLIP %.4f within its curve (best %.4f at %.2f s), so it needs **more "
+                     "than %.2f s**: a new view from the field is **more than %.0fx** faster than path tracing it "
+                     "to the same FLIP." % (flip, min(p["flip"] for p in pts if p.get("flip") is not None), t, t,
+                                             t / (fi / 1000)))
+        if bw is not None:
+            per_view = t - fi / 1000
+            views = bw / per_view if per_view > 0 else None
+            L[-1] += (" The build (%.1f s wall) pays for itself after **%s** views (build time / (Mitsuba time per "
+                     "view - vlf frame time) = %.1f / (%.2f - %.4f))%s.\n" % (
+                         bw, f1(views and math.ceil(views), ".0f"), bw, t, fi / 1000,
+                         "; fewer, since Mitsuba needs more than that" if kind == "more than" else
+                         ("; at least that many" if kind == "at most" else "")))
+    else:
+        L.append("Headline not computed (a build, render or the Mitsuba curve failed).\n")
+
+    # growth
+    def sweep_table(rows, title):
+        L.append("### %s\n" % title)
+        L.append("| n | m | rays | T-intersections | build wall s | rasterise + link s | propagate s | cycles | "
+                 "peak RSS MiB | field in memory MiB | file MiB | bytes/T |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for b in rows:
+            if b.get("rc") != 0:
+                L.append("| %d | %d | failed: %s |||||||||" % (b["n"], b["m"], b.get("error", "")))
+                continue
+            L.append("| %d | %d | %s | %s | %.1f | %s | %s | %s | %s | %s | %s | %s |" % (
+                b["n"], b["m"], b.get("rays", "n/a"), b.get("t_intersections", "n/a"), b["wall_s"],
+                f1(b.get("rasterise_s"), ".2f"), f1(b.get("propagate_s"), ".2f"), b.get("cycles", "n/a"),
+                f1(mib(b.get("rss_kib")), ".0f"), f1(b.get("field_mem_bytes") and b["field_mem_bytes"] / 2 ** 20, ".0f"),
+                f1(b.get("file_bytes") and b["file_bytes"] / 2 ** 20, ".0f"), f1(b.get("bytes_per_t"), ".1f")))
+        ok = [b for b in rows if b.get("rc") == 0]
+        if len(ok) >= 2:
+            a, z = ok[0], ok[-1]
+            key = "n" if a["n"] != z["n"] else "m"
+            x = math.log(z[key] / a[key])
+            et = math.log(z["wall_s"] / a["wall_s"]) / x if a["wall_s"] > 0 else float("nan")
+            em = math.log(z["rss_kib"] / a["rss_kib"]) / x if a.get("rss_kib") and z.get("rss_kib") else float("nan")
+            eT = (math.log(z["t_intersections"] / a["t_intersections"]) / x
+                  if a.get("t_intersections") and z.get("t_intersections") else float("nan"))
+            L.append("\nFrom %s = %d to %d: build time grows as %s^%.2f, peak memory as %s^%.2f, T-intersections "
+                     "as %s^%.2f (exponents fitted between the end points).\n" % (
+                         key, a[key], z[key], key, et, key, em, key, eT))
+        else:
+            L.append("")
+
+    L.append("## How build time and memory grow with n and m\n")
+    sweep_table(r.get("n_sweep", []), "n at m = %d" % M)
+    sweep_table(r.get("m_sweep", []), "m at n = %d" % N)
+
+    L.append("## The paper's Figure 1(c) setting\n")
+    if big.get("skipped"):
+        L.append("n = %d, m = %d was skipped (`SKIP_BIG=1`).\n" % (big["n"], big["m"]))
+    elif big:
+        L.append("n = %d, m = %d on the demo scene (the paper's Figure 1(c) had all walls specular): %s, peak "
+                 "resident memory %s; paper: %s h and %s GB.\n" % (
+                     big["n"], big["m"],
+                     ("built in %.1f s (%.1f min)" % (big["wall_s"], big["wall_s"] / 60)) if big.get("rc") == 0 else
+                     big.get("error", "failed"), f1(big.get("rss_kib") and big["rss_kib"] * 1024 / 2 ** 30, ".2f",
+                                                    " GiB"),
+                     f1(pp.get("c_hours"), ".2f"), f1(pp.get("c_gb"), ".1f")))
+        if big.get("rc") == 0:
+            L.append("Rays %s, T-intersections %s, %s bytes per T-intersection, file %s MiB; rasterise + link %s s, "
+                     "propagate %s s over %s cycles.\n" % (
+                         big.get("rays", "n/a"), big.get("t_intersections", "n/a"), f1(big.get("bytes_per_t")),
+                         f1(big.get("file_bytes") and big["file_bytes"] / 2 ** 20, ".0f"),
+                         f1(big.get("rasterise_s"), ".1f"), f1(big.get("propagate_s"), ".1f"), big.get("cycles", "n/a")))
+
+    L.append("## Frame time against scene complexity\n")
+    c = r.get("complexity", {})
+    if cx:
+        L.append("Two scenes written by the script: the demo box and its light with 1 small sphere (radius 0.035), "
+                 "and with 1000 such spheres on a 10 x 10 x 10 grid (x, z in [-0.8, 0.8], y in [-0.8, 0.3]); both "
+                 "built at n = %d, m = %d and rendered at 300 x 300.\n" % (c["n"], c["m"]))
+        L.append("| scene | spheres | T-intersections | build wall s | interpolated ms | nearest ms |")
+        L.append("|---|---|---|---|---|---|")
+        for name, e in cx.items():
+            b = e["build"]
+            L.append("| %s | %d | %s | %s | %s | %s |" % (
+                name, e["spheres"], b.get("t_intersections", "n/a"), f1(b.get("wall_s")),
+                f1(e.get("interpolated", {}).get("frame_ms"), ".2f"), f1(e.get("nearest", {}).get("frame_ms"), ".2f")))
+        L.append("")
+
+    # where the time and memory go
+    L.append("## Where the time and memory go\n")
+    if head.get("rc") == 0:
+        L.append("The engine's own `--stats` for the n = %d, m = %d build:\n" % (N, M))
+        L.append("```\n" + "\n".join(head.get("stats_lines", [])) + "\n```\n")
+        cyc = head.get("cycle_s", [])
+        if cyc:
+            L.append("Per-cycle propagation time (s): " + ", ".join("%.2f" % x for x in cyc) + ".\n")
+        tot = head["wall_s"]
+        ras, prop, sav = head.get("rasterise_s"), head.get("propagate_s"), head.get("saved_s")
+        if ras is not None and prop is not None:
+            other = max(0.0, tot - ras - prop - (sav or 0))
+            L.append("Of the %.1f s wall: rasterise + link %.1f s (%.0f%%), propagate %.1f s (%.0f%%), save %s s, "
+                     "the rest (scene loading, start-up, exit) %.1f s.\n" % (
+                         tot, ras, 100 * ras / tot, prop, 100 * prop / tot, f1(sav, ".1f"), other))
+        if bw is not None and bw > 20:
+            L.append("- Build: %.1fx too slow for 20 s; even with no rasterisation at all, propagation alone would "
+                     "have to be %.1fx faster." % (bw / 20, (prop or bw) / 20))
+        if rss is not None and rss * 1024 > GB:
+            fm = head.get("field_mem_bytes")
+            L.append("- Memory: peak %.2f GiB is %.1fx the 1 GB budget; the field itself is %s in memory (%s bytes "
+                     "per T-intersection over %s T-intersections), the rest of the peak is working state of the "
+                     "build (accumulators, per-thread buffers, the save)." % (
+                         rss * 1024 / 2 ** 30, rss * 1024 / GB, f1(fm and fm / 2 ** 30, ".2f", " GiB"),
+                         f1(head.get("bytes_per_t")), head.get("t_intersections", "n/a")))
+        if fb is not None and fb > 300 * MB and head.get("t_intersections"):
+            L.append("- File: %.0f MiB over %d T-intersections is %.1f bytes each on disk; 300 MB allows %.1f, "
+                     "i.e. %.1fx smaller (quantised depths, shared-exponent radiance, dropping what only "
+                     "propagation needs)." % (fb / 2 ** 20, head["t_intersections"], fb / head["t_intersections"],
+                                             300 * MB / head["t_intersections"], fb / (300 * MB)))
+        if ld is not None and ld > 1:
+            L.append("- Load: %.2f s for %.0f MiB is %.0f MiB/s; a 1 s load of this file needs %.1fx the "
+                     "throughput or a smaller file." % (ld, (fb or 0) / 2 ** 20, (fb or 0) / 2 ** 20 / ld, ld))
+        if fn is not None and fn > 5:
+            L.append("- Nearest frame: %.2f ms, %.1fx over 5 ms." % (fn, fn / 5))
+        if fi is not None and fi > 15:
+            L.append("- Interpolated frame: %.2f ms, %.1fx over 15 ms." % (fi, fi / 15))
+        L.append("\nRender `--stats` (best run):\n")
+        L.append("```\n" + "\n".join(["interpolated:"] + ri.get("stats_lines", []) + ["nearest:"] +
+                                       rn.get("stats_lines", [])) + "\n```")
+    else:
+        L.append("The n = %d, m = %d build failed: %s\n" % (N, M, head.get("error", "")))
+    with open(DOC, "w") as f:
+        f.write("\n".join(L).rstrip() + "\n")
+
+
+if __name__ == "__main__":
+    main()

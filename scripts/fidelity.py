@@ -368,6 +368,22 @@ def write_doc(r):
         L.append("\nAll scenes meet the target: **%s** (mean over scenes %.4f, worst %.4f).\n"
                  % ("yes" if ok else "no", sum(flips) / len(flips), max(flips)))
 
+    # FLIP of every build and mode at a glance
+    cols = [(row["n"], row["m"], row["build"]) for row in next(iter(r["scenes"].values()), [])]
+    if cols:
+        L.append("FLIP at a glance (rows: scene and mode; columns: build setting; lower is better):\n")
+        L.append("| scene | mode | " + " | ".join("n=%d m=%d %s" % c for c in cols) + " |")
+        L.append("|---|---|" + "---|" * len(cols))
+        for scene, rows in r["scenes"].items():
+            by = {(row["n"], row["m"], row["build"]): row for row in rows}
+            for mode in r["modes"]:
+                cells = []
+                for c in cols:
+                    f = by.get(c, {}).get("modes", {}).get(mode, {}).get("flip")
+                    cells.append("n/a" if f is None else "%.4f" % f)
+                L.append("| %s | %s | %s |" % (scene, mode, " | ".join(cells)))
+        L.append("")
+
     for scene, rows in r["scenes"].items():
         L.append("## %s\n" % scene)
         L.append("| n | m | build | build s | peak MiB | bytes/T | mode | RMSE | relMSE | FLIP |")

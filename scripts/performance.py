@@ -457,7 +457,7 @@ def write_doc(r):
 
     # targets
     L.append("## Targets\n")
-    L.append("| what | target (issue 5) | measured here | paper (%s) | verdict |" % (pp.get("a_machine") or "SGI Onyx 2"))
+    L.append("| what | target (issue 5) | measured here | paper (SGI %s) | verdict |" % (pp.get("a_machine") or "Onyx 2"))
     L.append("|---|---|---|---|---|")
     ok_all = []
 
@@ -482,7 +482,8 @@ def write_doc(r):
         None if fb is None else fb <= 300 * MB)
     loads = [x for x in (ri.get("load_s"), rn.get("load_s")) if x is not None]
     ld = max(loads) if loads else None
-    row("field load time", "<= 1 s", f1(ld, ".2f", " s") + (" (worse of the two render runs)" if ld else ""),
+    row("field load time", "<= 1 s", f1(ld, ".2f", " s") + (" (worse of the two render runs, file in the page "
+                                                         "cache)" if ld else ""),
         "not given", None if ld is None else ld <= 1)
     if big.get("skipped"):
         row("n = %d, m = %d build" % (big["n"], big["m"]), "<= 5 min", "skipped (SKIP_BIG=1)",
@@ -514,9 +515,16 @@ def write_doc(r):
                 oks.append(abs(d) <= 0.10)
         row("frame time, 1 vs 1000 spheres (n = %d, m = %d)" % (r["complexity"]["n"], r["complexity"]["m"]),
             "within 10%", "; ".join(parts) or "n/a", "not given", all(oks) if oks else None)
+    if head.get("rc") == 0:
+        L.append("\nThe n = %d, m = %d field: %s rays, %s T-intersections, %s elements, **%s bytes per "
+                 "T-intersection** in memory (engine's count), %s in memory, file %s on disk, %s propagation "
+                 "cycles." % (N, M, head.get("rays", "n/a"), head.get("t_intersections", "n/a"),
+                              head.get("elements", "n/a"), f1(head.get("bytes_per_t")),
+                              f1(head.get("field_mem_bytes") and head["field_mem_bytes"] / 2 ** 20, ".0f", " MiB"),
+                              f1(fb and fb / 2 ** 20, ".0f", " MiB"), head.get("cycles", "n/a")))
     met = [w for w, ok in ok_all if ok]
     missed = [w for w, ok in ok_all if ok is False]
-    L.append("\nMet: %s. Missed: %s.\n" % (", ".join(met) or "none", ", ".join(missed) or "none"))
+    L.append("\nMet: %s. Missed: %s.\n" % ("; ".join(met) or "none", "; ".join(missed) or "none"))
     L.append("Paper figures are read from `%s` (section 5): Figure 1(a), n = 300, m = 16, \"just over %s minutes\", "
              "\"about %s Gb\", \"about %s seconds\" per 300 x 300 image; Figure 1(c), n = 1000, m = 8, %s hours, "
              "%s Gb.\n" % (pp["source"], f1(pp.get("a_minutes"), ".0f"), f1(pp.get("a_gb"), ".0f"),
@@ -681,6 +689,17 @@ def write_doc(r):
             L.append("- Nearest frame: %.2f ms, %.1fx over 5 ms." % (fn, fn / 5))
         if fi is not None and fi > 15:
             L.append("- Interpolated frame: %.2f ms, %.1fx over 15 ms." % (fi, fi / 15))
+        if "spheres_1" in cx and "spheres_1000" in cx:
+            t1 = cx["spheres_1"]["build"].get("t_intersections")
+            t2 = cx["spheres_1000"]["build"].get("t_intersections")
+            a = cx["spheres_1"].get("interpolated", {}).get("frame_ms")
+            b = cx["spheres_1000"].get("interpolated", {}).get("frame_ms")
+            if t1 and t2 and a and b and abs(b - a) / a > 0.10:
+                L.append("- Complexity: the 1000-sphere field has %.2fx the T-intersections of the 1-sphere field "
+                         "and its interpolated frame takes %.2fx as long, which points at per-pixel work that grows "
+                         "with the T-intersections per ray (the depth search along each neighbouring ray); a render "
+                         "profile would confirm it."
+                         % (t2 / t1, b / a))
         L.append("\nRender `--stats` (best run):\n")
         L.append("```\n" + "\n".join(["interpolated:"] + ri.get("stats_lines", []) + ["nearest:"] +
                                        rn.get("stats_lines", [])) + "\n```")

@@ -164,12 +164,15 @@ impl DirectionSet {
         (flipped, fp)
     }
 
+    // Rounding by truncation of a non-negative value (no libm call).
+    #[inline]
     fn round_grid(&self, c: f32) -> u32 {
-        (((c + 1.0) / self.delta).round().max(0.0) as u32).min(self.m - 1)
+        ((((c + 1.0) / self.delta) + 0.5).max(0.0) as u32).min(self.m - 1)
     }
 
+    #[inline]
     fn round_row(&self, z: f32) -> u32 {
-        (((1.0 - z) / self.delta).round().max(0.0) as u32).min(self.max_row)
+        ((((1.0 - z) / self.delta) + 0.5).max(0.0) as u32).min(self.max_row)
     }
 
     fn entry(&self, i: u32, j: u32, r: u32, flipped: bool) -> Oriented {
@@ -182,6 +185,7 @@ impl DirectionSet {
     }
 
     /// The line direction nearest to unit vector `d`, with the orientation of `d`. O(1).
+    #[inline]
     pub fn nearest(&self, d: Vec3) -> Oriented {
         let (flipped, fp) = self.face_coords(d);
         let last = self.m - 1;

@@ -15,6 +15,13 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::ops::Range;
 
+/// `floor` as an integer without a libm call (the hot look-ups use it).
+#[inline]
+pub fn floor_i32(x: f32) -> i32 {
+    let i = x as i32;
+    i - ((i as f32) > x) as i32
+}
+
 /// Direction bit of a T-intersection: light leaving the surface there travels
 /// along `+w` ("same"); without it, along `-w` ("opposite").
 pub const SAME: u32 = 1 << 31;
@@ -218,10 +225,12 @@ pub struct FieldGeometry {
 
 /// The surface id of each primitive (see [`FieldGeometry::surfaces`]).
 pub fn surfaces_of(primitives: &[Primitive]) -> Vec<u32> {
-    primitives
-        .iter()
-        .map(|p| (p.object << 1) | p.flipped as u32)
-        .collect()
+    primitives.iter().map(surface_of).collect()
+}
+
+#[inline]
+fn surface_of(p: &Primitive) -> u32 {
+    (p.object << 1) | p.flipped as u32
 }
 
 /// A surface point found in the field.
@@ -320,6 +329,14 @@ impl FieldGeometry {
         let grid = self.grid;
         let dirs = &self.directions;
         let prims = &self.primitives;
+        // Planar primitives have one normal, so one element direction.
+        let plane_direction: Vec<u32> = prims
+            .iter()
+            .map(|p| match p.kind {
+                PrimKind::Sphere { .. } => u32::MAX,
+                _ => dirs.nearest(p.geometric_normal(Vec3::ZERO)).index,
+            })
+            .collect();
         // Pass 1: which T-intersections are elements (normal rounds to their own direction).
         let own: Vec<Vec<(u32, Vec3, Vec3)>> = self
             .subfields
@@ -330,9 +347,14 @@ impl FieldGeometry {
                 let mut list = Vec::new();
                 for (i, j, range) in sub.rays() {
                     for t in range {
-                        let prim = &prims[(sub.prim[t] & !SAME) as usize];
+                        let id = (sub.prim[t] & !SAME) as usize;
+                        let prim = &prims[id];
                         let p = grid.point(dir, i, j, sub.depth[t]);
-                        if dirs.nearest(prim.geometric_normal(p)).index as usize == k {
+                        let kn = match plane_direction[id] {
+                            u32::MAX => dirs.nearest(prim.geometric_normal(p)).index,
+                            kn => kn,
+                        };
+                        if kn as usize == k {
                             list.push((t as u32, p, prim.shading_normal(p)));
                         }
                     }
@@ -423,8 +445,8 @@ impl FieldGeometry {
     pub fn nearest_cell(&self, k: usize, p: Vec3) -> (i32, i32) {
         let f = self.grid.to_frame(self.directions.get(k), p);
         (
-            self.grid.cell_coord(f.x).floor() as i32,
-            self.grid.cell_coord(f.y).floor() as i32,
+            floor_i32(self.grid.cell_coord(f.x)),
+            floor_i32(self.grid.cell_coord(f.y)),
         )
     }
 
@@ -437,9 +459,8 @@ impl FieldGeometry {
             self.grid.cell_coord(f.x) - 0.5,
             self.grid.cell_coord(f.y) - 0.5,
         );
-        let base = u.floor();
-        let fr = u - base;
-        let (i, j) = (base.x as i32, base.y as i32);
+        let (i, j) = (floor_i32(u.x), floor_i32(u.y));
+        let fr = u - Vec2::new(i as f32, j as f32);
         [
             (i, j, (1.0 - fr.x) * (1.0 - fr.y)),
             (i + 1, j, fr.x * (1.0 - fr.y)),
@@ -462,48 +483,55 @@ fn find_element(
 ) -> u32 {
     let prim = &prims[prim_id as usize];
     let n = prim.geometric_normal(p);
-    let nearest = dirs.nearest(n);
-    let mut candidates = vec![nearest.index];
-    for (o, _) in dirs.neighbours(n) {
-        if !candidates.contains(&o.index) {
-            candidates.push(o.index);
-        }
-    }
     let limit = 3.0 * grid.h;
-    for k in candidates {
-        let k = k as usize;
+    let search = |k: usize| -> u32 {
         let dir = dirs.get(k);
         let sub = &subfields[k];
         let f = grid.to_frame(dir, p);
         let (ci, cj) = (
-            grid.cell_coord(f.x).floor() as i32,
-            grid.cell_coord(f.y).floor() as i32,
+            floor_i32(grid.cell_coord(f.x)),
+            floor_i32(grid.cell_coord(f.y)),
         );
         let mut best = (NO_ELEMENT, limit * limit);
-        for dj in -1..=1 {
-            for di in -1..=1 {
-                let Some(range) = sub.ray(ci + di, cj + dj) else {
-                    continue;
-                };
-                for t in range {
-                    let id = own_ids[k][t];
-                    if id == NO_ELEMENT {
-                        continue;
-                    }
-                    let other = &prims[(sub.prim[t] & !SAME) as usize];
-                    if other.object != prim.object || other.flipped != prim.flipped {
-                        continue;
-                    }
-                    let q = grid.point(dir, ci + di, cj + dj, sub.depth[t]);
-                    let d2 = (q - p).length_squared();
+        let consider = |ci: i32, cj: i32, best: &mut (u32, f32)| {
+            let Some(range) = sub.ray(ci, cj) else { return };
+            for t in range {
+                let id = own_ids[k][t];
+                if id != NO_ELEMENT
+                    && surface_of(&prims[(sub.prim[t] & !SAME) as usize]) == surface_of(prim)
+                {
+                    let d2 = (grid.point(dir, ci, cj, sub.depth[t]) - p).length_squared();
                     if d2 < best.1 {
-                        best = (id, d2);
+                        *best = (id, d2);
                     }
                 }
             }
-        }
-        if best.0 != NO_ELEMENT {
+        };
+        // Fast path: the nearest ray usually holds the element (planar surfaces always do).
+        consider(ci, cj, &mut best);
+        if best.0 != NO_ELEMENT && best.1 <= grid.h * grid.h {
             return best.0;
+        }
+        for dj in -1..=1 {
+            for di in -1..=1 {
+                if di != 0 || dj != 0 {
+                    consider(ci + di, cj + dj, &mut best);
+                }
+            }
+        }
+        best.0
+    };
+    let nearest = dirs.nearest(n).index;
+    let found = search(nearest as usize);
+    if found != NO_ELEMENT {
+        return found;
+    }
+    for (o, _) in dirs.neighbours(n) {
+        if o.index != nearest {
+            let found = search(o.index as usize);
+            if found != NO_ELEMENT {
+                return found;
+            }
         }
     }
     NO_ELEMENT

@@ -153,7 +153,7 @@ impl LightField {
         if e != NO_ELEMENT {
             l += m.kd * std::f32::consts::FRAC_1_PI * self.radiance.irradiance[e as usize];
         }
-        let slot = self.radiance.slots[k][t];
+        let slot = self.radiance.slots[k].get(t);
         if slot != crate::propagate::NO_SLOT {
             l += self.radiance.specular[k][slot as usize];
         }
@@ -168,7 +168,7 @@ impl LightField {
             .iter()
             .map(|s| (s.offsets.len() * 4 + s.len() * 12) as u64)
             .sum();
-        let slots: u64 = self.radiance.slots.iter().map(|s| s.len() as u64 * 4).sum();
+        let slots: u64 = self.radiance.slots.iter().map(|s| s.bytes() as u64).sum();
         let spec: u64 = self
             .radiance
             .specular
@@ -534,11 +534,7 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
     };
     let slots = specular_slots(&geometry);
     for (k, s) in slots.iter().enumerate() {
-        let count = s
-            .iter()
-            .filter(|&&x| x != crate::propagate::NO_SLOT)
-            .count();
-        if count != specular[k].len() {
+        if s.len() != specular[k].len() {
             return Err("specular radiance does not match the specular T-intersections".into());
         }
     }

@@ -114,8 +114,8 @@ pub struct CycleReport {
 pub struct Radiance {
     /// Total irradiance received by each element over all cycles (emission excluded).
     pub irradiance: Vec<Vec3>,
-    /// Per subfield, the slot of each T-intersection in `specular` ([`NO_SLOT`] if none).
-    pub slots: Vec<Vec<u32>>,
+    /// Per subfield, the slot of each T-intersection in `specular`.
+    pub slots: Vec<Slots>,
     /// Per subfield, total specular radiance leaving each slotted T-intersection.
     pub specular: Vec<Vec<Vec3>>,
 }
@@ -135,23 +135,64 @@ pub fn cycle_steps(geo: &FieldGeometry) -> u64 {
     (CHUNKS + geo.subfields.len()) as u64
 }
 
+/// The specular slots of one subfield: which T-intersections belong to
+/// specular objects and, for those, their index into the subfield's specular
+/// radiance. A bit per T-intersection plus a running count per 64 bits.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Slots {
+    mask: Vec<u64>,
+    rank: Vec<u32>,
+    count: u32,
+}
+
+impl Slots {
+    /// The slot of T-intersection `t`, or [`NO_SLOT`].
+    #[inline]
+    pub fn get(&self, t: usize) -> u32 {
+        let (word, bit) = (t >> 6, t & 63);
+        let m = self.mask[word];
+        if (m >> bit) & 1 == 0 {
+            NO_SLOT
+        } else {
+            self.rank[word] + (m & ((1u64 << bit) - 1)).count_ones()
+        }
+    }
+
+    /// Number of slots.
+    pub fn len(&self) -> usize {
+        self.count as usize
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// Bytes used.
+    pub fn bytes(&self) -> usize {
+        self.mask.len() * 8 + self.rank.len() * 4
+    }
+}
+
 /// Assigns specular slots to the T-intersections of specular objects.
-pub fn specular_slots(geo: &FieldGeometry) -> Vec<Vec<u32>> {
+pub fn specular_slots(geo: &FieldGeometry) -> Vec<Slots> {
     geo.subfields
         .par_iter()
         .map(|sub| {
-            let mut next = 0u32;
-            sub.prim
-                .iter()
-                .map(|&p| {
-                    if geo.material_of(p).is_specular() {
-                        next += 1;
-                        next - 1
-                    } else {
-                        NO_SLOT
-                    }
-                })
-                .collect()
+            let words = sub.len().div_ceil(64);
+            let mut mask = vec![0u64; words];
+            for (t, &p) in sub.prim.iter().enumerate() {
+                if geo.material_of(p).is_specular() {
+                    mask[t >> 6] |= 1 << (t & 63);
+                }
+            }
+            let mut rank = Vec::with_capacity(words);
+            let mut count = 0u32;
+            for m in &mask {
+                rank.push(count);
+                count += m.count_ones();
+            }
+            Slots { mask, rank, count }
         })
         .collect()
 }
@@ -172,7 +213,7 @@ struct Unshot {
     irradiance: Vec<Vec3>,
     specular: Vec<Vec<Vec3>>,
     emission: bool,
-    shades: std::sync::Arc<Vec<Shade>>,
+    statics: std::sync::Arc<Statics>,
 }
 
 /// What the hot loops need of a primitive's material, in one cache line.
@@ -180,21 +221,193 @@ struct Shade {
     kd_over_pi: Vec3,
     emission: Vec3,
     diffuse: bool,
+    specular: bool,
 }
 
-fn shades_of(geo: &FieldGeometry) -> std::sync::Arc<Vec<Shade>> {
-    std::sync::Arc::new(
-        (0..geo.primitives.len())
-            .map(|p| {
-                let m = geo.material_of(p as u32);
-                Shade {
-                    kd_over_pi: m.kd / PI,
-                    emission: m.emission,
-                    diffuse: m.kd != Vec3::ZERO,
+/// What never changes between cycles: per-primitive shading, the étendue
+/// (`sum h^2 dw`) each element's outgoing radiance is carried on, the slots
+/// whose light leaves the scene, and each mirror T-intersection's source.
+struct Statics {
+    shades: Vec<Shade>,
+    /// Per element: étendue of the T-intersections linked to it, and of those that escape.
+    element_etendue: Vec<(f32, f32)>,
+    /// Per subfield: specular slots whose light leaves the scene.
+    slot_escapes: Vec<Vec<u32>>,
+    /// Emitted power and the part of it that escapes at once.
+    emitted: (Vec3, Vec3),
+    /// Per subfield, per slot of an ideal mirror: what the light arriving
+    /// from the mirrored direction is made of, resolved once: the element of
+    /// its source (diffuse part) and the source's global specular slot.
+    mirror: Vec<Vec<(u32, u32)>>,
+    /// Global index of each subfield's first specular slot.
+    spec_bases: Vec<u32>,
+    /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
+    hemisphere: Vec<f32>,
+}
+
+fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
+    let shades: Vec<Shade> = (0..geo.primitives.len())
+        .map(|p| {
+            let m = geo.material_of(p as u32);
+            Shade {
+                kd_over_pi: m.kd / PI,
+                emission: m.emission,
+                diffuse: m.kd != Vec3::ZERO,
+                specular: m.is_specular(),
+            }
+        })
+        .collect();
+    let h2 = geo.grid.h * geo.grid.h;
+    let count = geo.elements.len();
+    let k_count = geo.subfields.len();
+    let chunk_len = k_count.div_ceil(CHUNKS);
+    let partial: Vec<(Vec<(f32, f32)>, Vec3, Vec3)> = (0..CHUNKS)
+        .into_par_iter()
+        .map(|c| {
+            let mut etendue = vec![(0.0f32, 0.0f32); count];
+            let (mut emitted, mut escaped) = (Vec3::ZERO, Vec3::ZERO);
+            for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
+                let sub = &geo.subfields[k];
+                let w = h2 * geo.directions.get(k).weight;
+                for (_, _, range) in sub.rays() {
+                    for t in range.clone() {
+                        let gone = sub.partner(t, &range).is_none();
+                        let e = sub.element[t];
+                        if e != NO_ELEMENT {
+                            etendue[e as usize].0 += w;
+                            if gone {
+                                etendue[e as usize].1 += w;
+                            }
+                        }
+                        let le = shades[(sub.prim[t] & !SAME) as usize].emission;
+                        emitted += le * w;
+                        if gone {
+                            escaped += le * w;
+                        }
+                    }
                 }
-            })
-            .collect(),
-    )
+            }
+            (etendue, emitted, escaped)
+        })
+        .collect();
+    let mut element_etendue = vec![(0.0f32, 0.0f32); count];
+    let mut emitted = (Vec3::ZERO, Vec3::ZERO);
+    for (et, em, es) in partial {
+        for (a, b) in element_etendue.iter_mut().zip(et) {
+            a.0 += b.0;
+            a.1 += b.1;
+        }
+        emitted.0 += em;
+        emitted.1 += es;
+    }
+    let slot_escapes = geo
+        .subfields
+        .par_iter()
+        .enumerate()
+        .map(|(k, sub)| {
+            let mut list = Vec::new();
+            for (_, _, range) in sub.rays() {
+                for t in range.clone() {
+                    if slots[k].get(t) != NO_SLOT && sub.partner(t, &range).is_none() {
+                        list.push(slots[k].get(t));
+                    }
+                }
+            }
+            list
+        })
+        .collect();
+    let mut spec_bases = Vec::with_capacity(k_count);
+    let mut next = 0u32;
+    for s in slots {
+        spec_bases.push(next);
+        next += s.len() as u32;
+    }
+    let h = geo.grid.h;
+    let mirror = geo
+        .subfields
+        .par_iter()
+        .enumerate()
+        .map(|(k, sub)| {
+            let dir = geo.directions.get(k);
+            let mut out = Vec::new();
+            for (i, j, range) in sub.rays() {
+                for t in range {
+                    if slots[k].get(t) == NO_SLOT {
+                        continue;
+                    }
+                    let prim_id = sub.prim[t] & !SAME;
+                    if geo.material_of(prim_id).is_glossy() {
+                        out.push((NO_SOURCE, NO_SOURCE));
+                        continue;
+                    }
+                    let x = geo.grid.point(dir, i, j, sub.depth[t]);
+                    let n = geo.primitives[prim_id as usize].shading_normal(x);
+                    let leaving = if sub.prim[t] & SAME != 0 {
+                        dir.w
+                    } else {
+                        -dir.w
+                    };
+                    let r = 2.0 * leaving.dot(n) * n - leaving;
+                    let o = geo.directions.nearest(r);
+                    let source = arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n)));
+                    // Resolve the source to what its outgoing light is made of.
+                    out.push(match source {
+                        None => (NO_SOURCE, NO_SOURCE),
+                        Some((k2, p)) => {
+                            let sub2 = &geo.subfields[k2];
+                            let shade = &shades[(sub2.prim[p] & !SAME) as usize];
+                            let element = if shade.diffuse {
+                                sub2.element[p]
+                            } else {
+                                NO_SOURCE
+                            };
+                            let slot = slots[k2].get(p);
+                            let spec = if slot == NO_SLOT {
+                                NO_SOURCE
+                            } else {
+                                spec_bases[k2] + slot
+                            };
+                            (element, spec)
+                        }
+                    });
+                }
+            }
+            out
+        })
+        .collect();
+    let hemisphere = geo
+        .elements
+        .normal
+        .par_iter()
+        .map(|n| {
+            geo.directions
+                .directions()
+                .iter()
+                .map(|d| n.dot(d.w).abs() * d.weight)
+                .sum()
+        })
+        .collect();
+    Statics {
+        hemisphere,
+        shades,
+        element_etendue,
+        slot_escapes,
+        emitted,
+        mirror,
+        spec_bases,
+    }
+}
+
+/// Marks "no source" for a mirror slot.
+const NO_SOURCE: u32 = u32::MAX;
+
+impl Statics {
+    /// Subfield and slot of global specular slot `g`.
+    #[inline]
+    fn locate(&self, g: u32) -> (usize, usize) {
+        let k = self.spec_bases.partition_point(|&b| b <= g) - 1;
+        (k, (g - self.spec_bases[k]) as usize)
+    }
 }
 
 /// Propagates radiance through `geo` in cycles until the unshot power falls
@@ -208,10 +421,7 @@ pub fn propagate(
     on_cycle: &mut dyn FnMut(&CycleReport),
 ) -> (Radiance, Vec<CycleReport>) {
     let slots = specular_slots(geo);
-    let slot_counts: Vec<usize> = slots
-        .iter()
-        .map(|s| s.iter().filter(|&&x| x != NO_SLOT).count())
-        .collect();
+    let slot_counts: Vec<usize> = slots.iter().map(Slots::len).collect();
     let zero_spec = || {
         slot_counts
             .iter()
@@ -227,11 +437,11 @@ pub fn propagate(
         irradiance: vec![Vec3::ZERO; geo.elements.len()],
         specular: zero_spec(),
         emission: true,
-        shades: shades_of(geo),
+        statics: std::sync::Arc::new(statics_of(geo, &radiance.slots)),
     };
     let mut reports = Vec::new();
     let start = Instant::now();
-    let (mut shot, mut escaped) = shot_and_escaped(geo, &radiance.slots, &unshot);
+    let (mut shot, mut escaped) = shot_and_escaped(geo, &unshot);
     let emitted = shot;
     let mut cycle = 0;
     let mut cycle_start = start;
@@ -256,7 +466,7 @@ pub fn propagate(
             })
         };
         let (next_shot, next_escaped) = match &next {
-            Some(n) => shot_and_escaped(geo, &radiance.slots, n),
+            Some(n) => shot_and_escaped(geo, n),
             None => (Vec3::ZERO, Vec3::ZERO),
         };
         let report = CycleReport {
@@ -319,55 +529,53 @@ pub fn propagate(
 
 /// The unshot radiance leaving T-intersection `t` of subfield `k`.
 #[inline]
-fn unshot_out(
-    geo: &FieldGeometry,
-    slots: &[Vec<u32>],
-    unshot: &Unshot,
-    k: usize,
-    t: usize,
-) -> Vec3 {
+fn unshot_out(geo: &FieldGeometry, slots: &[Slots], unshot: &Unshot, k: usize, t: usize) -> Vec3 {
     let sub = &geo.subfields[k];
-    let shade = &unshot.shades[(sub.prim[t] & !SAME) as usize];
-    let mut out = Vec3::ZERO;
-    if unshot.emission {
-        out += shade.emission;
+    let shade = &unshot.statics.shades[(sub.prim[t] & !SAME) as usize];
+    let mut out = if unshot.emission {
+        shade.emission
+    } else {
+        Vec3::ZERO
+    };
+    if shade.diffuse {
+        let e = sub.element[t];
+        if e != NO_ELEMENT {
+            out += shade.kd_over_pi * unshot.irradiance[e as usize];
+        }
     }
-    let e = sub.element[t];
-    if e != NO_ELEMENT && shade.diffuse {
-        out += shade.kd_over_pi * unshot.irradiance[e as usize];
-    }
-    let slot = slots[k][t];
-    if slot != NO_SLOT {
-        out += unshot.specular[k][slot as usize];
+    if shade.specular {
+        out += unshot.specular[k][slots[k].get(t) as usize];
     }
     out
 }
 
 /// Total unshot power `sum L h^2 dw`, and the part of it that leaves the
-/// scene (no partner along the ray), in one sweep.
-fn shot_and_escaped(geo: &FieldGeometry, slots: &[Vec<u32>], unshot: &Unshot) -> (Vec3, Vec3) {
+/// scene (no partner along the ray), from the static étendues: O(elements +
+/// specular slots) instead of a sweep over every T-intersection.
+fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
+    let st = &unshot.statics;
+    let (mut shot, mut escaped) = if unshot.emission {
+        st.emitted
+    } else {
+        (Vec3::ZERO, Vec3::ZERO)
+    };
+    for (e, irradiance) in unshot.irradiance.iter().enumerate() {
+        let shade = &st.shades[geo.elements.prim[e] as usize];
+        if shade.diffuse {
+            let l = shade.kd_over_pi * *irradiance;
+            shot += l * st.element_etendue[e].0;
+            escaped += l * st.element_etendue[e].1;
+        }
+    }
     let h2 = geo.grid.h * geo.grid.h;
-    (0..geo.subfields.len())
-        .into_par_iter()
-        .with_min_len(8)
-        .map(|k| {
-            let sub = &geo.subfields[k];
-            let dw = geo.directions.get(k).weight;
-            let (mut shot, mut escaped) = (Vec3::ZERO, Vec3::ZERO);
-            for (_, _, range) in sub.rays() {
-                for t in range.clone() {
-                    let l = unshot_out(geo, slots, unshot, k, t);
-                    shot += l;
-                    if sub.partner(t, &range).is_none() {
-                        escaped += l;
-                    }
-                }
-            }
-            (shot * (h2 * dw), escaped * (h2 * dw))
-        })
-        .collect::<Vec<_>>()
-        .into_iter()
-        .fold((Vec3::ZERO, Vec3::ZERO), |a, b| (a.0 + b.0, a.1 + b.1))
+    for (k, spec) in unshot.specular.iter().enumerate() {
+        let w = h2 * geo.directions.get(k).weight;
+        let sum: Vec3 = spec.iter().copied().sum();
+        shot += sum * w;
+        let gone: Vec3 = st.slot_escapes[k].iter().map(|&s| spec[s as usize]).sum();
+        escaped += gone * w;
+    }
+    (shot, escaped)
 }
 
 /// Whether the partner `p` of `t` faces back towards `t` (light arrives at its front).
@@ -383,7 +591,7 @@ fn faces_back(prim: &[u32], t: usize, p: usize) -> bool {
 #[inline]
 fn arriving(
     geo: &FieldGeometry,
-    slots: &[Vec<u32>],
+    slots: &[Slots],
     unshot: &Unshot,
     o: Oriented,
     x: Vec3,
@@ -395,8 +603,7 @@ fn arriving(
     let t = geo.tint_near(k, i, j, x, prim, tolerance)?;
     let sub = &geo.subfields[k];
     // The surface must send light towards the source, i.e. along `o`.
-    let along_plus = !o.flipped;
-    if (sub.prim[t] & SAME != 0) != along_plus {
+    if (sub.prim[t] & SAME != 0) == o.flipped {
         return None;
     }
     let range = sub.ray(i, j)?;
@@ -404,6 +611,29 @@ fn arriving(
         Some(p) if faces_back(&sub.prim, t, p) => unshot_out(geo, slots, unshot, k, p),
         _ => Vec3::ZERO,
     })
+}
+
+/// Like [`arriving`], but returns where the light comes from: the subfield
+/// and index of the T-intersection that sends it (`None` if nothing does).
+fn arriving_source(
+    geo: &FieldGeometry,
+    o: Oriented,
+    x: Vec3,
+    prim: u32,
+    tolerance: f32,
+) -> Option<(usize, usize)> {
+    let k = o.index as usize;
+    let (i, j) = geo.nearest_cell(k, x);
+    let t = geo.tint_near(k, i, j, x, prim, tolerance)?;
+    let sub = &geo.subfields[k];
+    if (sub.prim[t] & SAME != 0) == o.flipped {
+        return None;
+    }
+    let range = sub.ray(i, j)?;
+    match sub.partner(t, &range) {
+        Some(p) if faces_back(&sub.prim, t, p) => Some((k, p)),
+        _ => None,
+    }
 }
 
 /// Depth tolerance for finding a surface's T-intersection near a point when
@@ -473,7 +703,7 @@ pub fn glossy_direction(
 fn gather_smooth(
     geo: &FieldGeometry,
     params: &PropagationParams,
-    slots: &[Vec<u32>],
+    slots: &[Slots],
     unshot: &Unshot,
     rays: &dyn SceneRays,
     cycle: u32,
@@ -502,59 +732,64 @@ fn gather_smooth(
     let k_count = geo.directions.len();
     let chunk_len = k_count.div_ceil(CHUNKS);
     let mut irradiance = if gather_field {
-        let partial: Vec<(Vec<Vec3>, Vec<f32>, Vec<f32>)> = (0..CHUNKS)
+        let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
             .into_par_iter()
             .map(|c| {
                 let mut e_sum = vec![Vec3::ZERO; count];
                 let mut found = vec![0.0f32; count];
-                let mut all = vec![0.0f32; count];
                 for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
+                    if k % stride != 0 {
+                        continue;
+                    }
                     let dir = geo.directions.get(k);
-                    let gathered = k % stride == 0;
                     for e in 0..count {
                         if !receives[e] {
                             continue;
                         }
-                        let n = elements.normal[e];
-                        let cos = n.dot(dir.w);
-                        let weight = cos.abs() * dir.weight;
-                        all[e] += weight;
-                        if !gathered || cos.abs() < 0.02 {
+                        let cos = elements.normal[e].dot(dir.w);
+                        if cos.abs() < 0.02 {
                             continue;
                         }
+                        let weight = cos.abs() * dir.weight;
                         // Light arrives from the side the normal faces.
                         let o = Oriented {
                             index: k as u32,
                             flipped: cos < 0.0,
                         };
-                        let x = elements.position[e];
                         let tol = depth_tolerance(h, cos);
-                        if let Some(l) = arriving(geo, slots, unshot, o, x, elements.prim[e], tol) {
+                        if let Some(l) = arriving(
+                            geo,
+                            slots,
+                            unshot,
+                            o,
+                            elements.position[e],
+                            elements.prim[e],
+                            tol,
+                        ) {
                             e_sum[e] += l * weight;
                             found[e] += weight;
                         }
                     }
                 }
                 progress(1);
-                (e_sum, found, all)
+                (e_sum, found)
             })
             .collect();
         let mut e_sum = vec![Vec3::ZERO; count];
         let mut found = vec![0.0f32; count];
-        let mut all = vec![0.0f32; count];
-        for (es, fs, al) in &partial {
+        for (es, fs) in &partial {
             for e in 0..count {
                 e_sum[e] += es[e];
                 found[e] += fs[e];
-                all[e] += al[e];
             }
         }
-        // Directions whose ray misses this surface near the point (edges,
-        // grazing) are filled with the mean of the others.
+        // Directions not read (the stride) or whose ray misses this surface
+        // near the point (edges, grazing) are filled with the mean of the others.
+        let hemisphere = &unshot.statics.hemisphere;
         (0..count)
             .map(|e| {
                 if found[e] > 0.0 {
-                    e_sum[e] * (all[e] / found[e])
+                    e_sum[e] * (hemisphere[e] / found[e])
                 } else {
                     Vec3::ZERO
                 }
@@ -582,7 +817,7 @@ fn gather_smooth(
         irradiance,
         specular,
         emission: false,
-        shades: unshot.shades.clone(),
+        statics: unshot.statics.clone(),
     }
 }
 
@@ -591,7 +826,7 @@ fn gather_smooth(
 fn specular_pull(
     geo: &FieldGeometry,
     params: &PropagationParams,
-    slots: &[Vec<u32>],
+    slots: &[Slots],
     unshot: &Unshot,
     sampled_emission: Option<&dyn SceneRays>,
     progress: &(dyn Fn(u64) + Sync),
@@ -647,12 +882,28 @@ fn specular_pull(
             }
             for (i, j, range) in sub.rays() {
                 for t in range {
-                    let slot = slots[k][t];
+                    let slot = slots[k].get(t);
                     if slot == NO_SLOT {
                         continue;
                     }
                     let prim_id = sub.prim[t] & !SAME;
                     let material = geo.material_of(prim_id);
+                    if !unshot.emission && !material.is_glossy() {
+                        // Ideal mirror: its source was found once for all cycles.
+                        let st = &unshot.statics;
+                        let (element, spec) = st.mirror[k][slot as usize];
+                        let mut l = Vec3::ZERO;
+                        if element != NO_SOURCE {
+                            let shade = &st.shades[geo.elements.prim[element as usize] as usize];
+                            l += shade.kd_over_pi * unshot.irradiance[element as usize];
+                        }
+                        if spec != NO_SOURCE {
+                            let (k2, s2) = st.locate(spec);
+                            l += unshot.specular[k2][s2];
+                        }
+                        out[slot as usize] = material.ks * l;
+                        continue;
+                    }
                     let x = geo.grid.point(dir, i, j, sub.depth[t]);
                     let prim = &geo.primitives[prim_id as usize];
                     let n = prim.shading_normal(x);
@@ -730,7 +981,7 @@ fn specular_pull(
 fn push_paper(
     geo: &FieldGeometry,
     params: &PropagationParams,
-    slots: &[Vec<u32>],
+    slots: &[Slots],
     unshot: &Unshot,
     cycle: u32,
     progress: &(dyn Fn(u64) + Sync),
@@ -796,7 +1047,7 @@ fn push_paper(
                             let sub2 = &geo.subfields[k2];
                             let along_plus = !o.flipped;
                             if (sub2.prim[t2] & SAME != 0) == along_plus {
-                                let slot = slots[k2][t2];
+                                let slot = slots[k2].get(t2);
                                 let dw2 = geo.directions.get(k2).weight;
                                 // Power-preserving: L' dw' = ks L dw.
                                 specular[k2][slot as usize] +=
@@ -829,7 +1080,7 @@ fn push_paper(
         irradiance,
         specular,
         emission: false,
-        shades: unshot.shades.clone(),
+        statics: unshot.statics.clone(),
     }
 }
 

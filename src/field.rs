@@ -121,12 +121,50 @@ pub struct Subfield {
     /// Global id of the diffuse element each T-intersection reads its
     /// irradiance from ([`NO_ELEMENT`] if none).
     pub element: Vec<u32>,
+    /// Depth range `(min, max)` of the T-intersections of each block of
+    /// `BLOCK x BLOCK` rays (empty blocks hold `(inf, -inf)`); derived, lets a
+    /// marching ray skip cells without touching their T-intersections.
+    pub blocks: Vec<(f32, f32)>,
 }
+
+/// Side of a depth-range block, in rays.
+pub const BLOCK: u32 = 8;
 
 impl Subfield {
     /// Number of T-intersections.
     pub fn len(&self) -> usize {
         self.depth.len()
+    }
+
+    /// Computes [`Subfield::blocks`] from the depths.
+    pub fn compute_blocks(&mut self) {
+        let bc = self.cols.div_ceil(BLOCK);
+        let br = self.rows.div_ceil(BLOCK);
+        let mut blocks = vec![(f32::INFINITY, f32::NEG_INFINITY); (bc * br) as usize];
+        for cj in 0..self.rows {
+            for ci in 0..self.cols {
+                let r = (cj * self.cols + ci) as usize;
+                let range = self.offsets[r] as usize..self.offsets[r + 1] as usize;
+                if range.is_empty() {
+                    continue;
+                }
+                let b = &mut blocks[((cj / BLOCK) * bc + ci / BLOCK) as usize];
+                b.0 = b.0.min(self.depth[range.start]);
+                b.1 = b.1.max(self.depth[range.end - 1]);
+            }
+        }
+        self.blocks = blocks;
+    }
+
+    /// The depth range of the block holding cell `(i, j)` (`None` outside the rectangle).
+    #[inline]
+    pub fn block_range(&self, i: i32, j: i32) -> Option<(f32, f32)> {
+        let (ci, cj) = (i - self.i0, j - self.j0);
+        if ci < 0 || cj < 0 || ci >= self.cols as i32 || cj >= self.rows as i32 {
+            return None;
+        }
+        let bc = self.cols.div_ceil(BLOCK);
+        Some(self.blocks[((cj as u32 / BLOCK) * bc + ci as u32 / BLOCK) as usize])
     }
 
     /// Whether the subfield holds no T-intersections.
@@ -221,6 +259,40 @@ pub struct FieldGeometry {
     /// Per primitive, its surface: object and side (`object << 1 | flipped`).
     /// T-intersections of one surface are interchangeable for look-ups.
     pub surfaces: Vec<u32>,
+    /// Per primitive, the plane of a planar primitive: front normal and
+    /// `n . p` (all zero for spheres).
+    pub planes: Vec<glam::Vec4>,
+}
+
+impl FieldGeometry {
+    /// Front normal of primitive `prim` at `p` (cached for planar primitives).
+    #[inline]
+    pub fn normal_at(&self, prim: u32, p: Vec3) -> Vec3 {
+        let n = self.planes[prim as usize].truncate();
+        if n != Vec3::ZERO {
+            n
+        } else {
+            self.primitives[prim as usize].geometric_normal(p)
+        }
+    }
+}
+
+/// The planes of planar primitives (zero for spheres).
+pub fn planes_of(primitives: &[Primitive]) -> Vec<glam::Vec4> {
+    primitives
+        .iter()
+        .map(|p| match p.kind {
+            PrimKind::Sphere { .. } => glam::Vec4::ZERO,
+            PrimKind::Quad { origin, .. }
+            | PrimKind::Triangle {
+                corners: [origin, _, _],
+                ..
+            } => {
+                let n = p.geometric_normal(origin);
+                n.extend(n.dot(origin))
+            }
+        })
+        .collect()
 }
 
 /// The surface id of each primitive (see [`FieldGeometry::surfaces`]).
@@ -288,6 +360,7 @@ impl FieldGeometry {
             grid,
             directions,
             surfaces: surfaces_of(&primitives),
+            planes: planes_of(&primitives),
             primitives,
             materials: crate::primitive::materials_of(scene),
             subfields,
@@ -601,7 +674,7 @@ pub fn rasterise_subfield(
         .map(|&(key, _)| unordered(key as u32))
         .collect();
     let prim = entries.iter().map(|&(_, p)| p).collect();
-    Subfield {
+    let mut sub = Subfield {
         i0,
         j0,
         cols,
@@ -610,7 +683,10 @@ pub fn rasterise_subfield(
         depth,
         prim,
         element: Vec::new(),
-    }
+        blocks: Vec::new(),
+    };
+    sub.compute_blocks();
+    sub
 }
 
 #[inline]

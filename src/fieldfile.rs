@@ -298,48 +298,88 @@ impl LightField {
     /// parsing, and every index after.
     pub fn load(path: &Path) -> Result<LightField, FieldFileError> {
         let name = path.display().to_string();
-        let bytes = std::fs::read(path).map_err(|source| FieldFileError::Io {
+        let io = |source| FieldFileError::Io {
             path: name.clone(),
             source,
-        })?;
-        Self::from_bytes(&bytes, &name)
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let size = file.metadata().map_err(io)?.len();
+        read_field(file, size, &name)
     }
 
     /// Parses a field from the bytes of a file named `name` (for messages).
     pub fn from_bytes(bytes: &[u8], name: &str) -> Result<LightField, FieldFileError> {
-        let damaged = |problem: &str| FieldFileError::Damaged {
-            path: name.to_string(),
-            problem: problem.to_string(),
-        };
-        if bytes.len() < 16 || &bytes[..8] != MAGIC {
-            return Err(FieldFileError::Foreign { path: name.into() });
-        }
-        let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != VERSION {
-            return Err(FieldFileError::Version {
-                path: name.into(),
-                found: version,
-                expected: VERSION,
-            });
-        }
-        if bytes.len() < 16 + 16 || &bytes[bytes.len() - 4..] != TRAILER_MAGIC {
-            return Err(damaged("truncated (no end marker)"));
-        }
-        let body = bytes.len() - 16;
-        let len = u64::from_le_bytes(bytes[body..body + 8].try_into().expect("8 bytes"));
-        if len != body as u64 {
-            return Err(damaged("truncated or extended (length does not match)"));
-        }
-        let crc = u32::from_le_bytes(bytes[body + 8..body + 12].try_into().expect("4 bytes"));
-        if crc32fast::hash(&bytes[..body]) != crc {
+        read_field(std::io::Cursor::new(bytes), bytes.len() as u64, name)
+    }
+}
+
+/// Reads a field of `size` bytes from `src`: magic, version and trailer
+/// first, then one streaming pass that parses and checksums; the result is
+/// returned only if the checksum matches, so a damaged file is never half-read.
+fn read_field<R: std::io::Read + std::io::Seek>(
+    mut src: R,
+    size: u64,
+    name: &str,
+) -> Result<LightField, FieldFileError> {
+    use std::io::{Read, SeekFrom};
+    let damaged = |problem: &str| FieldFileError::Damaged {
+        path: name.to_string(),
+        problem: problem.to_string(),
+    };
+    let io = |source| FieldFileError::Io {
+        path: name.to_string(),
+        source,
+    };
+    let mut head = [0u8; 16];
+    if size < 16 || src.read_exact(&mut head).is_err() || &head[..8] != MAGIC {
+        return Err(FieldFileError::Foreign { path: name.into() });
+    }
+    let version = u32::from_le_bytes(head[8..12].try_into().expect("4 bytes"));
+    if version != VERSION {
+        return Err(FieldFileError::Version {
+            path: name.into(),
+            found: version,
+            expected: VERSION,
+        });
+    }
+    if size < 32 {
+        return Err(damaged("truncated (no end marker)"));
+    }
+    let mut trailer = [0u8; 16];
+    src.seek(SeekFrom::Start(size - 16)).map_err(io)?;
+    src.read_exact(&mut trailer).map_err(io)?;
+    if &trailer[12..] != TRAILER_MAGIC {
+        return Err(damaged("truncated (no end marker)"));
+    }
+    let len = u64::from_le_bytes(trailer[..8].try_into().expect("8 bytes"));
+    if len != size - 16 {
+        return Err(damaged("truncated or extended (length does not match)"));
+    }
+    let crc = u32::from_le_bytes(trailer[8..12].try_into().expect("4 bytes"));
+    src.seek(SeekFrom::Start(16)).map_err(io)?;
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(&head);
+    let mut r = Reader {
+        src: std::io::BufReader::with_capacity(1 << 20, src),
+        crc: hasher,
+        remaining: len - 16,
+    };
+    let parsed = parse(&mut r);
+    // The checksum decides first: a parse error in a damaged file is damage.
+    let complete = r.remaining == 0;
+    if parsed.is_err() || complete {
+        let mut rest = Vec::new();
+        let _ = (&mut r.src).take(r.remaining).read_to_end(&mut rest);
+        r.crc.update(&rest);
+        if r.crc.clone().finalize() != crc {
             return Err(damaged("checksum mismatch"));
         }
-        let mut r = Reader {
-            bytes: &bytes[..body],
-            pos: 16,
-        };
-        parse(&mut r).map_err(|p| damaged(&p))
     }
+    let field = parsed.map_err(|p| damaged(&p))?;
+    if !complete {
+        return Err(damaged("trailing bytes after the last section"));
+    }
+    Ok(field)
 }
 
 fn fov_axis_code(a: FovAxis) -> u32 {
@@ -352,10 +392,10 @@ fn fov_axis_code(a: FovAxis) -> u32 {
     }
 }
 
-fn parse(r: &mut Reader) -> Result<LightField, String> {
+fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
     let json_len = r.u32()? as usize;
     let header: Header =
-        serde_json::from_slice(r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
+        serde_json::from_slice(&r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
     let params = FieldParams {
         n: header.n,
         m: header.m,
@@ -411,8 +451,8 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
     let mut views = Vec::new();
     for _ in 0..view_count {
         let len = r.u32()? as usize;
-        let name = String::from_utf8(r.take(len)?.to_vec())
-            .map_err(|_| "view name is not UTF-8".to_string())?;
+        let name =
+            String::from_utf8(r.take(len)?).map_err(|_| "view name is not UTF-8".to_string())?;
         let origin = r.vec3()?;
         let forward = r.vec3()?;
         let up = r.vec3()?;
@@ -476,7 +516,7 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
         for _ in 0..spec_len {
             spec.push(r.vec3()?);
         }
-        subfields.push(Subfield {
+        let mut sub = Subfield {
             i0,
             j0,
             cols,
@@ -485,7 +525,10 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
             depth,
             prim,
             element,
-        });
+            blocks: Vec::new(),
+        };
+        sub.compute_blocks();
+        subfields.push(sub);
         specular.push(spec);
     }
     let element_count = r.u32()? as usize;
@@ -499,9 +542,6 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
         position.push(r.vec3()?);
         normal.push(r.vec3()?);
         irradiance.push(r.vec3()?);
-    }
-    if r.pos != r.bytes.len() {
-        return Err("trailing bytes after the last section".into());
     }
     for s in &subfields {
         if s.element
@@ -521,6 +561,7 @@ fn parse(r: &mut Reader) -> Result<LightField, String> {
         grid,
         directions,
         surfaces: crate::field::surfaces_of(&primitives),
+        planes: crate::field::planes_of(&primitives),
         primitives,
         materials,
         subfields,
@@ -573,39 +614,64 @@ impl CrcWriter<'_> {
     }
 }
 
-struct Reader<'a> {
-    bytes: &'a [u8],
-    pos: usize,
+struct Reader<R: std::io::Read> {
+    src: std::io::BufReader<R>,
+    crc: crc32fast::Hasher,
+    remaining: u64,
 }
 
-impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], String> {
-        let end = self.pos.checked_add(n).filter(|&e| e <= self.bytes.len());
-        let end = end.ok_or_else(|| format!("section ends early at byte {}", self.pos))?;
-        let s = &self.bytes[self.pos..end];
-        self.pos = end;
-        Ok(s)
+impl<R: std::io::Read> Reader<R> {
+    fn fill(&mut self, buf: &mut [u8]) -> Result<(), String> {
+        use std::io::Read;
+        if buf.len() as u64 > self.remaining {
+            return Err(format!(
+                "a section runs past the end ({} bytes left)",
+                self.remaining
+            ));
+        }
+        self.src
+            .read_exact(buf)
+            .map_err(|e| format!("read failed: {e}"))?;
+        self.crc.update(buf);
+        self.remaining -= buf.len() as u64;
+        Ok(())
+    }
+    fn take(&mut self, n: usize) -> Result<Vec<u8>, String> {
+        if n as u64 > self.remaining {
+            return Err(format!(
+                "a section runs past the end ({} bytes left)",
+                self.remaining
+            ));
+        }
+        let mut v = vec![0u8; n];
+        self.fill(&mut v)?;
+        Ok(v)
     }
     fn u32(&mut self) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(
-            self.take(4)?.try_into().expect("4 bytes"),
-        ))
+        let mut b = [0u8; 4];
+        self.fill(&mut b)?;
+        Ok(u32::from_le_bytes(b))
     }
     fn f32(&mut self) -> Result<f32, String> {
-        Ok(f32::from_le_bytes(
-            self.take(4)?.try_into().expect("4 bytes"),
-        ))
+        Ok(f32::from_bits(self.u32()?))
     }
     fn vec3(&mut self) -> Result<Vec3, String> {
         Ok(Vec3::new(self.f32()?, self.f32()?, self.f32()?))
     }
+    /// Reads `count` little-endian values straight into a vector (the
+    /// supported targets are little endian).
     fn array<T: bytemuck::Pod>(&mut self, count: usize) -> Result<Vec<T>, String> {
-        let size = std::mem::size_of::<T>();
-        let n = count.checked_mul(size).ok_or("array size overflows")?;
-        let raw = self.take(n)?;
-        Ok(raw
-            .chunks_exact(size)
-            .map(|c| bytemuck::pod_read_unaligned(c))
-            .collect())
+        let n = count
+            .checked_mul(std::mem::size_of::<T>())
+            .ok_or("array size overflows")?;
+        if n as u64 > self.remaining {
+            return Err(format!(
+                "a section runs past the end ({} bytes left)",
+                self.remaining
+            ));
+        }
+        let mut v = vec![T::zeroed(); count];
+        self.fill(bytemuck::cast_slice_mut(&mut v))?;
+        Ok(v)
     }
 }

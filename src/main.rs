@@ -14,7 +14,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
-use vlf::build::{available_memory, build_field, estimate_build_bytes, peak_resident_bytes, BuildHooks};
+use vlf::build::{
+    available_memory, build_field, estimate_build_bytes, peak_resident_bytes, BuildHooks,
+};
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::mitsuba::{self, LoadOptions};
@@ -216,7 +218,11 @@ fn run(cli: Cli) -> Result<()> {
             for w in &loaded.warnings {
                 eprintln!("warning: {w}");
             }
-            let field = build_with_progress(&loaded.scene, &args.scene.display().to_string(), &args.field)?;
+            let field = build_with_progress(
+                &loaded.scene,
+                &args.scene.display().to_string(),
+                &args.field,
+            )?;
             save_field(&field, &args.output, args.field.stats)
         }
         Command::Render(args) => {
@@ -251,7 +257,10 @@ fn run(cli: Cli) -> Result<()> {
                     settings.reconstruction
                 );
                 println!("field in memory: {}", human_bytes(field.memory_bytes()));
-                println!("peak resident memory: {}", human_bytes(peak_resident_bytes()));
+                println!(
+                    "peak resident memory: {}",
+                    human_bytes(peak_resident_bytes())
+                );
             }
             println!("wrote {}", args.output.display());
             Ok(())
@@ -311,7 +320,10 @@ fn fmt_rgb(v: Vec3) -> String {
 }
 
 fn build_with_progress(scene: &Scene, name: &str, opts: &FieldOptions) -> Result<LightField> {
-    let params = FieldParams { n: opts.n, m: opts.m };
+    let params = FieldParams {
+        n: opts.n,
+        m: opts.m,
+    };
     params.check().map_err(|e| anyhow!("{e}"))?;
     let prop = propagation_params(opts)?;
     let need = estimate_build_bytes(scene, params);
@@ -349,7 +361,9 @@ fn build_with_progress(scene: &Scene, name: &str, opts: &FieldOptions) -> Result
         if let Some(old) = slot.take() {
             old.finish_and_clear();
         }
-        let b = ProgressBar::new(len).with_style(style.clone()).with_prefix(name.to_string());
+        let b = ProgressBar::new(len)
+            .with_style(style.clone())
+            .with_prefix(name.to_string());
         *slot = Some(b);
     };
     let mut on_cycle = |r: &CycleReport| {
@@ -424,13 +438,22 @@ fn choose_view(views: &[View], opts: &CameraOptions) -> Result<View> {
             let by_name = views.iter().find(|v| &v.name == name);
             let by_index = name.parse::<usize>().ok().and_then(|i| views.get(i));
             by_name.or(by_index).cloned().ok_or_else(|| {
-                let names: Vec<String> = views.iter().enumerate().map(|(i, v)| format!("{i}: {}", v.name)).collect();
-                anyhow!("no view '{name}' in this field (views: {})", names.join(", "))
+                let names: Vec<String> = views
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| format!("{i}: {}", v.name))
+                    .collect();
+                anyhow!(
+                    "no view '{name}' in this field (views: {})",
+                    names.join(", ")
+                )
             })?
         }
         None => match views.first() {
             Some(v) => v.clone(),
-            None if opts.eye.is_some() => View::look_at("cli", Vec3::ZERO, Vec3::NEG_Z, Vec3::Y, 40.0, 300, 300),
+            None if opts.eye.is_some() => {
+                View::look_at("cli", Vec3::ZERO, Vec3::NEG_Z, Vec3::Y, 40.0, 300, 300)
+            }
             None => bail!("the field has no views; give --eye and --look-at"),
         },
     };
@@ -441,13 +464,30 @@ fn choose_view(views: &[View], opts: &CameraOptions) -> Result<View> {
         if (target - eye).length() < 1e-6 {
             bail!("--look-at must differ from the eye position");
         }
-        if (target - eye).normalize().cross(up.normalize_or_zero()).length() < 1e-4 {
+        if (target - eye)
+            .normalize()
+            .cross(up.normalize_or_zero())
+            .length()
+            < 1e-4
+        {
             bail!("--up must not be parallel to the viewing direction");
         }
-        let mut moved = View::look_at(&view.name, eye, target, up, view.fov_deg, view.width, view.height);
+        let mut moved = View::look_at(
+            &view.name,
+            eye,
+            target,
+            up,
+            view.fov_deg,
+            view.width,
+            view.height,
+        );
         moved.fov_axis = view.fov_axis;
         moved.aperture_radius = view.aperture_radius;
-        moved.focus_distance = if opts.look_at.is_some() { (target - eye).length() } else { view.focus_distance };
+        moved.focus_distance = if opts.look_at.is_some() {
+            (target - eye).length()
+        } else {
+            view.focus_distance
+        };
         view = moved;
     }
     if let Some(f) = opts.fov {
@@ -547,7 +587,14 @@ fn info(path: &Path) -> Result<()> {
     for (i, v) in field.views.iter().enumerate() {
         println!(
             "  {i}: {} at {} looking {} fov {} {}x{} aperture {} focus {}",
-            v.name, v.origin, v.forward, v.fov_deg, v.width, v.height, v.aperture_radius, v.focus_distance
+            v.name,
+            v.origin,
+            v.forward,
+            v.fov_deg,
+            v.width,
+            v.height,
+            v.aperture_radius,
+            v.focus_distance
         );
     }
     Ok(())
@@ -555,7 +602,8 @@ fn info(path: &Path) -> Result<()> {
 
 fn demo(args: &DemoArgs) -> Result<()> {
     set_threads(args.field.threads)?;
-    std::fs::create_dir_all(&args.output).with_context(|| format!("creating {}", args.output.display()))?;
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("creating {}", args.output.display()))?;
     let scene = mitsuba::demo_scene();
     let field = build_with_progress(&scene, "built-in demo (paper_a_front.xml)", &args.field)?;
     save_field(&field, &args.output.join("demo.vlf"), args.field.stats)?;

@@ -1101,7 +1101,10 @@ pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -
             }
             let x = elements.position[e];
             let n = elements.normal[e];
-            let origin = x + n * (1e-4 * geo.grid.radius);
+            // Light must reach the front of the geometric surface too: a
+            // smooth shading normal may lean towards an emitter behind it.
+            let ng = geo.normal_at(elements.prim[e], x);
+            let origin = x + ng * (1e-4 * geo.grid.radius);
             let mut total = Vec3::ZERO;
             for &p in &emitters {
                 if p as u32 == elements.prim[e] {
@@ -1118,6 +1121,7 @@ pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -
                     if let Some((dir, dist, weight)) = sample_emitter(prim, origin, u, v) {
                         let cos = n.dot(dir);
                         if cos > 0.0
+                            && ng.dot(dir) > 0.0
                             && !rays.occluded(
                                 origin,
                                 dir,

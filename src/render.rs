@@ -219,11 +219,21 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
         },
     );
     let margin = 2.0 * grid.h;
+    let z_margin = 2.0 * grid.h;
     let mut best: Option<SurfaceHit> = None;
     let mut t_enter = t_in;
     loop {
         let t_exit = t_next.x.min(t_next.y).min(t_out);
-        if let Some(range) = sub.ray(cell.0, cell.1) {
+        // Skip the cell when its block holds no surface near the depths the
+        // ray spans here (one small look-up instead of the cell's lists).
+        let (za, zb) = (
+            f0.z + dv.z * (t_enter - margin),
+            f0.z + dv.z * (t_exit + margin),
+        );
+        let near = sub
+            .block_range(cell.0, cell.1)
+            .is_some_and(|(lo, hi)| za.max(zb) >= lo - z_margin && za.min(zb) <= hi + z_margin);
+        if let Some(range) = sub.ray(cell.0, cell.1).filter(|_| near) {
             for t in range {
                 // Depth of the camera ray where it would meet this surface sample.
                 let tz = if dv.z.abs() > 1e-6 {
@@ -235,12 +245,18 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                     continue;
                 }
                 let prim_id = sub.prim[t] & !SAME;
-                let prim = &geo.primitives[prim_id as usize];
-                let same = sub.prim[t] & SAME != 0;
-                let Some(th) = prim.surface_hit(o, d, dir.w, same) else {
-                    continue;
+                let plane = geo.planes[prim_id as usize];
+                let th = if plane != glam::Vec4::ZERO {
+                    let n = plane.truncate();
+                    (plane.w - n.dot(o)) / n.dot(d)
+                } else {
+                    let same = sub.prim[t] & SAME != 0;
+                    match geo.primitives[prim_id as usize].surface_hit(o, d, dir.w, same) {
+                        Some(th) => th,
+                        None => continue,
+                    }
                 };
-                if th <= t_min {
+                if !(th > t_min) || best.as_ref().is_some_and(|b| th > b.t + 1e-6) {
                     continue;
                 }
                 // The exact hit must lie in (or next to) this cell's column,
@@ -253,7 +269,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                 {
                     continue;
                 }
-                let ng = prim.geometric_normal(p);
+                let ng = geo.normal_at(prim_id, p);
                 let cos = ng.dot(dir.w).abs().max(0.05);
                 let slope = (1.0 - cos * cos).sqrt() / cos;
                 if (fp.z - sub.depth[t]).abs() > 1.5 * grid.h * (1.0 + 2.0 * slope) {
@@ -264,10 +280,9 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                     None => true,
                     Some(b) => {
                         th < b.t - 1e-6
-                            || ((th - b.t).abs() <= 1e-6 && facing && {
-                                let bp = &geo.primitives[b.prim as usize];
-                                bp.geometric_normal(b.point).dot(d) >= 0.0
-                            })
+                            || ((th - b.t).abs() <= 1e-6
+                                && facing
+                                && geo.normal_at(b.prim, b.point).dot(d) >= 0.0)
                     }
                 };
                 if better {
@@ -302,8 +317,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
 /// elements of the subfield nearest the normal.
 pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
     let geo = &field.geometry;
-    let primitive = &geo.primitives[prim as usize];
-    let n = primitive.geometric_normal(p);
+    let n = geo.normal_at(prim, p);
     let k = geo.directions.nearest(n).index as usize;
     let cos = n.dot(geo.directions.get(k).w).abs().max(0.05);
     let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
@@ -337,7 +351,7 @@ pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
 /// the neighbouring directions and, in each, the rays around `p`.
 pub fn stored_radiance(field: &LightField, p: Vec3, prim: u32, out: Vec3) -> Vec3 {
     let geo = &field.geometry;
-    let n = geo.primitives[prim as usize].geometric_normal(p);
+    let n = geo.normal_at(prim, p);
     let cos = out.dot(n).abs().max(0.05);
     let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
     let mut sum = Vec3::ZERO;
@@ -383,7 +397,7 @@ pub fn interpolated_radiance(
         return Vec3::ZERO;
     };
     let prim = &geo.primitives[hit.prim as usize];
-    let ng = prim.geometric_normal(hit.point);
+    let ng = geo.normal_at(hit.prim, hit.point);
     if ng.dot(d) >= 0.0 {
         return Vec3::ZERO; // the back of a one-sided surface
     }

@@ -101,6 +101,11 @@ pub fn build_field(
         },
     );
     let propagate_seconds = start.elapsed().as_secs_f64();
+    let mut radiance = radiance;
+    // Specular radiance as the file stores it (half floats).
+    for spec in &mut radiance.specular {
+        crate::codec::quantise_specular(spec);
+    }
     LightField {
         geometry,
         radiance,

@@ -350,7 +350,10 @@ impl FieldGeometry {
             .directions()
             .par_iter()
             .map(|dir| {
-                let sub = rasterise_subfield(&grid, dir, &primitives, bounds);
+                let mut sub = rasterise_subfield(&grid, dir, &primitives, bounds);
+                // Depths as the file stores them: a field read back is the field built.
+                crate::codec::quantise_depths(&mut sub, grid.radius);
+                sub.compute_blocks();
                 progress(1);
                 sub
             })

@@ -15,6 +15,7 @@ use crate::primitive::{PrimKind, Primitive};
 use crate::propagate::{specular_slots, CycleReport, Radiance};
 use crate::scene::{FovAxis, Material, View};
 use glam::Vec3;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
@@ -265,21 +266,21 @@ impl LightField {
             w.f32(v.focus_distance)?;
         }
         w.u32(g.subfields.len() as u32)?;
-        for (k, s) in g.subfields.iter().enumerate() {
+        // Encode and compress the subfields in parallel, write them in order.
+        let blobs: Vec<Vec<u8>> = g
+            .subfields
+            .par_iter()
+            .zip(self.radiance.specular.par_iter())
+            .map(|(s, spec)| crate::codec::encode(s, spec, g.grid.radius))
+            .collect();
+        for (s, blob) in g.subfields.iter().zip(&blobs) {
             w.u32(s.i0 as u32)?;
             w.u32(s.j0 as u32)?;
             w.u32(s.cols)?;
             w.u32(s.rows)?;
             w.u32(s.len() as u32)?;
-            w.bytes(bytemuck::cast_slice(&s.offsets))?;
-            w.bytes(bytemuck::cast_slice(&s.depth))?;
-            w.bytes(bytemuck::cast_slice(&s.prim))?;
-            w.bytes(bytemuck::cast_slice(&s.element))?;
-            let spec = &self.radiance.specular[k];
-            w.u32(spec.len() as u32)?;
-            for v in spec {
-                w.vec3(*v)?;
-            }
+            w.u32(blob.len() as u32)?;
+            w.bytes(blob)?;
         }
         let e = &g.elements;
         w.u32(e.len() as u32)?;
@@ -486,48 +487,36 @@ fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
             directions.len()
         ));
     }
-    let mut subfields = Vec::with_capacity(sub_count);
-    let mut specular = Vec::with_capacity(sub_count);
+    let mut blobs = Vec::with_capacity(sub_count);
     for _ in 0..sub_count {
         let i0 = r.u32()? as i32;
         let j0 = r.u32()? as i32;
         let cols = r.u32()?;
         let rows = r.u32()?;
         let len = r.u32()? as usize;
-        let cells = (cols as usize)
+        (cols as usize)
             .checked_mul(rows as usize)
             .filter(|&c| c <= (params.n as usize).pow(2))
             .ok_or("subfield rectangle larger than the grid")?;
-        let offsets: Vec<u32> = r.array(cells + 1)?;
-        if offsets[0] != 0
-            || offsets[cells] as usize != len
-            || offsets.windows(2).any(|w| w[0] > w[1])
-        {
-            return Err("subfield offsets are not a valid table".into());
-        }
-        let depth: Vec<f32> = r.array(len)?;
-        let prim: Vec<u32> = r.array(len)?;
-        if prim.iter().any(|&p| (p & !SAME) as usize >= prim_count) {
-            return Err("T-intersection refers to a missing primitive".into());
-        }
-        let element: Vec<u32> = r.array(len)?;
-        let spec_len = r.u32()? as usize;
-        let mut spec = Vec::with_capacity(spec_len.min(len));
-        for _ in 0..spec_len {
-            spec.push(r.vec3()?);
-        }
-        let mut sub = Subfield {
-            i0,
-            j0,
-            cols,
-            rows,
-            offsets,
-            depth,
-            prim,
-            element,
-            blocks: Vec::new(),
-        };
-        sub.compute_blocks();
+        let size = r.u32()? as usize;
+        blobs.push(((i0, j0, cols, rows), len, r.take(size)?));
+    }
+    let decoded: Vec<Result<(Subfield, Vec<Vec3>), String>> = blobs
+        .par_iter()
+        .map(|(rect, len, blob)| {
+            let (mut sub, spec) = crate::codec::decode(blob, *rect, *len, header.grid_radius)?;
+            if sub.prim.iter().any(|&p| (p & !SAME) as usize >= prim_count) {
+                return Err("T-intersection refers to a missing primitive".to_string());
+            }
+            sub.compute_blocks();
+            Ok((sub, spec))
+        })
+        .collect();
+    drop(blobs);
+    let mut subfields = Vec::with_capacity(sub_count);
+    let mut specular = Vec::with_capacity(sub_count);
+    for d in decoded {
+        let (sub, spec) = d?;
         subfields.push(sub);
         specular.push(spec);
     }

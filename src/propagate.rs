@@ -261,7 +261,9 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
     let count = geo.elements.len();
     let k_count = geo.subfields.len();
     let chunk_len = k_count.div_ceil(CHUNKS);
-    let partial: Vec<(Vec<(f32, f32)>, Vec3, Vec3)> = (0..CHUNKS)
+    // Per chunk: each element's étendue (all, escaping), emitted power, escaped emission.
+    type Partial = (Vec<(f32, f32)>, Vec3, Vec3);
+    let partial: Vec<Partial> = (0..CHUNKS)
         .into_par_iter()
         .map(|c| {
             let mut etendue = vec![(0.0f32, 0.0f32); count];

@@ -256,7 +256,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                         None => continue,
                     }
                 };
-                if !(th > t_min) || best.as_ref().is_some_and(|b| th > b.t + 1e-6) {
+                if th.is_nan() || th <= t_min || best.as_ref().is_some_and(|b| th > b.t + 1e-6) {
                     continue;
                 }
                 // The exact hit must lie in (or next to) this cell's column,

@@ -28,7 +28,10 @@ fn cycle(c: &mut Criterion) {
     let scene = vlf::mitsuba::demo_scene();
     let geo = FieldGeometry::build(&scene, FieldParams { n: 120, m: 10 }, &|_| {});
     let bvh = Bvh::build(&scene);
-    let rays = BvhRays { bvh: &bvh, scene: &scene };
+    let rays = BvhRays {
+        bvh: &bvh,
+        scene: &scene,
+    };
     // Emission (cycle 0) plus one gather through the field (cycle 1).
     let params = PropagationParams {
         direct: DirectLighting::Field,
@@ -60,7 +63,11 @@ fn frame(c: &mut Criterion) {
     let view = field.views[0].clone();
     let mut group = c.benchmark_group("frame");
     group.sample_size(20);
-    for mode in [Reconstruction::Nearest, Reconstruction::Interpolated, Reconstruction::Lens] {
+    for mode in [
+        Reconstruction::Nearest,
+        Reconstruction::Interpolated,
+        Reconstruction::Lens,
+    ] {
         let settings = RenderSettings {
             reconstruction: mode,
             ..RenderSettings::default()

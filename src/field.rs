@@ -183,6 +183,25 @@ impl Subfield {
         Some(self.offsets[r] as usize..self.offsets[r + 1] as usize)
     }
 
+    /// The T-intersections of `range` (one ray) with depth in `[lo, hi]`.
+    #[inline]
+    pub fn window(&self, range: Range<usize>, lo: f32, hi: f32) -> Range<usize> {
+        let depths = &self.depth[range.clone()];
+        // Short lists are scanned; long ones are searched.
+        let (a, b) = if depths.len() <= 8 {
+            (
+                depths.iter().position(|&z| z >= lo).unwrap_or(depths.len()),
+                depths.iter().rposition(|&z| z <= hi).map_or(0, |p| p + 1),
+            )
+        } else {
+            (
+                depths.partition_point(|&z| z < lo),
+                depths.partition_point(|&z| z <= hi),
+            )
+        };
+        range.start + a..range.start + b.max(a)
+    }
+
     /// Iterates `(i, j, range)` over all stored rays.
     pub fn rays(&self) -> impl Iterator<Item = (i32, i32, Range<usize>)> + '_ {
         (0..self.rows).flat_map(move |cj| {
@@ -262,9 +281,21 @@ pub struct FieldGeometry {
     /// Per primitive, the plane of a planar primitive: front normal and
     /// `n . p` (all zero for spheres).
     pub planes: Vec<glam::Vec4>,
+    /// Per primitive, the direction its elements lie in if it is planar
+    /// (`u32::MAX` for spheres, whose normal varies).
+    pub element_directions: Vec<u32>,
 }
 
 impl FieldGeometry {
+    /// The subfield holding the elements of primitive `prim` around `p`.
+    #[inline]
+    pub fn element_direction(&self, prim: u32, p: Vec3) -> usize {
+        match self.element_directions[prim as usize] {
+            u32::MAX => self.directions.nearest(self.normal_at(prim, p)).index as usize,
+            k => k as usize,
+        }
+    }
+
     /// Front normal of primitive `prim` at `p` (cached for planar primitives).
     #[inline]
     pub fn normal_at(&self, prim: u32, p: Vec3) -> Vec3 {
@@ -275,6 +306,17 @@ impl FieldGeometry {
             self.primitives[prim as usize].geometric_normal(p)
         }
     }
+}
+
+/// The element direction of each planar primitive (`u32::MAX` for spheres).
+pub fn element_directions_of(primitives: &[Primitive], dirs: &DirectionSet) -> Vec<u32> {
+    primitives
+        .iter()
+        .map(|p| match p.kind {
+            PrimKind::Sphere { .. } => u32::MAX,
+            _ => dirs.nearest(p.geometric_normal(Vec3::ZERO)).index,
+        })
+        .collect()
 }
 
 /// The planes of planar primitives (zero for spheres).
@@ -361,6 +403,7 @@ impl FieldGeometry {
         let mut geometry = FieldGeometry {
             params,
             grid,
+            element_directions: element_directions_of(&primitives, &directions),
             directions,
             surfaces: surfaces_of(&primitives),
             planes: planes_of(&primitives),
@@ -406,13 +449,7 @@ impl FieldGeometry {
         let dirs = &self.directions;
         let prims = &self.primitives;
         // Planar primitives have one normal, so one element direction.
-        let plane_direction: Vec<u32> = prims
-            .iter()
-            .map(|p| match p.kind {
-                PrimKind::Sphere { .. } => u32::MAX,
-                _ => dirs.nearest(p.geometric_normal(Vec3::ZERO)).index,
-            })
-            .collect();
+        let plane_direction = &self.element_directions;
         // Pass 1: which T-intersections are elements (normal rounds to their own direction).
         let own: Vec<Vec<(u32, Vec3, Vec3)>> = self
             .subfields
@@ -503,7 +540,9 @@ impl FieldGeometry {
         let surface = self.surfaces[(prim & !SAME) as usize];
         let mut best = None;
         let mut best_dz = tolerance;
-        for t in range {
+        // Depths are sorted: only the window [z - tolerance, z + tolerance]
+        // is visited, so deep rays (many objects) cost no more.
+        for t in sub.window(range, z - tolerance, z + tolerance) {
             if self.surfaces[(sub.prim[t] & !SAME) as usize] != surface {
                 continue;
             }

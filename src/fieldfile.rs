@@ -548,6 +548,7 @@ fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
     let geometry = FieldGeometry {
         params,
         grid,
+        element_directions: crate::field::element_directions_of(&primitives, &directions),
         directions,
         surfaces: crate::field::surfaces_of(&primitives),
         planes: crate::field::planes_of(&primitives),

@@ -234,7 +234,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
             .block_range(cell.0, cell.1)
             .is_some_and(|(lo, hi)| za.max(zb) >= lo - z_margin && za.min(zb) <= hi + z_margin);
         if let Some(range) = sub.ray(cell.0, cell.1).filter(|_| near) {
-            for t in range {
+            for t in sub.window(range, za.min(zb) - z_margin, za.max(zb) + z_margin) {
                 // Depth of the camera ray where it would meet this surface sample.
                 let tz = if dv.z.abs() > 1e-6 {
                     (sub.depth[t] - f0.z) / dv.z
@@ -318,7 +318,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
 pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
     let geo = &field.geometry;
     let n = geo.normal_at(prim, p);
-    let k = geo.directions.nearest(n).index as usize;
+    let k = geo.element_direction(prim, p);
     let cos = n.dot(geo.directions.get(k).w).abs().max(0.05);
     let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
     let mut sum = Vec3::ZERO;

@@ -323,3 +323,56 @@ fn energy_books_close_for_every_transport() {
         );
     }
 }
+
+#[test]
+fn closed_sphere_furnace_cycle_by_cycle() {
+    // A two-sided sphere: its inside (the flipped copy) is a closed furnace.
+    let (rho, le) = (0.6, 1.0);
+    let scene = Scene::new(
+        vec![Object {
+            name: "shell".into(),
+            shape: Shape::Sphere {
+                center: Vec3::ZERO,
+                radius: 1.0,
+            },
+            material: Material {
+                kd: Vec3::splat(rho),
+                emission: Vec3::splat(le),
+                ..Material::black()
+            },
+            two_sided: true,
+        }],
+        vec![],
+    )
+    .expect("valid sphere");
+    for cycles in 1..=4u32 {
+        let (field, _) = build(
+            &scene,
+            48,
+            6,
+            PropagationParams {
+                direct: DirectLighting::Field,
+                threshold: 0.0,
+                max_cycles: cycles,
+                ..PropagationParams::default()
+            },
+        );
+        // Mean over the inside's T-intersections (the flipped primitive).
+        let (mut sum, mut count) = (0.0f64, 0u64);
+        for (k, sub) in field.geometry.subfields.iter().enumerate() {
+            for t in 0..sub.len() {
+                let prim = (sub.prim[t] & !vlf::field::SAME) as usize;
+                if field.geometry.primitives[prim].flipped {
+                    sum += field.radiance_out(k, t).x as f64;
+                    count += 1;
+                }
+            }
+        }
+        let got = (sum / count as f64) as f32;
+        let expected: f32 = (0..cycles).map(|c| rho.powi(c as i32) * le).sum();
+        assert!(
+            (got / expected - 1.0).abs() < 0.02,
+            "after {cycles} cycles: {got}, expected {expected}"
+        );
+    }
+}

@@ -202,7 +202,7 @@ pub fn specular_slots(geo: &FieldGeometry) -> Vec<Slots> {
 /// with `elements` elements.
 pub fn propagation_bytes(tints: u64, specular_share: f64, elements: u64) -> u64 {
     let slots = 4 * tints;
-    let specular = (36.0 * specular_share * tints as f64) as u64; // total, unshot, next
+    let specular = (24.0 * specular_share * tints as f64) as u64; // total f32, unshot and next f16
     let elems = elements * (12 * 3 + 16 + 12 * CHUNKS as u64 / 4);
     slots + specular + elems
 }
@@ -211,7 +211,9 @@ pub fn propagation_bytes(tints: u64, specular_share: f64, elements: u64) -> u64 
 /// unshot specular radiance per slot, plus whether emission is still unshot.
 struct Unshot {
     irradiance: Vec<Vec3>,
-    specular: Vec<Vec<Vec3>>,
+    /// Half floats: the unshot light only needs to reach the next cycle,
+    /// and a frame's worth of specular radiance is the largest array.
+    specular: Vec<Vec<Half3>>,
     emission: bool,
     statics: std::sync::Arc<Statics>,
 }
@@ -222,6 +224,21 @@ struct Shade {
     emission: Vec3,
     diffuse: bool,
     specular: bool,
+}
+
+/// An RGB triple in half floats.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Half3([half::f16; 3]);
+
+impl Half3 {
+    #[inline]
+    fn new(v: Vec3) -> Self {
+        Half3(v.to_array().map(half::f16::from_f32))
+    }
+    #[inline]
+    fn get(self) -> Vec3 {
+        Vec3::new(self.0[0].to_f32(), self.0[1].to_f32(), self.0[2].to_f32())
+    }
 }
 
 /// What never changes between cycles: per-primitive shading, the étendue
@@ -437,7 +454,10 @@ pub fn propagate(
     };
     let mut unshot = Unshot {
         irradiance: vec![Vec3::ZERO; geo.elements.len()],
-        specular: zero_spec(),
+        specular: slot_counts
+            .iter()
+            .map(|&c| vec![Half3::default(); c])
+            .collect(),
         emission: true,
         statics: std::sync::Arc::new(statics_of(geo, &radiance.slots)),
     };
@@ -504,7 +524,7 @@ pub fn propagate(
         }
         for (total, add) in radiance.specular.iter_mut().zip(&next.specular) {
             for (t, a) in total.iter_mut().zip(add) {
-                *t += *a;
+                *t += a.get();
             }
         }
         unshot = next;
@@ -546,7 +566,7 @@ fn unshot_out(geo: &FieldGeometry, slots: &[Slots], unshot: &Unshot, k: usize, t
         }
     }
     if shade.specular {
-        out += unshot.specular[k][slots[k].get(t) as usize];
+        out += unshot.specular[k][slots[k].get(t) as usize].get();
     }
     out
 }
@@ -572,9 +592,12 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
     let h2 = geo.grid.h * geo.grid.h;
     for (k, spec) in unshot.specular.iter().enumerate() {
         let w = h2 * geo.directions.get(k).weight;
-        let sum: Vec3 = spec.iter().copied().sum();
+        let sum: Vec3 = spec.iter().map(|v| v.get()).sum();
         shot += sum * w;
-        let gone: Vec3 = st.slot_escapes[k].iter().map(|&s| spec[s as usize]).sum();
+        let gone: Vec3 = st.slot_escapes[k]
+            .iter()
+            .map(|&s| spec[s as usize].get())
+            .sum();
         escaped += gone * w;
     }
     (shot, escaped)
@@ -832,7 +855,7 @@ fn specular_pull(
     unshot: &Unshot,
     sampled_emission: Option<&dyn SceneRays>,
     progress: &(dyn Fn(u64) + Sync),
-) -> Vec<Vec<Vec3>> {
+) -> Vec<Vec<Half3>> {
     let h = geo.grid.h;
     // Bounding spheres of the emitters, to find the T-intersections whose
     // reflected beam can see one.
@@ -876,7 +899,7 @@ fn specular_pull(
             let dir = geo.directions.get(k);
             // The unshot arrays have one entry per specular slot.
             let slot_count = unshot.specular[k].len();
-            let mut out = vec![Vec3::ZERO; slot_count];
+            let mut out = vec![Half3::default(); slot_count];
             let cone = (dir.weight / PI).sqrt();
             progress(1);
             if slot_count == 0 {
@@ -901,9 +924,9 @@ fn specular_pull(
                         }
                         if spec != NO_SOURCE {
                             let (k2, s2) = st.locate(spec);
-                            l += unshot.specular[k2][s2];
+                            l += unshot.specular[k2][s2].get();
                         }
-                        out[slot as usize] = material.ks * l;
+                        out[slot as usize] = Half3::new(material.ks * l);
                         continue;
                     }
                     let x = geo.grid.point(dir, i, j, sub.depth[t]);
@@ -970,7 +993,7 @@ fn specular_pull(
                         }
                         taken = 1;
                     }
-                    out[slot as usize] = material.ks * sum / taken as f32;
+                    out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
                 }
             }
             out
@@ -1109,7 +1132,10 @@ fn push_paper(
         .collect();
     Unshot {
         irradiance,
-        specular,
+        specular: specular
+            .into_iter()
+            .map(|v| v.into_iter().map(Half3::new).collect())
+            .collect(),
         emission: false,
         statics: unshot.statics.clone(),
     }

@@ -67,6 +67,18 @@ def ensure_pil():
     os.execv(py, [py, os.path.abspath(__file__)] + sys.argv[1:])
 
 
+def error_line(out, rc):
+    """The line that says why a command failed: a Rust panic's message, else an error line, else the last."""
+    lines = [l for l in out.strip().splitlines() if l.strip()]
+    for i, l in enumerate(lines):
+        if "panicked at" in l:
+            return (l.strip() + " " + (lines[i + 1].strip() if i + 1 < len(lines) else ""))[:300]
+    for l in lines:
+        if l.lower().startswith("error"):
+            return l.strip()[:300]
+    return (lines[-1] if lines else "rc %d" % rc)[:300]
+
+
 def log(msg):
     print("[fidelity %s] %s" % (time.strftime("%H:%M:%S"), msg), flush=True)
 
@@ -217,8 +229,8 @@ def main():
     started = time.monotonic()
     results = {
         "date": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"),
-        "git": subprocess.run(["git", "describe", "--always", "--dirty"], stdout=subprocess.PIPE,
-                              text=True).stdout.strip(),
+        "git": os.environ.get("VLF_DESC") or subprocess.run(["git", "describe", "--always", "--dirty"],
+                                                            stdout=subprocess.PIPE, text=True).stdout.strip(),
         "machine": machine(),
         "loadavg_start": os.getloadavg()[0],
         "fast": fast,
@@ -255,7 +267,7 @@ def main():
             row["cycles"] = int(mt.group(1)) if mt else None
             if rc != 0:
                 log("  build FAILED (rc %d), see %s.build.log" % (rc, os.path.join(work, tag)))
-                row["error"] = out.strip().splitlines()[-1] if out.strip() else "rc %d" % rc
+                row["error"] = error_line(out, rc)
                 rows.append(row)
                 continue
             log("  built in %.1f s, peak %s MiB" % (wall, fmt(rss and rss / 1024, ".0f")))
@@ -269,7 +281,7 @@ def main():
                                            "--reconstruction", mode], os.path.join(work, rtag + ".render.log"))
                 res["render_s"] = rwall
                 if rrc != 0:
-                    res["error"] = (rout.strip().splitlines() or ["rc %d" % rrc])[-1]
+                    res["error"] = error_line(rout, rrc)
                     log("  %-12s render FAILED: %s" % (mode, res["error"]))
                     row["modes"][mode] = res
                     continue
@@ -279,7 +291,7 @@ def main():
                                       os.path.join(work, rtag + ".compare.log"))
                 metrics = parse_compare(cout) if crc == 0 else None
                 if metrics is None:
-                    res["error"] = "compare failed: " + ((cout.strip().splitlines() or [""])[-1])
+                    res["error"] = "compare failed: " + error_line(cout, crc)
                     log("  %-12s compare FAILED" % mode)
                     row["modes"][mode] = res
                     continue

@@ -5,11 +5,12 @@ Installs `mitsuba` from PyPI into /tmp/mitsuba-venv if it is missing, renders
 ../shared/scenes/paper_a_front.xml with the `llvm_ad_rgb` variant if it works
 here (probed in a child process, since a failing LLVM back end aborts the
 process) and otherwise `scalar_rgb`, at 4, 16, 64 and 128 samples per pixel,
-timing each `mi.render` call (scene loading excluded), compares each EXR with
+timing each `mi.render` call (scene loading excluded; the fastest of --repeats
+renders, default 2, since the machine is shared), compares each EXR with
 ../shared/refs/paper_a_front.exr through `vlf compare`, and prints a table of
 spp, seconds and FLIP.
 
-    python3 scripts/mitsuba_curve.py [--spp 4,16,64,128] [--reach FLIP] [--json OUT.json]
+    python3 scripts/mitsuba_curve.py [--spp 4,16,64,128] [--reach FLIP] [--repeats 2] [--json OUT.json]
 
 --reach F keeps doubling the sample count past the list (up to --max-spp,
 default 1024) until FLIP <= F, so that the curve brackets a given FLIP.
@@ -103,6 +104,8 @@ def main():
     ap.add_argument("--reach", type=float, default=None)
     ap.add_argument("--max-spp", type=int, default=1024)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="renders per sample count; the fastest is kept (the machine is shared)")
     a = ap.parse_args()
     os.chdir(REPO)
     vlf = os.path.abspath(os.environ.get("VLF", os.path.join(REPO, "target", "release", "vlf")))
@@ -144,13 +147,19 @@ def main():
     while i < len(spps):
         spp = spps[i]
         out = os.path.join(work, "mitsuba_%s_%dspp.exr" % (variant, spp))
-        secs, err = render(variant, spp, out)
+        times, err = [], None
+        for _ in range(max(1, a.repeats)):
+            t, err = render(variant, spp, out)
+            if t is None:
+                break
+            times.append(t)
+        secs = min(times) if times and err is None else None
         if secs is None:
             log("%d spp failed: %s" % (spp, err))
             result.setdefault("failures", {})[str(spp)] = err
         else:
             c = compare(vlf, out)
-            pt = {"spp": spp, "seconds": secs}
+            pt = {"spp": spp, "seconds": secs, "all_seconds": times}
             if c:
                 pt.update({"rmse": c[0], "relmse": c[1], "flip": c[2]})
             result["points"].append(pt)
@@ -159,8 +168,9 @@ def main():
                 spps.append(spp * 2)
         i += 1
     result["ok"] = bool(result["points"])
-    print("variant %s, mitsuba %s, %s, 300x300 (render time only, scene load excluded)"
-          % (variant, result["mitsuba_version"], SCENE))
+    result["repeats"] = a.repeats
+    print("variant %s, mitsuba %s, %s, 300x300 (render time only, scene load excluded; fastest of %d)"
+          % (variant, result["mitsuba_version"], SCENE, a.repeats))
     print("%6s %10s %8s" % ("spp", "seconds", "FLIP"))
     for p in result["points"]:
         print("%6d %10.2f %8s" % (p["spp"], p["seconds"], "%.4f" % p["flip"] if "flip" in p else "n/a"))

@@ -53,6 +53,18 @@ GB = 1e9  # targets in GB / MB are read as powers of ten
 MB = 1e6
 
 
+def error_line(out, rc):
+    """The line that says why a command failed: a Rust panic's message, else an error line, else the last."""
+    lines = [l for l in out.strip().splitlines() if l.strip()]
+    for i, l in enumerate(lines):
+        if "panicked at" in l:
+            return (l.strip() + " " + (lines[i + 1].strip() if i + 1 < len(lines) else ""))[:300]
+    for l in lines:
+        if l.lower().startswith("error"):
+            return l.strip()[:300]
+    return (lines[-1] if lines else "rc %d" % rc)[:300]
+
+
 def log(msg):
     print("[performance %s] %s" % (time.strftime("%H:%M:%S"), msg), flush=True)
 
@@ -166,8 +178,8 @@ def build(vlf, scene, n, m, work, tag, timeout=None):
     b.update(parse_build(r["out"]))
     b["file_bytes"] = os.path.getsize(field) if os.path.exists(field) and r["rc"] == 0 else None
     if r["rc"] != 0:
-        tail = [l for l in r["out"].splitlines() if l.strip() and not l.startswith("\t")]
-        b["error"] = "timed out after %.0f s" % r["wall"] if r["timed_out"] else (tail[-1] if tail else "rc %d" % r["rc"])
+        out = "\n".join(l for l in r["out"].splitlines() if not l.startswith("\t"))  # drop time -v's report
+        b["error"] = "timed out after %.0f s" % r["wall"] if r["timed_out"] else error_line(out, r["rc"])
         log("  FAILED: %s" % b["error"])
     else:
         log("  %.1f s wall, peak %.0f MiB, file %.0f MiB" % (r["wall"], (r["rss_kib"] or 0) / 1024,
@@ -191,7 +203,7 @@ def render_stats(vlf, field, mode, work, tag, frames, out_img=None):
         d["first_frame_ms"] = float(m.group(1))
     d["stats_lines"] = [l for l in r["out"].splitlines() if re.match(r"\s*(load|first frame|frame|field in|peak)", l)]
     if r["rc"] != 0:
-        d["error"] = (r["out"].strip().splitlines() or ["rc %d" % r["rc"]])[-1]
+        d["error"] = error_line(r["out"], r["rc"])
     return d
 
 
@@ -320,7 +332,7 @@ def main():
     started = time.monotonic()
     res = {
         "date": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"),
-        "git": sh("git describe --always --dirty"),
+        "git": os.environ.get("VLF_DESC") or sh("git describe --always --dirty"),
         "nproc": sh("nproc"),
         "lscpu": sh("lscpu | head"),
         "free": subprocess.run(["free", "-h"], stdout=subprocess.PIPE, text=True).stdout.rstrip(),
@@ -546,6 +558,8 @@ def write_doc(r):
     else:
         pts, src = readme, ("**fallback**: Mitsuba could not be run here (%s), so this uses the figures in "
                             "`../shared/tools/README.md`" % mit.get("error", "unknown"))
+    if mit.get("ok") and mit.get("repeats"):
+        src += ", fastest of %d renders per sample count" % mit["repeats"]
     L.append("Mitsuba 3 on `%s`, 300 x 300, render time only (scene loading excluded), FLIP against the 4096-spp "
              "reference; %s:\n" % (SCENE, src))
     L.append("| spp | seconds | FLIP |")
@@ -673,14 +687,17 @@ def write_doc(r):
         if rss is not None and rss * 1024 > GB:
             fm = head.get("field_mem_bytes")
             L.append("- Memory: peak %.2f GiB is %.1fx the 1 GB budget; the field itself is %s in memory (%s bytes "
-                     "per T-intersection over %s T-intersections), the rest of the peak is working state of the "
-                     "build (accumulators, per-thread buffers, the save)." % (
+                     "per T-intersection over %s T-intersections); the other %s of the peak is the build's "
+                     "working state beyond the field. Fitting 1 GB needs the field at most %.1f bytes per "
+                     "T-intersection with no working state on top." % (
                          rss * 1024 / 2 ** 30, rss * 1024 / GB, f1(fm and fm / 2 ** 30, ".2f", " GiB"),
-                         f1(head.get("bytes_per_t")), head.get("t_intersections", "n/a")))
+                         f1(head.get("bytes_per_t")), head.get("t_intersections", "n/a"),
+                         f1(fm and (rss * 1024 - fm) / 2 ** 30, ".2f", " GiB"),
+                         GB / head["t_intersections"] if head.get("t_intersections") else float("nan")))
         if fb is not None and fb > 300 * MB and head.get("t_intersections"):
             L.append("- File: %.0f MiB over %d T-intersections is %.1f bytes each on disk; 300 MB allows %.1f, "
-                     "i.e. %.1fx smaller (quantised depths, shared-exponent radiance, dropping what only "
-                     "propagation needs)." % (fb / 2 ** 20, head["t_intersections"], fb / head["t_intersections"],
+                     "i.e. %.1fx smaller (the compact layout of issue 5, point 1: quantised depths, "
+                     "shared-exponent radiance, nothing on disk that only propagation needs)." % (fb / 2 ** 20, head["t_intersections"], fb / head["t_intersections"],
                                              300 * MB / head["t_intersections"], fb / (300 * MB)))
         if ld is not None and ld > 1:
             L.append("- Load: %.2f s for %.0f MiB is %.0f MiB/s; a 1 s load of this file needs %.1fx the "

@@ -183,22 +183,20 @@ impl Subfield {
         Some(self.offsets[r] as usize..self.offsets[r + 1] as usize)
     }
 
-    /// The T-intersections of `range` (one ray) with depth in `[lo, hi]`.
+    /// The T-intersections of `range` (one ray) with depth in `[lo, hi]`,
+    /// or all of a short ray's (callers test depth themselves).
     #[inline]
     pub fn window(&self, range: Range<usize>, lo: f32, hi: f32) -> Range<usize> {
+        // Short lists are scanned whole by the caller (its own depth test
+        // rejects the rest); long ones are cut to the window by bisection.
+        if range.len() <= 8 {
+            return range;
+        }
         let depths = &self.depth[range.clone()];
-        // Short lists are scanned; long ones are searched.
-        let (a, b) = if depths.len() <= 8 {
-            (
-                depths.iter().position(|&z| z >= lo).unwrap_or(depths.len()),
-                depths.iter().rposition(|&z| z <= hi).map_or(0, |p| p + 1),
-            )
-        } else {
-            (
-                depths.partition_point(|&z| z < lo),
-                depths.partition_point(|&z| z <= hi),
-            )
-        };
+        let (a, b) = (
+            depths.partition_point(|&z| z < lo),
+            depths.partition_point(|&z| z <= hi),
+        );
         range.start + a..range.start + b.max(a)
     }
 

@@ -235,7 +235,7 @@ impl Half3 {
     fn new(v: Vec3) -> Self {
         Half3(v.to_array().map(half::f16::from_f32))
     }
-    #[inline]
+    #[inline(always)]
     fn get(self) -> Vec3 {
         Vec3::new(self.0[0].to_f32(), self.0[1].to_f32(), self.0[2].to_f32())
     }
@@ -522,11 +522,15 @@ pub fn propagate(
         for (total, add) in radiance.irradiance.iter_mut().zip(&next.irradiance) {
             *total += *add;
         }
-        for (total, add) in radiance.specular.iter_mut().zip(&next.specular) {
-            for (t, a) in total.iter_mut().zip(add) {
-                *t += a.get();
-            }
-        }
+        radiance
+            .specular
+            .par_iter_mut()
+            .zip(next.specular.par_iter())
+            .for_each(|(total, add)| {
+                for (t, a) in total.iter_mut().zip(add) {
+                    *t += a.get();
+                }
+            });
         unshot = next;
         shot = next_shot;
         escaped = next_escaped;
@@ -590,15 +594,23 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
         }
     }
     let h2 = geo.grid.h * geo.grid.h;
-    for (k, spec) in unshot.specular.iter().enumerate() {
-        let w = h2 * geo.directions.get(k).weight;
-        let sum: Vec3 = spec.iter().map(|v| v.get()).sum();
-        shot += sum * w;
-        let gone: Vec3 = st.slot_escapes[k]
-            .iter()
-            .map(|&s| spec[s as usize].get())
-            .sum();
-        escaped += gone * w;
+    let per_subfield: Vec<(Vec3, Vec3)> = unshot
+        .specular
+        .par_iter()
+        .enumerate()
+        .map(|(k, spec)| {
+            let w = h2 * geo.directions.get(k).weight;
+            let sum: Vec3 = spec.iter().map(|v| v.get()).sum();
+            let gone: Vec3 = st.slot_escapes[k]
+                .iter()
+                .map(|&s| spec[s as usize].get())
+                .sum();
+            (sum * w, gone * w)
+        })
+        .collect();
+    for (a, b) in per_subfield {
+        shot += a;
+        escaped += b;
     }
     (shot, escaped)
 }

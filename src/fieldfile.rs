@@ -24,7 +24,7 @@ use thiserror::Error;
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"VLFFIELD";
 /// Current format version.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 const TRAILER_MAGIC: &[u8; 4] = b"VEND";
 
 /// Errors reading or writing a field file.

@@ -89,38 +89,6 @@ impl Primitive {
         ng
     }
 
-    /// Distance `t > t_min` along the ray to the supporting surface (sphere or
-    /// plane) whose front normal has the sign `front_sign` relative to `w`
-    /// (`n . w > 0` if `front_sign`), ignoring the primitive's edges.
-    pub fn surface_hit(&self, origin: Vec3, dir: Vec3, w: Vec3, same: bool) -> Option<f32> {
-        match self.kind {
-            PrimKind::Sphere { center, radius } => {
-                let oc = origin - center;
-                let b = oc.dot(dir);
-                let c = oc.length_squared() - radius * radius;
-                let disc = b * b - c;
-                if disc < 0.0 {
-                    return None;
-                }
-                let s = disc.sqrt();
-                // Pick the root on the side of the sphere the T-intersection lies on.
-                [-b - s, -b + s].into_iter().find(|&t| {
-                    let n = self.geometric_normal(origin + dir * t);
-                    (n.dot(w) > 0.0) == same
-                })
-            }
-            _ => {
-                let p0 = self.anchor();
-                let n = self.geometric_normal(p0);
-                let denom = n.dot(dir);
-                if denom.abs() < 1e-12 {
-                    return None;
-                }
-                Some((p0 - origin).dot(n) / denom)
-            }
-        }
-    }
-
     /// Exact closest intersection `t` in `(t_min, t_max)`, with the edges.
     pub fn intersect(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
         match self.kind {
@@ -181,14 +149,6 @@ impl Primitive {
                 let t = e2.dot(qv) * inv;
                 (t > t_min && t < t_max).then_some(t)
             }
-        }
-    }
-
-    fn anchor(&self) -> Vec3 {
-        match self.kind {
-            PrimKind::Sphere { center, .. } => center,
-            PrimKind::Quad { origin, .. } => origin,
-            PrimKind::Triangle { corners, .. } => corners[0],
         }
     }
 }

@@ -250,8 +250,10 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                     let n = plane.truncate();
                     (plane.w - n.dot(o)) / n.dot(d)
                 } else {
-                    let same = sub.prim[t] & SAME != 0;
-                    match geo.primitives[prim_id as usize].surface_hit(o, d, dir.w, same) {
+                    // A sphere: the first crossing along the camera ray (its
+                    // side need not be the one this subfield's bit records,
+                    // near the silhouette the two differ).
+                    match geo.primitives[prim_id as usize].intersect(o, d, t_min, f32::INFINITY) {
                         Some(th) => th,
                         None => continue,
                     }

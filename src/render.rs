@@ -248,7 +248,25 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                 let plane = geo.planes[prim_id as usize];
                 let th = if plane != glam::Vec4::ZERO {
                     let n = plane.truncate();
-                    (plane.w - n.dot(o)) / n.dot(d)
+                    let th = (plane.w - n.dot(o)) / n.dot(d);
+                    // A rectangle has no neighbour to hand over to at its
+                    // edges: its plane counts only up to half a cell beyond them.
+                    if let crate::primitive::PrimKind::Quad {
+                        origin,
+                        edge_u,
+                        edge_v,
+                    } = geo.primitives[prim_id as usize].kind
+                    {
+                        let rel = o + d * th - origin;
+                        let (lu, lv) = (edge_u.length(), edge_v.length());
+                        let su = rel.dot(edge_u) / (lu * lu);
+                        let sv = rel.dot(edge_v) / (lv * lv);
+                        let (mu, mv) = (0.5 * grid.h / lu, 0.5 * grid.h / lv);
+                        if su < -mu || su > 1.0 + mu || sv < -mv || sv > 1.0 + mv {
+                            continue;
+                        }
+                    }
+                    th
                 } else {
                     // A sphere: the first crossing along the camera ray (its
                     // side need not be the one this subfield's bit records,

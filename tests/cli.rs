@@ -84,7 +84,10 @@ fn bad_input_is_reported_and_exits_non_zero() {
     assert!(!out.exists(), "no output file after a failed build");
     // A damaged field file.
     let junk = dir.path().join("junk.vlf");
-    std::fs::write(&junk, b"VLFFIELD\x01\x00\x00\x00\x00\x00\x00\x00garbage").expect("write");
+    let mut junk_bytes = b"VLFFIELD".to_vec();
+    junk_bytes.extend_from_slice(&vlf::fieldfile::VERSION.to_le_bytes());
+    junk_bytes.extend_from_slice(b"\x00\x00\x00\x00garbage");
+    std::fs::write(&junk, junk_bytes).expect("write");
     let (code, _, err) = vlf(&["info", junk.to_str().expect("utf8")]);
     assert_ne!(code, 0);
     assert!(err.contains("junk.vlf") && err.contains("damaged"), "{err}");

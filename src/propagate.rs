@@ -368,7 +368,8 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                     };
                     let r = 2.0 * leaving.dot(n) * n - leaving;
                     let o = geo.directions.nearest(r);
-                    let source = arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n)));
+                    let source =
+                        arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
                     // Resolve the source to what its outgoing light is made of.
                     out.push(match source {
                         None => (NO_SOURCE, NO_SOURCE),
@@ -635,6 +636,22 @@ fn arriving(
     prim: u32,
     tolerance: f32,
 ) -> Option<Vec3> {
+    arriving_source(geo, o, x, prim, tolerance)
+        .map(|source| source.map_or(Vec3::ZERO, |(k, p)| unshot_out(geo, slots, unshot, k, p)))
+}
+
+/// Where the light of [`arriving`] comes from: `None` if the field has no
+/// T-intersection of this surface there, `Some(None)` if nothing sends light
+/// (it leaves the scene or meets a back face), else the subfield and index of
+/// the T-intersection that sends it.
+#[inline]
+fn arriving_source(
+    geo: &FieldGeometry,
+    o: Oriented,
+    x: Vec3,
+    prim: u32,
+    tolerance: f32,
+) -> Option<Option<(usize, usize)>> {
     let k = o.index as usize;
     let (i, j) = geo.nearest_cell(k, x);
     let t = geo.tint_near(k, i, j, x, prim, tolerance)?;
@@ -645,32 +662,9 @@ fn arriving(
     }
     let range = sub.ray(i, j)?;
     Some(match sub.partner(t, &range) {
-        Some(p) if faces_back(&sub.prim, t, p) => unshot_out(geo, slots, unshot, k, p),
-        _ => Vec3::ZERO,
-    })
-}
-
-/// Like [`arriving`], but returns where the light comes from: the subfield
-/// and index of the T-intersection that sends it (`None` if nothing does).
-fn arriving_source(
-    geo: &FieldGeometry,
-    o: Oriented,
-    x: Vec3,
-    prim: u32,
-    tolerance: f32,
-) -> Option<(usize, usize)> {
-    let k = o.index as usize;
-    let (i, j) = geo.nearest_cell(k, x);
-    let t = geo.tint_near(k, i, j, x, prim, tolerance)?;
-    let sub = &geo.subfields[k];
-    if (sub.prim[t] & SAME != 0) == o.flipped {
-        return None;
-    }
-    let range = sub.ray(i, j)?;
-    match sub.partner(t, &range) {
         Some(p) if faces_back(&sub.prim, t, p) => Some((k, p)),
         _ => None,
-    }
+    })
 }
 
 /// Depth tolerance for finding a surface's T-intersection near a point when

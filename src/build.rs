@@ -117,7 +117,6 @@ pub fn build_field(
             threshold: prop.threshold,
             max_cycles: prop.max_cycles,
             rasterise_seconds,
-            link_seconds: 0.0,
             propagate_seconds,
             peak_bytes: peak_resident_bytes(),
             cycles,

@@ -77,10 +77,8 @@ pub struct BuildInfo {
     pub threshold: f32,
     /// Cycle limit.
     pub max_cycles: u32,
-    /// Seconds spent rasterising.
+    /// Seconds spent rasterising and linking elements.
     pub rasterise_seconds: f64,
-    /// Seconds spent linking elements.
-    pub link_seconds: f64,
     /// Seconds spent propagating.
     pub propagate_seconds: f64,
     /// Peak resident memory of the build in bytes (0 if unknown).

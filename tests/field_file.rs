@@ -32,7 +32,6 @@ fn bytes_of(field: &LightField, dir: &std::path::Path, name: &str) -> Vec<u8> {
 fn zero_timings(field: &mut LightField) {
     let b = &mut field.build;
     b.rasterise_seconds = 0.0;
-    b.link_seconds = 0.0;
     b.propagate_seconds = 0.0;
     b.peak_bytes = 0;
     for c in &mut b.cycles {

@@ -434,6 +434,26 @@ impl FieldGeometry {
             .point(self.directions.get(k), i, j, self.subfields[k].depth[t])
     }
 
+    /// The direction light leaving T-intersection `t` of subfield `k` travels
+    /// along: `+w` when its direction bit says "same", else `-w`.
+    #[inline]
+    pub fn leaving(&self, k: usize, t: usize) -> Vec3 {
+        let w = self.directions.get(k).w;
+        if self.subfields[k].prim[t] & SAME != 0 {
+            w
+        } else {
+            -w
+        }
+    }
+
+    /// World point and shading normal of T-intersection `t` of ray `(i, j)` in subfield `k`.
+    #[inline]
+    pub fn surface_at(&self, k: usize, i: i32, j: i32, t: usize) -> (Vec3, Vec3) {
+        let x = self.tint_point(k, i, j, t);
+        let prim = &self.primitives[(self.subfields[k].prim[t] & !SAME) as usize];
+        (x, prim.shading_normal(x))
+    }
+
     /// The material of primitive `prim` (bit [`SAME`] ignored).
     #[inline]
     pub fn material_of(&self, prim: u32) -> &Material {

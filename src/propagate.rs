@@ -347,7 +347,6 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         .par_iter()
         .enumerate()
         .map(|(k, sub)| {
-            let dir = geo.directions.get(k);
             let mut out = Vec::new();
             for (i, j, range) in sub.rays() {
                 for t in range {
@@ -359,13 +358,8 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                         out.push((NO_SOURCE, NO_SOURCE));
                         continue;
                     }
-                    let x = geo.grid.point(dir, i, j, sub.depth[t]);
-                    let n = geo.primitives[prim_id as usize].shading_normal(x);
-                    let leaving = if sub.prim[t] & SAME != 0 {
-                        dir.w
-                    } else {
-                        -dir.w
-                    };
+                    let (x, n) = geo.surface_at(k, i, j, t);
+                    let leaving = geo.leaving(k, t);
                     let r = 2.0 * leaving.dot(n) * n - leaving;
                     let o = geo.directions.nearest(r);
                     let source =
@@ -935,14 +929,8 @@ fn specular_pull(
                         out[slot as usize] = Half3::new(material.ks * l);
                         continue;
                     }
-                    let x = geo.grid.point(dir, i, j, sub.depth[t]);
-                    let prim = &geo.primitives[prim_id as usize];
-                    let n = prim.shading_normal(x);
-                    let leaving = if sub.prim[t] & SAME != 0 {
-                        dir.w
-                    } else {
-                        -dir.w
-                    };
+                    let (x, n) = geo.surface_at(k, i, j, t);
+                    let leaving = geo.leaving(k, t);
                     let mut sum = Vec3::ZERO;
                     let mut taken = 0u32;
                     let origin = x + n * (1e-4 * geo.grid.radius);
@@ -1089,14 +1077,8 @@ fn push_paper(
                     // Specular: into the ray nearest the reflected direction (or a cone).
                     if material.is_specular() {
                         let prim_id = sub.prim[r] & !SAME;
-                        let x = geo.grid.point(dir, i, j, sub.depth[r]);
-                        let n = geo.primitives[prim_id as usize].shading_normal(x);
-                        let travel = if sub.prim[s] & SAME != 0 {
-                            dir.w
-                        } else {
-                            -dir.w
-                        };
-                        let back = -travel;
+                        let (x, n) = geo.surface_at(k, i, j, r);
+                        let back = -geo.leaving(k, s);
                         let mut deposit = |out_dir: Vec3, share: f32| {
                             let o = geo.directions.nearest(out_dir);
                             let k2 = o.index as usize;

@@ -97,9 +97,9 @@ pub fn encode(sub: &Subfield, specular: &[Vec3], radius: f32) -> Vec<u8> {
         let p = if pt == u32::MAX {
             0
         } else {
-            sub.element[pt as usize]
+            sub.element(pt as usize)
         };
-        out.extend_from_slice(&sub.element[t].wrapping_sub(p).to_le_bytes());
+        out.extend_from_slice(&sub.element(t).wrapping_sub(p).to_le_bytes());
     }
 
     out.extend_from_slice(&(specular.len() as u32).to_le_bytes());

@@ -131,6 +131,24 @@ pub struct Subfield {
 pub const BLOCK: u32 = 8;
 
 impl Subfield {
+    /// Depth of T-intersection `t` along `w` from the grid centre.
+    #[inline(always)]
+    pub fn depth(&self, t: usize) -> f32 {
+        self.depth[t]
+    }
+
+    /// Primitive of T-intersection `t`, with [`SAME`] set when light leaves along `+w`.
+    #[inline(always)]
+    pub fn prim(&self, t: usize) -> u32 {
+        self.prim[t]
+    }
+
+    /// Element T-intersection `t` reads its irradiance from ([`NO_ELEMENT`] if none).
+    #[inline(always)]
+    pub fn element(&self, t: usize) -> u32 {
+        self.element[t]
+    }
+
     /// Number of T-intersections.
     pub fn len(&self) -> usize {
         self.depth.len()
@@ -149,8 +167,8 @@ impl Subfield {
                     continue;
                 }
                 let b = &mut blocks[((cj / BLOCK) * bc + ci / BLOCK) as usize];
-                b.0 = b.0.min(self.depth[range.start]);
-                b.1 = b.1.max(self.depth[range.end - 1]);
+                b.0 = b.0.min(self.depth(range.start));
+                b.1 = b.1.max(self.depth(range.end - 1));
             }
         }
         self.blocks = blocks;
@@ -219,7 +237,7 @@ impl Subfield {
     /// the light leaves the scene.
     #[inline]
     pub fn partner(&self, t: usize, range: &Range<usize>) -> Option<usize> {
-        if self.prim[t] & SAME != 0 {
+        if self.prim(t) & SAME != 0 {
             (t + 1 < range.end).then_some(t + 1)
         } else {
             (t > range.start).then(|| t - 1)
@@ -431,7 +449,7 @@ impl FieldGeometry {
     #[inline]
     pub fn tint_point(&self, k: usize, i: i32, j: i32, t: usize) -> Vec3 {
         self.grid
-            .point(self.directions.get(k), i, j, self.subfields[k].depth[t])
+            .point(self.directions.get(k), i, j, self.subfields[k].depth(t))
     }
 
     /// The direction light leaving T-intersection `t` of subfield `k` travels
@@ -439,7 +457,7 @@ impl FieldGeometry {
     #[inline]
     pub fn leaving(&self, k: usize, t: usize) -> Vec3 {
         let w = self.directions.get(k).w;
-        if self.subfields[k].prim[t] & SAME != 0 {
+        if self.subfields[k].prim(t) & SAME != 0 {
             w
         } else {
             -w
@@ -450,7 +468,7 @@ impl FieldGeometry {
     #[inline]
     pub fn surface_at(&self, k: usize, i: i32, j: i32, t: usize) -> (Vec3, Vec3) {
         let x = self.tint_point(k, i, j, t);
-        let prim = &self.primitives[(self.subfields[k].prim[t] & !SAME) as usize];
+        let prim = &self.primitives[(self.subfields[k].prim(t) & !SAME) as usize];
         (x, prim.shading_normal(x))
     }
 
@@ -478,9 +496,9 @@ impl FieldGeometry {
                 let mut list = Vec::new();
                 for (i, j, range) in sub.rays() {
                     for t in range {
-                        let id = (sub.prim[t] & !SAME) as usize;
+                        let id = (sub.prim(t) & !SAME) as usize;
                         let prim = &prims[id];
-                        let p = grid.point(dir, i, j, sub.depth[t]);
+                        let p = grid.point(dir, i, j, sub.depth(t));
                         let kn = match plane_direction[id] {
                             u32::MAX => dirs.nearest(prim.geometric_normal(p)).index,
                             kn => kn,
@@ -508,7 +526,7 @@ impl FieldGeometry {
                 elements.normal.push(n);
                 elements
                     .prim
-                    .push(self.subfields[k].prim[t as usize] & !SAME);
+                    .push(self.subfields[k].prim(t as usize) & !SAME);
             }
         }
         // Pass 2: every T-intersection finds its element.
@@ -525,8 +543,8 @@ impl FieldGeometry {
                             link[t] = own_ids[k][t];
                             continue;
                         }
-                        let id = sub.prim[t] & !SAME;
-                        let p = grid.point(dir, i, j, sub.depth[t]);
+                        let id = sub.prim(t) & !SAME;
+                        let p = grid.point(dir, i, j, sub.depth(t));
                         link[t] = find_element(&grid, dirs, prims, subfields, &own_ids, id, p);
                     }
                 }
@@ -561,10 +579,10 @@ impl FieldGeometry {
         // Depths are sorted: only the window [z - tolerance, z + tolerance]
         // is visited, so deep rays (many objects) cost no more.
         for t in sub.window(range, z - tolerance, z + tolerance) {
-            if self.surfaces[(sub.prim[t] & !SAME) as usize] != surface {
+            if self.surfaces[(sub.prim(t) & !SAME) as usize] != surface {
                 continue;
             }
-            let dz = (sub.depth[t] - z).abs();
+            let dz = (sub.depth(t) - z).abs();
             if dz <= best_dz {
                 best_dz = dz;
                 best = Some(t);
@@ -631,9 +649,9 @@ fn find_element(
             for t in range {
                 let id = own_ids[k][t];
                 if id != NO_ELEMENT
-                    && surface_of(&prims[(sub.prim[t] & !SAME) as usize]) == surface_of(prim)
+                    && surface_of(&prims[(sub.prim(t) & !SAME) as usize]) == surface_of(prim)
                 {
-                    let d2 = (grid.point(dir, ci, cj, sub.depth[t]) - p).length_squared();
+                    let d2 = (grid.point(dir, ci, cj, sub.depth(t)) - p).length_squared();
                     if d2 < best.1 {
                         *best = (id, d2);
                     }
@@ -962,7 +980,7 @@ mod tests {
                 }
                 hits.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let stored: Vec<(f32, u32)> =
-                    range.map(|t| (sub.depth[t], sub.prim[t] & !SAME)).collect();
+                    range.map(|t| (sub.depth(t), sub.prim(t) & !SAME)).collect();
                 // A ray through a primitive's edge may differ by the tie
                 // rule (or the ray caster's tolerance); such rays must be rare.
                 if stored.len() != hits.len() {

@@ -146,9 +146,9 @@ impl LightField {
     #[inline]
     pub fn radiance_out(&self, k: usize, t: usize) -> Vec3 {
         let sub = &self.geometry.subfields[k];
-        let m = self.geometry.material_of(sub.prim[t]);
+        let m = self.geometry.material_of(sub.prim(t));
         let mut l = m.emission;
-        let e = sub.element[t];
+        let e = sub.element(t);
         if e != NO_ELEMENT {
             l += m.kd * std::f32::consts::FRAC_1_PI * self.radiance.irradiance[e as usize];
         }

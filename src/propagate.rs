@@ -291,14 +291,14 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                 for (_, _, range) in sub.rays() {
                     for t in range.clone() {
                         let gone = sub.partner(t, &range).is_none();
-                        let e = sub.element[t];
+                        let e = sub.element(t);
                         if e != NO_ELEMENT {
                             etendue[e as usize].0 += w;
                             if gone {
                                 etendue[e as usize].1 += w;
                             }
                         }
-                        let le = shades[(sub.prim[t] & !SAME) as usize].emission;
+                        let le = shades[(sub.prim(t) & !SAME) as usize].emission;
                         emitted += le * w;
                         if gone {
                             escaped += le * w;
@@ -353,7 +353,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                     if slots[k].get(t) == NO_SLOT {
                         continue;
                     }
-                    let prim_id = sub.prim[t] & !SAME;
+                    let prim_id = sub.prim(t) & !SAME;
                     if geo.material_of(prim_id).is_glossy() {
                         out.push((NO_SOURCE, NO_SOURCE));
                         continue;
@@ -369,9 +369,9 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                         None => (NO_SOURCE, NO_SOURCE),
                         Some((k2, p)) => {
                             let sub2 = &geo.subfields[k2];
-                            let shade = &shades[(sub2.prim[p] & !SAME) as usize];
+                            let shade = &shades[(sub2.prim(p) & !SAME) as usize];
                             let element = if shade.diffuse {
-                                sub2.element[p]
+                                sub2.element(p)
                             } else {
                                 NO_SOURCE
                             };
@@ -552,14 +552,14 @@ pub fn propagate(
 #[inline]
 fn unshot_out(geo: &FieldGeometry, slots: &[Slots], unshot: &Unshot, k: usize, t: usize) -> Vec3 {
     let sub = &geo.subfields[k];
-    let shade = &unshot.statics.shades[(sub.prim[t] & !SAME) as usize];
+    let shade = &unshot.statics.shades[(sub.prim(t) & !SAME) as usize];
     let mut out = if unshot.emission {
         shade.emission
     } else {
         Vec3::ZERO
     };
     if shade.diffuse {
-        let e = sub.element[t];
+        let e = sub.element(t);
         if e != NO_ELEMENT {
             out += shade.kd_over_pi * unshot.irradiance[e as usize];
         }
@@ -651,7 +651,7 @@ fn arriving_source(
     let t = geo.tint_near(k, i, j, x, prim, tolerance)?;
     let sub = &geo.subfields[k];
     // The surface must send light towards the source, i.e. along `o`.
-    if (sub.prim[t] & SAME != 0) == o.flipped {
+    if (sub.prim(t) & SAME != 0) == o.flipped {
         return None;
     }
     let range = sub.ray(i, j)?;
@@ -911,7 +911,7 @@ fn specular_pull(
                     if slot == NO_SLOT {
                         continue;
                     }
-                    let prim_id = sub.prim[t] & !SAME;
+                    let prim_id = sub.prim(t) & !SAME;
                     let material = geo.material_of(prim_id);
                     if !unshot.emission && !material.is_glossy() {
                         // Ideal mirror: its source was found once for all cycles.
@@ -1029,7 +1029,7 @@ fn push_paper(
         let w = (h2 * geo.directions.get(k).weight) as f64;
         for t in 0..sub.len() {
             let l = unshot_out(geo, slots, unshot, k, t);
-            power[geo.primitives[(sub.prim[t] & !SAME) as usize].object as usize] +=
+            power[geo.primitives[(sub.prim(t) & !SAME) as usize].object as usize] +=
                 l.element_sum() as f64 * w;
         }
     }
@@ -1051,7 +1051,7 @@ fn push_paper(
             let dir = geo.directions.get(k);
             for (i, j, range) in sub.rays() {
                 for s in range.clone() {
-                    if geo.primitives[(sub.prim[s] & !SAME) as usize].object != shooter {
+                    if geo.primitives[(sub.prim(s) & !SAME) as usize].object != shooter {
                         continue;
                     }
                     let Some(r) = sub.partner(s, &range) else {
@@ -1064,9 +1064,9 @@ fn push_paper(
                     if l == Vec3::ZERO {
                         continue;
                     }
-                    let material = geo.material_of(sub.prim[r]);
+                    let material = geo.material_of(sub.prim(r));
                     // Diffuse: into the accumulator nearest the normal.
-                    let e = sub.element[r];
+                    let e = sub.element(r);
                     if material.kd != Vec3::ZERO && e != NO_ELEMENT {
                         let acc = &mut accumulator[e as usize];
                         if acc.1 != cycle {
@@ -1076,7 +1076,7 @@ fn push_paper(
                     }
                     // Specular: into the ray nearest the reflected direction (or a cone).
                     if material.is_specular() {
-                        let prim_id = sub.prim[r] & !SAME;
+                        let prim_id = sub.prim(r) & !SAME;
                         let (x, n) = geo.surface_at(k, i, j, r);
                         let back = -geo.leaving(k, s);
                         let mut deposit = |out_dir: Vec3, share: f32| {
@@ -1087,7 +1087,7 @@ fn push_paper(
                             if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
                                 let sub2 = &geo.subfields[k2];
                                 let along_plus = !o.flipped;
-                                if (sub2.prim[t2] & SAME != 0) == along_plus {
+                                if (sub2.prim(t2) & SAME != 0) == along_plus {
                                     let slot = slots[k2].get(t2);
                                     let dw2 = geo.directions.get(k2).weight;
                                     // Power-preserving: L' dw' = ks L dw.

@@ -147,13 +147,13 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
         return Vec3::ZERO;
     };
     let found = if !oriented.flipped {
-        range.clone().find(|&t| sub.depth[t] > z)
+        range.clone().find(|&t| sub.depth(t) > z)
     } else {
-        range.clone().rev().find(|&t| sub.depth[t] < z)
+        range.clone().rev().find(|&t| sub.depth(t) < z)
     };
     match found {
         // It must send light back along the ray, towards the eye.
-        Some(t) if (sub.prim[t] & SAME != 0) == oriented.flipped => field.radiance_out(k, t),
+        Some(t) if (sub.prim(t) & SAME != 0) == oriented.flipped => field.radiance_out(k, t),
         _ => Vec3::ZERO,
     }
 }
@@ -237,14 +237,14 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
             for t in sub.window(range, za.min(zb) - z_margin, za.max(zb) + z_margin) {
                 // Depth of the camera ray where it would meet this surface sample.
                 let tz = if dv.z.abs() > 1e-6 {
-                    (sub.depth[t] - f0.z) / dv.z
+                    (sub.depth(t) - f0.z) / dv.z
                 } else {
                     t_enter
                 };
                 if tz < t_enter - margin || tz > t_exit + margin {
                     continue;
                 }
-                let prim_id = sub.prim[t] & !SAME;
+                let prim_id = sub.prim(t) & !SAME;
                 let plane = geo.planes[prim_id as usize];
                 let th = if plane != glam::Vec4::ZERO {
                     let n = plane.truncate();
@@ -292,7 +292,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                 let ng = geo.normal_at(prim_id, p);
                 let cos = ng.dot(dir.w).abs().max(0.05);
                 let slope = (1.0 - cos * cos).sqrt() / cos;
-                if (fp.z - sub.depth[t]).abs() > 1.5 * grid.h * (1.0 + 2.0 * slope) {
+                if (fp.z - sub.depth(t)).abs() > 1.5 * grid.h * (1.0 + 2.0 * slope) {
                     continue;
                 }
                 let facing = ng.dot(d) < 0.0;
@@ -348,7 +348,7 @@ pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
             continue;
         }
         if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
-            let e = geo.subfields[k].element[t];
+            let e = geo.subfields[k].element(t);
             if e != NO_ELEMENT {
                 sum += field.radiance.irradiance[e as usize] * w;
                 weight += w;
@@ -361,7 +361,7 @@ pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
     // Fall back to the element linked to the nearest T-intersection.
     let (i, j) = geo.nearest_cell(k, p);
     geo.tint_near(k, i, j, p, prim, 4.0 * tol)
-        .map(|t| geo.subfields[k].element[t])
+        .map(|t| geo.subfields[k].element(t))
         .filter(|&e| e != NO_ELEMENT)
         .map(|e| field.radiance.irradiance[e as usize])
         .unwrap_or(Vec3::ZERO)
@@ -387,7 +387,7 @@ pub fn stored_radiance(field: &LightField, p: Vec3, prim: u32, out: Vec3) -> Vec
                 continue;
             }
             if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
-                if (geo.subfields[k].prim[t] & SAME != 0) == want_same {
+                if (geo.subfields[k].prim(t) & SAME != 0) == want_same {
                     sum += field.radiance_out(k, t) * (wd * wr);
                     weight += wd * wr;
                 }
@@ -540,12 +540,12 @@ fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings)
                             }
                             // The segment holding q: the T-intersection before q in the travel direction.
                             let found = if !flipped {
-                                range.clone().rev().find(|&t| sub.depth[t] < zq)
+                                range.clone().rev().find(|&t| sub.depth(t) < zq)
                             } else {
-                                range.clone().find(|&t| sub.depth[t] > zq)
+                                range.clone().find(|&t| sub.depth(t) > zq)
                             };
                             let Some(t) = found else { continue };
-                            if (sub.prim[t] & SAME != 0) == flipped {
+                            if (sub.prim(t) & SAME != 0) == flipped {
                                 continue; // a back face faces the lens
                             }
                             let radiance = field.radiance_out(k, t);

@@ -5,7 +5,9 @@
 //! in `field` and `propagate`.
 
 use crate::bvh::Bvh;
-use crate::field::{estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT};
+use crate::field::{
+    estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
+};
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
 use crate::propagate::{propagate, propagation_bytes, CycleReport, PropagationParams, SceneRays};
 use crate::scene::Scene;
@@ -40,7 +42,13 @@ pub fn estimate_build_bytes(scene: &Scene, params: FieldParams) -> u64 {
     let (_, radius) = scene.bounding_sphere();
     let h = 2.0 * radius as f64 / params.n as f64;
     let elements = (area / (h * h)).ceil() as u64;
-    tints * BUILD_BYTES_PER_TINT + propagation_bytes(tints, share, elements)
+    // The larger of the two phases: linking the geometry, or the finished
+    // geometry with the propagation state.
+    let geometry = tints * BUILD_BYTES_PER_TINT;
+    let propagation = tints * FIELD_BYTES_PER_TINT + propagation_bytes(tints, share, elements);
+    // The process itself (code, scene, BVH, thread stacks).
+    const PROCESS_BYTES: u64 = 40 << 20;
+    geometry.max(propagation) + PROCESS_BYTES
 }
 
 /// Memory the system reports as available, in bytes (None if unknown).
@@ -101,11 +109,6 @@ pub fn build_field(
         },
     );
     let propagate_seconds = start.elapsed().as_secs_f64();
-    let mut radiance = radiance;
-    // Specular radiance as the file stores it (half floats).
-    for spec in &mut radiance.specular {
-        crate::codec::quantise_specular(spec);
-    }
     LightField {
         geometry,
         radiance,

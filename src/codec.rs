@@ -7,41 +7,22 @@
 //! least `2R / 20000`), which decoding and re-encoding reproduce exactly.
 
 use crate::field::Subfield;
-use glam::Vec3;
-use half::f16;
+use crate::propagate::Half3;
 
 const ZSTD_LEVEL: i32 = 3;
 
-/// Quantises depth `z` in `[-radius, radius]` to 16 bits.
-#[inline]
-fn quantise(z: f32, radius: f32) -> u16 {
-    (((z + radius) / (2.0 * radius)).clamp(0.0, 1.0) * 65535.0).round() as u16
-}
-
-#[inline]
-fn dequantise(q: u16, radius: f32) -> f32 {
-    q as f32 / 65535.0 * (2.0 * radius) - radius
-}
-
-/// Quantises every depth of `sub` as the file stores it, so a field in
-/// memory and one read back from its file are identical.
-pub fn quantise_depths(sub: &mut Subfield, radius: f32) {
-    for z in &mut sub.depth {
-        *z = dequantise(quantise(*z, radius), radius);
-    }
-}
-
 /// For each T-intersection, the index of its predictor: the T-intersection
 /// at the same position in the ray to the left, else the previous one in
-/// this ray, else none.
-fn predictors(sub: &Subfield) -> Vec<u32> {
-    let total = *sub.offsets.last().unwrap_or(&0) as usize;
+/// this ray, else none. `start(r)` is where ray `r` starts (row-major,
+/// `start(cols * rows)` the total).
+fn predictors(cols: u32, rows: u32, start: impl Fn(usize) -> usize) -> Vec<u32> {
+    let total = start((cols * rows) as usize);
     let mut pred = vec![u32::MAX; total];
-    for cj in 0..sub.rows {
-        for ci in 0..sub.cols {
-            let r = (cj * sub.cols + ci) as usize;
-            let (a, b) = (sub.offsets[r] as usize, sub.offsets[r + 1] as usize);
-            let left = (ci > 0).then(|| (sub.offsets[r - 1] as usize, sub.offsets[r] as usize));
+    for cj in 0..rows {
+        for ci in 0..cols {
+            let r = (cj * cols + ci) as usize;
+            let (a, b) = (start(r), start(r + 1));
+            let left = (ci > 0).then(|| (start(r - 1), a));
             for (q, slot) in pred[a..b].iter_mut().enumerate() {
                 *slot = match left {
                     Some((la, lb)) if la + q < lb => (la + q) as u32,
@@ -55,11 +36,11 @@ fn predictors(sub: &Subfield) -> Vec<u32> {
 }
 
 /// Encodes a subfield's arrays and specular radiance, compressed.
-pub fn encode(sub: &Subfield, specular: &[Vec3], radius: f32) -> Vec<u8> {
+pub fn encode(sub: &Subfield, specular: &[Half3]) -> Vec<u8> {
     let mut out = Vec::with_capacity(sub.len() * 8 + specular.len() * 6 + 64);
     let cells = (sub.cols * sub.rows) as usize;
     let counts: Vec<u32> = (0..cells)
-        .map(|r| sub.offsets[r + 1] - sub.offsets[r])
+        .map(|r| (sub.ray_start(r + 1) - sub.ray_start(r)) as u32)
         .collect();
     let wide = counts.iter().any(|&c| c > 255);
     out.push(wide as u8);
@@ -70,8 +51,8 @@ pub fn encode(sub: &Subfield, specular: &[Vec3], radius: f32) -> Vec<u8> {
             out.push(c as u8);
         }
     }
-    let pred = predictors(sub);
-    let q: Vec<u16> = sub.depth.iter().map(|&z| quantise(z, radius)).collect();
+    let pred = predictors(sub.cols, sub.rows, |r| sub.ray_start(r));
+    let q = sub.quantised_depths();
     for t in 0..sub.len() {
         let p = if pred[t] == u32::MAX {
             0
@@ -81,16 +62,13 @@ pub fn encode(sub: &Subfield, specular: &[Vec3], radius: f32) -> Vec<u8> {
         out.extend_from_slice(&q[t].wrapping_sub(p).to_le_bytes());
     }
     // Primitive palette.
-    let mut palette: Vec<u32> = sub.prim.clone();
-    palette.sort_unstable();
-    palette.dedup();
+    let (palette, index) = sub.prim_palette();
     out.extend_from_slice(&(palette.len() as u32).to_le_bytes());
     for p in &palette {
         out.extend_from_slice(&p.to_le_bytes());
     }
     let index_bytes = palette_width(palette.len());
-    for p in &sub.prim {
-        let i = palette.binary_search(p).expect("value is in its palette") as u32;
+    for i in index {
         out.extend_from_slice(&i.to_le_bytes()[..index_bytes]);
     }
     for (t, &pt) in pred.iter().enumerate() {
@@ -104,8 +82,8 @@ pub fn encode(sub: &Subfield, specular: &[Vec3], radius: f32) -> Vec<u8> {
 
     out.extend_from_slice(&(specular.len() as u32).to_le_bytes());
     for v in specular {
-        for c in v.to_array() {
-            out.extend_from_slice(&f16::from_f32(c).to_bits().to_le_bytes());
+        for c in v.bits() {
+            out.extend_from_slice(&c.to_le_bytes());
         }
     }
     zstd::bulk::compress(&out, ZSTD_LEVEL).expect("compressing into memory cannot fail")
@@ -120,14 +98,16 @@ fn palette_width(len: usize) -> usize {
 }
 
 /// Decodes what [`encode`] wrote for a subfield with the given rectangle and
-/// T-intersection count. Returns the arrays (without elements' blocks) and
-/// the specular radiance, or what is wrong.
+/// T-intersection count in a field of bounding radius `radius`. Returns the
+/// subfield (depth-range blocks computed) and the specular radiance, or what
+/// is wrong.
 pub fn decode(
     bytes: &[u8],
-    (i0, j0, cols, rows): (i32, i32, u32, u32),
+    rect: (i32, i32, u32, u32),
     len: usize,
     radius: f32,
-) -> Result<(Subfield, Vec<Vec3>), String> {
+) -> Result<(Subfield, Vec<Half3>), String> {
+    let (_, _, cols, rows) = rect;
     let cells = (cols as usize) * (rows as usize);
     // Upper bound of the raw size: guards the allocation against a bad length.
     let bound = 1 + cells * 4 + len * 14 + 4 + 4 * len.min(1 << 24) + 4 + len * 6 + 64;
@@ -152,21 +132,11 @@ pub fn decode(
     if total != len as u64 {
         return Err("ray counts do not add up to the T-intersection count".into());
     }
-    let mut sub = Subfield {
-        i0,
-        j0,
-        cols,
-        rows,
-        offsets,
-        depth: Vec::new(),
-        prim: Vec::new(),
-        element: Vec::new(),
-        blocks: Vec::new(),
-    };
-    let pred = predictors(&sub);
+    let pred = predictors(cols, rows, |r| offsets[r] as usize);
     let mut q = vec![0u16; len];
+    let deltas = r.take(2 * len)?;
     for t in 0..len {
-        let d = u16::from_le_bytes(r.take(2)?.try_into().expect("2 bytes"));
+        let d = u16::from_le_bytes([deltas[2 * t], deltas[2 * t + 1]]);
         let p = if pred[t] == u32::MAX {
             0
         } else {
@@ -174,7 +144,6 @@ pub fn decode(
         };
         q[t] = d.wrapping_add(p);
     }
-    sub.depth = q.iter().map(|&v| dequantise(v, radius)).collect();
     let palette_len = r.u32()? as usize;
     if palette_len > len.max(1) {
         return Err("primitive palette larger than the subfield".into());
@@ -182,19 +151,22 @@ pub fn decode(
     let palette: Vec<u32> = (0..palette_len)
         .map(|_| r.u32())
         .collect::<Result<_, _>>()?;
-    let width = palette_width(palette_len);
-    let mut prim = Vec::with_capacity(len);
-    for _ in 0..len {
-        let mut b = [0u8; 4];
-        b[..width].copy_from_slice(r.take(width)?);
-        let i = u32::from_le_bytes(b) as usize;
-        prim.push(
-            *palette
-                .get(i)
-                .ok_or("primitive index outside the palette")?,
-        );
+    if palette.windows(2).any(|w| w[0] >= w[1]) {
+        return Err("primitive palette not in ascending order".into());
     }
-    sub.prim = prim;
+    let width = palette_width(palette_len);
+    let raw_index = r.take(width * len)?;
+    let index: Vec<u32> = raw_index
+        .chunks_exact(width)
+        .map(|c| {
+            let mut b = [0u8; 4];
+            b[..width].copy_from_slice(c);
+            u32::from_le_bytes(b)
+        })
+        .collect();
+    if index.iter().any(|&i| i as usize >= palette_len) {
+        return Err("primitive index outside the palette".into());
+    }
     let mut element = vec![0u32; len];
     for t in 0..len {
         let d = r.u32()?;
@@ -205,31 +177,26 @@ pub fn decode(
         };
         element[t] = d.wrapping_add(p);
     }
-    sub.element = element;
     let spec_len = r.u32()? as usize;
     if spec_len > len {
         return Err("more specular values than T-intersections".into());
     }
-    let mut spec = Vec::with_capacity(spec_len);
-    for _ in 0..spec_len {
-        let mut c = [0.0f32; 3];
-        for v in &mut c {
-            *v = f16::from_bits(u16::from_le_bytes(r.take(2)?.try_into().expect("2 bytes")))
-                .to_f32();
-        }
-        spec.push(Vec3::from_array(c));
-    }
+    let raw_spec = r.take(6 * spec_len)?;
+    let spec = raw_spec
+        .chunks_exact(6)
+        .map(|c| {
+            Half3::from_bits([
+                u16::from_le_bytes([c[0], c[1]]),
+                u16::from_le_bytes([c[2], c[3]]),
+                u16::from_le_bytes([c[4], c[5]]),
+            ])
+        })
+        .collect();
     if r.pos != raw.len() {
         return Err("trailing bytes in subfield data".into());
     }
+    let sub = Subfield::from_palette(rect, &offsets, q, radius, palette, &index, element);
     Ok((sub, spec))
-}
-
-/// Rounds specular radiance to what the file stores (half floats).
-pub fn quantise_specular(spec: &mut [Vec3]) {
-    for v in spec {
-        *v = Vec3::from_array(v.to_array().map(|c| f16::from_f32(c).to_f32()));
-    }
 }
 
 struct Cursor<'a> {
@@ -257,7 +224,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn round_trip_is_exact_after_quantisation() {
+    fn round_trip_is_exact() {
         let scene = crate::mitsuba::demo_scene();
         let geo = crate::field::FieldGeometry::build(
             &scene,
@@ -266,13 +233,10 @@ mod tests {
         );
         let radius = geo.grid.radius;
         for sub in &geo.subfields {
-            let mut sub = sub.clone();
-            quantise_depths(&mut sub, radius);
-            let mut spec: Vec<Vec3> = (0..sub.len() / 3)
-                .map(|i| Vec3::splat(i as f32 * 0.013))
+            let spec: Vec<Half3> = (0..sub.len() / 3)
+                .map(|i| Half3::new(glam::Vec3::splat(i as f32 * 0.013)))
                 .collect();
-            quantise_specular(&mut spec);
-            let bytes = encode(&sub, &spec, radius);
+            let bytes = encode(sub, &spec);
             let (back, spec_back) = decode(
                 &bytes,
                 (sub.i0, sub.j0, sub.cols, sub.rows),
@@ -280,10 +244,7 @@ mod tests {
                 radius,
             )
             .unwrap();
-            assert_eq!(back.offsets, sub.offsets);
-            assert_eq!(back.depth, sub.depth);
-            assert_eq!(back.prim, sub.prim);
-            assert_eq!(back.element, sub.element);
+            assert_eq!(&back, sub);
             assert_eq!(spec_back, spec);
             assert!(decode(
                 &bytes[..bytes.len() / 2],

@@ -101,6 +101,11 @@ impl Grid {
 }
 
 /// One parallel subfield: the rays of one direction that can meet the scene.
+///
+/// Held compactly (about 7 bytes per T-intersection plus 1.5 per ray): depths
+/// as the 16-bit values the file stores, primitives as indices into a
+/// per-subfield palette, ray starts as 8- or 16-bit offsets from a 32-bit base
+/// per group of rays. Read it through the accessors.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Subfield {
     /// First cell column of the stored rectangle.
@@ -111,16 +116,24 @@ pub struct Subfield {
     pub cols: u32,
     /// Rows stored.
     pub rows: u32,
-    /// CSR offsets: T-intersections of ray `(i, j)` are
-    /// `offsets[r]..offsets[r + 1]` with `r = (j - j0) * cols + (i - i0)`.
-    pub offsets: Vec<u32>,
-    /// Depth `z` along `w` from the grid centre, ascending within a ray.
-    pub depth: Vec<f32>,
-    /// Primitive index, with [`SAME`] set when light leaves along `+w`.
-    pub prim: Vec<u32>,
-    /// Global id of the diffuse element each T-intersection reads its
-    /// irradiance from ([`NO_ELEMENT`] if none).
-    pub element: Vec<u32>,
+    /// Where each ray's T-intersections start (CSR over the rectangle).
+    starts: RayStarts,
+    /// Quantised depth, ascending within a ray: `z = q * depth_step + depth_min`.
+    depth_q: Vec<u16>,
+    /// Depth of one quantisation step.
+    depth_step: f32,
+    /// Depth of quantised value 0 (minus the bounding radius).
+    depth_min: f32,
+    /// Primitive (with [`SAME`]) of each T-intersection.
+    prims: PrimColumn,
+    /// Global id of the diffuse element each linked T-intersection reads its
+    /// irradiance from, in T-intersection order.
+    elements: Vec<u32>,
+    /// A bit per T-intersection: whether it is linked (only T-intersections
+    /// of diffuse surfaces are). Empty when every T-intersection is.
+    linked: Vec<u64>,
+    /// Linked T-intersections before each 64-bit word of `linked`.
+    linked_rank: Vec<u32>,
     /// Depth range `(min, max)` of the T-intersections of each block of
     /// `BLOCK x BLOCK` rays (empty blocks hold `(inf, -inf)`); derived, lets a
     /// marching ray skip cells without touching their T-intersections.
@@ -130,28 +143,353 @@ pub struct Subfield {
 /// Side of a depth-range block, in rays.
 pub const BLOCK: u32 = 8;
 
+/// Largest stored quantised depth.
+const DEPTH_LEVELS: f32 = 65535.0;
+
+/// Ray starts of a subfield: a 32-bit base per group of `1 << shift` rays and
+/// a small offset from it per ray: one byte when every group of 8 rays holds
+/// at most 255 T-intersections (typical), else two bytes with groups of 16
+/// rays down to one ray, as the counts need.
+#[derive(Debug, Clone, PartialEq)]
+enum RayStarts {
+    Byte {
+        base: Vec<u32>,
+        rel: Vec<u8>,
+    },
+    Short {
+        base: Vec<u32>,
+        rel: Vec<u16>,
+        shift: u32,
+    },
+}
+
+impl Default for RayStarts {
+    fn default() -> Self {
+        RayStarts::Byte {
+            base: vec![0],
+            rel: vec![0],
+        }
+    }
+}
+
+impl RayStarts {
+    /// Rays per group in the one-byte form.
+    const BYTE_SHIFT: u32 = 3;
+
+    /// From CSR offsets (`rays + 1` ascending values starting at 0).
+    fn new(offsets: &[u32]) -> Self {
+        let fits = |shift: u32, limit: u32| {
+            offsets
+                .chunks(1 << shift)
+                .all(|g| g[g.len() - 1] - g[0] <= limit)
+        };
+        let bases =
+            |shift: u32| -> Vec<u32> { offsets.iter().step_by(1 << shift).copied().collect() };
+        if fits(Self::BYTE_SHIFT, u8::MAX as u32) {
+            let base = bases(Self::BYTE_SHIFT);
+            let rel = offsets
+                .iter()
+                .enumerate()
+                .map(|(r, &o)| (o - base[r >> Self::BYTE_SHIFT]) as u8)
+                .collect();
+            return RayStarts::Byte { base, rel };
+        }
+        let mut shift = 4;
+        while shift > 0 && !fits(shift, u16::MAX as u32) {
+            shift -= 1;
+        }
+        let base = bases(shift);
+        let rel = offsets
+            .iter()
+            .enumerate()
+            .map(|(r, &o)| (o - base[r >> shift]) as u16)
+            .collect();
+        RayStarts::Short { base, rel, shift }
+    }
+
+    #[inline(always)]
+    fn get(&self, r: usize) -> usize {
+        match self {
+            RayStarts::Byte { base, rel } => base[r >> Self::BYTE_SHIFT] as usize + rel[r] as usize,
+            RayStarts::Short { base, rel, shift } => base[r >> shift] as usize + rel[r] as usize,
+        }
+    }
+
+    fn bytes(&self) -> usize {
+        match self {
+            RayStarts::Byte { base, rel } => base.len() * 4 + rel.len(),
+            RayStarts::Short { base, rel, .. } => base.len() * 4 + rel.len() * 2,
+        }
+    }
+}
+
+/// Per-T-intersection primitive ids: indices into a palette of the distinct
+/// values in the subfield, one or two bytes each, or the values themselves
+/// when a subfield holds more than 65536 distinct ones.
+#[derive(Debug, Clone, PartialEq)]
+enum PrimColumn {
+    Narrow(Vec<u32>, Vec<u8>),
+    Mid(Vec<u32>, Vec<u16>),
+    Wide(Vec<u32>),
+}
+
+impl Default for PrimColumn {
+    fn default() -> Self {
+        PrimColumn::Narrow(Vec::new(), Vec::new())
+    }
+}
+
+impl PrimColumn {
+    fn new(values: &[u32]) -> Self {
+        // Runs of one primitive are long: hash only where the value changes.
+        let mut distinct = std::collections::HashSet::new();
+        let mut last = None;
+        for &v in values {
+            if last != Some(v) {
+                distinct.insert(v);
+                last = Some(v);
+            }
+        }
+        let mut palette: Vec<u32> = distinct.into_iter().collect();
+        palette.sort_unstable();
+        if palette.len() > 65536 {
+            return PrimColumn::Wide(values.to_vec());
+        }
+        let mut last = (u32::MAX, 0u32);
+        let index = values.iter().map(|&v| {
+            if v != last.0 {
+                last = (
+                    v,
+                    palette.binary_search(&v).expect("value is in its palette") as u32,
+                );
+            }
+            last.1
+        });
+        if palette.len() <= 256 {
+            let idx = index.map(|i| i as u8).collect();
+            PrimColumn::Narrow(palette, idx)
+        } else {
+            let idx = index.map(|i| i as u16).collect();
+            PrimColumn::Mid(palette, idx)
+        }
+    }
+
+    /// From a sorted palette of distinct values and an index into it per
+    /// T-intersection (indices already checked).
+    fn from_palette(palette: Vec<u32>, index: &[u32]) -> Self {
+        match palette.len() {
+            0..=256 => PrimColumn::Narrow(palette, index.iter().map(|&i| i as u8).collect()),
+            257..=65536 => PrimColumn::Mid(palette, index.iter().map(|&i| i as u16).collect()),
+            _ => PrimColumn::Wide(index.iter().map(|&i| palette[i as usize]).collect()),
+        }
+    }
+
+    /// The sorted distinct values and each T-intersection's index into them.
+    fn palette(&self) -> (Vec<u32>, Vec<u32>) {
+        match self {
+            PrimColumn::Narrow(p, i) => (p.clone(), i.iter().map(|&v| v as u32).collect()),
+            PrimColumn::Mid(p, i) => (p.clone(), i.iter().map(|&v| v as u32).collect()),
+            PrimColumn::Wide(v) => {
+                let mut p = v.clone();
+                p.sort_unstable();
+                p.dedup();
+                let idx = v
+                    .iter()
+                    .map(|x| p.binary_search(x).expect("value is in its palette") as u32)
+                    .collect();
+                (p, idx)
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn get(&self, t: usize) -> u32 {
+        match self {
+            PrimColumn::Narrow(p, i) => p[i[t] as usize],
+            PrimColumn::Mid(p, i) => p[i[t] as usize],
+            PrimColumn::Wide(v) => v[t],
+        }
+    }
+
+    fn bytes(&self) -> usize {
+        match self {
+            PrimColumn::Narrow(p, i) => p.len() * 4 + i.len(),
+            PrimColumn::Mid(p, i) => p.len() * 4 + i.len() * 2,
+            PrimColumn::Wide(v) => v.len() * 4,
+        }
+    }
+}
+
 impl Subfield {
+    /// A subfield of the rectangle `(i0, j0, cols, rows)` from CSR `offsets`
+    /// (`cols * rows + 1` values), quantised depths (see
+    /// [`Subfield::quantise_depth`]) for a field of bounding radius `radius`,
+    /// primitives (with [`SAME`]) and element links (empty: none yet).
+    /// Computes the depth-range blocks.
+    pub fn from_parts(
+        (i0, j0, cols, rows): (i32, i32, u32, u32),
+        offsets: &[u32],
+        depth_q: Vec<u16>,
+        radius: f32,
+        prims: &[u32],
+        elements: Vec<u32>,
+    ) -> Self {
+        debug_assert_eq!(offsets.len(), (cols * rows) as usize + 1);
+        let mut sub = Subfield {
+            i0,
+            j0,
+            cols,
+            rows,
+            starts: RayStarts::new(offsets),
+            depth_q,
+            depth_step: 2.0 * radius / DEPTH_LEVELS,
+            depth_min: -radius,
+            prims: PrimColumn::new(prims),
+            elements: Vec::new(),
+            linked: Vec::new(),
+            linked_rank: Vec::new(),
+            blocks: Vec::new(),
+        };
+        if !elements.is_empty() {
+            sub.set_element_links(elements);
+        }
+        sub.compute_blocks();
+        sub
+    }
+
+    /// As [`Subfield::from_parts`], with the primitives given as a sorted
+    /// palette of distinct values and an index into it per T-intersection
+    /// (every index `< palette.len()`).
+    pub fn from_palette(
+        rect: (i32, i32, u32, u32),
+        offsets: &[u32],
+        depth_q: Vec<u16>,
+        radius: f32,
+        palette: Vec<u32>,
+        index: &[u32],
+        elements: Vec<u32>,
+    ) -> Self {
+        let mut sub = Subfield::from_parts(rect, offsets, depth_q, radius, &[], elements);
+        sub.prims = PrimColumn::from_palette(palette, index);
+        sub
+    }
+
+    /// The largest primitive id (bit [`SAME`] cleared) any T-intersection
+    /// refers to, if there are any.
+    pub fn max_prim_id(&self) -> Option<u32> {
+        match &self.prims {
+            PrimColumn::Narrow(p, _) | PrimColumn::Mid(p, _) => p.iter().map(|v| v & !SAME).max(),
+            PrimColumn::Wide(v) => v.iter().map(|v| v & !SAME).max(),
+        }
+    }
+
+    /// The primitives as a sorted palette of distinct values and an index
+    /// into it per T-intersection.
+    pub fn prim_palette(&self) -> (Vec<u32>, Vec<u32>) {
+        self.prims.palette()
+    }
+
+    /// The 16-bit value depth `z` in `[-radius, radius]` is stored as.
+    #[inline]
+    pub fn quantise_depth(z: f32, radius: f32) -> u16 {
+        (((z + radius) / (2.0 * radius)).clamp(0.0, 1.0) * DEPTH_LEVELS).round() as u16
+    }
+
     /// Depth of T-intersection `t` along `w` from the grid centre.
     #[inline(always)]
     pub fn depth(&self, t: usize) -> f32 {
-        self.depth[t]
+        self.depth_q[t] as f32 * self.depth_step + self.depth_min
+    }
+
+    /// The stored (quantised) depths.
+    pub fn quantised_depths(&self) -> &[u16] {
+        &self.depth_q
     }
 
     /// Primitive of T-intersection `t`, with [`SAME`] set when light leaves along `+w`.
     #[inline(always)]
     pub fn prim(&self, t: usize) -> u32 {
-        self.prim[t]
+        self.prims.get(t)
     }
 
     /// Element T-intersection `t` reads its irradiance from ([`NO_ELEMENT`] if none).
     #[inline(always)]
     pub fn element(&self, t: usize) -> u32 {
-        self.element[t]
+        if self.linked.is_empty() {
+            return self.elements[t];
+        }
+        let (word, bit) = (t >> 6, t & 63);
+        let m = self.linked[word];
+        if (m >> bit) & 1 == 0 {
+            NO_ELEMENT
+        } else {
+            self.elements
+                [(self.linked_rank[word] + (m & ((1u64 << bit) - 1)).count_ones()) as usize]
+        }
+    }
+
+    /// The element links of the linked T-intersections, in order.
+    pub fn linked_elements(&self) -> &[u32] {
+        &self.elements
+    }
+
+    /// Sets the element links, one per T-intersection ([`NO_ELEMENT`] for
+    /// none); only the linked ones are kept.
+    pub fn set_element_links(&mut self, links: Vec<u32>) {
+        assert_eq!(
+            links.len(),
+            self.len(),
+            "one element link per T-intersection"
+        );
+        if links.iter().all(|&e| e != NO_ELEMENT) {
+            self.elements = links;
+            self.linked = Vec::new();
+            self.linked_rank = Vec::new();
+            return;
+        }
+        let words = links.len().div_ceil(64);
+        let mut linked = vec![0u64; words];
+        for (t, &e) in links.iter().enumerate() {
+            if e != NO_ELEMENT {
+                linked[t >> 6] |= 1 << (t & 63);
+            }
+        }
+        let mut rank = Vec::with_capacity(words);
+        let mut count = 0u32;
+        for m in &linked {
+            rank.push(count);
+            count += m.count_ones();
+        }
+        let mut elements = links;
+        elements.retain(|&e| e != NO_ELEMENT);
+        elements.shrink_to_fit();
+        self.elements = elements;
+        self.linked = linked;
+        self.linked_rank = rank;
+    }
+
+    /// Index of the first T-intersection of stored ray `r` (row-major over the
+    /// rectangle; `r = cols * rows` gives the total).
+    #[inline(always)]
+    pub fn ray_start(&self, r: usize) -> usize {
+        self.starts.get(r)
+    }
+
+    /// Bytes this subfield's arrays occupy in memory, by part: ray starts,
+    /// depths, primitives, element links, depth-range blocks.
+    pub fn byte_parts(&self) -> [usize; 5] {
+        [
+            self.starts.bytes(),
+            self.depth_q.len() * 2,
+            self.prims.bytes(),
+            self.elements.len() * 4 + self.linked.len() * 8 + self.linked_rank.len() * 4,
+            self.blocks.len() * 8,
+        ]
     }
 
     /// Number of T-intersections.
     pub fn len(&self) -> usize {
-        self.depth.len()
+        self.depth_q.len()
     }
 
     /// Computes [`Subfield::blocks`] from the depths.
@@ -162,7 +500,7 @@ impl Subfield {
         for cj in 0..self.rows {
             for ci in 0..self.cols {
                 let r = (cj * self.cols + ci) as usize;
-                let range = self.offsets[r] as usize..self.offsets[r + 1] as usize;
+                let range = self.ray_start(r)..self.ray_start(r + 1);
                 if range.is_empty() {
                     continue;
                 }
@@ -187,7 +525,7 @@ impl Subfield {
 
     /// Whether the subfield holds no T-intersections.
     pub fn is_empty(&self) -> bool {
-        self.depth.is_empty()
+        self.depth_q.is_empty()
     }
 
     /// Index range of the T-intersections of cell `(i, j)`, if stored.
@@ -198,7 +536,7 @@ impl Subfield {
             return None;
         }
         let r = (cj as u32 * self.cols + ci as u32) as usize;
-        Some(self.offsets[r] as usize..self.offsets[r + 1] as usize)
+        Some(self.ray_start(r)..self.ray_start(r + 1))
     }
 
     /// The T-intersections of `range` (one ray) with depth in `[lo, hi]`,
@@ -210,10 +548,11 @@ impl Subfield {
         if range.len() <= 8 {
             return range;
         }
-        let depths = &self.depth[range.clone()];
+        let depths = &self.depth_q[range.clone()];
+        let z = |q: u16| q as f32 * self.depth_step + self.depth_min;
         let (a, b) = (
-            depths.partition_point(|&z| z < lo),
-            depths.partition_point(|&z| z <= hi),
+            depths.partition_point(|&q| z(q) < lo),
+            depths.partition_point(|&q| z(q) <= hi),
         );
         range.start + a..range.start + b.max(a)
     }
@@ -226,7 +565,7 @@ impl Subfield {
                 (
                     self.i0 + ci as i32,
                     self.j0 + cj as i32,
-                    self.offsets[r] as usize..self.offsets[r + 1] as usize,
+                    self.ray_start(r)..self.ray_start(r + 1),
                 )
             })
         })
@@ -389,9 +728,13 @@ pub fn estimate_tints(scene: &Scene, params: FieldParams) -> u64 {
     (directions * area / (2.0 * h * h)).ceil() as u64
 }
 
-/// Bytes per T-intersection while building: depth, primitive, element and a
-/// transient copy during element linking, plus the sort buffer share.
-pub const BUILD_BYTES_PER_TINT: u64 = 16;
+/// Bytes per T-intersection while the geometry is built: depth, primitive,
+/// ray starts, and while elements are linked two transient 32-bit arrays
+/// (which elements a T-intersection is, and its link).
+pub const BUILD_BYTES_PER_TINT: u64 = 14;
+/// Bytes per T-intersection of the finished geometry (depth 2, primitive 1,
+/// element link 4, ray starts and blocks about 1.2), rounded up.
+pub const FIELD_BYTES_PER_TINT: u64 = 9;
 
 impl FieldGeometry {
     /// Rasterises every primitive of `scene` into the subfields of a field of
@@ -408,10 +751,8 @@ impl FieldGeometry {
             .directions()
             .par_iter()
             .map(|dir| {
-                let mut sub = rasterise_subfield(&grid, dir, &primitives, bounds);
                 // Depths as the file stores them: a field read back is the field built.
-                crate::codec::quantise_depths(&mut sub, grid.radius);
-                sub.compute_blocks();
+                let sub = rasterise_subfield(&grid, dir, &primitives, bounds);
                 progress(1);
                 sub
             })
@@ -486,6 +827,12 @@ impl FieldGeometry {
         let prims = &self.primitives;
         // Planar primitives have one normal, so one element direction.
         let plane_direction = &self.element_directions;
+        // Only diffuse surfaces receive irradiance: only they get elements.
+        let diffuse: Vec<bool> = prims
+            .iter()
+            .map(|p| self.materials[p.object as usize].kd != Vec3::ZERO)
+            .collect();
+        let diffuse = &diffuse;
         // Pass 1: which T-intersections are elements (normal rounds to their own direction).
         let own: Vec<Vec<(u32, Vec3, Vec3)>> = self
             .subfields
@@ -497,6 +844,9 @@ impl FieldGeometry {
                 for (i, j, range) in sub.rays() {
                     for t in range {
                         let id = (sub.prim(t) & !SAME) as usize;
+                        if !diffuse[id] {
+                            continue;
+                        }
                         let prim = &prims[id];
                         let p = grid.point(dir, i, j, sub.depth(t));
                         let kn = match plane_direction[id] {
@@ -544,6 +894,9 @@ impl FieldGeometry {
                             continue;
                         }
                         let id = sub.prim(t) & !SAME;
+                        if !diffuse[id as usize] {
+                            continue;
+                        }
                         let p = grid.point(dir, i, j, sub.depth(t));
                         link[t] = find_element(&grid, dirs, prims, subfields, &own_ids, id, p);
                     }
@@ -553,7 +906,7 @@ impl FieldGeometry {
             })
             .collect();
         for (sub, link) in self.subfields.iter_mut().zip(links) {
-            sub.element = link;
+            sub.set_element_links(link);
         }
         self.elements = elements;
     }
@@ -747,24 +1100,20 @@ pub fn rasterise_subfield(
     for r in 0..(cols * rows) as usize {
         offsets[r + 1] += offsets[r];
     }
-    let depth = entries
+    let depth_q = entries
         .iter()
-        .map(|&(key, _)| unordered(key as u32))
+        .map(|&(key, _)| Subfield::quantise_depth(unordered(key as u32), grid.radius))
         .collect();
-    let prim = entries.iter().map(|&(_, p)| p).collect();
-    let mut sub = Subfield {
-        i0,
-        j0,
-        cols,
-        rows,
-        offsets,
-        depth,
-        prim,
-        element: Vec::new(),
-        blocks: Vec::new(),
-    };
-    sub.compute_blocks();
-    sub
+    let prims: Vec<u32> = entries.iter().map(|&(_, p)| p).collect();
+    drop(entries);
+    Subfield::from_parts(
+        (i0, j0, cols, rows),
+        &offsets,
+        depth_q,
+        grid.radius,
+        &prims,
+        Vec::new(),
+    )
 }
 
 #[inline]
@@ -1039,6 +1388,53 @@ mod tests {
     }
 
     #[test]
+    fn compact_subfield_returns_what_it_was_given() {
+        // Ray counts that overflow 16 bits within a group of 16 rays force
+        // smaller groups; 300 distinct primitives need 16-bit palette indices;
+        // a third of the T-intersections are unlinked.
+        for (counts, distinct) in [(vec![3u32, 0, 1, 7, 0, 0, 2], 5u32), (vec![9000; 40], 300)] {
+            let (cols, rows) = (counts.len() as u32, 1);
+            let mut offsets = vec![0u32];
+            for c in &counts {
+                offsets.push(offsets.last().unwrap() + c);
+            }
+            let total = *offsets.last().unwrap() as usize;
+            let radius = 2.5;
+            let depth_q: Vec<u16> = (0..total).map(|t| (t * 7919 % 65536) as u16).collect();
+            let prims: Vec<u32> = (0..total as u32)
+                .map(|t| (t * 31 % distinct) | if t % 3 == 0 { SAME } else { 0 })
+                .collect();
+            let links: Vec<u32> = (0..total as u32)
+                .map(|t| if t % 3 == 1 { NO_ELEMENT } else { t * 5 })
+                .collect();
+            let sub = Subfield::from_parts(
+                (0, 0, cols, rows),
+                &offsets,
+                depth_q.clone(),
+                radius,
+                &prims,
+                links.clone(),
+            );
+            for (r, w) in offsets.windows(2).enumerate() {
+                assert_eq!(sub.ray(r as i32, 0), Some(w[0] as usize..w[1] as usize));
+            }
+            for t in 0..total {
+                assert_eq!(sub.prim(t), prims[t]);
+                assert_eq!(sub.element(t), links[t]);
+                let z = depth_q[t] as f32 / 65535.0 * 2.0 * radius - radius;
+                assert!((sub.depth(t) - z).abs() < 1e-5);
+                assert_eq!(Subfield::quantise_depth(sub.depth(t), radius), depth_q[t]);
+            }
+            let (palette, index) = sub.prim_palette();
+            let mut expected = prims.clone();
+            expected.sort_unstable();
+            expected.dedup();
+            assert_eq!(palette, expected);
+            assert!((0..total).all(|t| palette[index[t] as usize] == prims[t]));
+        }
+    }
+
+    #[test]
     fn every_tint_has_an_element_and_partners_face_each_other() {
         let scene = test_scene();
         let geo = FieldGeometry::build(&scene, FieldParams { n: 60, m: 6 }, &|_| {});
@@ -1046,7 +1442,7 @@ mod tests {
         let linked: usize = geo
             .subfields
             .iter()
-            .map(|s| s.element.iter().filter(|&&e| e != NO_ELEMENT).count())
+            .map(|s| s.linked_elements().len())
             .sum();
         assert!(linked as f64 > 0.995 * total as f64, "{linked} of {total}");
         // Elements of the rectangle: about area / h^2 * |n.w|.

@@ -10,9 +10,9 @@
 
 use crate::atomic_write::write_atomically_with;
 use crate::directions::DirectionSet;
-use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT, SAME};
+use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT};
 use crate::primitive::{PrimKind, Primitive};
-use crate::propagate::{specular_slots, CycleReport, Radiance};
+use crate::propagate::{specular_slots, CycleReport, Half3, Radiance};
 use crate::scene::{FovAxis, Material, View};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -154,27 +154,44 @@ impl LightField {
         }
         let slot = self.radiance.slots[k].get(t);
         if slot != crate::propagate::NO_SLOT {
-            l += self.radiance.specular[k][slot as usize];
+            l += self.radiance.specular[k][slot as usize].get();
         }
         l
     }
 
     /// The size in bytes of the field's arrays in memory.
     pub fn memory_bytes(&self) -> u64 {
+        self.memory_parts().iter().map(|(_, b)| b).sum()
+    }
+
+    /// The field's arrays in memory by part, in bytes.
+    pub fn memory_parts(&self) -> Vec<(&'static str, u64)> {
         let g = &self.geometry;
-        let subs: u64 = g
-            .subfields
-            .iter()
-            .map(|s| (s.offsets.len() * 4 + s.len() * 12) as u64)
-            .sum();
+        let mut sub = [0u64; 5];
+        for s in &g.subfields {
+            for (total, b) in sub.iter_mut().zip(s.byte_parts()) {
+                *total += b as u64;
+            }
+        }
         let slots: u64 = self.radiance.slots.iter().map(|s| s.bytes() as u64).sum();
         let spec: u64 = self
             .radiance
             .specular
             .iter()
-            .map(|s| s.len() as u64 * 12)
+            .map(|s| std::mem::size_of_val(s.as_slice()) as u64)
             .sum();
-        subs + slots + spec + g.elements.len() as u64 * 48
+        // Per element: subfield, tint, prim (u32), position, normal (Vec3), irradiance (Vec3).
+        let elements = g.elements.len() as u64 * (3 * 4 + 3 * 12);
+        vec![
+            ("ray starts", sub[0]),
+            ("depths", sub[1]),
+            ("primitives", sub[2]),
+            ("element links", sub[3]),
+            ("depth blocks", sub[4]),
+            ("specular slots", slots),
+            ("specular radiance", spec),
+            ("elements", elements),
+        ]
     }
 
     /// Writes the field to `path` through a temporary file.
@@ -264,21 +281,28 @@ impl LightField {
             w.f32(v.focus_distance)?;
         }
         w.u32(g.subfields.len() as u32)?;
-        // Encode and compress the subfields in parallel, write them in order.
-        let blobs: Vec<Vec<u8>> = g
+        // Encode and compress the subfields in parallel, a batch at a time
+        // (so the compressed file is never all in memory), write them in order.
+        const BATCH: usize = 32;
+        for (subs, specs) in g
             .subfields
-            .par_iter()
-            .zip(self.radiance.specular.par_iter())
-            .map(|(s, spec)| crate::codec::encode(s, spec, g.grid.radius))
-            .collect();
-        for (s, blob) in g.subfields.iter().zip(&blobs) {
-            w.u32(s.i0 as u32)?;
-            w.u32(s.j0 as u32)?;
-            w.u32(s.cols)?;
-            w.u32(s.rows)?;
-            w.u32(s.len() as u32)?;
-            w.u32(blob.len() as u32)?;
-            w.bytes(blob)?;
+            .chunks(BATCH)
+            .zip(self.radiance.specular.chunks(BATCH))
+        {
+            let blobs: Vec<Vec<u8>> = subs
+                .par_iter()
+                .zip(specs.par_iter())
+                .map(|(s, spec)| crate::codec::encode(s, spec))
+                .collect();
+            for (s, blob) in subs.iter().zip(&blobs) {
+                w.u32(s.i0 as u32)?;
+                w.u32(s.j0 as u32)?;
+                w.u32(s.cols)?;
+                w.u32(s.rows)?;
+                w.u32(s.len() as u32)?;
+                w.u32(blob.len() as u32)?;
+                w.bytes(blob)?;
+            }
         }
         let e = &g.elements;
         w.u32(e.len() as u32)?;
@@ -499,14 +523,13 @@ fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
         let size = r.u32()? as usize;
         blobs.push(((i0, j0, cols, rows), len, r.take(size)?));
     }
-    let decoded: Vec<Result<(Subfield, Vec<Vec3>), String>> = blobs
+    let decoded: Vec<Result<(Subfield, Vec<Half3>), String>> = blobs
         .par_iter()
         .map(|(rect, len, blob)| {
-            let (mut sub, spec) = crate::codec::decode(blob, *rect, *len, header.grid_radius)?;
-            if sub.prim.iter().any(|&p| (p & !SAME) as usize >= prim_count) {
+            let (sub, spec) = crate::codec::decode(blob, *rect, *len, header.grid_radius)?;
+            if sub.max_prim_id().is_some_and(|p| p as usize >= prim_count) {
                 return Err("T-intersection refers to a missing primitive".to_string());
             }
-            sub.compute_blocks();
             Ok((sub, spec))
         })
         .collect();
@@ -531,7 +554,7 @@ fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
         irradiance.push(r.vec3()?);
     }
     for s in &subfields {
-        if s.element
+        if s.linked_elements()
             .iter()
             .any(|&e| e != NO_ELEMENT && e as usize >= element_count)
         {

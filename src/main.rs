@@ -417,6 +417,7 @@ fn build_with_progress(scene: &Scene, name: &str, opts: &FieldOptions) -> Result
             bytes as f64 / geo.tint_count().max(1) as f64,
             human_bytes(peak_resident_bytes())
         );
+        eprintln!("{}", memory_parts_line(&field));
     }
     Ok(field)
 }
@@ -561,6 +562,7 @@ fn info(path: &Path) -> Result<()> {
         human_bytes(field.memory_bytes()),
         field.memory_bytes() as f64 / g.tint_count().max(1) as f64
     );
+    println!("{}", memory_parts_line(&field));
     println!(
         "propagation: transport {}, direct {}, threshold {}, max cycles {}",
         b.transport, b.direct, b.threshold, b.max_cycles
@@ -629,4 +631,15 @@ fn demo(args: &DemoArgs) -> Result<()> {
     }
     println!("wrote {}", args.output.display());
     Ok(())
+}
+
+/// The field's memory by part, with bytes per T-intersection for each.
+fn memory_parts_line(field: &LightField) -> String {
+    let tints = field.geometry.tint_count().max(1) as f64;
+    let parts: Vec<String> = field
+        .memory_parts()
+        .iter()
+        .map(|(name, b)| format!("{name} {} ({:.2} B/T)", human_bytes(*b), *b as f64 / tints))
+        .collect();
+    format!("memory by part: {}", parts.join(", "))
 }

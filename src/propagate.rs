@@ -35,7 +35,7 @@ pub const NO_SLOT: u32 = u32::MAX;
 /// Directions are processed in this many fixed chunks, each with its own
 /// accumulation buffer, summed in order: the result is independent of the
 /// number of threads.
-const CHUNKS: usize = 32;
+const CHUNKS: usize = 4;
 /// Samples of the cone of a direction cell when prefiltering reflected emission.
 const CONE_SAMPLES: u32 = 16;
 
@@ -117,7 +117,7 @@ pub struct Radiance {
     /// Per subfield, the slot of each T-intersection in `specular`.
     pub slots: Vec<Slots>,
     /// Per subfield, total specular radiance leaving each slotted T-intersection.
-    pub specular: Vec<Vec<Vec3>>,
+    pub specular: Vec<Vec<Half3>>,
 }
 
 /// Exact ray queries against the scene (a BVH), used where the first bounce
@@ -181,7 +181,7 @@ pub fn specular_slots(geo: &FieldGeometry) -> Vec<Slots> {
         .map(|sub| {
             let words = sub.len().div_ceil(64);
             let mut mask = vec![0u64; words];
-            for (t, &p) in sub.prim.iter().enumerate() {
+            for (t, p) in (0..sub.len()).map(|t| (t, sub.prim(t))) {
                 if geo.material_of(p).is_specular() {
                     mask[t >> 6] |= 1 << (t & 63);
                 }
@@ -201,10 +201,22 @@ pub fn specular_slots(geo: &FieldGeometry) -> Vec<Slots> {
 /// T-intersections of which `specular_share` belong to specular objects,
 /// with `elements` elements.
 pub fn propagation_bytes(tints: u64, specular_share: f64, elements: u64) -> u64 {
-    let slots = 4 * tints;
-    let specular = (24.0 * specular_share * tints as f64) as u64; // total f32, unshot and next f16
-    let elems = elements * (12 * 3 + 16 + 12 * CHUNKS as u64 / 4);
+    // Slot bits and ranks: 0.19 bytes per T-intersection.
+    let slots = tints / 5;
+    // Per specular T-intersection: total, unshot and next radiance (half
+    // floats, 6 bytes each), its mirror source (4) and a share for the sparse
+    // specular sources (2).
+    let specular = (24.0 * specular_share * tints as f64) as u64;
+    // Per element: total, unshot and next irradiance, étendue and hemisphere,
+    // and one accumulator (12 + 4 bytes) per gather chunk.
+    let elems = elements * (12 * 3 + 12 + 16 * CHUNKS as u64);
     slots + specular + elems
+}
+
+/// The cycle a gather computes, and arrays to reuse for its output.
+struct NextCycle {
+    number: u32,
+    spare: Vec<Vec<Half3>>,
 }
 
 /// What the current cycle shoots: the unshot irradiance per element and the
@@ -226,18 +238,29 @@ struct Shade {
     specular: bool,
 }
 
-/// An RGB triple in half floats.
+/// An RGB triple in half floats (6 bytes): how specular radiance is held in
+/// memory and in the file.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Half3([half::f16; 3]);
+pub struct Half3([half::f16; 3]);
 
 impl Half3 {
+    /// Rounds `v` to half floats.
     #[inline]
-    fn new(v: Vec3) -> Self {
+    pub fn new(v: Vec3) -> Self {
         Half3(v.to_array().map(half::f16::from_f32))
     }
+    /// The value as single floats.
     #[inline(always)]
-    fn get(self) -> Vec3 {
+    pub fn get(self) -> Vec3 {
         Vec3::new(self.0[0].to_f32(), self.0[1].to_f32(), self.0[2].to_f32())
+    }
+    /// The three half floats' bit patterns.
+    pub fn bits(self) -> [u16; 3] {
+        self.0.map(half::f16::to_bits)
+    }
+    /// From three half floats' bit patterns.
+    pub fn from_bits(bits: [u16; 3]) -> Self {
+        Half3(bits.map(half::f16::from_bits))
     }
 }
 
@@ -252,10 +275,14 @@ struct Statics {
     slot_escapes: Vec<Vec<u32>>,
     /// Emitted power and the part of it that escapes at once.
     emitted: (Vec3, Vec3),
-    /// Per subfield, per slot of an ideal mirror: what the light arriving
-    /// from the mirrored direction is made of, resolved once: the element of
-    /// its source (diffuse part) and the source's global specular slot.
-    mirror: Vec<Vec<(u32, u32)>>,
+    /// Per subfield, per specular slot: for an ideal mirror, the element of
+    /// the source of the light arriving from the mirrored direction (its
+    /// diffuse part), resolved once; [`NO_SOURCE`] for none or a glossy slot.
+    mirror: Vec<Vec<u32>>,
+    /// Per subfield, ascending by slot: the mirror slots whose source is
+    /// itself specular, with the source's global specular slot (few: only
+    /// where one specular object sees another).
+    mirror_specular: Vec<Vec<(u32, u32)>>,
     /// Global index of each subfield's first specular slot.
     spec_bases: Vec<u32>,
     /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
@@ -342,20 +369,24 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         next += s.len() as u32;
     }
     let h = geo.grid.h;
-    let mirror = geo
+    // Per subfield: each slot's source element, and the sparse specular sources.
+    type Sources = (Vec<u32>, Vec<(u32, u32)>);
+    let sources: Vec<Sources> = geo
         .subfields
         .par_iter()
         .enumerate()
         .map(|(k, sub)| {
-            let mut out = Vec::new();
+            let mut elements = Vec::with_capacity(slots[k].len());
+            let mut specular = Vec::new();
             for (i, j, range) in sub.rays() {
                 for t in range {
-                    if slots[k].get(t) == NO_SLOT {
+                    let slot = slots[k].get(t);
+                    if slot == NO_SLOT {
                         continue;
                     }
                     let prim_id = sub.prim(t) & !SAME;
                     if geo.material_of(prim_id).is_glossy() {
-                        out.push((NO_SOURCE, NO_SOURCE));
+                        elements.push(NO_SOURCE);
                         continue;
                     }
                     let (x, n) = geo.surface_at(k, i, j, t);
@@ -365,30 +396,24 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                     let source =
                         arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
                     // Resolve the source to what its outgoing light is made of.
-                    out.push(match source {
-                        None => (NO_SOURCE, NO_SOURCE),
-                        Some((k2, p)) => {
-                            let sub2 = &geo.subfields[k2];
-                            let shade = &shades[(sub2.prim(p) & !SAME) as usize];
-                            let element = if shade.diffuse {
-                                sub2.element(p)
-                            } else {
-                                NO_SOURCE
-                            };
-                            let slot = slots[k2].get(p);
-                            let spec = if slot == NO_SLOT {
-                                NO_SOURCE
-                            } else {
-                                spec_bases[k2] + slot
-                            };
-                            (element, spec)
+                    let mut element = NO_SOURCE;
+                    if let Some((k2, p)) = source {
+                        let sub2 = &geo.subfields[k2];
+                        if shades[(sub2.prim(p) & !SAME) as usize].diffuse {
+                            element = sub2.element(p);
                         }
-                    });
+                        let slot2 = slots[k2].get(p);
+                        if slot2 != NO_SLOT {
+                            specular.push((slot, spec_bases[k2] + slot2));
+                        }
+                    }
+                    elements.push(element);
                 }
             }
-            out
+            (elements, specular)
         })
         .collect();
+    let (mirror, mirror_specular) = sources.into_iter().unzip();
     let hemisphere = geo
         .elements
         .normal
@@ -408,6 +433,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         slot_escapes,
         emitted,
         mirror,
+        mirror_specular,
         spec_bases,
     }
 }
@@ -439,7 +465,7 @@ pub fn propagate(
     let zero_spec = || {
         slot_counts
             .iter()
-            .map(|&c| vec![Vec3::ZERO; c])
+            .map(|&c| vec![Half3::default(); c])
             .collect::<Vec<_>>()
     };
     let mut radiance = Radiance {
@@ -462,6 +488,7 @@ pub fn propagate(
     let emitted = shot;
     let mut cycle = 0;
     let mut cycle_start = start;
+    let mut spare: Option<Vec<Vec<Half3>>> = None;
     loop {
         let done_by_count = cycle + 1 >= params.max_cycles;
         let next = if done_by_count {
@@ -474,7 +501,10 @@ pub fn propagate(
                     &radiance.slots,
                     &unshot,
                     rays,
-                    cycle + 1,
+                    NextCycle {
+                        number: cycle + 1,
+                        spare: spare.take().unwrap_or_default(),
+                    },
                     progress,
                 ),
                 Transport::Paper => {
@@ -523,10 +553,12 @@ pub fn propagate(
             .zip(next.specular.par_iter())
             .for_each(|(total, add)| {
                 for (t, a) in total.iter_mut().zip(add) {
-                    *t += a.get();
+                    *t = Half3::new(t.get() + a.get());
                 }
             });
-        unshot = next;
+        // The arrays just shot hold the next cycle's output (no reallocation,
+        // so the allocator's footprint stays flat over the cycles).
+        spare = Some(std::mem::replace(&mut unshot, next).specular);
         shot = next_shot;
         escaped = next_escaped;
         cycle += 1;
@@ -612,8 +644,8 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
 
 /// Whether the partner `p` of `t` faces back towards `t` (light arrives at its front).
 #[inline]
-fn faces_back(prim: &[u32], t: usize, p: usize) -> bool {
-    (prim[t] & SAME) != (prim[p] & SAME)
+fn faces_back(sub: &crate::field::Subfield, t: usize, p: usize) -> bool {
+    (sub.prim(t) & SAME) != (sub.prim(p) & SAME)
 }
 
 /// The radiance arriving at point `x` on primitive side `prim` travelling
@@ -656,7 +688,7 @@ fn arriving_source(
     }
     let range = sub.ray(i, j)?;
     Some(match sub.partner(t, &range) {
-        Some(p) if faces_back(&sub.prim, t, p) => Some((k, p)),
+        Some(p) if faces_back(sub, t, p) => Some((k, p)),
         _ => None,
     })
 }
@@ -731,9 +763,10 @@ fn gather_smooth(
     slots: &[Slots],
     unshot: &Unshot,
     rays: &dyn SceneRays,
-    cycle: u32,
+    next: NextCycle,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Unshot {
+    let cycle = next.number;
     let elements = &geo.elements;
     let count = elements.len();
     let h = geo.grid.h;
@@ -836,6 +869,7 @@ fn gather_smooth(
         slots,
         unshot,
         sampled.then_some(rays),
+        next.spare,
         progress,
     );
     Unshot {
@@ -854,8 +888,10 @@ fn specular_pull(
     slots: &[Slots],
     unshot: &Unshot,
     sampled_emission: Option<&dyn SceneRays>,
+    mut out_all: Vec<Vec<Half3>>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Vec<Vec<Half3>> {
+    out_all.resize_with(geo.subfields.len(), Vec::new);
     let h = geo.grid.h;
     // Bounding spheres of the emitters, to find the T-intersections whose
     // reflected beam can see one.
@@ -892,107 +928,112 @@ fn specular_pull(
             dist <= rad || v.dot(r) / dist >= (cone + (rad / dist).asin()).min(PI).cos()
         })
     };
-    (0..geo.subfields.len())
-        .into_par_iter()
-        .map(|k| {
-            let sub = &geo.subfields[k];
-            let dir = geo.directions.get(k);
-            // The unshot arrays have one entry per specular slot.
-            let slot_count = unshot.specular[k].len();
-            let mut out = vec![Half3::default(); slot_count];
-            let cone = (dir.weight / PI).sqrt();
-            progress(1);
-            if slot_count == 0 {
-                return out;
-            }
-            for (i, j, range) in sub.rays() {
-                for t in range {
-                    let slot = slots[k].get(t);
-                    if slot == NO_SLOT {
-                        continue;
-                    }
-                    let prim_id = sub.prim(t) & !SAME;
-                    let material = geo.material_of(prim_id);
-                    if !unshot.emission && !material.is_glossy() {
-                        // Ideal mirror: its source was found once for all cycles.
-                        let st = &unshot.statics;
-                        let (element, spec) = st.mirror[k][slot as usize];
-                        let mut l = Vec3::ZERO;
-                        if element != NO_SOURCE {
-                            let shade = &st.shades[geo.elements.prim[element as usize] as usize];
-                            l += shade.kd_over_pi * unshot.irradiance[element as usize];
-                        }
-                        if spec != NO_SOURCE {
-                            let (k2, s2) = st.locate(spec);
-                            l += unshot.specular[k2][s2].get();
-                        }
-                        out[slot as usize] = Half3::new(material.ks * l);
-                        continue;
-                    }
-                    let (x, n) = geo.surface_at(k, i, j, t);
-                    let leaving = geo.leaving(k, t);
-                    let mut sum = Vec3::ZERO;
-                    let mut taken = 0u32;
-                    let origin = x + n * (1e-4 * geo.grid.radius);
-                    let lookup = |r: Vec3| {
-                        if let Some(scene) = sampled_emission {
-                            // First bounce of the emission: the reflected beam
-                            // stands for the cone of its direction cell, so
-                            // average the emitters over that cone instead of
-                            // reading one quantised ray (which would break a
-                            // small emitter's reflection into blobs).
-                            if !may_see_emitter(x, r, cone) {
-                                return Some(Vec3::ZERO);
-                            }
-                            if material.is_glossy() {
-                                return Some(scene.emission_seen(origin, r));
-                            }
-                            let mut sum = Vec3::ZERO;
-                            let (a, b) = frame(r);
-                            let seed = hash(k as u32 ^ hash(t as u32 ^ 0x51ed));
-                            for s in 0..CONE_SAMPLES {
-                                let (u, v) = sample_2d(s, CONE_SAMPLES, seed);
-                                let cos_t = 1.0 - u * (1.0 - cone.cos());
-                                let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-                                let phi = 2.0 * PI * v;
-                                let w =
-                                    a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
-                                if w.dot(n) > 0.0 {
-                                    sum += scene.emission_seen(origin, w);
-                                }
-                            }
-                            return Some(sum / CONE_SAMPLES as f32);
-                        }
-                        let o = geo.directions.nearest(r);
-                        let tol = depth_tolerance(h, r.dot(n));
-                        arriving(geo, slots, unshot, o, x, prim_id, tol)
-                    };
-                    if material.is_glossy() {
-                        let count = params.glossy_samples.max(1);
-                        let seed = hash(k as u32 ^ hash(t as u32));
-                        for s in 0..count {
-                            if let Some(r) =
-                                glossy_direction(n, leaving, material.glossiness, s, count, seed)
-                            {
-                                if let Some(l) = lookup(r) {
-                                    sum += l;
-                                }
-                            }
-                            taken += 1;
-                        }
-                    } else {
-                        let r = 2.0 * leaving.dot(n) * n - leaving;
-                        if let Some(l) = lookup(r) {
-                            sum += l;
-                        }
-                        taken = 1;
-                    }
-                    out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
+    out_all.par_iter_mut().enumerate().for_each(|(k, out)| {
+        let sub = &geo.subfields[k];
+        let dir = geo.directions.get(k);
+        // The unshot arrays have one entry per specular slot.
+        let slot_count = unshot.specular[k].len();
+        out.clear();
+        out.resize(slot_count, Half3::default());
+        let cone = (dir.weight / PI).sqrt();
+        progress(1);
+        if slot_count == 0 {
+            return;
+        }
+        let mut spec_cursor = 0;
+        for (i, j, range) in sub.rays() {
+            for t in range {
+                let slot = slots[k].get(t);
+                if slot == NO_SLOT {
+                    continue;
                 }
+                let prim_id = sub.prim(t) & !SAME;
+                let material = geo.material_of(prim_id);
+                if !unshot.emission && !material.is_glossy() {
+                    // Ideal mirror: its source was found once for all cycles.
+                    let st = &unshot.statics;
+                    let element = st.mirror[k][slot as usize];
+                    let mut l = Vec3::ZERO;
+                    if element != NO_SOURCE {
+                        let shade = &st.shades[geo.elements.prim[element as usize] as usize];
+                        l += shade.kd_over_pi * unshot.irradiance[element as usize];
+                    }
+                    // Slots ascend with `t`: the sparse list is walked once.
+                    let spec_sources = &st.mirror_specular[k];
+                    while spec_cursor < spec_sources.len() && spec_sources[spec_cursor].0 < slot {
+                        spec_cursor += 1;
+                    }
+                    if let Some(&(_, spec)) =
+                        spec_sources.get(spec_cursor).filter(|&&(s, _)| s == slot)
+                    {
+                        let (k2, s2) = st.locate(spec);
+                        l += unshot.specular[k2][s2].get();
+                    }
+                    out[slot as usize] = Half3::new(material.ks * l);
+                    continue;
+                }
+                let (x, n) = geo.surface_at(k, i, j, t);
+                let leaving = geo.leaving(k, t);
+                let mut sum = Vec3::ZERO;
+                let mut taken = 0u32;
+                let origin = x + n * (1e-4 * geo.grid.radius);
+                let lookup = |r: Vec3| {
+                    if let Some(scene) = sampled_emission {
+                        // First bounce of the emission: the reflected beam
+                        // stands for the cone of its direction cell, so
+                        // average the emitters over that cone instead of
+                        // reading one quantised ray (which would break a
+                        // small emitter's reflection into blobs).
+                        if !may_see_emitter(x, r, cone) {
+                            return Some(Vec3::ZERO);
+                        }
+                        if material.is_glossy() {
+                            return Some(scene.emission_seen(origin, r));
+                        }
+                        let mut sum = Vec3::ZERO;
+                        let (a, b) = frame(r);
+                        let seed = hash(k as u32 ^ hash(t as u32 ^ 0x51ed));
+                        for s in 0..CONE_SAMPLES {
+                            let (u, v) = sample_2d(s, CONE_SAMPLES, seed);
+                            let cos_t = 1.0 - u * (1.0 - cone.cos());
+                            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                            let phi = 2.0 * PI * v;
+                            let w = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
+                            if w.dot(n) > 0.0 {
+                                sum += scene.emission_seen(origin, w);
+                            }
+                        }
+                        return Some(sum / CONE_SAMPLES as f32);
+                    }
+                    let o = geo.directions.nearest(r);
+                    let tol = depth_tolerance(h, r.dot(n));
+                    arriving(geo, slots, unshot, o, x, prim_id, tol)
+                };
+                if material.is_glossy() {
+                    let count = params.glossy_samples.max(1);
+                    let seed = hash(k as u32 ^ hash(t as u32));
+                    for s in 0..count {
+                        if let Some(r) =
+                            glossy_direction(n, leaving, material.glossiness, s, count, seed)
+                        {
+                            if let Some(l) = lookup(r) {
+                                sum += l;
+                            }
+                        }
+                        taken += 1;
+                    }
+                } else {
+                    let r = 2.0 * leaving.dot(n) * n - leaving;
+                    if let Some(l) = lookup(r) {
+                        sum += l;
+                    }
+                    taken = 1;
+                }
+                out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
             }
-            out
-        })
-        .collect()
+        }
+    });
+    out_all
 }
 
 /// The paper's push, one cycle: sequential so that scattered deposits are
@@ -1057,7 +1098,7 @@ fn push_paper(
                     let Some(r) = sub.partner(s, &range) else {
                         continue;
                     };
-                    if !faces_back(&sub.prim, s, r) {
+                    if !faces_back(sub, s, r) {
                         continue; // hits a back face: absorbed
                     }
                     let l = unshot_out(geo, slots, unshot, k, s);

@@ -361,7 +361,7 @@ fn closed_sphere_furnace_cycle_by_cycle() {
         let (mut sum, mut count) = (0.0f64, 0u64);
         for (k, sub) in field.geometry.subfields.iter().enumerate() {
             for t in 0..sub.len() {
-                let prim = (sub.prim[t] & !vlf::field::SAME) as usize;
+                let prim = (sub.prim(t) & !vlf::field::SAME) as usize;
                 if field.geometry.primitives[prim].flipped {
                     sum += field.radiance_out(k, t).x as f64;
                     count += 1;

@@ -529,7 +529,7 @@ impl Subfield {
     }
 
     /// Index range of the T-intersections of cell `(i, j)`, if stored.
-    #[inline]
+    #[inline(always)]
     pub fn ray(&self, i: i32, j: i32) -> Option<Range<usize>> {
         let (ci, cj) = (i - self.i0, j - self.j0);
         if ci < 0 || cj < 0 || ci >= self.cols as i32 || cj >= self.rows as i32 {
@@ -926,6 +926,20 @@ impl FieldGeometry {
         let sub = &self.subfields[k];
         let range = sub.ray(i, j)?;
         let z = (p - self.grid.center).dot(self.directions.get(k).w);
+        self.tint_at_depth(sub, range, z, prim, tolerance)
+    }
+
+    /// The T-intersection of primitive-side `prim`'s surface in `range` (one
+    /// ray of `sub`) nearest to depth `z`, within `tolerance`.
+    #[inline(always)]
+    pub fn tint_at_depth(
+        &self,
+        sub: &Subfield,
+        range: Range<usize>,
+        z: f32,
+        prim: u32,
+        tolerance: f32,
+    ) -> Option<usize> {
         let surface = self.surfaces[(prim & !SAME) as usize];
         let mut best = None;
         let mut best_dz = tolerance;

@@ -74,7 +74,8 @@ pub struct PropagationParams {
     pub direct_samples: u32,
     /// Samples of a glossy lobe.
     pub glossy_samples: u32,
-    /// From the third gather on, read every this-many-th direction (1 = all).
+    /// Smooth transport: from the third gather on, read every this-many-th
+    /// direction, from the fifth every twice-this-many-th (1 = all).
     pub late_stride: usize,
 }
 
@@ -581,7 +582,7 @@ pub fn propagate(
 }
 
 /// The unshot radiance leaving T-intersection `t` of subfield `k`.
-#[inline]
+#[inline(always)]
 fn unshot_out(geo: &FieldGeometry, slots: &[Slots], unshot: &Unshot, k: usize, t: usize) -> Vec3 {
     let sub = &geo.subfields[k];
     let shade = &unshot.statics.shades[(sub.prim(t) & !SAME) as usize];
@@ -679,14 +680,19 @@ fn arriving_source(
     tolerance: f32,
 ) -> Option<Option<(usize, usize)>> {
     let k = o.index as usize;
-    let (i, j) = geo.nearest_cell(k, x);
-    let t = geo.tint_near(k, i, j, x, prim, tolerance)?;
+    // One projection gives the nearest ray and the depth along it.
+    let f = geo.grid.to_frame(geo.directions.get(k), x);
+    let (i, j) = (
+        crate::field::floor_i32(geo.grid.cell_coord(f.x)),
+        crate::field::floor_i32(geo.grid.cell_coord(f.y)),
+    );
     let sub = &geo.subfields[k];
+    let range = sub.ray(i, j)?;
+    let t = geo.tint_at_depth(sub, range.clone(), f.z, prim, tolerance)?;
     // The surface must send light towards the source, i.e. along `o`.
     if (sub.prim(t) & SAME != 0) == o.flipped {
         return None;
     }
-    let range = sub.ray(i, j)?;
     Some(match sub.partner(t, &range) {
         Some(p) if faces_back(sub, t, p) => Some((k, p)),
         _ => None,
@@ -778,12 +784,16 @@ fn gather_smooth(
     let gather_field = !sampled;
     // Light that has already bounced twice is smooth: from the third gather
     // on, every `stride`-th direction is read and the rest are filled with
-    // their mean (the normalisation below), a quarter of the work.
-    let stride = if params.transport == Transport::Smooth && cycle >= 3 {
-        params.late_stride.max(1)
-    } else {
-        1
+    // their mean (the normalisation below), a quarter of the work; from the
+    // fifth (under a tenth of the emitted power left) every second of those.
+    // The subset read turns with the cycle, so successive cycles read
+    // different directions and their errors average out instead of adding.
+    let stride = match (params.transport, cycle) {
+        (Transport::Smooth, 3 | 4) => params.late_stride.max(1),
+        (Transport::Smooth, 5..) => 2 * params.late_stride.max(1),
+        _ => 1,
     };
+    let phase = cycle as usize % stride;
     let receives: Vec<bool> = (0..count)
         .map(|e| geo.material_of(elements.prim[e]).kd != Vec3::ZERO)
         .collect();
@@ -796,7 +806,7 @@ fn gather_smooth(
                 let mut e_sum = vec![Vec3::ZERO; count];
                 let mut found = vec![0.0f32; count];
                 for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
-                    if k % stride != 0 {
+                    if k % stride != phase {
                         continue;
                     }
                     let dir = geo.directions.get(k);

@@ -6,7 +6,7 @@
 //! `fieldfile`. Depth is quantised to `2R / 65535` (the ray spacing is at
 //! least `2R / 20000`), which decoding and re-encoding reproduce exactly.
 
-use crate::field::Subfield;
+use crate::field::{PrimIndex, Subfield};
 use crate::propagate::Half3;
 
 const ZSTD_LEVEL: i32 = 3;
@@ -33,6 +33,39 @@ fn predictors(cols: u32, rows: u32, start: impl Fn(usize) -> usize) -> Vec<u32> 
         }
     }
     pred
+}
+
+/// Calls `f(t, predictor)` for every T-intersection in order, with the same
+/// predictor as [`predictors`] (offsets: `cols * rows + 1` CSR values), without
+/// building the table.
+fn for_each_prediction(
+    cols: u32,
+    rows: u32,
+    offsets: &[u32],
+    mut f: impl FnMut(usize, Option<usize>),
+) {
+    for cj in 0..rows {
+        for ci in 0..cols {
+            let r = (cj * cols + ci) as usize;
+            let (a, b) = (offsets[r] as usize, offsets[r + 1] as usize);
+            let left_len = if ci > 0 {
+                a - offsets[r - 1] as usize
+            } else {
+                0
+            };
+            let left = a - left_len;
+            for q in 0..b - a {
+                let pred = if q < left_len {
+                    Some(left + q)
+                } else if q > 0 {
+                    Some(a + q - 1)
+                } else {
+                    None
+                };
+                f(a + q, pred);
+            }
+        }
+    }
 }
 
 /// Encodes a subfield's arrays and specular radiance, compressed.
@@ -132,18 +165,12 @@ pub fn decode(
     if total != len as u64 {
         return Err("ray counts do not add up to the T-intersection count".into());
     }
-    let pred = predictors(cols, rows, |r| offsets[r] as usize);
     let mut q = vec![0u16; len];
     let deltas = r.take(2 * len)?;
-    for t in 0..len {
+    for_each_prediction(cols, rows, &offsets, |t, pred| {
         let d = u16::from_le_bytes([deltas[2 * t], deltas[2 * t + 1]]);
-        let p = if pred[t] == u32::MAX {
-            0
-        } else {
-            q[pred[t] as usize]
-        };
-        q[t] = d.wrapping_add(p);
-    }
+        q[t] = d.wrapping_add(pred.map_or(0, |p| q[p]));
+    });
     let palette_len = r.u32()? as usize;
     if palette_len > len.max(1) {
         return Err("primitive palette larger than the subfield".into());
@@ -156,27 +183,31 @@ pub fn decode(
     }
     let width = palette_width(palette_len);
     let raw_index = r.take(width * len)?;
-    let index: Vec<u32> = raw_index
-        .chunks_exact(width)
-        .map(|c| {
-            let mut b = [0u8; 4];
-            b[..width].copy_from_slice(c);
-            u32::from_le_bytes(b)
-        })
-        .collect();
-    if index.iter().any(|&i| i as usize >= palette_len) {
+    let index = match width {
+        1 => PrimIndex::Byte(raw_index.to_vec()),
+        2 => PrimIndex::Short(
+            raw_index
+                .chunks_exact(2)
+                .map(|c| u16::from_le_bytes([c[0], c[1]]))
+                .collect(),
+        ),
+        _ => PrimIndex::Word(
+            raw_index
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect(),
+        ),
+    };
+    if index.max().is_some_and(|i| i as usize >= palette_len) {
         return Err("primitive index outside the palette".into());
     }
     let mut element = vec![0u32; len];
-    for t in 0..len {
-        let d = r.u32()?;
-        let p = if pred[t] == u32::MAX {
-            0
-        } else {
-            element[pred[t] as usize]
-        };
-        element[t] = d.wrapping_add(p);
-    }
+    let raw_element = r.take(4 * len)?;
+    for_each_prediction(cols, rows, &offsets, |t, pred| {
+        let c = &raw_element[4 * t..4 * t + 4];
+        let d = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+        element[t] = d.wrapping_add(pred.map_or(0, |p| element[p]));
+    });
     let spec_len = r.u32()? as usize;
     if spec_len > len {
         return Err("more specular values than T-intersections".into());
@@ -195,7 +226,7 @@ pub fn decode(
     if r.pos != raw.len() {
         return Err("trailing bytes in subfield data".into());
     }
-    let sub = Subfield::from_palette(rect, &offsets, q, radius, palette, &index, element);
+    let sub = Subfield::from_palette(rect, &offsets, q, radius, palette, index, element);
     Ok((sub, spec))
 }
 

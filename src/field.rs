@@ -223,6 +223,51 @@ impl RayStarts {
     }
 }
 
+/// Per-T-intersection indices into a primitive palette, as decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PrimIndex {
+    /// One byte each.
+    Byte(Vec<u8>),
+    /// Two bytes each.
+    Short(Vec<u16>),
+    /// Four bytes each.
+    Word(Vec<u32>),
+}
+
+impl PrimIndex {
+    /// Number of indices.
+    pub fn len(&self) -> usize {
+        match self {
+            PrimIndex::Byte(v) => v.len(),
+            PrimIndex::Short(v) => v.len(),
+            PrimIndex::Word(v) => v.len(),
+        }
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Index `t`.
+    pub fn get(&self, t: usize) -> u32 {
+        match self {
+            PrimIndex::Byte(v) => v[t] as u32,
+            PrimIndex::Short(v) => v[t] as u32,
+            PrimIndex::Word(v) => v[t],
+        }
+    }
+
+    /// The largest index, if any.
+    pub fn max(&self) -> Option<u32> {
+        match self {
+            PrimIndex::Byte(v) => v.iter().max().map(|&i| i as u32),
+            PrimIndex::Short(v) => v.iter().max().map(|&i| i as u32),
+            PrimIndex::Word(v) => v.iter().max().copied(),
+        }
+    }
+}
+
 /// Per-T-intersection primitive ids: indices into a palette of the distinct
 /// values in the subfield, one or two bytes each, or the values themselves
 /// when a subfield holds more than 65536 distinct ones.
@@ -276,11 +321,27 @@ impl PrimColumn {
 
     /// From a sorted palette of distinct values and an index into it per
     /// T-intersection (indices already checked).
-    fn from_palette(palette: Vec<u32>, index: &[u32]) -> Self {
-        match palette.len() {
-            0..=256 => PrimColumn::Narrow(palette, index.iter().map(|&i| i as u8).collect()),
-            257..=65536 => PrimColumn::Mid(palette, index.iter().map(|&i| i as u16).collect()),
-            _ => PrimColumn::Wide(index.iter().map(|&i| palette[i as usize]).collect()),
+    fn from_palette(palette: Vec<u32>, index: PrimIndex) -> Self {
+        let narrow = |i: u32| i as u8;
+        let mid = |i: u32| i as u16;
+        match (palette.len(), index) {
+            (0..=256, PrimIndex::Byte(i)) => PrimColumn::Narrow(palette, i),
+            (0..=256, PrimIndex::Short(i)) => {
+                PrimColumn::Narrow(palette, i.iter().map(|&v| narrow(v as u32)).collect())
+            }
+            (0..=256, PrimIndex::Word(i)) => {
+                PrimColumn::Narrow(palette, i.iter().map(|&v| narrow(v)).collect())
+            }
+            (257..=65536, PrimIndex::Short(i)) => PrimColumn::Mid(palette, i),
+            (257..=65536, index) => PrimColumn::Mid(
+                palette,
+                (0..index.len()).map(|t| mid(index.get(t))).collect(),
+            ),
+            (_, index) => PrimColumn::Wide(
+                (0..index.len())
+                    .map(|t| palette[index.get(t) as usize])
+                    .collect(),
+            ),
         }
     }
 
@@ -366,12 +427,41 @@ impl Subfield {
         depth_q: Vec<u16>,
         radius: f32,
         palette: Vec<u32>,
-        index: &[u32],
+        index: PrimIndex,
         elements: Vec<u32>,
     ) -> Self {
         let mut sub = Subfield::from_parts(rect, offsets, depth_q, radius, &[], elements);
         sub.prims = PrimColumn::from_palette(palette, index);
         sub
+    }
+
+    /// A bit per T-intersection (64 per word): whether `select` holds for its
+    /// primitive (with [`SAME`]); `select` is asked once per distinct value.
+    pub fn prim_mask(&self, select: impl Fn(u32) -> bool) -> Vec<u64> {
+        let mut mask = vec![0u64; self.len().div_ceil(64)];
+        let mut set = |t: usize| mask[t >> 6] |= 1 << (t & 63);
+        match &self.prims {
+            PrimColumn::Narrow(p, idx) => {
+                let flags: Vec<bool> = p.iter().map(|&v| select(v)).collect();
+                idx.iter()
+                    .enumerate()
+                    .filter(|(_, &i)| flags[i as usize])
+                    .for_each(|(t, _)| set(t));
+            }
+            PrimColumn::Mid(p, idx) => {
+                let flags: Vec<bool> = p.iter().map(|&v| select(v)).collect();
+                idx.iter()
+                    .enumerate()
+                    .filter(|(_, &i)| flags[i as usize])
+                    .for_each(|(t, _)| set(t));
+            }
+            PrimColumn::Wide(v) => v
+                .iter()
+                .enumerate()
+                .filter(|(_, &x)| select(x))
+                .for_each(|(t, _)| set(t)),
+        }
+        mask
     }
 
     /// The largest primitive id (bit [`SAME`] cleared) any T-intersection
@@ -497,16 +587,18 @@ impl Subfield {
         let bc = self.cols.div_ceil(BLOCK);
         let br = self.rows.div_ceil(BLOCK);
         let mut blocks = vec![(f32::INFINITY, f32::NEG_INFINITY); (bc * br) as usize];
+        let mut start = 0;
         for cj in 0..self.rows {
+            let row = ((cj / BLOCK) * bc) as usize;
             for ci in 0..self.cols {
                 let r = (cj * self.cols + ci) as usize;
-                let range = self.ray_start(r)..self.ray_start(r + 1);
-                if range.is_empty() {
-                    continue;
+                let end = self.ray_start(r + 1);
+                if end > start {
+                    let b = &mut blocks[row + (ci / BLOCK) as usize];
+                    b.0 = b.0.min(self.depth(start));
+                    b.1 = b.1.max(self.depth(end - 1));
                 }
-                let b = &mut blocks[((cj / BLOCK) * bc + ci / BLOCK) as usize];
-                b.0 = b.0.min(self.depth(range.start));
-                b.1 = b.1.max(self.depth(range.end - 1));
+                start = end;
             }
         }
         self.blocks = blocks;

@@ -10,9 +10,9 @@
 
 use crate::atomic_write::write_atomically_with;
 use crate::directions::DirectionSet;
-use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT};
+use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT, SAME};
 use crate::primitive::{PrimKind, Primitive};
-use crate::propagate::{specular_slots, CycleReport, Half3, Radiance};
+use crate::propagate::{CycleReport, Half3, Radiance, Slots};
 use crate::scene::{FovAxis, Material, View};
 use glam::Vec3;
 use rayon::prelude::*;
@@ -339,7 +339,7 @@ impl LightField {
 /// Reads a field of `size` bytes from `src`: magic, version and trailer
 /// first, then one streaming pass that parses and checksums; the result is
 /// returned only if the checksum matches, so a damaged file is never half-read.
-fn read_field<R: std::io::Read + std::io::Seek>(
+fn read_field<R: std::io::Read + std::io::Seek + Send>(
     mut src: R,
     size: u64,
     name: &str,
@@ -415,7 +415,7 @@ fn fov_axis_code(a: FovAxis) -> u32 {
     }
 }
 
-fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
+fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, String> {
     let json_len = r.u32()? as usize;
     let header: Header =
         serde_json::from_slice(&r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
@@ -509,50 +509,69 @@ fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
             directions.len()
         ));
     }
-    let mut blobs = Vec::with_capacity(sub_count);
-    for _ in 0..sub_count {
-        let i0 = r.u32()? as i32;
-        let j0 = r.u32()? as i32;
-        let cols = r.u32()?;
-        let rows = r.u32()?;
-        let len = r.u32()? as usize;
-        (cols as usize)
-            .checked_mul(rows as usize)
-            .filter(|&c| c <= (params.n as usize).pow(2))
-            .ok_or("subfield rectangle larger than the grid")?;
-        let size = r.u32()? as usize;
-        blobs.push(((i0, j0, cols, rows), len, r.take(size)?));
-    }
-    let decoded: Vec<Result<(Subfield, Vec<Half3>), String>> = blobs
-        .par_iter()
-        .map(|(rect, len, blob)| {
-            let (sub, spec) = crate::codec::decode(blob, *rect, *len, header.grid_radius)?;
-            if sub.max_prim_id().is_some_and(|p| p as usize >= prim_count) {
-                return Err("T-intersection refers to a missing primitive".to_string());
-            }
-            Ok((sub, spec))
-        })
+    // Each subfield is decoded (and its specular slots found) as soon as its
+    // bytes are read, while the reader goes on: reading overlaps decoding.
+    let specular_prim: Vec<bool> = primitives
+        .iter()
+        .map(|p| materials[p.object as usize].is_specular())
         .collect();
-    drop(blobs);
+    type Decoded = Result<(Subfield, Vec<Half3>, Slots), String>;
+    let decoded: Vec<std::sync::Mutex<Option<Decoded>>> = (0..sub_count)
+        .map(|_| std::sync::Mutex::new(None))
+        .collect();
+    let grid_radius = header.grid_radius;
+    rayon::scope(|scope| -> Result<(), String> {
+        for out in &decoded {
+            let i0 = r.u32()? as i32;
+            let j0 = r.u32()? as i32;
+            let cols = r.u32()?;
+            let rows = r.u32()?;
+            let len = r.u32()? as usize;
+            (cols as usize)
+                .checked_mul(rows as usize)
+                .filter(|&c| c <= (params.n as usize).pow(2))
+                .ok_or("subfield rectangle larger than the grid")?;
+            let size = r.u32()? as usize;
+            let blob = r.take(size)?;
+            let specular_prim = &specular_prim;
+            scope.spawn(move |_| {
+                let result = crate::codec::decode(&blob, (i0, j0, cols, rows), len, grid_radius)
+                    .and_then(|(sub, spec)| {
+                        if sub.max_prim_id().is_some_and(|p| p as usize >= prim_count) {
+                            return Err("T-intersection refers to a missing primitive".to_string());
+                        }
+                        let slots = Slots::from_mask(
+                            sub.prim_mask(|p| specular_prim[(p & !SAME) as usize]),
+                        );
+                        Ok((sub, spec, slots))
+                    });
+                *out.lock().expect("no decoder panics") = Some(result);
+            });
+        }
+        Ok(())
+    })?;
     let mut subfields = Vec::with_capacity(sub_count);
     let mut specular = Vec::with_capacity(sub_count);
+    let mut slots = Vec::with_capacity(sub_count);
     for d in decoded {
-        let (sub, spec) = d?;
+        let (sub, spec, slot) = d
+            .into_inner()
+            .expect("no decoder panics")
+            .expect("every subfield was decoded")?;
         subfields.push(sub);
         specular.push(spec);
+        slots.push(slot);
     }
     let element_count = r.u32()? as usize;
     let sub_ids: Vec<u32> = r.array(element_count)?;
     let tint: Vec<u32> = r.array(element_count)?;
     let eprim: Vec<u32> = r.array(element_count)?;
-    let mut position = Vec::with_capacity(element_count);
-    let mut normal = Vec::with_capacity(element_count);
-    let mut irradiance = Vec::with_capacity(element_count);
-    for _ in 0..element_count {
-        position.push(r.vec3()?);
-        normal.push(r.vec3()?);
-        irradiance.push(r.vec3()?);
-    }
+    // Position, normal and irradiance per element, read as one block.
+    let triples: Vec<[f32; 9]> = r.array(element_count)?;
+    let position: Vec<Vec3> = triples.iter().map(|e| Vec3::from_slice(&e[0..3])).collect();
+    let normal: Vec<Vec3> = triples.iter().map(|e| Vec3::from_slice(&e[3..6])).collect();
+    let irradiance: Vec<Vec3> = triples.iter().map(|e| Vec3::from_slice(&e[6..9])).collect();
+    drop(triples);
     for s in &subfields {
         if s.linked_elements()
             .iter()
@@ -584,7 +603,6 @@ fn parse<R: std::io::Read>(r: &mut Reader<R>) -> Result<LightField, String> {
             prim: eprim,
         },
     };
-    let slots = specular_slots(&geometry);
     for (k, s) in slots.iter().enumerate() {
         if s.len() != specular[k].len() {
             return Err("specular radiance does not match the specular T-intersections".into());

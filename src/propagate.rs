@@ -147,6 +147,17 @@ pub struct Slots {
 }
 
 impl Slots {
+    /// Slots for the T-intersections whose bit is set in `mask` (64 per word).
+    pub fn from_mask(mask: Vec<u64>) -> Self {
+        let mut rank = Vec::with_capacity(mask.len());
+        let mut count = 0u32;
+        for m in &mask {
+            rank.push(count);
+            count += m.count_ones();
+        }
+        Slots { mask, rank, count }
+    }
+
     /// The slot of T-intersection `t`, or [`NO_SLOT`].
     #[inline]
     pub fn get(&self, t: usize) -> u32 {
@@ -179,23 +190,14 @@ impl Slots {
 pub fn specular_slots(geo: &FieldGeometry) -> Vec<Slots> {
     geo.subfields
         .par_iter()
-        .map(|sub| {
-            let words = sub.len().div_ceil(64);
-            let mut mask = vec![0u64; words];
-            for (t, p) in (0..sub.len()).map(|t| (t, sub.prim(t))) {
-                if geo.material_of(p).is_specular() {
-                    mask[t >> 6] |= 1 << (t & 63);
-                }
-            }
-            let mut rank = Vec::with_capacity(words);
-            let mut count = 0u32;
-            for m in &mask {
-                rank.push(count);
-                count += m.count_ones();
-            }
-            Slots { mask, rank, count }
-        })
+        .map(|sub| subfield_slots(geo, sub))
         .collect()
+}
+
+/// The specular slots of one subfield of `geo` (whose primitives and
+/// materials are set).
+pub fn subfield_slots(geo: &FieldGeometry, sub: &crate::field::Subfield) -> Slots {
+    Slots::from_mask(sub.prim_mask(|p| geo.material_of(p).is_specular()))
 }
 
 /// Bytes the radiance state needs during propagation for `tints`

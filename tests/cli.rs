@@ -126,6 +126,18 @@ fn build_render_info_round_trip() {
         out.contains("n = 40, m = 5") && out.contains("view0"),
         "{out}"
     );
+    // A reader that stops early (`vlf info f.vlf | head`) ends it quietly.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vlf"))
+        .args(["info", field.to_str().expect("utf8")])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs");
+    drop(child.stdout.take());
+    let done = child.wait_with_output().expect("waits");
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(0), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
     for (mode, ext) in [("interpolated", "exr"), ("nearest", "png"), ("lens", "png")] {
         let img = dir.path().join(format!("{mode}.{ext}"));
         let (code, _, err) = vlf(&[

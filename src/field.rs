@@ -1197,14 +1197,25 @@ pub fn rasterise_subfield(
     for (id, prim) in prims.iter().enumerate() {
         raster.primitive(dir, id as u32, prim);
     }
-    let mut entries = raster.entries;
-    entries.sort_unstable();
+    let unsorted = raster.entries;
     let mut offsets = vec![0u32; (cols * rows) as usize + 1];
-    for &(key, _) in &entries {
+    for &(key, _) in &unsorted {
         offsets[(key >> 32) as usize + 1] += 1;
     }
     for r in 0..(cols * rows) as usize {
         offsets[r + 1] += offsets[r];
+    }
+    // Bucket by ray (counting sort), then sort each ray's few entries by
+    // depth (and primitive): the order a full sort would give, in linear time.
+    let mut entries = vec![(0u64, 0u32); unsorted.len()];
+    let mut next: Vec<u32> = offsets[..offsets.len() - 1].to_vec();
+    for e in unsorted {
+        let r = (e.0 >> 32) as usize;
+        entries[next[r] as usize] = e;
+        next[r] += 1;
+    }
+    for w in offsets.windows(2) {
+        entries[w[0] as usize..w[1] as usize].sort_unstable();
     }
     let depth_q = entries
         .iter()

@@ -170,6 +170,20 @@ impl Slots {
         }
     }
 
+    /// The T-intersections that have slots, ascending (slot `i` is the `i`-th).
+    pub fn tints(&self) -> impl Iterator<Item = usize> + '_ {
+        self.mask.iter().enumerate().flat_map(|(w, &m)| {
+            let mut bits = m;
+            std::iter::from_fn(move || {
+                (bits != 0).then(|| {
+                    let b = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    w * 64 + b
+                })
+            })
+        })
+    }
+
     /// Number of slots.
     pub fn len(&self) -> usize {
         self.count as usize
@@ -286,6 +300,8 @@ struct Statics {
     /// itself specular, with the source's global specular slot (few: only
     /// where one specular object sees another).
     mirror_specular: Vec<Vec<(u32, u32)>>,
+    /// Per subfield: whether any specular slot is glossy (else all are ideal mirrors).
+    glossy_slots: Vec<bool>,
     /// Global index of each subfield's first specular slot.
     spec_bases: Vec<u32>,
     /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
@@ -417,6 +433,16 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         })
         .collect();
     let (mirror, mirror_specular) = sources.into_iter().unzip();
+    let glossy_slots = geo
+        .subfields
+        .par_iter()
+        .enumerate()
+        .map(|(k, sub)| {
+            slots[k]
+                .tints()
+                .any(|t| geo.material_of(sub.prim(t)).is_glossy())
+        })
+        .collect();
     let hemisphere = geo
         .elements
         .normal
@@ -437,6 +463,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         emitted,
         mirror,
         mirror_specular,
+        glossy_slots,
         spec_bases,
     }
 }
@@ -950,6 +977,32 @@ fn specular_pull(
         let cone = (dir.weight / PI).sqrt();
         progress(1);
         if slot_count == 0 {
+            return;
+        }
+        let st = &unshot.statics;
+        if !unshot.emission && !st.glossy_slots[k] {
+            // Only ideal mirrors here: each slot's source was found once for
+            // all cycles, so walk the slots alone (no ray geometry needed).
+            let spec_sources = &st.mirror_specular[k];
+            let mut cursor = 0;
+            for (slot, t) in slots[k].tints().enumerate() {
+                let ks = geo.material_of(sub.prim(t)).ks;
+                let element = st.mirror[k][slot];
+                let mut l = Vec3::ZERO;
+                if element != NO_SOURCE {
+                    let shade = &st.shades[geo.elements.prim[element as usize] as usize];
+                    l += shade.kd_over_pi * unshot.irradiance[element as usize];
+                }
+                if spec_sources
+                    .get(cursor)
+                    .is_some_and(|&(s, _)| s as usize == slot)
+                {
+                    let (k2, s2) = st.locate(spec_sources[cursor].1);
+                    l += unshot.specular[k2][s2].get();
+                    cursor += 1;
+                }
+                out[slot] = Half3::new(ks * l);
+            }
             return;
         }
         let mut spec_cursor = 0;

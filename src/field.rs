@@ -971,6 +971,10 @@ impl FieldGeometry {
                     .push(self.subfields[k].prim(t as usize) & !SAME);
             }
         }
+        // A planar primitive's elements all lie in one subfield, one per cell:
+        // a table by cell finds most links without searching the rays.
+        let tables = planar_element_tables(&grid, dirs, plane_direction, &elements, prims.len());
+        let (tables, positions, h2) = (&tables, &elements.position, grid.h * grid.h);
         // Pass 2: every T-intersection finds its element.
         let subfields = &self.subfields;
         let links: Vec<Vec<u32>> = subfields
@@ -990,6 +994,21 @@ impl FieldGeometry {
                             continue;
                         }
                         let p = grid.point(dir, i, j, sub.depth(t));
+                        if let Some(table) = &tables[id as usize] {
+                            let kn = plane_direction[id as usize] as usize;
+                            let f = grid.to_frame(dirs.get(kn), p);
+                            let e = table.get(
+                                floor_i32(grid.cell_coord(f.x)),
+                                floor_i32(grid.cell_coord(f.y)),
+                            );
+                            // The search's first answer when the nearest ray holds
+                            // this primitive's element within a cell.
+                            if e != NO_ELEMENT && (positions[e as usize] - p).length_squared() <= h2
+                            {
+                                link[t] = e;
+                                continue;
+                            }
+                        }
                         link[t] = find_element(&grid, dirs, prims, subfields, &own_ids, id, p);
                     }
                 }
@@ -1078,6 +1097,72 @@ impl FieldGeometry {
             (i + 1, j + 1, fr.x * fr.y),
         ]
     }
+}
+
+/// The elements of one planar primitive by cell of its element subfield.
+struct ElementTable {
+    i0: i32,
+    j0: i32,
+    cols: i32,
+    rows: i32,
+    ids: Vec<u32>,
+}
+
+impl ElementTable {
+    /// The element at cell `(i, j)`, or [`NO_ELEMENT`].
+    #[inline]
+    fn get(&self, i: i32, j: i32) -> u32 {
+        let (ci, cj) = (i - self.i0, j - self.j0);
+        if ci < 0 || cj < 0 || ci >= self.cols || cj >= self.rows {
+            return NO_ELEMENT;
+        }
+        self.ids[(cj * self.cols + ci) as usize]
+    }
+}
+
+/// Per primitive, the table of its elements by cell if it is planar (its
+/// element direction is `plane_direction[prim]`, not `u32::MAX`).
+fn planar_element_tables(
+    grid: &Grid,
+    dirs: &DirectionSet,
+    plane_direction: &[u32],
+    elements: &Elements,
+    prim_count: usize,
+) -> Vec<Option<ElementTable>> {
+    let mut cells: Vec<Vec<(i32, i32, u32)>> = vec![Vec::new(); prim_count];
+    for e in 0..elements.len() {
+        let prim = elements.prim[e] as usize;
+        let kn = plane_direction[prim];
+        if kn == u32::MAX {
+            continue;
+        }
+        let f = grid.to_frame(dirs.get(kn as usize), elements.position[e]);
+        cells[prim].push((
+            floor_i32(grid.cell_coord(f.x)),
+            floor_i32(grid.cell_coord(f.y)),
+            e as u32,
+        ));
+    }
+    cells
+        .into_iter()
+        .map(|list| {
+            let i0 = list.iter().map(|c| c.0).min()?;
+            let j0 = list.iter().map(|c| c.1).min()?;
+            let cols = list.iter().map(|c| c.0).max()? - i0 + 1;
+            let rows = list.iter().map(|c| c.1).max()? - j0 + 1;
+            let mut ids = vec![NO_ELEMENT; (cols * rows) as usize];
+            for (i, j, e) in list {
+                ids[((j - j0) * cols + (i - i0)) as usize] = e;
+            }
+            Some(ElementTable {
+                i0,
+                j0,
+                cols,
+                rows,
+                ids,
+            })
+        })
+        .collect()
 }
 
 /// Searches the 3x3 cells around `p` in the subfield nearest the normal (then

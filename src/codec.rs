@@ -9,7 +9,7 @@
 use crate::field::{PrimIndex, Subfield};
 use crate::propagate::Half3;
 
-const ZSTD_LEVEL: i32 = 3;
+const ZSTD_LEVEL: i32 = 1;
 
 /// For each T-intersection, the index of its predictor: the T-intersection
 /// at the same position in the ray to the left, else the previous one in

@@ -525,35 +525,38 @@ impl Subfield {
 
     /// Sets the element links, one per T-intersection ([`NO_ELEMENT`] for
     /// none); only the linked ones are kept.
-    pub fn set_element_links(&mut self, links: Vec<u32>) {
+    pub fn set_element_links(&mut self, mut links: Vec<u32>) {
         assert_eq!(
             links.len(),
             self.len(),
             "one element link per T-intersection"
         );
-        if links.iter().all(|&e| e != NO_ELEMENT) {
+        // One pass: compact the linked ones in place and note which they are.
+        let mut linked = vec![0u64; links.len().div_ceil(64)];
+        let mut kept = 0;
+        for t in 0..links.len() {
+            let e = links[t];
+            if e != NO_ELEMENT {
+                linked[t >> 6] |= 1 << (t & 63);
+                links[kept] = e;
+                kept += 1;
+            }
+        }
+        if kept == links.len() {
             self.elements = links;
             self.linked = Vec::new();
             self.linked_rank = Vec::new();
             return;
         }
-        let words = links.len().div_ceil(64);
-        let mut linked = vec![0u64; words];
-        for (t, &e) in links.iter().enumerate() {
-            if e != NO_ELEMENT {
-                linked[t >> 6] |= 1 << (t & 63);
-            }
-        }
-        let mut rank = Vec::with_capacity(words);
+        links.truncate(kept);
+        links.shrink_to_fit();
+        let mut rank = Vec::with_capacity(linked.len());
         let mut count = 0u32;
         for m in &linked {
             rank.push(count);
             count += m.count_ones();
         }
-        let mut elements = links;
-        elements.retain(|&e| e != NO_ELEMENT);
-        elements.shrink_to_fit();
-        self.elements = elements;
+        self.elements = links;
         self.linked = linked;
         self.linked_rank = rank;
     }

@@ -164,7 +164,7 @@ def parse_build(out):
         d["engine_peak_bytes"] = size_bytes(m.group(1))
     d["cycle_s"] = [float(x) for x in re.findall(r"^cycle\s+\d+:.*\|\s*([\d.]+) s\s*$", out, re.M)]
     d["stats_lines"] = [l for l in out.splitlines()
-                        if re.match(r"\s*(field:|built in|stats:|saved in|wrote )", l)]
+                        if re.match(r"\s*(field:|built in|stats:|memory by part:|saved in|wrote )", l)]
     return d
 
 
@@ -671,6 +671,9 @@ def write_doc(r):
     if head.get("rc") == 0:
         L.append("The engine's own `--stats` for the n = %d, m = %d build:\n" % (N, M))
         L.append("```\n" + "\n".join(head.get("stats_lines", [])) + "\n```\n")
+        L.append("The layout behind the memory figures (16-bit depths, palette primitive ids, sparse element "
+                 "links, grouped ray starts, half-float radiance, buffers reused across cycles) is described in "
+                 "[design.md](design.md#memory-layout-issue-5).\n")
         cyc = head.get("cycle_s", [])
         if cyc:
             L.append("Per-cycle propagation time (s): " + ", ".join("%.2f" % x for x in cyc) + ".\n")

@@ -257,7 +257,8 @@ struct Shade {
 
 /// An RGB triple in half floats (6 bytes): how specular radiance is held in
 /// memory and in the file.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(transparent)]
 pub struct Half3([half::f16; 3]);
 
 impl Half3 {
@@ -279,6 +280,52 @@ impl Half3 {
     pub fn from_bits(bits: [u16; 3]) -> Self {
         Half3(bits.map(half::f16::from_bits))
     }
+}
+
+/// Values converted per batch by the slice helpers below (a multiple of 3).
+const HALF_BATCH: usize = 768;
+
+/// Calls `f` with the values of `values` as single floats, a batch at a
+/// time (`3 * n` floats for `n` values): the conversions run vectorised
+/// instead of one call per channel.
+fn for_each_batch(values: &[Half3], mut f: impl FnMut(&[f32])) {
+    use half::slice::HalfFloatSliceExt;
+    let halves: &[half::f16] = bytemuck::cast_slice(values);
+    let mut buf = [0.0f32; HALF_BATCH];
+    for chunk in halves.chunks(HALF_BATCH) {
+        let out = &mut buf[..chunk.len()];
+        chunk.convert_to_f32_slice(out);
+        f(out);
+    }
+}
+
+/// The sum of `values` in order (as `values.iter().map(Half3::get).sum()`).
+fn sum_half3(values: &[Half3]) -> Vec3 {
+    let mut sum = Vec3::ZERO;
+    for_each_batch(values, |b| {
+        for c in b.chunks_exact(3) {
+            sum += Vec3::new(c[0], c[1], c[2]);
+        }
+    });
+    sum
+}
+
+/// `total[i] += add[i]` for every `i`, rounded to half floats.
+fn add_half3(total: &mut [Half3], add: &[Half3]) {
+    use half::slice::HalfFloatSliceExt;
+    let totals: &mut [half::f16] = bytemuck::cast_slice_mut(total);
+    let mut at = 0;
+    for_each_batch(add, |b| {
+        let t = &mut totals[at..at + b.len()];
+        let mut sum = [0.0f32; HALF_BATCH];
+        let sum = &mut sum[..b.len()];
+        t.convert_to_f32_slice(sum);
+        for (s, a) in sum.iter_mut().zip(b) {
+            *s += a;
+        }
+        t.convert_from_f32_slice(sum);
+        at += b.len();
+    });
 }
 
 /// What never changes between cycles: per-primitive shading, the étendue
@@ -581,11 +628,7 @@ pub fn propagate(
             .specular
             .par_iter_mut()
             .zip(next.specular.par_iter())
-            .for_each(|(total, add)| {
-                for (t, a) in total.iter_mut().zip(add) {
-                    *t = Half3::new(t.get() + a.get());
-                }
-            });
+            .for_each(|(total, add)| add_half3(total, add));
         // The arrays just shot hold the next cycle's output (no reallocation,
         // so the allocator's footprint stays flat over the cycles).
         spare = Some(std::mem::replace(&mut unshot, next).specular);
@@ -657,7 +700,7 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
         .enumerate()
         .map(|(k, spec)| {
             let w = h2 * geo.directions.get(k).weight;
-            let sum: Vec3 = spec.iter().map(|v| v.get()).sum();
+            let sum = sum_half3(spec);
             let gone: Vec3 = st.slot_escapes[k]
                 .iter()
                 .map(|&s| spec[s as usize].get())

@@ -220,21 +220,44 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
     );
     let margin = 2.0 * grid.h;
     let z_margin = 2.0 * grid.h;
+    // The stored rectangle: cells outside it hold nothing, and a ray outside
+    // it on a side it moves away from never comes back.
+    let (ia, ib) = (sub.i0, sub.i0 + sub.cols as i32 - 1);
+    let (ja, jb) = (sub.j0, sub.j0 + sub.rows as i32 - 1);
     let mut best: Option<SurfaceHit> = None;
     let mut t_enter = t_in;
     loop {
-        let t_exit = t_next.x.min(t_next.y).min(t_out);
-        // Skip the cell when its block holds no surface near the depths the
-        // ray spans here (one small look-up instead of the cell's lists).
-        let (za, zb) = (
-            f0.z + dv.z * (t_enter - margin),
-            f0.z + dv.z * (t_exit + margin),
-        );
-        let near = sub
-            .block_range(cell.0, cell.1)
-            .is_some_and(|(lo, hi)| za.max(zb) >= lo - z_margin && za.min(zb) <= hi + z_margin);
-        if let Some(range) = sub.ray(cell.0, cell.1).filter(|_| near) {
-            for t in sub.window(range, za.min(zb) - z_margin, za.max(zb) + z_margin) {
+        let t_exit = if t_next.x < t_next.y {
+            t_next.x
+        } else {
+            t_next.y
+        };
+        let t_exit = if t_exit < t_out { t_exit } else { t_out };
+        if cell.0 < ia || cell.0 > ib || cell.1 < ja || cell.1 > jb {
+            if (cell.0 < ia && du.x <= 0.0)
+                || (cell.0 > ib && du.x >= 0.0)
+                || (cell.1 < ja && du.y <= 0.0)
+                || (cell.1 > jb && du.y >= 0.0)
+            {
+                return best;
+            }
+        } else {
+            // Depths the ray spans in this cell (with margins), in order.
+            let (za, zb) = (
+                f0.z + dv.z * (t_enter - margin),
+                f0.z + dv.z * (t_exit + margin),
+            );
+            let (zlo, zhi) = if dv.z >= 0.0 { (za, zb) } else { (zb, za) };
+            // Skip the cell when its block holds no surface near those depths
+            // (one small look-up instead of the cell's lists).
+            let near = sub
+                .block_range(cell.0, cell.1)
+                .is_some_and(|(lo, hi)| zhi >= lo - z_margin && zlo <= hi + z_margin);
+            let range = if near { sub.ray(cell.0, cell.1) } else { None };
+            for t in range
+                .map(|r| sub.window(r, zlo - z_margin, zhi + z_margin))
+                .unwrap_or(0..0)
+            {
                 // Depth of the camera ray where it would meet this surface sample.
                 let tz = if dv.z.abs() > 1e-6 {
                     (sub.depth(t) - f0.z) / dv.z

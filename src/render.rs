@@ -162,6 +162,11 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
 /// marching through the cells of the nearest subfield and meeting each
 /// candidate primitive exactly. Cost is bounded by the cells crossed.
 pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<SurfaceHit> {
+    march_in(geo, o, d, t_min).0
+}
+
+/// [`march`], also saying which subfield it walked.
+fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<SurfaceHit>, usize) {
     let grid = &geo.grid;
     let oriented = geo.directions.nearest(d);
     let k = oriented.index as usize;
@@ -173,12 +178,12 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
     let c = oc.length_squared() - grid.radius * grid.radius;
     let disc = b * b - c;
     if disc <= 0.0 {
-        return None;
+        return (None, k);
     }
     let sq = disc.sqrt();
     let (t_in, t_out) = ((-b - sq).max(t_min), -b + sq);
     if t_in >= t_out {
-        return None;
+        return (None, k);
     }
     let f0 = grid.to_frame(dir, o);
     let dv = Vec3::new(d.dot(dir.a), d.dot(dir.b), d.dot(dir.w));
@@ -239,7 +244,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                 || (cell.1 < ja && du.y <= 0.0)
                 || (cell.1 > jb && du.y >= 0.0)
             {
-                return best;
+                return (best, k);
             }
         } else {
             // Depths the ray spans in this cell (with margins), in order.
@@ -339,11 +344,11 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
         }
         if let Some(b) = &best {
             if b.t <= t_exit {
-                return best;
+                return (best, k);
             }
         }
         if t_exit >= t_out {
-            return best;
+            return (best, k);
         }
         t_enter = t_exit;
         if t_next.x < t_next.y {
@@ -359,9 +364,15 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
 /// Irradiance at `p` on primitive `prim`, interpolated bilinearly over the
 /// elements of the subfield nearest the normal.
 pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
+    let k = field.geometry.element_direction(prim, p);
+    irradiance_in(field, p, prim, k)
+}
+
+/// Irradiance at `p` on `prim`, interpolated bilinearly over the
+/// T-intersections of subfield `k` around `p` (each reads its element).
+fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
     let geo = &field.geometry;
     let n = geo.normal_at(prim, p);
-    let k = geo.element_direction(prim, p);
     let cos = n.dot(geo.directions.get(k).w).abs().max(0.05);
     let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
     let mut sum = Vec3::ZERO;
@@ -436,8 +447,19 @@ pub fn interpolated_radiance(
     seed: u32,
 ) -> Vec3 {
     let geo = &field.geometry;
-    let Some(hit) = march(geo, o, d, 1e-4 * geo.grid.radius) else {
+    let (Some(hit), k_ray) = march_in(geo, o, d, 1e-4 * geo.grid.radius) else {
         return Vec3::ZERO;
+    };
+    // Diffuse light from the elements around the hit: a planar primitive's
+    // lie in its one element subfield; a curved one's are spread over all
+    // directions, so they are read through the subfield the march has just
+    // walked (its cells around the hit are the ones in cache).
+    let irradiance = || {
+        let k = match geo.element_directions[hit.prim as usize] {
+            u32::MAX => k_ray,
+            k => k as usize,
+        };
+        irradiance_in(field, hit.point, hit.prim, k)
     };
     let prim = &geo.primitives[hit.prim as usize];
     let ng = geo.normal_at(hit.prim, hit.point);
@@ -447,19 +469,15 @@ pub fn interpolated_radiance(
     let material = geo.materials[prim.object as usize];
     let mut l = material.emission;
     if material.kd != Vec3::ZERO {
-        l += material.kd
-            * std::f32::consts::FRAC_1_PI
-            * interpolated_irradiance(field, hit.point, hit.prim);
+        l += material.kd * std::f32::consts::FRAC_1_PI * irradiance();
     }
     if material.is_specular() {
         let view = -d;
         if depth >= settings.specular_depth {
             // Use what propagation stored for this surface's specular part.
             let total = stored_radiance(field, hit.point, hit.prim, view);
-            let diffuse = material.emission
-                + material.kd
-                    * std::f32::consts::FRAC_1_PI
-                    * interpolated_irradiance(field, hit.point, hit.prim);
+            let diffuse =
+                material.emission + material.kd * std::f32::consts::FRAC_1_PI * irradiance();
             return (total - diffuse).max(Vec3::ZERO) + l;
         }
         let n = prim.shading_normal(hit.point);

@@ -17,7 +17,7 @@
 //!
 //! The cost per pixel or per subfield never depends on the number of objects.
 
-use crate::field::{FieldGeometry, SurfaceHit, NO_ELEMENT, SAME};
+use crate::field::{floor_i32, FieldGeometry, SurfaceHit, BLOCK, NO_ELEMENT, SAME};
 use crate::fieldfile::LightField;
 use crate::image::Image;
 use crate::propagate::{glossy_direction, hash, sample_2d};
@@ -193,42 +193,49 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
         grid.cell_coord(f0.y + dv.y * t_in),
     );
     let du = Vec2::new(dv.x, dv.y) / grid.h;
-    let mut cell = (u0.x.floor() as i32, u0.y.floor() as i32);
+    let mut cell = (floor_i32(u0.x), floor_i32(u0.y));
     let step = (
         if du.x >= 0.0 { 1 } else { -1 },
         if du.y >= 0.0 { 1 } else { -1 },
     );
+    // Time per cell along each axis (infinite for an axis the ray keeps).
+    let inv = Vec2::new(
+        if du.x != 0.0 { 1.0 / du.x } else { 0.0 },
+        if du.y != 0.0 { 1.0 / du.y } else { 0.0 },
+    );
     let next_boundary = |c: i32, s: i32| (c + (s > 0) as i32) as f32;
     let mut t_next = Vec2::new(
         if du.x != 0.0 {
-            t_in + (next_boundary(cell.0, step.0) - u0.x) / du.x
+            t_in + (next_boundary(cell.0, step.0) - u0.x) * inv.x
         } else {
             f32::INFINITY
         },
         if du.y != 0.0 {
-            t_in + (next_boundary(cell.1, step.1) - u0.y) / du.y
+            t_in + (next_boundary(cell.1, step.1) - u0.y) * inv.y
         } else {
             f32::INFINITY
         },
     );
     let t_delta = Vec2::new(
         if du.x != 0.0 {
-            (1.0 / du.x).abs()
+            inv.x.abs()
         } else {
             f32::INFINITY
         },
         if du.y != 0.0 {
-            (1.0 / du.y).abs()
+            inv.y.abs()
         } else {
             f32::INFINITY
         },
     );
+    let inv_dz = if dv.z.abs() > 1e-6 { 1.0 / dv.z } else { 0.0 };
     let margin = 2.0 * grid.h;
     let z_margin = 2.0 * grid.h;
     // The stored rectangle: cells outside it hold nothing, and a ray outside
     // it on a side it moves away from never comes back.
     let (ia, ib) = (sub.i0, sub.i0 + sub.cols as i32 - 1);
     let (ja, jb) = (sub.j0, sub.j0 + sub.rows as i32 - 1);
+    let bs = BLOCK as i32;
     let mut best: Option<SurfaceHit> = None;
     let mut t_enter = t_in;
     loop {
@@ -238,6 +245,7 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
             t_next.y
         };
         let t_exit = if t_exit < t_out { t_exit } else { t_out };
+        let mut jump = None;
         if cell.0 < ia || cell.0 > ib || cell.1 < ja || cell.1 > jb {
             if (cell.0 < ia && du.x <= 0.0)
                 || (cell.0 > ib && du.x >= 0.0)
@@ -255,17 +263,48 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
             let (zlo, zhi) = if dv.z >= 0.0 { (za, zb) } else { (zb, za) };
             // Skip the cell when its block holds no surface near those depths
             // (one small look-up instead of the cell's lists).
-            let near = sub
-                .block_range(cell.0, cell.1)
-                .is_some_and(|(lo, hi)| zhi >= lo - z_margin && zlo <= hi + z_margin);
+            let block = sub.block_range(cell.0, cell.1);
+            let near = block.is_some_and(|(lo, hi)| zhi >= lo - z_margin && zlo <= hi + z_margin);
+            if let (false, Some((lo, hi))) = (near, block) {
+                // The depth along the ray is monotone: the next cells of this
+                // block fail the same test until the ray's far end reaches the
+                // block's depths (a little before, for rounding), or all of
+                // them once its near end has passed them. Jump there, or to
+                // where the ray leaves the block.
+                let until = if dv.z > 0.0 && zlo <= hi + z_margin {
+                    (lo - z_margin - f0.z) * inv_dz - margin - 1e-2 * grid.h
+                } else if dv.z < 0.0 && zhi >= lo - z_margin {
+                    (hi + z_margin - f0.z) * inv_dz - margin - 1e-2 * grid.h
+                } else {
+                    f32::INFINITY
+                };
+                let edge = |c: i32, a: i32, s: i32| {
+                    let first = a + (c - a) / bs * bs;
+                    (first + if s > 0 { bs } else { 0 }) as f32
+                };
+                let leave_x = if du.x != 0.0 {
+                    t_in + (edge(cell.0, ia, step.0) - u0.x) * inv.x
+                } else {
+                    f32::INFINITY
+                };
+                let leave_y = if du.y != 0.0 {
+                    t_in + (edge(cell.1, ja, step.1) - u0.y) * inv.y
+                } else {
+                    f32::INFINITY
+                };
+                let to = until.min(leave_x).min(leave_y);
+                if to > t_exit {
+                    jump = Some(to);
+                }
+            }
             let range = if near { sub.ray(cell.0, cell.1) } else { None };
             for t in range
                 .map(|r| sub.window(r, zlo - z_margin, zhi + z_margin))
                 .unwrap_or(0..0)
             {
                 // Depth of the camera ray where it would meet this surface sample.
-                let tz = if dv.z.abs() > 1e-6 {
-                    (sub.depth(t) - f0.z) / dv.z
+                let tz = if inv_dz != 0.0 {
+                    (sub.depth(t) - f0.z) * inv_dz
                 } else {
                     t_enter
                 };
@@ -285,12 +324,13 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
                         edge_v,
                     } = geo.primitives[prim_id as usize].kind
                     {
+                        // In units of edge length: rel . e / |e|^2 within
+                        // [-h / 2|e|, 1 + h / 2|e|], multiplied through by |e|^2.
                         let rel = o + d * th - origin;
-                        let (lu, lv) = (edge_u.length(), edge_v.length());
-                        let su = rel.dot(edge_u) / (lu * lu);
-                        let sv = rel.dot(edge_v) / (lv * lv);
-                        let (mu, mv) = (0.5 * grid.h / lu, 0.5 * grid.h / lv);
-                        if su < -mu || su > 1.0 + mu || sv < -mv || sv > 1.0 + mv {
+                        let (qu, qv) = (edge_u.length_squared(), edge_v.length_squared());
+                        let (mu, mv) = (0.5 * grid.h * qu.sqrt(), 0.5 * grid.h * qv.sqrt());
+                        let (au, av) = (rel.dot(edge_u), rel.dot(edge_v));
+                        if au < -mu || au > qu + mu || av < -mv || av > qv + mv {
                             continue;
                         }
                     }
@@ -311,16 +351,16 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
                 // near the depth the field recorded there.
                 let p = o + d * th;
                 let fp = grid.to_frame(dir, p);
-                let (ci, cj) = (grid.cell_coord(fp.x), grid.cell_coord(fp.y));
-                if (ci - (cell.0 as f32 + 0.5)).abs() > 1.5
-                    || (cj - (cell.1 as f32 + 0.5)).abs() > 1.5
+                if (fp.x - grid.cell_centre(cell.0)).abs() > 1.5 * grid.h
+                    || (fp.y - grid.cell_centre(cell.1)).abs() > 1.5 * grid.h
                 {
                     continue;
                 }
+                // |dz| within 1.5 h (1 + 2 tan), multiplied through by cos.
                 let ng = geo.normal_at(prim_id, p);
                 let cos = ng.dot(dir.w).abs().max(0.05);
-                let slope = (1.0 - cos * cos).sqrt() / cos;
-                if (fp.z - sub.depth(t)).abs() > 1.5 * grid.h * (1.0 + 2.0 * slope) {
+                let sin = (1.0 - cos * cos).max(0.0).sqrt();
+                if (fp.z - sub.depth(t)).abs() * cos > 1.5 * grid.h * (cos + 2.0 * sin) {
                     continue;
                 }
                 let facing = ng.dot(d) < 0.0;
@@ -351,7 +391,21 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
             return (best, k);
         }
         t_enter = t_exit;
-        if t_next.x < t_next.y {
+        if let Some(to) = jump {
+            // Nothing in the cells passed over; restart the walk at `to`.
+            if to >= t_out || best.as_ref().is_some_and(|b| b.t <= to) {
+                return (best, k);
+            }
+            t_enter = to;
+            let u = u0 + du * (to - t_in);
+            cell = (floor_i32(u.x), floor_i32(u.y));
+            if du.x != 0.0 {
+                t_next.x = t_in + (next_boundary(cell.0, step.0) - u0.x) * inv.x;
+            }
+            if du.y != 0.0 {
+                t_next.y = t_in + (next_boundary(cell.1, step.1) - u0.y) * inv.y;
+            }
+        } else if t_next.x < t_next.y {
             cell.0 += step.0;
             t_next.x += t_delta.x;
         } else {
@@ -372,17 +426,36 @@ pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
 /// T-intersections of subfield `k` around `p` (each reads its element).
 fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
     let geo = &field.geometry;
+    let grid = &geo.grid;
+    let dir = geo.directions.get(k);
+    let sub = &geo.subfields[k];
     let n = geo.normal_at(prim, p);
-    let cos = n.dot(geo.directions.get(k).w).abs().max(0.05);
-    let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
+    let cos = n.dot(dir.w).abs().max(0.05);
+    let tol = grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
+    // The bilinear footprint of `p` (as `FieldGeometry::bilinear_cells`) and
+    // its depth, found once for the four look-ups.
+    let f = grid.to_frame(dir, p);
+    let u = Vec2::new(grid.cell_coord(f.x) - 0.5, grid.cell_coord(f.y) - 0.5);
+    let (i, j) = (floor_i32(u.x), floor_i32(u.y));
+    let fr = u - Vec2::new(i as f32, j as f32);
+    let cells = [
+        (i, j, (1.0 - fr.x) * (1.0 - fr.y)),
+        (i + 1, j, fr.x * (1.0 - fr.y)),
+        (i, j + 1, (1.0 - fr.x) * fr.y),
+        (i + 1, j + 1, fr.x * fr.y),
+    ];
+    let surface = geo.surfaces[prim as usize];
     let mut sum = Vec3::ZERO;
     let mut weight = 0.0;
-    for (i, j, w) in geo.bilinear_cells(k, p) {
+    for (i, j, w) in cells {
         if w <= 0.0 {
             continue;
         }
-        if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
-            let e = geo.subfields[k].element(t);
+        if let Some(t) = sub
+            .ray(i, j)
+            .and_then(|r| near_tint(geo, k, r, f.z, surface, tol))
+        {
+            let e = sub.element(t);
             if e != NO_ELEMENT {
                 sum += field.radiance.irradiance[e as usize] * w;
                 weight += w;
@@ -395,10 +468,36 @@ fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
     // Fall back to the element linked to the nearest T-intersection.
     let (i, j) = geo.nearest_cell(k, p);
     geo.tint_near(k, i, j, p, prim, 4.0 * tol)
-        .map(|t| geo.subfields[k].element(t))
+        .map(|t| sub.element(t))
         .filter(|&e| e != NO_ELEMENT)
         .map(|e| field.radiance.irradiance[e as usize])
         .unwrap_or(Vec3::ZERO)
+}
+
+/// [`FieldGeometry::tint_near`] on ray `range` of subfield `k` for depth `z`
+/// and surface id `surface`: the T-intersection of that surface nearest in
+/// depth within `tolerance` (the later one on a tie). Depth is tested before
+/// the surface, which costs a look-up.
+#[inline]
+fn near_tint(
+    geo: &FieldGeometry,
+    k: usize,
+    range: std::ops::Range<usize>,
+    z: f32,
+    surface: u32,
+    tolerance: f32,
+) -> Option<usize> {
+    let sub = &geo.subfields[k];
+    let mut best = None;
+    let mut best_dz = tolerance;
+    for t in sub.window(range, z - tolerance, z + tolerance) {
+        let dz = (sub.depth(t) - z).abs();
+        if dz <= best_dz && geo.surfaces[(sub.prim(t) & !SAME) as usize] == surface {
+            best_dz = dz;
+            best = Some(t);
+        }
+    }
+    best
 }
 
 /// The stored radiance leaving `p` on `prim` along `out` (unit), blended over

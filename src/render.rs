@@ -83,6 +83,18 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
         0 => 1,
         s => s,
     };
+    // A pinhole's ray as `View::ray` forms it, with the per-view terms once.
+    let (tan_x, tan_y) = view.tan_half_fov();
+    let right = view.right();
+    let camera_ray = |x: f32, y: f32, lens: Vec2| {
+        if view.aperture_radius > 0.0 {
+            return view.ray(x, y, lens);
+        }
+        let ndc_x = 2.0 * x / view.width as f32 - 1.0;
+        let ndc_y = 1.0 - 2.0 * y / view.height as f32;
+        let d = (view.forward + right * (ndc_x * tan_x) + view.up * (ndc_y * tan_y)).normalize();
+        (view.origin, d)
+    };
     let mut img = Image::new(w, h);
     img.pixels
         .par_chunks_mut(w as usize)
@@ -99,7 +111,7 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
                         let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
                         (u, v, concentric_disk(a, b))
                     };
-                    let (o, d) = view.ray(x as f32 + jx, y as f32 + jy, lens);
+                    let (o, d) = camera_ray(x as f32 + jx, y as f32 + jy, lens);
                     sum += if settings.reconstruction == Reconstruction::Nearest {
                         nearest_radiance(field, o, d)
                     } else {
@@ -187,12 +199,13 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
     }
     let f0 = grid.to_frame(dir, o);
     let dv = Vec3::new(d.dot(dir.a), d.dot(dir.b), d.dot(dir.w));
-    // Cell-space DDA.
+    // Cell-space DDA (`Grid::cell_coord` with one division for all).
+    let inv_h = 1.0 / grid.h;
     let u0 = Vec2::new(
-        grid.cell_coord(f0.x + dv.x * t_in),
-        grid.cell_coord(f0.y + dv.y * t_in),
+        (f0.x + dv.x * t_in + grid.radius) * inv_h,
+        (f0.y + dv.y * t_in + grid.radius) * inv_h,
     );
-    let du = Vec2::new(dv.x, dv.y) / grid.h;
+    let du = Vec2::new(dv.x, dv.y) * inv_h;
     let mut cell = (floor_i32(u0.x), floor_i32(u0.y));
     let step = (
         if du.x >= 0.0 { 1 } else { -1 },
@@ -200,8 +213,8 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
     );
     // Time per cell along each axis (infinite for an axis the ray keeps).
     let inv = Vec2::new(
-        if du.x != 0.0 { 1.0 / du.x } else { 0.0 },
-        if du.y != 0.0 { 1.0 / du.y } else { 0.0 },
+        if du.x != 0.0 { grid.h / dv.x } else { 0.0 },
+        if du.y != 0.0 { grid.h / dv.y } else { 0.0 },
     );
     let next_boundary = |c: i32, s: i32| (c + (s > 0) as i32) as f32;
     let mut t_next = Vec2::new(

@@ -370,7 +370,11 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
                     continue;
                 }
                 // |dz| within 1.5 h (1 + 2 tan), multiplied through by cos.
-                let ng = geo.normal_at(prim_id, p);
+                let ng = if plane != glam::Vec4::ZERO {
+                    plane.truncate()
+                } else {
+                    sphere_normal(&geo.primitives[prim_id as usize], p)
+                };
                 let cos = ng.dot(dir.w).abs().max(0.05);
                 let sin = (1.0 - cos * cos).max(0.0).sqrt();
                 if (fp.z - sub.depth(t)).abs() * cos > 1.5 * grid.h * (cos + 2.0 * sin) {
@@ -425,6 +429,23 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
             cell.1 += step.1;
             t_next.y += t_delta.y;
         }
+    }
+}
+
+/// The front normal of sphere `prim` at `p` on it, dividing by the radius
+/// instead of normalising.
+#[inline]
+fn sphere_normal(prim: &crate::primitive::Primitive, p: Vec3) -> Vec3 {
+    match prim.kind {
+        crate::primitive::PrimKind::Sphere { center, radius } => {
+            let n = (p - center) / radius;
+            if prim.flipped {
+                -n
+            } else {
+                n
+            }
+        }
+        _ => prim.geometric_normal(p),
     }
 }
 

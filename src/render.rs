@@ -352,7 +352,24 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
                     // A sphere: the first crossing along the camera ray (its
                     // side need not be the one this subfield's bit records,
                     // near the silhouette the two differ).
-                    match geo.primitives[prim_id as usize].intersect(o, d, t_min, f32::INFINITY) {
+                    let prim = &geo.primitives[prim_id as usize];
+                    let hit = match prim.kind {
+                        // `Primitive::intersect` for a sphere, inline.
+                        crate::primitive::PrimKind::Sphere { center, radius } => {
+                            let oc = o - center;
+                            let b = oc.dot(d);
+                            let c = oc.length_squared() - radius * radius;
+                            let disc = b * b - c;
+                            if disc < 0.0 {
+                                None
+                            } else {
+                                let s = disc.sqrt();
+                                [-b - s, -b + s].into_iter().find(|&t| t > t_min)
+                            }
+                        }
+                        _ => prim.intersect(o, d, t_min, f32::INFINITY),
+                    };
+                    match hit {
                         Some(th) => th,
                         None => continue,
                     }

@@ -15,7 +15,15 @@
 //!   is read from the elements around that point and specular light is
 //!   followed through the field again.
 //!
-//! The cost per pixel or per subfield never depends on the number of objects.
+//! The cost per pixel or per subfield never depends on the number of objects
+//! as such: a march costs one step per cell, or one jump per block of cells
+//! whose depth range the ray does not come near, plus a test per
+//! T-intersection near the ray in the cells it crosses before its first hit;
+//! so it grows only with how much surface lies close to the ray on its way.
+//! The look-ups after it stay in memory the march has just read (a curved
+//! primitive's elements are read through the subfield walked) or in one
+//! fixed subfield per planar primitive, so that neighbouring pixels share
+//! cache lines however many objects there are.
 
 use crate::field::{floor_i32, FieldGeometry, SurfaceHit, BLOCK, NO_ELEMENT, SAME};
 use crate::fieldfile::LightField;
@@ -438,6 +446,17 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
             }
             if du.y != 0.0 {
                 t_next.y = t_in + (next_boundary(cell.1, step.1) - u0.y) * inv.y;
+            }
+            // Rounding may land in a cell the ray leaves before `to`: walk
+            // on, so that every jump ends strictly later than the last.
+            while t_next.x.min(t_next.y) <= to {
+                if t_next.x < t_next.y {
+                    cell.0 += step.0;
+                    t_next.x += t_delta.x;
+                } else {
+                    cell.1 += step.1;
+                    t_next.y += t_delta.y;
+                }
             }
         } else if t_next.x < t_next.y {
             cell.0 += step.0;

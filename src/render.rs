@@ -15,9 +15,17 @@
 //!   is read from the elements around that point and specular light is
 //!   followed through the field again.
 //!
-//! The cost per pixel or per subfield never depends on the number of objects.
+//! The cost per pixel or per subfield never depends on the number of objects
+//! as such: a march costs one step per cell, or one jump per block of cells
+//! whose depth range the ray does not come near, plus a test per
+//! T-intersection near the ray in the cells it crosses before its first hit;
+//! so it grows only with how much surface lies close to the ray on its way.
+//! The look-ups after it stay in memory the march has just read (a curved
+//! primitive's elements are read through the subfield walked) or in one
+//! fixed subfield per planar primitive, so that neighbouring pixels share
+//! cache lines however many objects there are.
 
-use crate::field::{FieldGeometry, SurfaceHit, NO_ELEMENT, SAME};
+use crate::field::{floor_i32, FieldGeometry, SurfaceHit, BLOCK, NO_ELEMENT, SAME};
 use crate::fieldfile::LightField;
 use crate::image::Image;
 use crate::propagate::{glossy_direction, hash, sample_2d};
@@ -83,6 +91,18 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
         0 => 1,
         s => s,
     };
+    // A pinhole's ray as `View::ray` forms it, with the per-view terms once.
+    let (tan_x, tan_y) = view.tan_half_fov();
+    let right = view.right();
+    let camera_ray = |x: f32, y: f32, lens: Vec2| {
+        if view.aperture_radius > 0.0 {
+            return view.ray(x, y, lens);
+        }
+        let ndc_x = 2.0 * x / view.width as f32 - 1.0;
+        let ndc_y = 1.0 - 2.0 * y / view.height as f32;
+        let d = (view.forward + right * (ndc_x * tan_x) + view.up * (ndc_y * tan_y)).normalize();
+        (view.origin, d)
+    };
     let mut img = Image::new(w, h);
     img.pixels
         .par_chunks_mut(w as usize)
@@ -99,7 +119,7 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
                         let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
                         (u, v, concentric_disk(a, b))
                     };
-                    let (o, d) = view.ray(x as f32 + jx, y as f32 + jy, lens);
+                    let (o, d) = camera_ray(x as f32 + jx, y as f32 + jy, lens);
                     sum += if settings.reconstruction == Reconstruction::Nearest {
                         nearest_radiance(field, o, d)
                     } else {
@@ -162,6 +182,11 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
 /// marching through the cells of the nearest subfield and meeting each
 /// candidate primitive exactly. Cost is bounded by the cells crossed.
 pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<SurfaceHit> {
+    march_in(geo, o, d, t_min).0
+}
+
+/// [`march`], also saying which subfield it walked.
+fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<SurfaceHit>, usize) {
     let grid = &geo.grid;
     let oriented = geo.directions.nearest(d);
     let k = oriented.index as usize;
@@ -173,71 +198,134 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
     let c = oc.length_squared() - grid.radius * grid.radius;
     let disc = b * b - c;
     if disc <= 0.0 {
-        return None;
+        return (None, k);
     }
     let sq = disc.sqrt();
     let (t_in, t_out) = ((-b - sq).max(t_min), -b + sq);
     if t_in >= t_out {
-        return None;
+        return (None, k);
     }
     let f0 = grid.to_frame(dir, o);
     let dv = Vec3::new(d.dot(dir.a), d.dot(dir.b), d.dot(dir.w));
-    // Cell-space DDA.
+    // Cell-space DDA (`Grid::cell_coord` with one division for all).
+    let inv_h = 1.0 / grid.h;
     let u0 = Vec2::new(
-        grid.cell_coord(f0.x + dv.x * t_in),
-        grid.cell_coord(f0.y + dv.y * t_in),
+        (f0.x + dv.x * t_in + grid.radius) * inv_h,
+        (f0.y + dv.y * t_in + grid.radius) * inv_h,
     );
-    let du = Vec2::new(dv.x, dv.y) / grid.h;
-    let mut cell = (u0.x.floor() as i32, u0.y.floor() as i32);
+    let du = Vec2::new(dv.x, dv.y) * inv_h;
+    let mut cell = (floor_i32(u0.x), floor_i32(u0.y));
     let step = (
         if du.x >= 0.0 { 1 } else { -1 },
         if du.y >= 0.0 { 1 } else { -1 },
     );
+    // Time per cell along each axis (infinite for an axis the ray keeps).
+    let inv = Vec2::new(
+        if du.x != 0.0 { grid.h / dv.x } else { 0.0 },
+        if du.y != 0.0 { grid.h / dv.y } else { 0.0 },
+    );
     let next_boundary = |c: i32, s: i32| (c + (s > 0) as i32) as f32;
     let mut t_next = Vec2::new(
         if du.x != 0.0 {
-            t_in + (next_boundary(cell.0, step.0) - u0.x) / du.x
+            t_in + (next_boundary(cell.0, step.0) - u0.x) * inv.x
         } else {
             f32::INFINITY
         },
         if du.y != 0.0 {
-            t_in + (next_boundary(cell.1, step.1) - u0.y) / du.y
+            t_in + (next_boundary(cell.1, step.1) - u0.y) * inv.y
         } else {
             f32::INFINITY
         },
     );
     let t_delta = Vec2::new(
         if du.x != 0.0 {
-            (1.0 / du.x).abs()
+            inv.x.abs()
         } else {
             f32::INFINITY
         },
         if du.y != 0.0 {
-            (1.0 / du.y).abs()
+            inv.y.abs()
         } else {
             f32::INFINITY
         },
     );
+    let inv_dz = if dv.z.abs() > 1e-6 { 1.0 / dv.z } else { 0.0 };
     let margin = 2.0 * grid.h;
     let z_margin = 2.0 * grid.h;
+    // The stored rectangle: cells outside it hold nothing, and a ray outside
+    // it on a side it moves away from never comes back.
+    let (ia, ib) = (sub.i0, sub.i0 + sub.cols as i32 - 1);
+    let (ja, jb) = (sub.j0, sub.j0 + sub.rows as i32 - 1);
+    let bs = BLOCK as i32;
     let mut best: Option<SurfaceHit> = None;
     let mut t_enter = t_in;
     loop {
-        let t_exit = t_next.x.min(t_next.y).min(t_out);
-        // Skip the cell when its block holds no surface near the depths the
-        // ray spans here (one small look-up instead of the cell's lists).
-        let (za, zb) = (
-            f0.z + dv.z * (t_enter - margin),
-            f0.z + dv.z * (t_exit + margin),
-        );
-        let near = sub
-            .block_range(cell.0, cell.1)
-            .is_some_and(|(lo, hi)| za.max(zb) >= lo - z_margin && za.min(zb) <= hi + z_margin);
-        if let Some(range) = sub.ray(cell.0, cell.1).filter(|_| near) {
-            for t in sub.window(range, za.min(zb) - z_margin, za.max(zb) + z_margin) {
+        let t_exit = if t_next.x < t_next.y {
+            t_next.x
+        } else {
+            t_next.y
+        };
+        let t_exit = if t_exit < t_out { t_exit } else { t_out };
+        let mut jump = None;
+        if cell.0 < ia || cell.0 > ib || cell.1 < ja || cell.1 > jb {
+            if (cell.0 < ia && du.x <= 0.0)
+                || (cell.0 > ib && du.x >= 0.0)
+                || (cell.1 < ja && du.y <= 0.0)
+                || (cell.1 > jb && du.y >= 0.0)
+            {
+                return (best, k);
+            }
+        } else {
+            // Depths the ray spans in this cell (with margins), in order.
+            let (za, zb) = (
+                f0.z + dv.z * (t_enter - margin),
+                f0.z + dv.z * (t_exit + margin),
+            );
+            let (zlo, zhi) = if dv.z >= 0.0 { (za, zb) } else { (zb, za) };
+            // Skip the cell when its block holds no surface near those depths
+            // (one small look-up instead of the cell's lists).
+            let block = sub.block_range(cell.0, cell.1);
+            let near = block.is_some_and(|(lo, hi)| zhi >= lo - z_margin && zlo <= hi + z_margin);
+            if let (false, Some((lo, hi))) = (near, block) {
+                // The depth along the ray is monotone: the next cells of this
+                // block fail the same test until the ray's far end reaches the
+                // block's depths (a little before, for rounding), or all of
+                // them once its near end has passed them. Jump there, or to
+                // where the ray leaves the block.
+                let until = if dv.z > 0.0 && zlo <= hi + z_margin {
+                    (lo - z_margin - f0.z) * inv_dz - margin - 1e-2 * grid.h
+                } else if dv.z < 0.0 && zhi >= lo - z_margin {
+                    (hi + z_margin - f0.z) * inv_dz - margin - 1e-2 * grid.h
+                } else {
+                    f32::INFINITY
+                };
+                let edge = |c: i32, a: i32, s: i32| {
+                    let first = a + (c - a) / bs * bs;
+                    (first + if s > 0 { bs } else { 0 }) as f32
+                };
+                let leave_x = if du.x != 0.0 {
+                    t_in + (edge(cell.0, ia, step.0) - u0.x) * inv.x
+                } else {
+                    f32::INFINITY
+                };
+                let leave_y = if du.y != 0.0 {
+                    t_in + (edge(cell.1, ja, step.1) - u0.y) * inv.y
+                } else {
+                    f32::INFINITY
+                };
+                let to = until.min(leave_x).min(leave_y);
+                if to > t_exit {
+                    jump = Some(to);
+                }
+            }
+            let range = if near { sub.ray(cell.0, cell.1) } else { None };
+            for t in range
+                .map(|r| sub.window(r, zlo - z_margin, zhi + z_margin))
+                .unwrap_or(0..0)
+            {
                 // Depth of the camera ray where it would meet this surface sample.
-                let tz = if dv.z.abs() > 1e-6 {
-                    (sub.depth(t) - f0.z) / dv.z
+                let tz = if inv_dz != 0.0 {
+                    (sub.depth(t) - f0.z) * inv_dz
                 } else {
                     t_enter
                 };
@@ -257,12 +345,13 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                         edge_v,
                     } = geo.primitives[prim_id as usize].kind
                     {
+                        // In units of edge length: rel . e / |e|^2 within
+                        // [-h / 2|e|, 1 + h / 2|e|], multiplied through by |e|^2.
                         let rel = o + d * th - origin;
-                        let (lu, lv) = (edge_u.length(), edge_v.length());
-                        let su = rel.dot(edge_u) / (lu * lu);
-                        let sv = rel.dot(edge_v) / (lv * lv);
-                        let (mu, mv) = (0.5 * grid.h / lu, 0.5 * grid.h / lv);
-                        if su < -mu || su > 1.0 + mu || sv < -mv || sv > 1.0 + mv {
+                        let (qu, qv) = (edge_u.length_squared(), edge_v.length_squared());
+                        let (mu, mv) = (0.5 * grid.h * qu.sqrt(), 0.5 * grid.h * qv.sqrt());
+                        let (au, av) = (rel.dot(edge_u), rel.dot(edge_v));
+                        if au < -mu || au > qu + mu || av < -mv || av > qv + mv {
                             continue;
                         }
                     }
@@ -271,7 +360,24 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                     // A sphere: the first crossing along the camera ray (its
                     // side need not be the one this subfield's bit records,
                     // near the silhouette the two differ).
-                    match geo.primitives[prim_id as usize].intersect(o, d, t_min, f32::INFINITY) {
+                    let prim = &geo.primitives[prim_id as usize];
+                    let hit = match prim.kind {
+                        // `Primitive::intersect` for a sphere, inline.
+                        crate::primitive::PrimKind::Sphere { center, radius } => {
+                            let oc = o - center;
+                            let b = oc.dot(d);
+                            let c = oc.length_squared() - radius * radius;
+                            let disc = b * b - c;
+                            if disc < 0.0 {
+                                None
+                            } else {
+                                let s = disc.sqrt();
+                                [-b - s, -b + s].into_iter().find(|&t| t > t_min)
+                            }
+                        }
+                        _ => prim.intersect(o, d, t_min, f32::INFINITY),
+                    };
+                    match hit {
                         Some(th) => th,
                         None => continue,
                     }
@@ -283,16 +389,20 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
                 // near the depth the field recorded there.
                 let p = o + d * th;
                 let fp = grid.to_frame(dir, p);
-                let (ci, cj) = (grid.cell_coord(fp.x), grid.cell_coord(fp.y));
-                if (ci - (cell.0 as f32 + 0.5)).abs() > 1.5
-                    || (cj - (cell.1 as f32 + 0.5)).abs() > 1.5
+                if (fp.x - grid.cell_centre(cell.0)).abs() > 1.5 * grid.h
+                    || (fp.y - grid.cell_centre(cell.1)).abs() > 1.5 * grid.h
                 {
                     continue;
                 }
-                let ng = geo.normal_at(prim_id, p);
+                // |dz| within 1.5 h (1 + 2 tan), multiplied through by cos.
+                let ng = if plane != glam::Vec4::ZERO {
+                    plane.truncate()
+                } else {
+                    sphere_normal(&geo.primitives[prim_id as usize], p)
+                };
                 let cos = ng.dot(dir.w).abs().max(0.05);
-                let slope = (1.0 - cos * cos).sqrt() / cos;
-                if (fp.z - sub.depth(t)).abs() > 1.5 * grid.h * (1.0 + 2.0 * slope) {
+                let sin = (1.0 - cos * cos).max(0.0).sqrt();
+                if (fp.z - sub.depth(t)).abs() * cos > 1.5 * grid.h * (cos + 2.0 * sin) {
                     continue;
                 }
                 let facing = ng.dot(d) < 0.0;
@@ -316,14 +426,39 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
         }
         if let Some(b) = &best {
             if b.t <= t_exit {
-                return best;
+                return (best, k);
             }
         }
         if t_exit >= t_out {
-            return best;
+            return (best, k);
         }
         t_enter = t_exit;
-        if t_next.x < t_next.y {
+        if let Some(to) = jump {
+            // Nothing in the cells passed over; restart the walk at `to`.
+            if to >= t_out || best.as_ref().is_some_and(|b| b.t <= to) {
+                return (best, k);
+            }
+            t_enter = to;
+            let u = u0 + du * (to - t_in);
+            cell = (floor_i32(u.x), floor_i32(u.y));
+            if du.x != 0.0 {
+                t_next.x = t_in + (next_boundary(cell.0, step.0) - u0.x) * inv.x;
+            }
+            if du.y != 0.0 {
+                t_next.y = t_in + (next_boundary(cell.1, step.1) - u0.y) * inv.y;
+            }
+            // Rounding may land in a cell the ray leaves before `to`: walk
+            // on, so that every jump ends strictly later than the last.
+            while t_next.x.min(t_next.y) <= to {
+                if t_next.x < t_next.y {
+                    cell.0 += step.0;
+                    t_next.x += t_delta.x;
+                } else {
+                    cell.1 += step.1;
+                    t_next.y += t_delta.y;
+                }
+            }
+        } else if t_next.x < t_next.y {
             cell.0 += step.0;
             t_next.x += t_delta.x;
         } else {
@@ -333,22 +468,64 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
     }
 }
 
+/// The front normal of sphere `prim` at `p` on it, dividing by the radius
+/// instead of normalising.
+#[inline]
+fn sphere_normal(prim: &crate::primitive::Primitive, p: Vec3) -> Vec3 {
+    match prim.kind {
+        crate::primitive::PrimKind::Sphere { center, radius } => {
+            let n = (p - center) / radius;
+            if prim.flipped {
+                -n
+            } else {
+                n
+            }
+        }
+        _ => prim.geometric_normal(p),
+    }
+}
+
 /// Irradiance at `p` on primitive `prim`, interpolated bilinearly over the
 /// elements of the subfield nearest the normal.
 pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
+    let k = field.geometry.element_direction(prim, p);
+    irradiance_in(field, p, prim, k)
+}
+
+/// Irradiance at `p` on `prim`, interpolated bilinearly over the
+/// T-intersections of subfield `k` around `p` (each reads its element).
+fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
     let geo = &field.geometry;
+    let grid = &geo.grid;
+    let dir = geo.directions.get(k);
+    let sub = &geo.subfields[k];
     let n = geo.normal_at(prim, p);
-    let k = geo.element_direction(prim, p);
-    let cos = n.dot(geo.directions.get(k).w).abs().max(0.05);
-    let tol = geo.grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
+    let cos = n.dot(dir.w).abs().max(0.05);
+    let tol = grid.h * (1.0 + (1.0 - cos * cos).sqrt() / cos) * 1.5;
+    // The bilinear footprint of `p` (as `FieldGeometry::bilinear_cells`) and
+    // its depth, found once for the four look-ups.
+    let f = grid.to_frame(dir, p);
+    let u = Vec2::new(grid.cell_coord(f.x) - 0.5, grid.cell_coord(f.y) - 0.5);
+    let (i, j) = (floor_i32(u.x), floor_i32(u.y));
+    let fr = u - Vec2::new(i as f32, j as f32);
+    let cells = [
+        (i, j, (1.0 - fr.x) * (1.0 - fr.y)),
+        (i + 1, j, fr.x * (1.0 - fr.y)),
+        (i, j + 1, (1.0 - fr.x) * fr.y),
+        (i + 1, j + 1, fr.x * fr.y),
+    ];
+    let surface = geo.surfaces[prim as usize];
     let mut sum = Vec3::ZERO;
     let mut weight = 0.0;
-    for (i, j, w) in geo.bilinear_cells(k, p) {
+    for (i, j, w) in cells {
         if w <= 0.0 {
             continue;
         }
-        if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
-            let e = geo.subfields[k].element(t);
+        if let Some(t) = sub
+            .ray(i, j)
+            .and_then(|r| near_tint(geo, k, r, f.z, surface, tol))
+        {
+            let e = sub.element(t);
             if e != NO_ELEMENT {
                 sum += field.radiance.irradiance[e as usize] * w;
                 weight += w;
@@ -361,10 +538,36 @@ pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
     // Fall back to the element linked to the nearest T-intersection.
     let (i, j) = geo.nearest_cell(k, p);
     geo.tint_near(k, i, j, p, prim, 4.0 * tol)
-        .map(|t| geo.subfields[k].element(t))
+        .map(|t| sub.element(t))
         .filter(|&e| e != NO_ELEMENT)
         .map(|e| field.radiance.irradiance[e as usize])
         .unwrap_or(Vec3::ZERO)
+}
+
+/// [`FieldGeometry::tint_near`] on ray `range` of subfield `k` for depth `z`
+/// and surface id `surface`: the T-intersection of that surface nearest in
+/// depth within `tolerance` (the later one on a tie). Depth is tested before
+/// the surface, which costs a look-up.
+#[inline]
+fn near_tint(
+    geo: &FieldGeometry,
+    k: usize,
+    range: std::ops::Range<usize>,
+    z: f32,
+    surface: u32,
+    tolerance: f32,
+) -> Option<usize> {
+    let sub = &geo.subfields[k];
+    let mut best = None;
+    let mut best_dz = tolerance;
+    for t in sub.window(range, z - tolerance, z + tolerance) {
+        let dz = (sub.depth(t) - z).abs();
+        if dz <= best_dz && geo.surfaces[(sub.prim(t) & !SAME) as usize] == surface {
+            best_dz = dz;
+            best = Some(t);
+        }
+    }
+    best
 }
 
 /// The stored radiance leaving `p` on `prim` along `out` (unit), blended over
@@ -413,8 +616,19 @@ pub fn interpolated_radiance(
     seed: u32,
 ) -> Vec3 {
     let geo = &field.geometry;
-    let Some(hit) = march(geo, o, d, 1e-4 * geo.grid.radius) else {
+    let (Some(hit), k_ray) = march_in(geo, o, d, 1e-4 * geo.grid.radius) else {
         return Vec3::ZERO;
+    };
+    // Diffuse light from the elements around the hit: a planar primitive's
+    // lie in its one element subfield; a curved one's are spread over all
+    // directions, so they are read through the subfield the march has just
+    // walked (its cells around the hit are the ones in cache).
+    let irradiance = || {
+        let k = match geo.element_directions[hit.prim as usize] {
+            u32::MAX => k_ray,
+            k => k as usize,
+        };
+        irradiance_in(field, hit.point, hit.prim, k)
     };
     let prim = &geo.primitives[hit.prim as usize];
     let ng = geo.normal_at(hit.prim, hit.point);
@@ -424,19 +638,15 @@ pub fn interpolated_radiance(
     let material = geo.materials[prim.object as usize];
     let mut l = material.emission;
     if material.kd != Vec3::ZERO {
-        l += material.kd
-            * std::f32::consts::FRAC_1_PI
-            * interpolated_irradiance(field, hit.point, hit.prim);
+        l += material.kd * std::f32::consts::FRAC_1_PI * irradiance();
     }
     if material.is_specular() {
         let view = -d;
         if depth >= settings.specular_depth {
             // Use what propagation stored for this surface's specular part.
             let total = stored_radiance(field, hit.point, hit.prim, view);
-            let diffuse = material.emission
-                + material.kd
-                    * std::f32::consts::FRAC_1_PI
-                    * interpolated_irradiance(field, hit.point, hit.prim);
+            let diffuse =
+                material.emission + material.kd * std::f32::consts::FRAC_1_PI * irradiance();
             return (total - diffuse).max(Vec3::ZERO) + l;
         }
         let n = prim.shading_normal(hit.point);

@@ -518,20 +518,31 @@ impl Subfield {
         }
     }
 
-    /// The element links of the linked T-intersections, in order.
+    /// The stored element links in order: every T-intersection's (with
+    /// [`NO_ELEMENT`]) when held densely, else the linked ones only.
     pub fn linked_elements(&self) -> &[u32] {
         &self.elements
     }
 
     /// Sets the element links, one per T-intersection ([`NO_ELEMENT`] for
-    /// none); only the linked ones are kept.
+    /// none); where many are unlinked only the linked ones are kept.
     pub fn set_element_links(&mut self, mut links: Vec<u32>) {
         assert_eq!(
             links.len(),
             self.len(),
             "one element link per T-intersection"
         );
-        // One pass: compact the linked ones in place and note which they are.
+        // Dense (one link per T-intersection, NO_ELEMENT included) while the
+        // unlinked ones cost no more than the bit mask and ranks would (3/16
+        // of a byte per T-intersection): one load per look-up instead of three.
+        let unlinked = links.iter().filter(|&&e| e == NO_ELEMENT).count();
+        if unlinked * 4 * 16 <= links.len() * 3 {
+            self.elements = links;
+            self.linked = Vec::new();
+            self.linked_rank = Vec::new();
+            return;
+        }
+        // Compact the linked ones in place and note which they are.
         let mut linked = vec![0u64; links.len().div_ceil(64)];
         let mut kept = 0;
         for t in 0..links.len() {
@@ -1597,7 +1608,11 @@ mod tests {
         // Ray counts that overflow 16 bits within a group of 16 rays force
         // smaller groups; 300 distinct primitives need 16-bit palette indices;
         // a third of the T-intersections are unlinked.
-        for (counts, distinct) in [(vec![3u32, 0, 1, 7, 0, 0, 2], 5u32), (vec![9000; 40], 300)] {
+        // (The second keeps its links densely: only 1 in 50 is unlinked.)
+        for (counts, distinct, unlinked_every) in [
+            (vec![3u32, 0, 1, 7, 0, 0, 2], 5u32, 3u32),
+            (vec![9000; 40], 300, 50),
+        ] {
             let (cols, rows) = (counts.len() as u32, 1);
             let mut offsets = vec![0u32];
             for c in &counts {
@@ -1610,7 +1625,13 @@ mod tests {
                 .map(|t| (t * 31 % distinct) | if t % 3 == 0 { SAME } else { 0 })
                 .collect();
             let links: Vec<u32> = (0..total as u32)
-                .map(|t| if t % 3 == 1 { NO_ELEMENT } else { t * 5 })
+                .map(|t| {
+                    if t % unlinked_every == 1 {
+                        NO_ELEMENT
+                    } else {
+                        t * 5
+                    }
+                })
                 .collect();
             let sub = Subfield::from_parts(
                 (0, 0, cols, rows),
@@ -1647,7 +1668,7 @@ mod tests {
         let linked: usize = geo
             .subfields
             .iter()
-            .map(|s| s.linked_elements().len())
+            .map(|s| (0..s.len()).filter(|&t| s.element(t) != NO_ELEMENT).count())
             .sum();
         assert!(linked as f64 > 0.995 * total as f64, "{linked} of {total}");
         // Elements of the rectangle: about area / h^2 * |n.w|.

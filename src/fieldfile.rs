@@ -148,13 +148,18 @@ impl LightField {
         let sub = &self.geometry.subfields[k];
         let m = self.geometry.material_of(sub.prim(t));
         let mut l = m.emission;
-        let e = sub.element(t);
-        if e != NO_ELEMENT {
-            l += m.kd * std::f32::consts::FRAC_1_PI * self.radiance.irradiance[e as usize];
+        // Only diffuse surfaces are linked, only specular ones have slots.
+        if m.kd != Vec3::ZERO {
+            let e = sub.element(t);
+            if e != NO_ELEMENT {
+                l += m.kd * std::f32::consts::FRAC_1_PI * self.radiance.irradiance[e as usize];
+            }
         }
-        let slot = self.radiance.slots[k].get(t);
-        if slot != crate::propagate::NO_SLOT {
-            l += self.radiance.specular[k][slot as usize].get();
+        if m.is_specular() {
+            let slot = self.radiance.slots[k].get(t);
+            if slot != crate::propagate::NO_SLOT {
+                l += self.radiance.specular[k][slot as usize].get();
+            }
         }
         l
     }

@@ -440,21 +440,23 @@ impl Subfield {
     pub fn prim_mask(&self, select: impl Fn(u32) -> bool) -> Vec<u64> {
         let mut mask = vec![0u64; self.len().div_ceil(64)];
         let mut set = |t: usize| mask[t >> 6] |= 1 << (t & 63);
+        // Palette forms: ask once per palette entry, then mark by index.
+        fn mark<I: Copy + Into<usize>>(
+            palette: &[u32],
+            index: &[I],
+            select: impl Fn(u32) -> bool,
+            mut set: impl FnMut(usize),
+        ) {
+            let flags: Vec<bool> = palette.iter().map(|&v| select(v)).collect();
+            for (t, &i) in index.iter().enumerate() {
+                if flags[i.into()] {
+                    set(t);
+                }
+            }
+        }
         match &self.prims {
-            PrimColumn::Narrow(p, idx) => {
-                let flags: Vec<bool> = p.iter().map(|&v| select(v)).collect();
-                idx.iter()
-                    .enumerate()
-                    .filter(|(_, &i)| flags[i as usize])
-                    .for_each(|(t, _)| set(t));
-            }
-            PrimColumn::Mid(p, idx) => {
-                let flags: Vec<bool> = p.iter().map(|&v| select(v)).collect();
-                idx.iter()
-                    .enumerate()
-                    .filter(|(_, &i)| flags[i as usize])
-                    .for_each(|(t, _)| set(t));
-            }
+            PrimColumn::Narrow(p, idx) => mark(p, idx, select, set),
+            PrimColumn::Mid(p, idx) => mark(p, idx, select, set),
             PrimColumn::Wide(v) => v
                 .iter()
                 .enumerate()

@@ -444,37 +444,31 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         .map(|(k, sub)| {
             let mut elements = Vec::with_capacity(slots[k].len());
             let mut specular = Vec::new();
-            for (i, j, range) in sub.rays() {
-                for t in range {
-                    let slot = slots[k].get(t);
-                    if slot == NO_SLOT {
-                        continue;
-                    }
-                    let prim_id = sub.prim(t) & !SAME;
-                    if geo.material_of(prim_id).is_glossy() {
-                        elements.push(NO_SOURCE);
-                        continue;
-                    }
-                    let (x, n) = geo.surface_at(k, i, j, t);
-                    let leaving = geo.leaving(k, t);
-                    let r = 2.0 * leaving.dot(n) * n - leaving;
-                    let o = geo.directions.nearest(r);
-                    let source =
-                        arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
-                    // Resolve the source to what its outgoing light is made of.
-                    let mut element = NO_SOURCE;
-                    if let Some((k2, p)) = source {
-                        let sub2 = &geo.subfields[k2];
-                        if shades[(sub2.prim(p) & !SAME) as usize].diffuse {
-                            element = sub2.element(p);
-                        }
-                        let slot2 = slots[k2].get(p);
-                        if slot2 != NO_SLOT {
-                            specular.push((slot, spec_bases[k2] + slot2));
-                        }
-                    }
-                    elements.push(element);
+            for (i, j, t, slot) in slotted(sub, &slots[k]) {
+                let prim_id = sub.prim(t) & !SAME;
+                if geo.material_of(prim_id).is_glossy() {
+                    elements.push(NO_SOURCE);
+                    continue;
                 }
+                let (x, n) = geo.surface_at(k, i, j, t);
+                let leaving = geo.leaving(k, t);
+                let r = 2.0 * leaving.dot(n) * n - leaving;
+                let o = geo.directions.nearest(r);
+                let source =
+                    arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
+                // Resolve the source to what its outgoing light is made of.
+                let mut element = NO_SOURCE;
+                if let Some((k2, p)) = source {
+                    let sub2 = &geo.subfields[k2];
+                    if shades[(sub2.prim(p) & !SAME) as usize].diffuse {
+                        element = sub2.element(p);
+                    }
+                    let slot2 = slots[k2].get(p);
+                    if slot2 != NO_SLOT {
+                        specular.push((slot, spec_bases[k2] + slot2));
+                    }
+                }
+                elements.push(element);
             }
             (elements, specular)
         })
@@ -513,6 +507,20 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         glossy_slots,
         spec_bases,
     }
+}
+
+/// `(i, j, t, slot)` for every T-intersection `t` of ray `(i, j)` of `sub`
+/// that has a specular slot, in order.
+fn slotted<'a>(
+    sub: &'a crate::field::Subfield,
+    slots: &'a Slots,
+) -> impl Iterator<Item = (i32, i32, usize, u32)> + 'a {
+    sub.rays().flat_map(move |(i, j, range)| {
+        range.filter_map(move |t| {
+            let slot = slots.get(t);
+            (slot != NO_SLOT).then_some((i, j, t, slot))
+        })
+    })
 }
 
 /// Marks "no source" for a mirror slot.
@@ -1049,96 +1057,89 @@ fn specular_pull(
             return;
         }
         let mut spec_cursor = 0;
-        for (i, j, range) in sub.rays() {
-            for t in range {
-                let slot = slots[k].get(t);
-                if slot == NO_SLOT {
-                    continue;
+        for (i, j, t, slot) in slotted(sub, &slots[k]) {
+            let prim_id = sub.prim(t) & !SAME;
+            let material = geo.material_of(prim_id);
+            if !unshot.emission && !material.is_glossy() {
+                // Ideal mirror: its source was found once for all cycles.
+                let st = &unshot.statics;
+                let element = st.mirror[k][slot as usize];
+                let mut l = Vec3::ZERO;
+                if element != NO_SOURCE {
+                    let shade = &st.shades[geo.elements.prim[element as usize] as usize];
+                    l += shade.kd_over_pi * unshot.irradiance[element as usize];
                 }
-                let prim_id = sub.prim(t) & !SAME;
-                let material = geo.material_of(prim_id);
-                if !unshot.emission && !material.is_glossy() {
-                    // Ideal mirror: its source was found once for all cycles.
-                    let st = &unshot.statics;
-                    let element = st.mirror[k][slot as usize];
-                    let mut l = Vec3::ZERO;
-                    if element != NO_SOURCE {
-                        let shade = &st.shades[geo.elements.prim[element as usize] as usize];
-                        l += shade.kd_over_pi * unshot.irradiance[element as usize];
-                    }
-                    // Slots ascend with `t`: the sparse list is walked once.
-                    let spec_sources = &st.mirror_specular[k];
-                    while spec_cursor < spec_sources.len() && spec_sources[spec_cursor].0 < slot {
-                        spec_cursor += 1;
-                    }
-                    if let Some(&(_, spec)) =
-                        spec_sources.get(spec_cursor).filter(|&&(s, _)| s == slot)
-                    {
-                        let (k2, s2) = st.locate(spec);
-                        l += unshot.specular[k2][s2].get();
-                    }
-                    out[slot as usize] = Half3::new(material.ks * l);
-                    continue;
+                // Slots ascend with `t`: the sparse list is walked once.
+                let spec_sources = &st.mirror_specular[k];
+                while spec_cursor < spec_sources.len() && spec_sources[spec_cursor].0 < slot {
+                    spec_cursor += 1;
                 }
-                let (x, n) = geo.surface_at(k, i, j, t);
-                let leaving = geo.leaving(k, t);
-                let mut sum = Vec3::ZERO;
-                let mut taken = 0u32;
-                let origin = x + n * (1e-4 * geo.grid.radius);
-                let lookup = |r: Vec3| {
-                    if let Some(scene) = sampled_emission {
-                        // First bounce of the emission: the reflected beam
-                        // stands for the cone of its direction cell, so
-                        // average the emitters over that cone instead of
-                        // reading one quantised ray (which would break a
-                        // small emitter's reflection into blobs).
-                        if !may_see_emitter(x, r, cone) {
-                            return Some(Vec3::ZERO);
-                        }
-                        if material.is_glossy() {
-                            return Some(scene.emission_seen(origin, r));
-                        }
-                        let mut sum = Vec3::ZERO;
-                        let (a, b) = frame(r);
-                        let seed = hash(k as u32 ^ hash(t as u32 ^ 0x51ed));
-                        for s in 0..CONE_SAMPLES {
-                            let (u, v) = sample_2d(s, CONE_SAMPLES, seed);
-                            let cos_t = 1.0 - u * (1.0 - cone.cos());
-                            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-                            let phi = 2.0 * PI * v;
-                            let w = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
-                            if w.dot(n) > 0.0 {
-                                sum += scene.emission_seen(origin, w);
-                            }
-                        }
-                        return Some(sum / CONE_SAMPLES as f32);
-                    }
-                    let o = geo.directions.nearest(r);
-                    let tol = depth_tolerance(h, r.dot(n));
-                    arriving(geo, slots, unshot, o, x, prim_id, tol)
-                };
-                if material.is_glossy() {
-                    let count = params.glossy_samples.max(1);
-                    let seed = hash(k as u32 ^ hash(t as u32));
-                    for s in 0..count {
-                        if let Some(r) =
-                            glossy_direction(n, leaving, material.glossiness, s, count, seed)
-                        {
-                            if let Some(l) = lookup(r) {
-                                sum += l;
-                            }
-                        }
-                        taken += 1;
-                    }
-                } else {
-                    let r = 2.0 * leaving.dot(n) * n - leaving;
-                    if let Some(l) = lookup(r) {
-                        sum += l;
-                    }
-                    taken = 1;
+                if let Some(&(_, spec)) = spec_sources.get(spec_cursor).filter(|&&(s, _)| s == slot)
+                {
+                    let (k2, s2) = st.locate(spec);
+                    l += unshot.specular[k2][s2].get();
                 }
-                out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
+                out[slot as usize] = Half3::new(material.ks * l);
+                continue;
             }
+            let (x, n) = geo.surface_at(k, i, j, t);
+            let leaving = geo.leaving(k, t);
+            let mut sum = Vec3::ZERO;
+            let mut taken = 0u32;
+            let origin = x + n * (1e-4 * geo.grid.radius);
+            let lookup = |r: Vec3| {
+                if let Some(scene) = sampled_emission {
+                    // First bounce of the emission: the reflected beam
+                    // stands for the cone of its direction cell, so
+                    // average the emitters over that cone instead of
+                    // reading one quantised ray (which would break a
+                    // small emitter's reflection into blobs).
+                    if !may_see_emitter(x, r, cone) {
+                        return Some(Vec3::ZERO);
+                    }
+                    if material.is_glossy() {
+                        return Some(scene.emission_seen(origin, r));
+                    }
+                    let mut sum = Vec3::ZERO;
+                    let (a, b) = frame(r);
+                    let seed = hash(k as u32 ^ hash(t as u32 ^ 0x51ed));
+                    for s in 0..CONE_SAMPLES {
+                        let (u, v) = sample_2d(s, CONE_SAMPLES, seed);
+                        let cos_t = 1.0 - u * (1.0 - cone.cos());
+                        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+                        let phi = 2.0 * PI * v;
+                        let w = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
+                        if w.dot(n) > 0.0 {
+                            sum += scene.emission_seen(origin, w);
+                        }
+                    }
+                    return Some(sum / CONE_SAMPLES as f32);
+                }
+                let o = geo.directions.nearest(r);
+                let tol = depth_tolerance(h, r.dot(n));
+                arriving(geo, slots, unshot, o, x, prim_id, tol)
+            };
+            if material.is_glossy() {
+                let count = params.glossy_samples.max(1);
+                let seed = hash(k as u32 ^ hash(t as u32));
+                for s in 0..count {
+                    if let Some(r) =
+                        glossy_direction(n, leaving, material.glossiness, s, count, seed)
+                    {
+                        if let Some(l) = lookup(r) {
+                            sum += l;
+                        }
+                    }
+                    taken += 1;
+                }
+            } else {
+                let r = 2.0 * leaving.dot(n) * n - leaving;
+                if let Some(l) = lookup(r) {
+                    sum += l;
+                }
+                taken = 1;
+            }
+            out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
         }
     });
     out_all

@@ -286,4 +286,38 @@ mod tests {
             .is_err());
         }
     }
+
+    #[test]
+    fn wide_palettes_and_sparse_links_round_trip() {
+        // 300 and 70000 distinct primitives (16-bit indices, then values
+        // kept as they are), a third of the T-intersections unlinked.
+        for distinct in [300u32, 70_000] {
+            let cols = 1000u32;
+            let counts: Vec<u32> = (0..cols).map(|r| 70 + r % 7).collect();
+            let mut offsets = vec![0u32];
+            for c in &counts {
+                offsets.push(offsets.last().unwrap() + c);
+            }
+            let total = *offsets.last().unwrap() as usize;
+            let depth_q: Vec<u16> = (0..total).map(|t| (t % 65536) as u16).collect();
+            let prims: Vec<u32> = (0..total as u32).map(|t| t % distinct).collect();
+            let links: Vec<u32> = (0..total as u32)
+                .map(|t| {
+                    if t % 3 == 0 {
+                        crate::field::NO_ELEMENT
+                    } else {
+                        t / 2
+                    }
+                })
+                .collect();
+            let radius = 1.5;
+            let sub =
+                Subfield::from_parts((0, 0, cols, 1), &offsets, depth_q, radius, &prims, links);
+            let spec = vec![Half3::new(glam::Vec3::new(0.5, 0.25, 2.0)); 10];
+            let bytes = encode(&sub, &spec);
+            let (back, spec_back) = decode(&bytes, (0, 0, cols, 1), total, radius).unwrap();
+            assert_eq!(back, sub);
+            assert_eq!(spec_back, spec);
+        }
+    }
 }

@@ -38,6 +38,9 @@ import subprocess
 import sys
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_common import error_line  # noqa: E402
+
 REPO = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 SHARED = "../shared"  # relative to the repo root, as the repo sees it
 IMG_DIR = "docs/images/fidelity"
@@ -65,18 +68,6 @@ def ensure_pil():
         subprocess.check_call([sys.executable, "-m", "venv", VENV])
     subprocess.check_call([py, "-m", "pip", "install", "-q", "Pillow"])
     os.execv(py, [py, os.path.abspath(__file__)] + sys.argv[1:])
-
-
-def error_line(out, rc):
-    """The line that says why a command failed: a Rust panic's message, else an error line, else the last."""
-    lines = [l for l in out.strip().splitlines() if l.strip()]
-    for i, l in enumerate(lines):
-        if "panicked at" in l:
-            return (l.strip() + " " + (lines[i + 1].strip() if i + 1 < len(lines) else ""))[:300]
-    for l in lines:
-        if l.lower().startswith("error"):
-            return l.strip()[:300]
-    return (lines[-1] if lines else "rc %d" % rc)[:300]
 
 
 def log(msg):

@@ -41,6 +41,9 @@ import sys
 import time
 import xml.etree.ElementTree as ET
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from script_common import error_line  # noqa: E402
+
 REPO = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 SHARED = "../shared"
 SCENE = "../shared/scenes/paper_a_front.xml"
@@ -51,18 +54,6 @@ RESULTS = os.path.join(IMG_DIR, "results.json")
 MITSUBA_JSON = os.path.join(IMG_DIR, "mitsuba_curve.json")
 GB = 1e9  # targets in GB / MB are read as powers of ten
 MB = 1e6
-
-
-def error_line(out, rc):
-    """The line that says why a command failed: a Rust panic's message, else an error line, else the last."""
-    lines = [l for l in out.strip().splitlines() if l.strip()]
-    for i, l in enumerate(lines):
-        if "panicked at" in l:
-            return (l.strip() + " " + (lines[i + 1].strip() if i + 1 < len(lines) else ""))[:300]
-    for l in lines:
-        if l.lower().startswith("error"):
-            return l.strip()[:300]
-    return (lines[-1] if lines else "rc %d" % rc)[:300]
 
 
 def log(msg):

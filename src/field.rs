@@ -235,29 +235,6 @@ pub enum PrimIndex {
 }
 
 impl PrimIndex {
-    /// Number of indices.
-    pub fn len(&self) -> usize {
-        match self {
-            PrimIndex::Byte(v) => v.len(),
-            PrimIndex::Short(v) => v.len(),
-            PrimIndex::Word(v) => v.len(),
-        }
-    }
-
-    /// Whether there are none.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// Index `t`.
-    pub fn get(&self, t: usize) -> u32 {
-        match self {
-            PrimIndex::Byte(v) => v[t] as u32,
-            PrimIndex::Short(v) => v[t] as u32,
-            PrimIndex::Word(v) => v[t],
-        }
-    }
-
     /// The largest index, if any.
     pub fn max(&self) -> Option<u32> {
         match self {
@@ -320,28 +297,15 @@ impl PrimColumn {
     }
 
     /// From a sorted palette of distinct values and an index into it per
-    /// T-intersection (indices already checked).
+    /// T-intersection (indices already checked), as wide as the palette
+    /// needs: one byte up to 256 values, two up to 65536, else four.
     fn from_palette(palette: Vec<u32>, index: PrimIndex) -> Self {
-        let narrow = |i: u32| i as u8;
-        let mid = |i: u32| i as u16;
-        match (palette.len(), index) {
-            (0..=256, PrimIndex::Byte(i)) => PrimColumn::Narrow(palette, i),
-            (0..=256, PrimIndex::Short(i)) => {
-                PrimColumn::Narrow(palette, i.iter().map(|&v| narrow(v as u32)).collect())
+        match index {
+            PrimIndex::Byte(i) => PrimColumn::Narrow(palette, i),
+            PrimIndex::Short(i) => PrimColumn::Mid(palette, i),
+            PrimIndex::Word(i) => {
+                PrimColumn::Wide(i.iter().map(|&v| palette[v as usize]).collect())
             }
-            (0..=256, PrimIndex::Word(i)) => {
-                PrimColumn::Narrow(palette, i.iter().map(|&v| narrow(v)).collect())
-            }
-            (257..=65536, PrimIndex::Short(i)) => PrimColumn::Mid(palette, i),
-            (257..=65536, index) => PrimColumn::Mid(
-                palette,
-                (0..index.len()).map(|t| mid(index.get(t))).collect(),
-            ),
-            (_, index) => PrimColumn::Wide(
-                (0..index.len())
-                    .map(|t| palette[index.get(t) as usize])
-                    .collect(),
-            ),
         }
     }
 
@@ -388,11 +352,45 @@ impl Subfield {
     /// primitives (with [`SAME`]) and element links (empty: none yet).
     /// Computes the depth-range blocks.
     pub fn from_parts(
-        (i0, j0, cols, rows): (i32, i32, u32, u32),
+        rect: (i32, i32, u32, u32),
         offsets: &[u32],
         depth_q: Vec<u16>,
         radius: f32,
         prims: &[u32],
+        elements: Vec<u32>,
+    ) -> Self {
+        Subfield::with_prims(
+            rect,
+            offsets,
+            depth_q,
+            radius,
+            PrimColumn::new(prims),
+            elements,
+        )
+    }
+
+    /// As [`Subfield::from_parts`], with the primitives given as a sorted
+    /// palette of distinct values and an index into it per T-intersection
+    /// (every index `< palette.len()`, as wide as the palette needs).
+    pub fn from_palette(
+        rect: (i32, i32, u32, u32),
+        offsets: &[u32],
+        depth_q: Vec<u16>,
+        radius: f32,
+        palette: Vec<u32>,
+        index: PrimIndex,
+        elements: Vec<u32>,
+    ) -> Self {
+        let prims = PrimColumn::from_palette(palette, index);
+        Subfield::with_prims(rect, offsets, depth_q, radius, prims, elements)
+    }
+
+    fn with_prims(
+        (i0, j0, cols, rows): (i32, i32, u32, u32),
+        offsets: &[u32],
+        depth_q: Vec<u16>,
+        radius: f32,
+        prims: PrimColumn,
         elements: Vec<u32>,
     ) -> Self {
         debug_assert_eq!(offsets.len(), (cols * rows) as usize + 1);
@@ -405,7 +403,7 @@ impl Subfield {
             depth_q,
             depth_step: 2.0 * radius / DEPTH_LEVELS,
             depth_min: -radius,
-            prims: PrimColumn::new(prims),
+            prims,
             elements: Vec::new(),
             linked: Vec::new(),
             linked_rank: Vec::new(),
@@ -415,23 +413,6 @@ impl Subfield {
             sub.set_element_links(elements);
         }
         sub.compute_blocks();
-        sub
-    }
-
-    /// As [`Subfield::from_parts`], with the primitives given as a sorted
-    /// palette of distinct values and an index into it per T-intersection
-    /// (every index `< palette.len()`).
-    pub fn from_palette(
-        rect: (i32, i32, u32, u32),
-        offsets: &[u32],
-        depth_q: Vec<u16>,
-        radius: f32,
-        palette: Vec<u32>,
-        index: PrimIndex,
-        elements: Vec<u32>,
-    ) -> Self {
-        let mut sub = Subfield::from_parts(rect, offsets, depth_q, radius, &[], elements);
-        sub.prims = PrimColumn::from_palette(palette, index);
         sub
     }
 
@@ -490,7 +471,13 @@ impl Subfield {
     /// Depth of T-intersection `t` along `w` from the grid centre.
     #[inline(always)]
     pub fn depth(&self, t: usize) -> f32 {
-        self.depth_q[t] as f32 * self.depth_step + self.depth_min
+        self.dequantise(self.depth_q[t])
+    }
+
+    /// The depth quantised value `q` stands for.
+    #[inline(always)]
+    fn dequantise(&self, q: u16) -> f32 {
+        q as f32 * self.depth_step + self.depth_min
     }
 
     /// The stored (quantised) depths.
@@ -554,12 +541,6 @@ impl Subfield {
                 links[kept] = e;
                 kept += 1;
             }
-        }
-        if kept == links.len() {
-            self.elements = links;
-            self.linked = Vec::new();
-            self.linked_rank = Vec::new();
-            return;
         }
         links.truncate(kept);
         links.shrink_to_fit();
@@ -657,10 +638,9 @@ impl Subfield {
             return range;
         }
         let depths = &self.depth_q[range.clone()];
-        let z = |q: u16| q as f32 * self.depth_step + self.depth_min;
         let (a, b) = (
-            depths.partition_point(|&q| z(q) < lo),
-            depths.partition_point(|&q| z(q) <= hi),
+            depths.partition_point(|&q| self.dequantise(q) < lo),
+            depths.partition_point(|&q| self.dequantise(q) <= hi),
         );
         range.start + a..range.start + b.max(a)
     }
@@ -1072,12 +1052,11 @@ impl FieldGeometry {
         let mut best_dz = tolerance;
         // Depths are sorted: only the window [z - tolerance, z + tolerance]
         // is visited, so deep rays (many objects) cost no more.
+        // Depth is tested before the surface, which costs a look-up; the
+        // later one wins a tie.
         for t in sub.window(range, z - tolerance, z + tolerance) {
-            if self.surfaces[(sub.prim(t) & !SAME) as usize] != surface {
-                continue;
-            }
             let dz = (sub.depth(t) - z).abs();
-            if dz <= best_dz {
+            if dz <= best_dz && self.surfaces[(sub.prim(t) & !SAME) as usize] == surface {
                 best_dz = dz;
                 best = Some(t);
             }

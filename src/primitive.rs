@@ -46,6 +46,30 @@ pub struct Primitive {
     pub flipped: bool,
 }
 
+/// The first crossing `t` in `(t_min, t_max)` of the ray `origin + t dir`
+/// (unit `dir`) with the sphere `(center, radius)`.
+#[inline]
+pub fn sphere_intersect(
+    center: Vec3,
+    radius: f32,
+    origin: Vec3,
+    dir: Vec3,
+    t_min: f32,
+    t_max: f32,
+) -> Option<f32> {
+    let oc = origin - center;
+    let b = oc.dot(dir);
+    let c = oc.length_squared() - radius * radius;
+    let disc = b * b - c;
+    if disc < 0.0 {
+        return None;
+    }
+    let s = disc.sqrt();
+    [-b - s, -b + s]
+        .into_iter()
+        .find(|&t| t > t_min && t < t_max)
+}
+
 impl Primitive {
     /// Geometric front normal at point `p` on the primitive.
     pub fn geometric_normal(&self, p: Vec3) -> Vec3 {
@@ -93,17 +117,7 @@ impl Primitive {
     pub fn intersect(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
         match self.kind {
             PrimKind::Sphere { center, radius } => {
-                let oc = origin - center;
-                let b = oc.dot(dir);
-                let c = oc.length_squared() - radius * radius;
-                let disc = b * b - c;
-                if disc < 0.0 {
-                    return None;
-                }
-                let s = disc.sqrt();
-                [-b - s, -b + s]
-                    .into_iter()
-                    .find(|&t| t > t_min && t < t_max)
+                sphere_intersect(center, radius, origin, dir, t_min, t_max)
             }
             PrimKind::Quad {
                 origin: q,

@@ -204,14 +204,8 @@ impl Slots {
 pub fn specular_slots(geo: &FieldGeometry) -> Vec<Slots> {
     geo.subfields
         .par_iter()
-        .map(|sub| subfield_slots(geo, sub))
+        .map(|sub| Slots::from_mask(sub.prim_mask(|p| geo.material_of(p).is_specular())))
         .collect()
-}
-
-/// The specular slots of one subfield of `geo` (whose primitives and
-/// materials are set).
-pub fn subfield_slots(geo: &FieldGeometry, sub: &crate::field::Subfield) -> Slots {
-    Slots::from_mask(sub.prim_mask(|p| geo.material_of(p).is_specular()))
 }
 
 /// Bytes the radiance state needs during propagation for `tints`
@@ -436,7 +430,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
     }
     let h = geo.grid.h;
     // Per subfield: each slot's source element, and the sparse specular sources.
-    type Sources = (Vec<u32>, Vec<(u32, u32)>);
+    type Sources = ((Vec<u32>, Vec<(u32, u32)>), bool);
     let sources: Vec<Sources> = geo
         .subfields
         .par_iter()
@@ -444,10 +438,12 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         .map(|(k, sub)| {
             let mut elements = Vec::with_capacity(slots[k].len());
             let mut specular = Vec::new();
+            let mut glossy = false;
             for (i, j, t, slot) in slotted(sub, &slots[k]) {
                 let prim_id = sub.prim(t) & !SAME;
                 if geo.material_of(prim_id).is_glossy() {
                     elements.push(NO_SOURCE);
+                    glossy = true;
                     continue;
                 }
                 let (x, n) = geo.surface_at(k, i, j, t);
@@ -470,20 +466,10 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                 }
                 elements.push(element);
             }
-            (elements, specular)
+            ((elements, specular), glossy)
         })
         .collect();
-    let (mirror, mirror_specular) = sources.into_iter().unzip();
-    let glossy_slots = geo
-        .subfields
-        .par_iter()
-        .enumerate()
-        .map(|(k, sub)| {
-            slots[k]
-                .tints()
-                .any(|t| geo.material_of(sub.prim(t)).is_glossy())
-        })
-        .collect();
+    let ((mirror, mirror_specular), glossy_slots) = sources.into_iter().unzip();
     let hemisphere = geo
         .elements
         .normal
@@ -507,6 +493,37 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         glossy_slots,
         spec_bases,
     }
+}
+
+/// The unshot light arriving at ideal-mirror slot `slot` of subfield `k`
+/// from its source (found once, in the statics), before `ks`: the source's
+/// diffuse part through its element and, where the source is itself
+/// specular, its unshot specular radiance. `cursor` walks the subfield's
+/// sparse specular sources, so slots must come in ascending order.
+#[inline]
+fn mirror_arriving(
+    geo: &FieldGeometry,
+    unshot: &Unshot,
+    k: usize,
+    slot: usize,
+    cursor: &mut usize,
+) -> Vec3 {
+    let st = &unshot.statics;
+    let element = st.mirror[k][slot];
+    let mut l = Vec3::ZERO;
+    if element != NO_SOURCE {
+        let shade = &st.shades[geo.elements.prim[element as usize] as usize];
+        l += shade.kd_over_pi * unshot.irradiance[element as usize];
+    }
+    let sources = &st.mirror_specular[k];
+    while *cursor < sources.len() && (sources[*cursor].0 as usize) < slot {
+        *cursor += 1;
+    }
+    if let Some(&(_, spec)) = sources.get(*cursor).filter(|&&(s, _)| s as usize == slot) {
+        let (k2, s2) = st.locate(spec);
+        l += unshot.specular[k2][s2].get();
+    }
+    l
 }
 
 /// `(i, j, t, slot)` for every T-intersection `t` of ray `(i, j)` of `sub`
@@ -820,6 +837,18 @@ fn frame(n: Vec3) -> (Vec3, Vec3) {
     n.any_orthonormal_pair()
 }
 
+/// The directions of a glossy lobe's `count` samples (those
+/// [`glossy_direction`] keeps above the surface), in sample order.
+pub fn glossy_directions(
+    n: Vec3,
+    out: Vec3,
+    alpha: f32,
+    count: u32,
+    seed: u32,
+) -> impl Iterator<Item = Vec3> {
+    (0..count).filter_map(move |s| glossy_direction(n, out, alpha, s, count, seed))
+}
+
 /// Direction `i` of `count` samples of the glossy lobe (Beckmann roughness
 /// `alpha`) around the mirror direction of `out` about `n`; `None` below the
 /// horizon. Deterministic in `(i, seed)`.
@@ -1034,25 +1063,10 @@ fn specular_pull(
         if !unshot.emission && !st.glossy_slots[k] {
             // Only ideal mirrors here: each slot's source was found once for
             // all cycles, so walk the slots alone (no ray geometry needed).
-            let spec_sources = &st.mirror_specular[k];
             let mut cursor = 0;
             for (slot, t) in slots[k].tints().enumerate() {
                 let ks = geo.material_of(sub.prim(t)).ks;
-                let element = st.mirror[k][slot];
-                let mut l = Vec3::ZERO;
-                if element != NO_SOURCE {
-                    let shade = &st.shades[geo.elements.prim[element as usize] as usize];
-                    l += shade.kd_over_pi * unshot.irradiance[element as usize];
-                }
-                if spec_sources
-                    .get(cursor)
-                    .is_some_and(|&(s, _)| s as usize == slot)
-                {
-                    let (k2, s2) = st.locate(spec_sources[cursor].1);
-                    l += unshot.specular[k2][s2].get();
-                    cursor += 1;
-                }
-                out[slot] = Half3::new(ks * l);
+                out[slot] = Half3::new(ks * mirror_arriving(geo, unshot, k, slot, &mut cursor));
             }
             return;
         }
@@ -1062,30 +1076,12 @@ fn specular_pull(
             let material = geo.material_of(prim_id);
             if !unshot.emission && !material.is_glossy() {
                 // Ideal mirror: its source was found once for all cycles.
-                let st = &unshot.statics;
-                let element = st.mirror[k][slot as usize];
-                let mut l = Vec3::ZERO;
-                if element != NO_SOURCE {
-                    let shade = &st.shades[geo.elements.prim[element as usize] as usize];
-                    l += shade.kd_over_pi * unshot.irradiance[element as usize];
-                }
-                // Slots ascend with `t`: the sparse list is walked once.
-                let spec_sources = &st.mirror_specular[k];
-                while spec_cursor < spec_sources.len() && spec_sources[spec_cursor].0 < slot {
-                    spec_cursor += 1;
-                }
-                if let Some(&(_, spec)) = spec_sources.get(spec_cursor).filter(|&&(s, _)| s == slot)
-                {
-                    let (k2, s2) = st.locate(spec);
-                    l += unshot.specular[k2][s2].get();
-                }
+                let l = mirror_arriving(geo, unshot, k, slot as usize, &mut spec_cursor);
                 out[slot as usize] = Half3::new(material.ks * l);
                 continue;
             }
             let (x, n) = geo.surface_at(k, i, j, t);
             let leaving = geo.leaving(k, t);
-            let mut sum = Vec3::ZERO;
-            let mut taken = 0u32;
             let origin = x + n * (1e-4 * geo.grid.radius);
             let lookup = |r: Vec3| {
                 if let Some(scene) = sampled_emission {
@@ -1119,26 +1115,19 @@ fn specular_pull(
                 let tol = depth_tolerance(h, r.dot(n));
                 arriving(geo, slots, unshot, o, x, prim_id, tol)
             };
-            if material.is_glossy() {
+            // The mean over the lobe's samples (a sample below the surface
+            // counts as dark), or the one mirrored direction.
+            let (sum, taken) = if material.is_glossy() {
                 let count = params.glossy_samples.max(1);
                 let seed = hash(k as u32 ^ hash(t as u32));
-                for s in 0..count {
-                    if let Some(r) =
-                        glossy_direction(n, leaving, material.glossiness, s, count, seed)
-                    {
-                        if let Some(l) = lookup(r) {
-                            sum += l;
-                        }
-                    }
-                    taken += 1;
-                }
+                let sum = glossy_directions(n, leaving, material.glossiness, count, seed)
+                    .filter_map(lookup)
+                    .fold(Vec3::ZERO, |a, l| a + l);
+                (sum, count)
             } else {
                 let r = 2.0 * leaving.dot(n) * n - leaving;
-                if let Some(l) = lookup(r) {
-                    sum += l;
-                }
-                taken = 1;
-            }
+                (lookup(r).unwrap_or(Vec3::ZERO), 1)
+            };
             out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
         }
     });
@@ -1249,12 +1238,8 @@ fn push_paper(
                         if material.is_glossy() {
                             let count = params.glossy_samples.max(1);
                             let seed = hash(k as u32 ^ hash(r as u32));
-                            for c in 0..count {
-                                if let Some(d) =
-                                    glossy_direction(n, back, material.glossiness, c, count, seed)
-                                {
-                                    deposit(d, 1.0 / count as f32);
-                                }
+                            for d in glossy_directions(n, back, material.glossiness, count, seed) {
+                                deposit(d, 1.0 / count as f32);
                             }
                         } else {
                             deposit(2.0 * back.dot(n) * n - back, 1.0);

@@ -91,18 +91,7 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
         0 => 1,
         s => s,
     };
-    // A pinhole's ray as `View::ray` forms it, with the per-view terms once.
-    let (tan_x, tan_y) = view.tan_half_fov();
-    let right = view.right();
-    let camera_ray = |x: f32, y: f32, lens: Vec2| {
-        if view.aperture_radius > 0.0 {
-            return view.ray(x, y, lens);
-        }
-        let ndc_x = 2.0 * x / view.width as f32 - 1.0;
-        let ndc_y = 1.0 - 2.0 * y / view.height as f32;
-        let d = (view.forward + right * (ndc_x * tan_x) + view.up * (ndc_y * tan_y)).normalize();
-        (view.origin, d)
-    };
+    let camera = view.rays();
     let mut img = Image::new(w, h);
     img.pixels
         .par_chunks_mut(w as usize)
@@ -119,7 +108,7 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
                         let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
                         (u, v, concentric_disk(a, b))
                     };
-                    let (o, d) = camera_ray(x as f32 + jx, y as f32 + jy, lens);
+                    let (o, d) = camera.ray(x as f32 + jx, y as f32 + jy, lens);
                     sum += if settings.reconstruction == Reconstruction::Nearest {
                         nearest_radiance(field, o, d)
                     } else {
@@ -362,18 +351,15 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
                     // near the silhouette the two differ).
                     let prim = &geo.primitives[prim_id as usize];
                     let hit = match prim.kind {
-                        // `Primitive::intersect` for a sphere, inline.
                         crate::primitive::PrimKind::Sphere { center, radius } => {
-                            let oc = o - center;
-                            let b = oc.dot(d);
-                            let c = oc.length_squared() - radius * radius;
-                            let disc = b * b - c;
-                            if disc < 0.0 {
-                                None
-                            } else {
-                                let s = disc.sqrt();
-                                [-b - s, -b + s].into_iter().find(|&t| t > t_min)
-                            }
+                            crate::primitive::sphere_intersect(
+                                center,
+                                radius,
+                                o,
+                                d,
+                                t_min,
+                                f32::INFINITY,
+                            )
                         }
                         _ => prim.intersect(o, d, t_min, f32::INFINITY),
                     };
@@ -514,7 +500,6 @@ fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
         (i, j + 1, (1.0 - fr.x) * fr.y),
         (i + 1, j + 1, fr.x * fr.y),
     ];
-    let surface = geo.surfaces[prim as usize];
     let mut sum = Vec3::ZERO;
     let mut weight = 0.0;
     for (i, j, w) in cells {
@@ -523,7 +508,7 @@ fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
         }
         if let Some(t) = sub
             .ray(i, j)
-            .and_then(|r| near_tint(geo, k, r, f.z, surface, tol))
+            .and_then(|r| geo.tint_at_depth(sub, r, f.z, prim, tol))
         {
             let e = sub.element(t);
             if e != NO_ELEMENT {
@@ -542,32 +527,6 @@ fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
         .filter(|&e| e != NO_ELEMENT)
         .map(|e| field.radiance.irradiance[e as usize])
         .unwrap_or(Vec3::ZERO)
-}
-
-/// [`FieldGeometry::tint_near`] on ray `range` of subfield `k` for depth `z`
-/// and surface id `surface`: the T-intersection of that surface nearest in
-/// depth within `tolerance` (the later one on a tie). Depth is tested before
-/// the surface, which costs a look-up.
-#[inline]
-fn near_tint(
-    geo: &FieldGeometry,
-    k: usize,
-    range: std::ops::Range<usize>,
-    z: f32,
-    surface: u32,
-    tolerance: f32,
-) -> Option<usize> {
-    let sub = &geo.subfields[k];
-    let mut best = None;
-    let mut best_dz = tolerance;
-    for t in sub.window(range, z - tolerance, z + tolerance) {
-        let dz = (sub.depth(t) - z).abs();
-        if dz <= best_dz && geo.surfaces[(sub.prim(t) & !SAME) as usize] == surface {
-            best_dz = dz;
-            best = Some(t);
-        }
-    }
-    best
 }
 
 /// The stored radiance leaving `p` on `prim` along `out` (unit), blended over
@@ -619,17 +578,6 @@ pub fn interpolated_radiance(
     let (Some(hit), k_ray) = march_in(geo, o, d, 1e-4 * geo.grid.radius) else {
         return Vec3::ZERO;
     };
-    // Diffuse light from the elements around the hit: a planar primitive's
-    // lie in its one element subfield; a curved one's are spread over all
-    // directions, so they are read through the subfield the march has just
-    // walked (its cells around the hit are the ones in cache).
-    let irradiance = || {
-        let k = match geo.element_directions[hit.prim as usize] {
-            u32::MAX => k_ray,
-            k => k as usize,
-        };
-        irradiance_in(field, hit.point, hit.prim, k)
-    };
     let prim = &geo.primitives[hit.prim as usize];
     let ng = geo.normal_at(hit.prim, hit.point);
     if ng.dot(d) >= 0.0 {
@@ -638,16 +586,25 @@ pub fn interpolated_radiance(
     let material = geo.materials[prim.object as usize];
     let mut l = material.emission;
     if material.kd != Vec3::ZERO {
-        l += material.kd * std::f32::consts::FRAC_1_PI * irradiance();
+        // Diffuse light from the elements around the hit: a planar
+        // primitive's lie in its one element subfield; a curved one's are
+        // spread over all directions, so they are read through the subfield
+        // the march has just walked (its cells around the hit are in cache).
+        let k = match geo.element_directions[hit.prim as usize] {
+            u32::MAX => k_ray,
+            k => k as usize,
+        };
+        l += material.kd
+            * std::f32::consts::FRAC_1_PI
+            * irradiance_in(field, hit.point, hit.prim, k);
     }
     if material.is_specular() {
         let view = -d;
         if depth >= settings.specular_depth {
-            // Use what propagation stored for this surface's specular part.
+            // Use what propagation stored for this surface's specular part:
+            // its total leaving radiance less the emitted and diffuse `l`.
             let total = stored_radiance(field, hit.point, hit.prim, view);
-            let diffuse =
-                material.emission + material.kd * std::f32::consts::FRAC_1_PI * irradiance();
-            return (total - diffuse).max(Vec3::ZERO) + l;
+            return (total - l).max(Vec3::ZERO) + l;
         }
         let n = prim.shading_normal(hit.point);
         let origin = hit.point + ng * (1e-4 * geo.grid.radius);

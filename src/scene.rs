@@ -347,6 +347,39 @@ pub struct View {
     pub focus_distance: f32,
 }
 
+/// Camera rays of a [`View`] (see [`View::rays`]).
+#[derive(Debug, Clone, Copy)]
+pub struct CameraRays<'a> {
+    view: &'a View,
+    right: Vec3,
+    tan_x: f32,
+    tan_y: f32,
+}
+
+impl CameraRays<'_> {
+    /// As [`View::direction_through`].
+    #[inline]
+    pub fn direction_through(&self, x: f32, y: f32) -> Vec3 {
+        let v = self.view;
+        let ndc_x = 2.0 * x / v.width as f32 - 1.0;
+        let ndc_y = 1.0 - 2.0 * y / v.height as f32;
+        (v.forward + self.right * (ndc_x * self.tan_x) + v.up * (ndc_y * self.tan_y)).normalize()
+    }
+
+    /// As [`View::ray`].
+    #[inline]
+    pub fn ray(&self, x: f32, y: f32, lens: glam::Vec2) -> (Vec3, Vec3) {
+        let v = self.view;
+        let d = self.direction_through(x, y);
+        if v.aperture_radius <= 0.0 {
+            return (v.origin, d);
+        }
+        let focus = v.origin + d * (v.focus_distance / d.dot(v.forward));
+        let o = v.origin + (self.right * lens.x + v.up * lens.y) * v.aperture_radius;
+        (o, (focus - o).normalize())
+    }
+}
+
 impl View {
     /// A pinhole view looking from `origin` at `target` (Mitsuba's `lookat`).
     pub fn look_at(
@@ -409,10 +442,7 @@ impl View {
 
     /// The direction through image position `(x, y)` in pixels (0,0 = top left corner).
     pub fn direction_through(&self, x: f32, y: f32) -> Vec3 {
-        let (tx, ty) = self.tan_half_fov();
-        let ndc_x = 2.0 * x / self.width as f32 - 1.0;
-        let ndc_y = 1.0 - 2.0 * y / self.height as f32;
-        (self.forward + self.right() * (ndc_x * tx) + self.up * (ndc_y * ty)).normalize()
+        self.rays().direction_through(x, y)
     }
 
     /// A ray through pixel position `(x, y)` and lens sample `lens` in the unit disk.
@@ -420,13 +450,19 @@ impl View {
     /// Follows Mitsuba's thin lens: the focus plane lies at `focus_distance`
     /// along `forward`; with `aperture_radius == 0` this is a pinhole.
     pub fn ray(&self, x: f32, y: f32, lens: glam::Vec2) -> (Vec3, Vec3) {
-        let d = self.direction_through(x, y);
-        if self.aperture_radius <= 0.0 {
-            return (self.origin, d);
+        self.rays().ray(x, y, lens)
+    }
+
+    /// The view's camera rays with the per-view terms worked out once, for
+    /// forming many rays (a frame's).
+    pub fn rays(&self) -> CameraRays<'_> {
+        let (tan_x, tan_y) = self.tan_half_fov();
+        CameraRays {
+            view: self,
+            right: self.right(),
+            tan_x,
+            tan_y,
         }
-        let focus = self.origin + d * (self.focus_distance / d.dot(self.forward));
-        let o = self.origin + (self.right() * lens.x + self.up * lens.y) * self.aperture_radius;
-        (o, (focus - o).normalize())
     }
 
     fn check(&self) -> Result<(), String> {

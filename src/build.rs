@@ -109,11 +109,11 @@ pub fn build_field(
         },
     );
     let propagate_seconds = start.elapsed().as_secs_f64();
-    LightField {
+    LightField::new(
         geometry,
         radiance,
-        views: scene.views.clone(),
-        build: BuildInfo {
+        scene.views.clone(),
+        BuildInfo {
             scene: scene_name.to_string(),
             transport: format!("{:?}", prop.transport).to_lowercase(),
             direct: format!("{:?}", prop.direct).to_lowercase(),
@@ -124,7 +124,7 @@ pub fn build_field(
             peak_bytes: peak_resident_bytes(),
             cycles,
         },
-    }
+    )
 }
 
 /// Exact scene queries through a BVH.

@@ -11,6 +11,7 @@
 use crate::atomic_write::write_atomically_with;
 use crate::directions::DirectionSet;
 use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT, SAME};
+use crate::maps::IrradianceMaps;
 use crate::primitive::{PrimKind, Primitive};
 use crate::propagate::{CycleReport, Half3, Radiance, Slots};
 use crate::scene::{FovAxis, Material, View};
@@ -139,9 +140,35 @@ pub struct LightField {
     pub views: Vec<View>,
     /// How it was built.
     pub build: BuildInfo,
+    /// Derived from `geometry` and `radiance` by [`LightField::new`].
+    maps: IrradianceMaps,
 }
 
 impl LightField {
+    /// A field of `geometry` carrying `radiance`, with the look-up tables
+    /// the eye derives from them.
+    pub fn new(
+        geometry: FieldGeometry,
+        radiance: Radiance,
+        views: Vec<View>,
+        build: BuildInfo,
+    ) -> Self {
+        let maps = IrradianceMaps::new(&geometry, &radiance.irradiance);
+        LightField {
+            geometry,
+            radiance,
+            views,
+            build,
+            maps,
+        }
+    }
+
+    /// The irradiance maps of the field's flat surfaces.
+    #[inline]
+    pub fn irradiance_maps(&self) -> &IrradianceMaps {
+        &self.maps
+    }
+
     /// Total outgoing radiance of T-intersection `t` of subfield `k`.
     #[inline]
     pub fn radiance_out(&self, k: usize, t: usize) -> Vec3 {
@@ -196,6 +223,7 @@ impl LightField {
             ("specular slots", slots),
             ("specular radiance", spec),
             ("elements", elements),
+            ("irradiance maps", self.maps.bytes()),
         ]
     }
 
@@ -613,16 +641,16 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
             return Err("specular radiance does not match the specular T-intersections".into());
         }
     }
-    Ok(LightField {
+    Ok(LightField::new(
         geometry,
-        radiance: Radiance {
+        Radiance {
             irradiance,
             slots,
             specular,
         },
         views,
-        build: header.build,
-    })
+        header.build,
+    ))
 }
 
 struct CrcWriter<'a> {

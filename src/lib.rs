@@ -17,6 +17,7 @@ pub mod directions;
 pub mod field;
 pub mod fieldfile;
 pub mod image;
+pub mod maps;
 pub mod metrics;
 pub mod mitsuba;
 pub mod primitive;

@@ -143,6 +143,11 @@ struct LookOptions {
     /// Exposure in stops applied before writing.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     exposure: f32,
+    /// March every pixel's ray through the field (interpolated, one sample
+    /// per pixel); by default only every fourth pixel's is marched and the
+    /// pixels between meet the primitives those met.
+    #[arg(long)]
+    march_every_pixel: bool,
 }
 
 #[derive(Args, Debug)]
@@ -550,6 +555,7 @@ fn settings_of(look: &LookOptions) -> RenderSettings {
         reconstruction: look.reconstruction,
         samples: look.spp,
         specular_depth: look.specular_depth,
+        march_every_pixel: look.march_every_pixel,
         ..RenderSettings::default()
     }
 }

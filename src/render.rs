@@ -60,6 +60,10 @@ pub struct RenderSettings {
     /// Lens half-size for the paper eye when the view is a pinhole, in
     /// direction cells seen from the plane in focus.
     pub paper_lens_cells: f32,
+    /// March every pixel's ray (and its mirror bounce) through the field,
+    /// rather than only every fourth pixel's and meeting the primitives
+    /// those met for the pixels between (one ray per pixel, interpolated).
+    pub march_every_pixel: bool,
 }
 
 impl Default for RenderSettings {
@@ -70,6 +74,7 @@ impl Default for RenderSettings {
             specular_depth: 2,
             glossy_samples: 8,
             paper_lens_cells: 1.0,
+            march_every_pixel: false,
         }
     }
 }
@@ -91,6 +96,12 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
         0 => 1,
         s => s,
     };
+    if samples == 1
+        && settings.reconstruction == Reconstruction::Interpolated
+        && !settings.march_every_pixel
+    {
+        return render_anchored(field, view, settings);
+    }
     let camera = view.rays();
     let mut img = Image::new(w, h);
     img.pixels
@@ -119,6 +130,210 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
             }
         });
     img
+}
+
+/// The default frame (one ray per pixel, interpolated): every second pixel
+/// of every second row is an anchor and marched, and the march records the
+/// primitives whose samples it met near its ray (the one it hit among them).
+/// A pixel between anchors meets the primitives its anchors met exactly and
+/// takes the nearest hit; only where they met too many (fine meshes) or it
+/// hits none of them although an anchor hit something is it marched. What
+/// this can miss is a surface the field shows near none of the anchors'
+/// rays: something under two pixels across lying between them, which the
+/// field, resolving nothing finer than a cell (about a pixel or more at the
+/// default resolutions), barely holds. Shading is per pixel either way;
+/// [`RenderSettings::march_every_pixel`] marches them all.
+fn render_anchored(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
+    let geo = &field.geometry;
+    let t_min = 1e-4 * geo.grid.radius;
+    let (w, h) = (view.width, view.height);
+    let camera = view.rays();
+    let ray = |x: u32, y: u32| camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO);
+    let seed = |x: u32, y: u32| hash(y * w + x);
+    let shaded = |x: u32, y: u32, d: Vec3, hit: Option<SurfaceHit>, k: usize, bounce: Bounce| {
+        hit.map_or(Vec3::ZERO, |hit| {
+            shade(field, d, &hit, k, 0, settings, seed(x, y), bounce)
+        })
+    };
+    // Pass 1: the anchors, at even x and even y.
+    let (aw, ah) = (w.div_ceil(2), h.div_ceil(2));
+    let anchors: Vec<Vec<Anchor>> = (0..ah)
+        .into_par_iter()
+        .map(|b| {
+            (0..aw)
+                .map(|a| {
+                    let (x, y) = (2 * a, 2 * b);
+                    let (o, d) = ray(x, y);
+                    let mut met = Met::default();
+                    let (hit, k) = march_met(geo, o, d, t_min, &mut met);
+                    met.hit = hit.is_some();
+                    let mut bounce = Met::default();
+                    let radiance = shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
+                    Anchor {
+                        met,
+                        prim: hit.map(|h| h.prim),
+                        bounce,
+                        radiance,
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    // Pass 2: every other pixel, from what its anchors met.
+    let mut img = Image::new(w, h);
+    img.pixels
+        .par_chunks_mut(w as usize)
+        .zip(0..h)
+        .for_each(|(row, y)| {
+            for (px, x) in row.iter_mut().zip(0..w) {
+                let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
+                if x % 2 == 0 && y % 2 == 0 {
+                    *px = anchor(x, y).radiance;
+                    continue;
+                }
+                let (o, d) = ray(x, y);
+                let around = anchors_around(&anchor, (x, y), (w, h));
+                let found = around
+                    .as_ref()
+                    .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
+                    .and_then(|met| nearest_among(geo, &met, o, d, t_min));
+                let (hit, k) = match found {
+                    Some(hit) => (hit, geo.directions.nearest(d).index as usize),
+                    None => march_in(geo, o, d, t_min),
+                };
+                // A mirror bounce between bounces off the same primitive
+                // meets what theirs met.
+                let bounce = around
+                    .as_ref()
+                    .filter(|a| hit.is_some() && a.iter().all(|a| a.prim == hit.map(|h| h.prim)))
+                    .and_then(|a| Met::union(a.iter().map(|a| &a.bounce)));
+                let bounce = match &bounce {
+                    Some(met) => Bounce::Among(met),
+                    None => Bounce::March,
+                };
+                *px = shaded(x, y, d, hit, k, bounce);
+            }
+        });
+    img
+}
+
+/// What an anchor pixel's march found.
+struct Anchor {
+    /// What its march met.
+    met: Met,
+    /// The primitive it hit.
+    prim: Option<u32>,
+    /// What its mirror bounce's march met.
+    bounce: Met,
+    radiance: Vec3,
+}
+
+/// How many primitives a march records meeting.
+const MET: usize = 6;
+
+/// The primitives whose samples a march tested against its ray, in order,
+/// without repeats; `overflow` when there were more than [`MET`]; `hit`
+/// when it hit one.
+#[derive(Debug, Clone, Copy, Default)]
+struct Met {
+    prims: [u32; MET],
+    len: u8,
+    overflow: bool,
+    hit: bool,
+}
+
+/// How a mirror bounce's ray finds its surface.
+enum Bounce<'a> {
+    /// Marched.
+    March,
+    /// Marched, recording what the march met.
+    Record(&'a mut Met),
+    /// Among the primitives the bounces of neighbouring rays met.
+    Among(&'a Met),
+}
+
+impl Met {
+    #[inline]
+    fn add(&mut self, prim: u32) {
+        let len = self.len as usize;
+        if self.prims[..len].contains(&prim) {
+            return;
+        }
+        if len == MET {
+            self.overflow = true;
+        } else {
+            self.prims[len] = prim;
+            self.len += 1;
+        }
+    }
+
+    fn as_slice(&self) -> &[u32] {
+        &self.prims[..self.len as usize]
+    }
+
+    /// What all of `mets` met together (`None` when too much).
+    fn union<'a>(mets: impl IntoIterator<Item = &'a Met>) -> Option<Met> {
+        let mut all = Met::default();
+        for m in mets {
+            if m.overflow {
+                return None;
+            }
+            all.hit |= m.hit;
+            for &p in m.as_slice() {
+                all.add(p);
+            }
+        }
+        (!all.overflow).then_some(all)
+    }
+}
+
+/// The first surface along ray `(o, d)` beyond `t_min` among the primitives
+/// of `met`, met exactly (`Some(None)`: nothing, as the rays that met them
+/// saw nothing), or `None` where a march must tell: none of them is hit
+/// although one of those rays hit something.
+fn nearest_among(
+    geo: &FieldGeometry,
+    met: &Met,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+) -> Option<Option<SurfaceHit>> {
+    let mut best: Option<SurfaceHit> = None;
+    for &prim in met.as_slice() {
+        let t_max = best.map_or(f32::INFINITY, |b| b.t);
+        if let Some(t) = geo.primitives[prim as usize].intersect(o, d, t_min, t_max) {
+            best = Some(SurfaceHit {
+                t,
+                point: o + d * t,
+                prim,
+            });
+        }
+    }
+    match best {
+        Some(hit) => Some(Some(hit)),
+        None if !met.hit => Some(None),
+        None => None,
+    }
+}
+
+/// The anchors around pixel `(x, y)` (left-right, above-below or the four
+/// corners; two are repeated to fill four), or `None` at the image's edge
+/// where one is missing.
+fn anchors_around<'a>(
+    anchor: &impl Fn(u32, u32) -> &'a Anchor,
+    (x, y): (u32, u32),
+    (w, h): (u32, u32),
+) -> Option<[&'a Anchor; 4]> {
+    let (x0, x1) = if x % 2 == 0 { (x, x) } else { (x - 1, x + 1) };
+    let (y0, y1) = if y % 2 == 0 { (y, y) } else { (y - 1, y + 1) };
+    (x1 < w && y1 < h).then(|| {
+        [
+            anchor(x0, y0),
+            anchor(x1, y0),
+            anchor(x0, y1),
+            anchor(x1, y1),
+        ]
+    })
 }
 
 /// Shirley-Chiu mapping of the unit square onto the unit disk.
@@ -176,6 +391,17 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
 
 /// [`march`], also saying which subfield it walked.
 fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<SurfaceHit>, usize) {
+    march_met(geo, o, d, t_min, &mut Met::default())
+}
+
+/// [`march_in`], recording in `met` the primitives whose samples it tested.
+fn march_met(
+    geo: &FieldGeometry,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    met: &mut Met,
+) -> (Option<SurfaceHit>, usize) {
     let grid = &geo.grid;
     let oriented = geo.directions.nearest(d);
     let k = oriented.index as usize;
@@ -241,6 +467,12 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
     let inv_dz = if dv.z.abs() > 1e-6 { 1.0 / dv.z } else { 0.0 };
     let margin = 2.0 * grid.h;
     let z_margin = 2.0 * grid.h;
+    let steep_margin = STEEP_DEPTH_CELLS * grid.h;
+    // How far along the ray a sample's crossing may lie outside its cell
+    // and still pass the exact hit's test below (within a cell of the
+    // cell's edges): where a surface ends (a corner), the column the ray
+    // meets it in may hold no sample of it, its neighbour's does.
+    let reach = t_delta.x.min(t_delta.y).clamp(margin, REACH_CELLS * grid.h);
     // The stored rectangle: cells outside it hold nothing, and a ray outside
     // it on a side it moves away from never comes back.
     let (ia, ib) = (sub.i0, sub.i0 + sub.cols as i32 - 1);
@@ -271,6 +503,7 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
                 f0.z + dv.z * (t_exit + margin),
             );
             let (zlo, zhi) = if dv.z >= 0.0 { (za, zb) } else { (zb, za) };
+            let (za0, zb0) = (f0.z + dv.z * t_enter, f0.z + dv.z * t_exit);
             // Skip the cell when its block holds no surface near those depths
             // (one small look-up instead of the cell's lists).
             let block = sub.block_range(cell.0, cell.1);
@@ -309,7 +542,7 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
             }
             let range = if near { sub.ray(cell.0, cell.1) } else { None };
             for t in range
-                .map(|r| sub.window(r, zlo - z_margin, zhi + z_margin))
+                .map(|r| sub.window(r, zlo - steep_margin, zhi + steep_margin))
                 .unwrap_or(0..0)
             {
                 // Depth of the camera ray where it would meet this surface sample.
@@ -318,10 +551,13 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
                 } else {
                     t_enter
                 };
-                if tz < t_enter - margin || tz > t_exit + margin {
+                let prim_id = sub.prim(t) & !SAME;
+                if (tz < t_enter - reach || tz > t_exit + reach)
+                    && !steep_sample(geo, dir, cell, sub.depth(t), prim_id, (za0, zb0))
+                {
                     continue;
                 }
-                let prim_id = sub.prim(t) & !SAME;
+                met.add(prim_id);
                 let plane = geo.planes[prim_id as usize];
                 let th = if plane != glam::Vec4::ZERO {
                     let n = plane.truncate();
@@ -454,6 +690,58 @@ fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<Surfac
     }
 }
 
+/// The longest stretch of ray, in cells, beyond a cell over which its
+/// samples are tested against the ray.
+const REACH_CELLS: f32 = 24.0;
+
+/// The most tangent of the angle between a surface and a subfield's
+/// direction for which a march still accepts the surface's samples by their
+/// slope (the ray then meets the surface at under about 7 degrees).
+const STEEP_TAN: f32 = 8.0;
+/// Depth, in cells, within which a sample of the steepest accepted surface
+/// may lie off the ray and still mark its crossing in the ray's cell.
+const STEEP_DEPTH_CELLS: f32 = 1.5 * (1.0 + 2.0 * STEEP_TAN);
+
+/// Whether the sample at depth `z` on the line of `cell`, of primitive
+/// `prim`, may mark a crossing of the ray whose depths in that cell span
+/// `span`: a surface steep to the subfield's direction is sampled in depth
+/// steps of many cells' width, so its sample on the cell's line can lie well
+/// off the ray's depths; it is accepted within the tolerance of its slope
+/// there (as the exact hit's own depth test), up to [`STEEP_TAN`].
+#[inline(never)]
+fn steep_sample(
+    geo: &FieldGeometry,
+    dir: &crate::directions::Direction,
+    cell: (i32, i32),
+    z: f32,
+    prim: u32,
+    span: (f32, f32),
+) -> bool {
+    let h = geo.grid.h;
+    let (lo, hi) = if span.0 <= span.1 {
+        span
+    } else {
+        (span.1, span.0)
+    };
+    let dz = (lo - z).max(z - hi).max(0.0);
+    if dz > STEEP_DEPTH_CELLS * h {
+        return false;
+    }
+    let n = geo.planes[prim as usize].truncate();
+    let n = if n != Vec3::ZERO {
+        n
+    } else {
+        let p = geo.grid.point(dir, cell.0, cell.1, z);
+        geo.primitives[prim as usize].geometric_normal(p)
+    };
+    let cos = n
+        .dot(dir.w)
+        .abs()
+        .max(1.0 / (1.0 + STEEP_TAN * STEEP_TAN).sqrt());
+    let sin = (1.0 - cos * cos).max(0.0).sqrt();
+    dz * cos <= 1.5 * h * (cos + 2.0 * sin)
+}
+
 /// The front normal of sphere `prim` at `p` on it, dividing by the radius
 /// instead of normalising.
 #[inline]
@@ -472,10 +760,27 @@ fn sphere_normal(prim: &crate::primitive::Primitive, p: Vec3) -> Vec3 {
 }
 
 /// Irradiance at `p` on primitive `prim`, interpolated bilinearly over the
-/// elements of the subfield nearest the normal.
+/// elements of the subfield nearest the normal (read from the surface's
+/// irradiance map where it has one).
 pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
     let k = field.geometry.element_direction(prim, p);
+    irradiance_from(field, p, prim, k)
+}
+
+/// [`interpolated_irradiance`] without the irradiance maps: searching the
+/// rays of the field around `p` for the surface's elements.
+pub fn searched_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
+    let k = field.geometry.element_direction(prim, p);
     irradiance_in(field, p, prim, k)
+}
+
+/// [`irradiance_in`], from the surface's irradiance map where it has one.
+#[inline]
+fn irradiance_from(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
+    match field.irradiance_maps().flat(prim, p) {
+        Some(e) => e,
+        None => irradiance_in(field, p, prim, k),
+    }
 }
 
 /// Irradiance at `p` on `prim`, interpolated bilinearly over the
@@ -575,9 +880,27 @@ pub fn interpolated_radiance(
     seed: u32,
 ) -> Vec3 {
     let geo = &field.geometry;
-    let (Some(hit), k_ray) = march_in(geo, o, d, 1e-4 * geo.grid.radius) else {
-        return Vec3::ZERO;
-    };
+    match march_in(geo, o, d, 1e-4 * geo.grid.radius) {
+        (Some(hit), k_ray) => shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
+        (None, _) => Vec3::ZERO,
+    }
+}
+
+/// The radiance leaving `hit` back along ray direction `d`: its emission,
+/// diffuse light from the elements (read through subfield `k_ray` for a
+/// curved primitive) and specular light followed for the remaining bounces.
+#[allow(clippy::too_many_arguments)]
+fn shade(
+    field: &LightField,
+    d: Vec3,
+    hit: &SurfaceHit,
+    k_ray: usize,
+    depth: u32,
+    settings: &RenderSettings,
+    seed: u32,
+    bounce: Bounce,
+) -> Vec3 {
+    let geo = &field.geometry;
     let prim = &geo.primitives[hit.prim as usize];
     let ng = geo.normal_at(hit.prim, hit.point);
     if ng.dot(d) >= 0.0 {
@@ -596,7 +919,7 @@ pub fn interpolated_radiance(
         };
         l += material.kd
             * std::f32::consts::FRAC_1_PI
-            * irradiance_in(field, hit.point, hit.prim, k);
+            * irradiance_from(field, hit.point, hit.prim, k);
     }
     if material.is_specular() {
         let view = -d;
@@ -630,7 +953,23 @@ pub fn interpolated_radiance(
             l += material.ks * sum / count as f32;
         } else {
             let r = 2.0 * view.dot(n) * n - view;
-            l += material.ks * interpolated_radiance(field, origin, r, depth + 1, settings, seed);
+            let t_min = 1e-4 * geo.grid.radius;
+            let (hit, k) = match bounce {
+                Bounce::March => march_in(geo, origin, r, t_min),
+                Bounce::Record(met) => {
+                    let (hit, k) = march_met(geo, origin, r, t_min, met);
+                    met.hit = hit.is_some();
+                    (hit, k)
+                }
+                Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min) {
+                    Some(hit) => (hit, geo.directions.nearest(r).index as usize),
+                    None => march_in(geo, origin, r, t_min),
+                },
+            };
+            if let Some(hit) = hit {
+                let next = shade(field, r, &hit, k, depth + 1, settings, seed, Bounce::March);
+                l += material.ks * next;
+            }
         }
     }
     l

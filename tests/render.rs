@@ -1,0 +1,103 @@
+//! The interpolated eye's shortcuts agree with what they stand for: the
+//! irradiance maps with the field's own search, and the anchored frame
+//! (every fourth pixel marched) with marching every pixel.
+
+use glam::Vec3;
+use vlf::build::{build_field, BuildHooks};
+use vlf::field::FieldParams;
+use vlf::fieldfile::LightField;
+use vlf::primitive::PrimKind;
+use vlf::propagate::PropagationParams;
+use vlf::render::{interpolated_irradiance, render, searched_irradiance, RenderSettings};
+
+fn demo(n: u32, m: u32) -> LightField {
+    build_field(
+        &vlf::mitsuba::demo_scene(),
+        "demo",
+        FieldParams { n, m },
+        &PropagationParams::default(),
+        &mut BuildHooks {
+            phase: &mut |_, _| {},
+            tick: &|_| {},
+            cycle: &mut |_| {},
+        },
+    )
+}
+
+/// A deterministic sequence in [0, 1).
+fn uniform(i: u32) -> f32 {
+    (vlf::propagate::hash(i) >> 8) as f32 / (1u32 << 24) as f32
+}
+
+#[test]
+fn irradiance_maps_agree_with_the_field_search() {
+    let field = demo(64, 6);
+    let geo = &field.geometry;
+    let mut tested = 0;
+    let mut differ = 0;
+    for (id, prim) in geo.primitives.iter().enumerate() {
+        let material = geo.materials[prim.object as usize];
+        let PrimKind::Quad {
+            origin,
+            edge_u,
+            edge_v,
+        } = prim.kind
+        else {
+            continue;
+        };
+        if material.kd == Vec3::ZERO {
+            continue;
+        }
+        for s in 0..400u32 {
+            let (u, v) = (uniform(2 * s + 7919 * id as u32), uniform(2 * s + 1));
+            let p = origin + edge_u * u + edge_v * v;
+            let mapped = interpolated_irradiance(&field, p, id as u32);
+            let searched = searched_irradiance(&field, p, id as u32);
+            tested += 1;
+            if (mapped - searched).abs().max_element() > 1e-4 * searched.max_element().max(1e-3) {
+                differ += 1;
+            }
+        }
+    }
+    assert!(tested >= 2000, "only {tested} points on diffuse rectangles");
+    assert_eq!(
+        differ, 0,
+        "{differ} of {tested} points read other irradiance from the map"
+    );
+}
+
+#[test]
+fn anchored_frame_matches_marching_every_pixel() {
+    let field = demo(96, 8);
+    let mut view = field.views[0].clone();
+    view.width = 160;
+    view.height = 160;
+    let anchored = render(&field, &view, &RenderSettings::default());
+    let marched = render(
+        &field,
+        &view,
+        &RenderSettings {
+            march_every_pixel: true,
+            ..RenderSettings::default()
+        },
+    );
+    let pixels = anchored.pixels.len();
+    let mut far = 0;
+    let mut sum = 0.0;
+    for (a, b) in anchored.pixels.iter().zip(&marched.pixels) {
+        let d = (*a - *b).abs().max_element();
+        sum += d as f64;
+        if d > 0.1 * b.max_element().max(0.05) {
+            far += 1;
+        }
+    }
+    let mean = sum / pixels as f64;
+    eprintln!("{far} of {pixels} pixels differ by over 10%, mean difference {mean:.5}");
+    // The anchored frame meets exactly what the march finds in the field,
+    // so it differs only where the march's tolerances do (edges, corners).
+    assert!(
+        far * 100 < pixels * 2,
+        "{far} of {pixels} pixels differ by over 10%"
+    );
+    assert!(mean < 0.01, "mean difference {mean}");
+}

@@ -153,14 +153,15 @@ impl LightField {
         views: Vec<View>,
         build: BuildInfo,
     ) -> Self {
-        let maps = IrradianceMaps::new(&geometry, &radiance.irradiance);
-        LightField {
+        let mut field = LightField {
             geometry,
             radiance,
             views,
             build,
-            maps,
-        }
+            maps: IrradianceMaps::default(),
+        };
+        field.maps = IrradianceMaps::new(&field);
+        field
     }
 
     /// The irradiance maps of the field's flat surfaces.

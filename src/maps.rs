@@ -1,6 +1,7 @@
 //! Irradiance maps: per flat surface, the irradiance of its elements laid
-//! out by cell of the subfield they lie in, derived once from a propagated
-//! field so that the interpolated eye reads a hit's diffuse light from four
+//! out by cell of the subfield they lie in, and per sphere, its irradiance
+//! over directions from its centre; derived once from a propagated field so
+//! that the interpolated eye reads a hit's diffuse light from four
 //! neighbouring texels instead of searching four rays of the field.
 //!
 //! A flat surface's elements all lie in one subfield (the one nearest its
@@ -9,9 +10,17 @@
 //! a point ([`crate::render::interpolated_irradiance`]) therefore finds, in
 //! each cell, exactly the element the map holds there: the map is the same
 //! look-up with the searching done once, ahead of the frames.
+//!
+//! A sphere's elements are spread over all subfields, one near each normal,
+//! so its map samples the field's search (in the subfield nearest each
+//! texel's normal) on an octahedral map of the sphere, about one texel per
+//! element, and is read bilinearly.
 
 use crate::field::FieldGeometry;
-use glam::{Vec3, Vec4};
+use crate::fieldfile::LightField;
+use crate::primitive::PrimKind;
+use glam::{Vec2, Vec3, Vec4};
+use rayon::prelude::*;
 
 /// No map: the primitive's irradiance is read through the field.
 const NO_MAP: u32 = u32::MAX;
@@ -22,6 +31,38 @@ pub struct IrradianceMaps {
     /// Per primitive, its map in `maps`, or [`NO_MAP`].
     of_prim: Vec<u32>,
     maps: Vec<FlatMap>,
+    /// Per primitive, its map in `spheres`, or [`NO_MAP`].
+    sphere_of_prim: Vec<u32>,
+    spheres: Vec<SphereMap>,
+}
+
+/// One sphere's irradiance over the directions from its centre.
+#[derive(Debug, Clone)]
+struct SphereMap {
+    center: Vec3,
+    /// Texels per side of the octahedral map.
+    side: u32,
+    texels: Vec<Vec3>,
+}
+
+/// Octahedral map of unit vector `n` onto `[-1, 1]^2`.
+#[inline]
+fn octahedral(n: Vec3) -> Vec2 {
+    let p = Vec2::new(n.x, n.y) / (n.x.abs() + n.y.abs() + n.z.abs());
+    if n.z >= 0.0 {
+        p
+    } else {
+        let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
+        Vec2::new((1.0 - p.y.abs()) * sign(p.x), (1.0 - p.x.abs()) * sign(p.y))
+    }
+}
+
+/// The unit vector [`octahedral`] maps to `e`.
+fn from_octahedral(e: Vec2) -> Vec3 {
+    let z = 1.0 - e.x.abs() - e.y.abs();
+    let t = (-z).max(0.0);
+    let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
+    Vec3::new(e.x - t * sign(e.x), e.y - t * sign(e.y), z).normalize()
 }
 
 /// One flat surface's elements by cell of its element subfield.
@@ -47,7 +88,49 @@ impl IrradianceMaps {
     /// lie in one plane and so share one element subfield; a surface folded
     /// over several planes (a closed mesh) is read through the field, where
     /// a look-up near a fold may meet the surface's other plane.
-    pub fn new(geo: &FieldGeometry, irradiance: &[Vec3]) -> Self {
+    pub fn new(field: &LightField) -> Self {
+        let geo = &field.geometry;
+        let mut maps = Self::flat_maps(geo, &field.radiance.irradiance);
+        let spheres: Vec<(u32, Vec3, f32)> = geo
+            .primitives
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| geo.materials[p.object as usize].kd != Vec3::ZERO)
+            .filter_map(|(id, p)| match p.kind {
+                PrimKind::Sphere { center, radius } => Some((id as u32, center, radius)),
+                _ => None,
+            })
+            .collect();
+        maps.sphere_of_prim = vec![NO_MAP; geo.primitives.len()];
+        maps.spheres = spheres
+            .par_iter()
+            .map(|&(id, center, radius)| {
+                // About one texel per element: elements lie about a cell
+                // apart, a texel spans about 3.5 / side radians.
+                let side = ((3.5 * radius / geo.grid.h).ceil() as u32 + 1).clamp(2, 512);
+                let texels = (0..side * side)
+                    .map(|t| {
+                        let e = (Vec2::new((t % side) as f32, (t / side) as f32) + 0.5)
+                            * (2.0 / side as f32)
+                            - 1.0;
+                        let p = center + from_octahedral(e) * radius;
+                        crate::render::searched_irradiance(field, p, id)
+                    })
+                    .collect();
+                SphereMap {
+                    center,
+                    side,
+                    texels,
+                }
+            })
+            .collect();
+        for (m, &(id, _, _)) in spheres.iter().enumerate() {
+            maps.sphere_of_prim[id as usize] = m as u32;
+        }
+        maps
+    }
+
+    fn flat_maps(geo: &FieldGeometry, irradiance: &[Vec3]) -> Self {
         let prims = geo.primitives.len();
         let surface_count = geo
             .surfaces
@@ -148,7 +231,39 @@ impl IrradianceMaps {
             .iter()
             .map(|&s| map_of_surface[s as usize])
             .collect();
-        IrradianceMaps { of_prim, maps }
+        IrradianceMaps {
+            of_prim,
+            maps,
+            sphere_of_prim: Vec::new(),
+            spheres: Vec::new(),
+        }
+    }
+
+    /// Irradiance at `p` on sphere `prim` from its map, bilinearly over the
+    /// four texels around `p`'s direction (`None` when it has none).
+    #[inline]
+    pub fn sphere(&self, prim: u32, p: Vec3) -> Option<Vec3> {
+        let map = self
+            .spheres
+            .get(*self.sphere_of_prim.get(prim as usize)? as usize)?;
+        let side = map.side as i32;
+        let e = octahedral((p - map.center).normalize_or_zero());
+        let f = (e + 1.0) * (0.5 * map.side as f32) - 0.5;
+        let (i, j) = (crate::field::floor_i32(f.x), crate::field::floor_i32(f.y));
+        let (fx, fy) = (f.x - i as f32, f.y - j as f32);
+        let texel = |a: i32, b: i32| {
+            map.texels[(b.clamp(0, side - 1) * side + a.clamp(0, side - 1)) as usize]
+        };
+        let top = texel(i, j) * (1.0 - fx) + texel(i + 1, j) * fx;
+        let bottom = texel(i, j + 1) * (1.0 - fx) + texel(i + 1, j + 1) * fx;
+        Some(top * (1.0 - fy) + bottom * fy)
+    }
+
+    /// Irradiance at `p` on `prim` from its map, flat or sphere (`None`
+    /// where it has none, or no element lies near `p` on a flat one).
+    #[inline]
+    pub fn irradiance(&self, prim: u32, p: Vec3) -> Option<Vec3> {
+        self.flat(prim, p).or_else(|| self.sphere(prim, p))
     }
 
     /// Irradiance at `p` on primitive `prim`, interpolated bilinearly over
@@ -194,8 +309,11 @@ impl IrradianceMaps {
     /// Bytes the maps take in memory.
     pub fn bytes(&self) -> u64 {
         let texels: usize = self.maps.iter().map(|m| m.texels.len()).sum();
+        let sphere_texels: usize = self.spheres.iter().map(|m| m.texels.len()).sum();
         (texels * std::mem::size_of::<[f32; 4]>()
+            + sphere_texels * std::mem::size_of::<Vec3>()
             + self.maps.len() * std::mem::size_of::<FlatMap>()
-            + self.of_prim.len() * 4) as u64
+            + self.spheres.len() * std::mem::size_of::<SphereMap>()
+            + (self.of_prim.len() + self.sphere_of_prim.len()) * 4) as u64
     }
 }

@@ -545,16 +545,23 @@ fn march_met(
                 .map(|r| sub.window(r, zlo - steep_margin, zhi + steep_margin))
                 .unwrap_or(0..0)
             {
+                // Depths ascend along the list: past the widest window, done.
+                let z = sub.depth(t);
+                if z > zhi + steep_margin {
+                    break;
+                }
+                if z < zlo - steep_margin {
+                    continue;
+                }
                 // Depth of the camera ray where it would meet this surface sample.
                 let tz = if inv_dz != 0.0 {
-                    (sub.depth(t) - f0.z) * inv_dz
+                    (z - f0.z) * inv_dz
                 } else {
                     t_enter
                 };
+                let outside = tz < t_enter - reach || tz > t_exit + reach;
                 let prim_id = sub.prim(t) & !SAME;
-                if (tz < t_enter - reach || tz > t_exit + reach)
-                    && !steep_sample(geo, dir, cell, sub.depth(t), prim_id, (za0, zb0))
-                {
+                if outside && !steep_sample(geo, dir, cell, z, prim_id, (za0, zb0)) {
                     continue;
                 }
                 met.add(prim_id);
@@ -692,7 +699,7 @@ fn march_met(
 
 /// The longest stretch of ray, in cells, beyond a cell over which its
 /// samples are tested against the ray.
-const REACH_CELLS: f32 = 24.0;
+const REACH_CELLS: f32 = 12.0;
 
 /// The most tangent of the angle between a surface and a subfield's
 /// direction for which a march still accepts the surface's samples by their
@@ -732,7 +739,17 @@ fn steep_sample(
         n
     } else {
         let p = geo.grid.point(dir, cell.0, cell.1, z);
-        geo.primitives[prim as usize].geometric_normal(p)
+        match geo.primitives[prim as usize].kind {
+            // Sample and crossing both lie on the sphere: no further apart
+            // than its diameter.
+            crate::primitive::PrimKind::Sphere { center, radius } => {
+                if dz > 2.0 * (radius + h) {
+                    return false;
+                }
+                (p - center) / radius
+            }
+            _ => geo.primitives[prim as usize].geometric_normal(p),
+        }
     };
     let cos = n
         .dot(dir.w)
@@ -777,7 +794,7 @@ pub fn searched_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
 /// [`irradiance_in`], from the surface's irradiance map where it has one.
 #[inline]
 fn irradiance_from(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
-    match field.irradiance_maps().flat(prim, p) {
+    match field.irradiance_maps().irradiance(prim, p) {
         Some(e) => e,
         None => irradiance_in(field, p, prim, k),
     }

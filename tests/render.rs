@@ -67,6 +67,39 @@ fn irradiance_maps_agree_with_the_field_search() {
 }
 
 #[test]
+fn sphere_maps_follow_the_field_search() {
+    let field = demo(96, 8);
+    let geo = &field.geometry;
+    let (mut diff, mut total, mut points) = (0.0f64, 0.0f64, 0);
+    for (id, prim) in geo.primitives.iter().enumerate() {
+        let PrimKind::Sphere { center, radius } = prim.kind else {
+            continue;
+        };
+        if geo.materials[prim.object as usize].kd == Vec3::ZERO {
+            continue;
+        }
+        for s in 0..2000u32 {
+            // Uniform on the sphere.
+            let z = 2.0 * uniform(2 * s) - 1.0;
+            let phi = std::f32::consts::TAU * uniform(2 * s + 1);
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let p = center + Vec3::new(r * phi.cos(), r * phi.sin(), z) * radius;
+            let mapped = interpolated_irradiance(&field, p, id as u32);
+            let searched = searched_irradiance(&field, p, id as u32);
+            diff += (mapped - searched).abs().element_sum() as f64;
+            total += searched.element_sum() as f64;
+            points += 1;
+        }
+    }
+    assert!(points >= 2000, "no diffuse sphere in the demo");
+    let relative = diff / total;
+    eprintln!("sphere maps: mean difference {relative:.4} of the searched irradiance");
+    // The map samples the search about once per element and interpolates;
+    // the search itself is piecewise constant per element.
+    assert!(relative < 0.1, "mean difference {relative}");
+}
+
+#[test]
 fn anchored_frame_matches_marching_every_pixel() {
     let field = demo(96, 8);
     let mut view = field.views[0].clone();

@@ -192,7 +192,13 @@ def render_stats(vlf, field, mode, work, tag, frames, out_img=None):
     m = re.search(r"^first frame:\s*([\d.]+)\s*ms", r["out"], re.M)
     if m:
         d["first_frame_ms"] = float(m.group(1))
-    d["stats_lines"] = [l for l in r["out"].splitlines() if re.match(r"\s*(load|first frame|frame|field in|peak)", l)]
+    m = re.search(r"^marches per frame:\s*(\d+)\s*\((\d+) of (\d+) pixels.*per march:\s*([\d.]+) cells,\s*([\d.]+) "
+                  r"samples read,\s*([\d.]+) met exactly", r["out"], re.M)
+    if m:
+        d["marches"] = {"per_frame": int(m.group(1)), "met_pixels": int(m.group(2)), "pixels": int(m.group(3)),
+                        "cells": float(m.group(4)), "samples": float(m.group(5)), "tests": float(m.group(6))}
+    d["stats_lines"] = [l for l in r["out"].splitlines()
+                        if re.match(r"\s*(load|first frame|frame|marches|field in|peak)", l)]
     if r["rc"] != 0:
         d["error"] = error_line(r["out"], r["rc"])
     return d
@@ -656,14 +662,18 @@ def write_doc(r):
         L.append("Two scenes written by the script: the demo box and its light with 1 small sphere (radius 0.035), "
                  "and with 1000 such spheres on a 10 x 10 x 10 grid (x, z in [-0.8, 0.8], y in [-0.8, 0.3]); both "
                  "built at n = %d, m = %d and rendered at 300 x 300.\n" % (c["n"], c["m"]))
-        L.append("| scene | spheres | T-intersections | build wall s | interpolated ms | nearest ms |")
-        L.append("|---|---|---|---|---|---|")
+        L.append("| scene | spheres | T-intersections | build wall s | interpolated ms | nearest ms | marches per "
+                 "frame | cells / samples / exact tests per march |")
+        L.append("|---|---|---|---|---|---|---|---|")
         for name, e in cx.items():
             b = e["build"]
-            L.append("| %s | %d | %s | %s | %s | %s |" % (
+            mc = e.get("interpolated", {}).get("marches") or {}
+            L.append("| %s | %d | %s | %s | %s | %s | %s | %s |" % (
                 name, e["spheres"], b.get("t_intersections", "n/a"), f1(b.get("wall_s")),
-                f1(e.get("interpolated", {}).get("frame_ms"), ".2f"), f1(e.get("nearest", {}).get("frame_ms"), ".2f")))
-        L.append("")
+                f1(e.get("interpolated", {}).get("frame_ms"), ".2f"), f1(e.get("nearest", {}).get("frame_ms"), ".2f"),
+                mc.get("per_frame", "n/a"),
+                "%.1f / %.1f / %.1f" % (mc["cells"], mc["samples"], mc["tests"]) if mc else "n/a"))
+        L.append("\nMarch counts are from the interpolated run's `vlf render --stats`.\n")
 
     # where the time and memory go
     L.append("## Where the time and memory go\n")
@@ -707,30 +717,40 @@ def write_doc(r):
         if fn is not None and fn > 5:
             L.append("- Nearest frame: %.2f ms, %.1fx over 5 ms." % (fn, fn / 5))
         if fi is not None and fi > 15:
-            L.append("- Interpolated frame: %.2f ms, %.1fx over 15 ms. Profile (`perf record -g` over `vlf render "
-                     "FIELD --stats --frames 300` on the demo field): the march through the nearest subfield 53%% "
-                     "of the samples, the bilinear irradiance look-up 19%%, shading and the specular bounces "
-                     "(marched again off the mirror sphere and wall) most of the rest; a march crosses about 10 "
-                     "cells and meets about 4 candidates. About 40%% of the march's time waits on loads from the "
-                     "subfield arrays. What would close the gap: marching 8 x 8 pixel tiles as packets (their rays "
-                     "share cells), or following specular bounces at a lower resolution than primary rays." % (fi, fi / 15))
+            mc = ri.get("marches") or {}
+            L.append("- Interpolated frame: %.2f ms, %.1fx over 15 ms. The frame marches %s rays through the field "
+                     "(anchor pixels, pixels between them whose anchors met too much, mirror bounces), each "
+                     "crossing %s cells and reading %s samples; %s of %s pixels are met exactly among their "
+                     "anchors' primitives instead (`vlf render --stats`). Profile it with `perf record -g` over "
+                     "`vlf render FIELD --stats --frames 300`: the march and the irradiance look-up lead." % (
+                         fi, fi / 15, mc.get("per_frame", "n/a"), mc.get("cells", "n/a"), mc.get("samples", "n/a"),
+                         mc.get("met_pixels", "n/a"), mc.get("pixels", "n/a")))
         if "spheres_1" in cx and "spheres_1000" in cx:
             t1 = cx["spheres_1"]["build"].get("t_intersections")
             t2 = cx["spheres_1000"]["build"].get("t_intersections")
             a = cx["spheres_1"].get("interpolated", {}).get("frame_ms")
             b = cx["spheres_1000"].get("interpolated", {}).get("frame_ms")
+            m1 = cx["spheres_1"].get("interpolated", {}).get("marches") or {}
+            m2 = cx["spheres_1000"].get("interpolated", {}).get("marches") or {}
             if t1 and t2 and a and b and abs(b - a) / a > 0.10:
+                per = ""
+                if m1 and m2:
+                    per = (" `vlf render --stats` on the two fields: %d vs %d marches per frame, about the same "
+                           "(the anchors are a fixed quarter of the pixels, and %d vs %d of the %d pixels are met "
+                           "among their anchors' primitives); but per march %.1f vs %.1f cells, %.1f vs %.1f "
+                           "samples read and %.1f vs %.1f primitives met exactly: more surface lies near each ray "
+                           "before its first hit, so each march reads and tests more." % (
+                               m1["per_frame"], m2["per_frame"], m1["met_pixels"], m2["met_pixels"], m1["pixels"],
+                               m1["cells"], m2["cells"], m1["samples"], m2["samples"], m1["tests"], m2["tests"]))
                 L.append("- Complexity: the 1000-sphere field has %.2fx the T-intersections of the 1-sphere field "
-                         "and its interpolated frame takes %.2fx as long. Instruction counts (callgrind, one frame, "
-                         "one thread) differ by about 15%% (more surface lies near each ray before its first hit, so "
-                         "the march tests more candidates); the rest is cache misses, about 1.5x as many L2 misses "
-                         "per frame, in the march's reads of ray starts, depths and primitive ids. Reading a "
-                         "sphere's irradiance through the subfield the march walked (not the one nearest each "
-                         "point's normal, a different one for almost every pixel on a small sphere) took the ratio "
-                         "from 2.4x to this. What would close the rest: a per-frame cache of primary hits shared by "
-                         "neighbouring pixels (tiles marching as packets), so that the cells a ray crosses are read "
-                         "once per tile instead of once per pixel."
-                         % (t2 / t1, b / a))
+                         "and its interpolated frame takes %.2fx as long.%s Shading costs the same per pixel on "
+                         "both (flat surfaces and spheres read irradiance maps). The extra reads also miss the caches "
+                         "more often, the denser field being larger. What would close the rest: a march "
+                         "whose cost does not grow with the surface near the ray, e.g. per-cell bounds on the "
+                         "depth of the first sample in each direction of travel, so that a march skips the "
+                         "samples behind its ray's depth span without reading them; the nearest look-up, which "
+                         "reads one ray, is already within 10%%."
+                         % (t2 / t1, b / a, per))
         L.append("\nRender `--stats` (best run):\n")
         L.append("```\n" + "\n".join(["interpolated:"] + ri.get("stats_lines", []) + ["nearest:"] +
                                        rn.get("stats_lines", [])) + "\n```")

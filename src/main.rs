@@ -280,6 +280,20 @@ fn run(cli: Cli) -> Result<()> {
                     view.height,
                     settings.reconstruction
                 );
+                let (_, counts) = vlf::render::render_counted(&field, &view, &settings);
+                if counts.marches > 0 {
+                    let per = |v: u64| v as f64 / counts.marches as f64;
+                    println!(
+                        "marches per frame: {} ({} of {} pixels met among their anchors' primitives); \
+                         per march: {:.1} cells, {:.1} samples read, {:.1} met exactly",
+                        counts.marches,
+                        counts.met_pixels,
+                        view.width as u64 * view.height as u64,
+                        per(counts.cells),
+                        per(counts.samples),
+                        per(counts.tests)
+                    );
+                }
                 println!("field in memory: {}", human_bytes(field.memory_bytes()));
                 println!(
                     "peak resident memory: {}",

@@ -81,15 +81,95 @@ impl Default for RenderSettings {
 
 /// Renders `view` of `field`.
 pub fn render(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
-    match settings.reconstruction {
-        Reconstruction::Nearest | Reconstruction::Interpolated => {
-            render_pixels(field, view, settings)
-        }
-        Reconstruction::Lens => render_paper_lens(field, view, settings),
+    render_counted(field, view, settings).0
+}
+
+/// What a frame's marches through the field did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrameCounts {
+    /// Rays marched through the field: anchor pixels, pixels between them
+    /// that could not be met among their anchors' primitives, and mirror
+    /// bounces (or every pixel's rays with [`RenderSettings::march_every_pixel`]).
+    pub marches: u64,
+    /// Cells those marches stepped through one by one (blocks jumped over
+    /// uncounted).
+    pub cells: u64,
+    /// Samples (T-intersections) they read in those cells.
+    pub samples: u64,
+    /// Samples whose primitive they met exactly against the ray.
+    pub tests: u64,
+    /// Pixels whose first surface was met among their anchors' primitives,
+    /// without a march.
+    pub met_pixels: u64,
+}
+
+impl FrameCounts {
+    fn add(&mut self, o: FrameCounts) {
+        self.marches += o.marches;
+        self.cells += o.cells;
+        self.samples += o.samples;
+        self.tests += o.tests;
+        self.met_pixels += o.met_pixels;
     }
 }
 
-fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
+thread_local! {
+    /// What this thread's marches did since its last [`Tally::flush`].
+    static MARCH_COUNTS: std::cell::Cell<FrameCounts> = const {
+        std::cell::Cell::new(FrameCounts {
+            marches: 0,
+            cells: 0,
+            samples: 0,
+            tests: 0,
+            met_pixels: 0,
+        })
+    };
+}
+
+/// A frame's counts, gathered from the threads at the end of each row.
+#[derive(Default)]
+struct Tally(std::sync::Mutex<FrameCounts>);
+
+impl Tally {
+    /// Adds this thread's counts since its last flush, and `met_pixels`.
+    fn flush(&self, met_pixels: u64) {
+        let mut c = MARCH_COUNTS.with(|m| m.take());
+        c.met_pixels += met_pixels;
+        if let Ok(mut total) = self.0.lock() {
+            total.add(c);
+        }
+    }
+
+    fn total(self) -> FrameCounts {
+        self.0.into_inner().unwrap_or_default()
+    }
+}
+
+/// [`render`], also counting what its marches did (zero for the nearest
+/// look-up and the paper's lens, which do not march).
+pub fn render_counted(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+) -> (Image, FrameCounts) {
+    // Counts a caller's own marches left on this thread are not the frame's.
+    MARCH_COUNTS.with(|m| m.take());
+    let tally = Tally::default();
+    let image = match settings.reconstruction {
+        Reconstruction::Nearest | Reconstruction::Interpolated => {
+            render_pixels(field, view, settings, &tally)
+        }
+        Reconstruction::Lens => render_paper_lens(field, view, settings),
+    };
+    (image, tally.total())
+}
+
+fn render_pixels(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    tally: &Tally,
+) -> Image {
     let (w, h) = (view.width, view.height);
     let samples = match settings.samples {
         0 if view.aperture_radius > 0.0 => 16,
@@ -100,7 +180,7 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
         && settings.reconstruction == Reconstruction::Interpolated
         && !settings.march_every_pixel
     {
-        return render_anchored(field, view, settings);
+        return render_anchored(field, view, settings, tally);
     }
     let camera = view.rays();
     let mut img = Image::new(w, h);
@@ -128,6 +208,7 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
                 }
                 *px = sum / samples as f32;
             }
+            tally.flush(0);
         });
     img
 }
@@ -143,7 +224,12 @@ fn render_pixels(field: &LightField, view: &View, settings: &RenderSettings) -> 
 /// field, resolving nothing finer than a cell (about a pixel or more at the
 /// default resolutions), barely holds. Shading is per pixel either way;
 /// [`RenderSettings::march_every_pixel`] marches them all.
-fn render_anchored(field: &LightField, view: &View, settings: &RenderSettings) -> Image {
+fn render_anchored(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    tally: &Tally,
+) -> Image {
     let geo = &field.geometry;
     let t_min = 1e-4 * geo.grid.radius;
     let (w, h) = (view.width, view.height);
@@ -160,7 +246,7 @@ fn render_anchored(field: &LightField, view: &View, settings: &RenderSettings) -
     let anchors: Vec<Vec<Anchor>> = (0..ah)
         .into_par_iter()
         .map(|b| {
-            (0..aw)
+            let row = (0..aw)
                 .map(|a| {
                     let (x, y) = (2 * a, 2 * b);
                     let (o, d) = ray(x, y);
@@ -176,7 +262,9 @@ fn render_anchored(field: &LightField, view: &View, settings: &RenderSettings) -
                         radiance,
                     }
                 })
-                .collect()
+                .collect();
+            tally.flush(0);
+            row
         })
         .collect();
     // Pass 2: every other pixel, from what its anchors met.
@@ -185,6 +273,7 @@ fn render_anchored(field: &LightField, view: &View, settings: &RenderSettings) -
         .par_chunks_mut(w as usize)
         .zip(0..h)
         .for_each(|(row, y)| {
+            let mut met_pixels = 0;
             for (px, x) in row.iter_mut().zip(0..w) {
                 let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
                 if x % 2 == 0 && y % 2 == 0 {
@@ -198,7 +287,10 @@ fn render_anchored(field: &LightField, view: &View, settings: &RenderSettings) -
                     .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
                     .and_then(|met| nearest_among(geo, &met, o, d, t_min));
                 let (hit, k) = match found {
-                    Some(hit) => (hit, geo.directions.nearest(d).index as usize),
+                    Some(hit) => {
+                        met_pixels += 1;
+                        (hit, geo.directions.nearest(d).index as usize)
+                    }
                     None => march_in(geo, o, d, t_min),
                 };
                 // A mirror bounce between bounces off the same primitive
@@ -213,6 +305,7 @@ fn render_anchored(field: &LightField, view: &View, settings: &RenderSettings) -
                 };
                 *px = shaded(x, y, d, hit, k, bounce);
             }
+            tally.flush(met_pixels);
         });
     img
 }
@@ -402,6 +495,28 @@ fn march_met(
     t_min: f32,
     met: &mut Met,
 ) -> (Option<SurfaceHit>, usize) {
+    let mut work = FrameCounts {
+        marches: 1,
+        ..FrameCounts::default()
+    };
+    let found = march_counting(geo, o, d, t_min, met, &mut work);
+    MARCH_COUNTS.with(|m| {
+        let mut c = m.get();
+        c.add(work);
+        m.set(c);
+    });
+    found
+}
+
+/// [`march_met`], counting its work into `work`.
+fn march_counting(
+    geo: &FieldGeometry,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    met: &mut Met,
+    work: &mut FrameCounts,
+) -> (Option<SurfaceHit>, usize) {
     let grid = &geo.grid;
     let oriented = geo.directions.nearest(d);
     let k = oriented.index as usize;
@@ -540,12 +655,14 @@ fn march_met(
                     jump = Some(to);
                 }
             }
+            work.cells += 1;
             let range = if near { sub.ray(cell.0, cell.1) } else { None };
             for t in range
                 .map(|r| sub.window(r, zlo - steep_margin, zhi + steep_margin))
                 .unwrap_or(0..0)
             {
                 // Depths ascend along the list: past the widest window, done.
+                work.samples += 1;
                 let z = sub.depth(t);
                 if z > zhi + steep_margin {
                     break;
@@ -565,6 +682,7 @@ fn march_met(
                     continue;
                 }
                 met.add(prim_id);
+                work.tests += 1;
                 let plane = geo.planes[prim_id as usize];
                 let th = if plane != glam::Vec4::ZERO {
                     let n = plane.truncate();

@@ -8,7 +8,10 @@ use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::primitive::PrimKind;
 use vlf::propagate::PropagationParams;
-use vlf::render::{interpolated_irradiance, render, searched_irradiance, RenderSettings};
+use vlf::render::{
+    interpolated_irradiance, render, render_counted, searched_irradiance, Reconstruction,
+    RenderSettings,
+};
 
 fn demo(n: u32, m: u32) -> LightField {
     build_field(
@@ -133,4 +136,34 @@ fn anchored_frame_matches_marching_every_pixel() {
         "{far} of {pixels} pixels differ by over 10%"
     );
     assert!(mean < 0.01, "mean difference {mean}");
+}
+
+#[test]
+fn frame_counts_say_what_was_marched() {
+    let field = demo(64, 6);
+    let mut view = field.views[0].clone();
+    view.width = 64;
+    view.height = 48;
+    let pixels = 64 * 48;
+    let anchors = 32 * 24;
+    let (_, anchored) = render_counted(&field, &view, &RenderSettings::default());
+    assert!(anchored.marches >= anchors, "{anchored:?}");
+    assert!(anchored.met_pixels > 0 && anchored.met_pixels <= pixels - anchors);
+    assert!(anchored.cells >= anchored.marches / 2 && anchored.tests > 0);
+    let every = RenderSettings {
+        march_every_pixel: true,
+        ..RenderSettings::default()
+    };
+    let (_, marched) = render_counted(&field, &view, &every);
+    assert_eq!(marched.met_pixels, 0);
+    assert!(marched.marches >= pixels, "{marched:?}");
+    assert!(marched.marches > anchored.marches);
+    let nearest = RenderSettings {
+        reconstruction: Reconstruction::Nearest,
+        ..RenderSettings::default()
+    };
+    assert_eq!(
+        render_counted(&field, &view, &nearest).1,
+        Default::default()
+    );
 }

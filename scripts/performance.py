@@ -596,9 +596,10 @@ def write_doc(r):
         if bw is not None:
             per_view = t - fi / 1000
             views = bw / per_view if per_view > 0 else None
-            L[-1] += (" The build (%.1f s wall) pays for itself after **%s** views (build time / (Mitsuba time per "
+            n_views = views and math.ceil(views)
+            L[-1] += (" The build (%.1f s wall) pays for itself after **%s** %s (build time / (Mitsuba time per "
                      "view - vlf frame time) = %.1f / (%.2f - %.4f))%s.\n" % (
-                         bw, f1(views and math.ceil(views), ".0f"), bw, t, fi / 1000,
+                         bw, f1(n_views, ".0f"), "view" if n_views == 1 else "views", bw, t, fi / 1000,
                          "; fewer, since Mitsuba needs more than that" if kind == "more than" else
                          ("; at least that many" if kind == "at most" else "")))
     else:
@@ -733,6 +734,13 @@ def write_doc(r):
             m1 = cx["spheres_1"].get("interpolated", {}).get("marches") or {}
             m2 = cx["spheres_1000"].get("interpolated", {}).get("marches") or {}
             if t1 and t2 and a and b and abs(b - a) / a > 0.10:
+                na = cx["spheres_1"].get("nearest", {}).get("frame_ms")
+                nb = cx["spheres_1000"].get("nearest", {}).get("frame_ms")
+                near = ""
+                if na and nb:
+                    near = (" The nearest look-up, which reads one ray per pixel (a bisection of its samples by "
+                            "depth), took %.2fx as long on the denser field: the same count of reads, each more "
+                            "likely to miss the caches." % (nb / na))
                 per = ""
                 if m1 and m2:
                     per = (" `vlf render --stats` on the two fields: %d vs %d marches per frame, about the same "
@@ -748,9 +756,8 @@ def write_doc(r):
                          "more often, the denser field being larger. What would close the rest: a march "
                          "whose cost does not grow with the surface near the ray, e.g. per-cell bounds on the "
                          "depth of the first sample in each direction of travel, so that a march skips the "
-                         "samples behind its ray's depth span without reading them; the nearest look-up, which "
-                         "reads one ray, is already within 10%%."
-                         % (t2 / t1, b / a, per))
+                         "samples behind its ray's depth span without reading them.%s"
+                         % (t2 / t1, b / a, per, near))
         L.append("\nRender `--stats` (best run):\n")
         L.append("```\n" + "\n".join(["interpolated:"] + ri.get("stats_lines", []) + ["nearest:"] +
                                        rn.get("stats_lines", [])) + "\n```")

@@ -645,6 +645,22 @@ impl Subfield {
         range.start + a..range.start + b.max(a)
     }
 
+    /// The first T-intersection of `range` (one ray) deeper than `z`.
+    #[inline]
+    pub fn first_deeper(&self, range: Range<usize>, z: f32) -> Option<usize> {
+        let depths = &self.depth_q[range.clone()];
+        let i = depths.partition_point(|&q| self.dequantise(q) <= z);
+        (i < depths.len()).then_some(range.start + i)
+    }
+
+    /// The last T-intersection of `range` (one ray) shallower than `z`.
+    #[inline]
+    pub fn last_shallower(&self, range: Range<usize>, z: f32) -> Option<usize> {
+        let depths = &self.depth_q[range.clone()];
+        let i = depths.partition_point(|&q| self.dequantise(q) < z);
+        (i > 0).then(|| range.start + i - 1)
+    }
+
     /// Iterates `(i, j, range)` over all stored rays.
     pub fn rays(&self) -> impl Iterator<Item = (i32, i32, Range<usize>)> + '_ {
         (0..self.rows).flat_map(move |cj| {

@@ -253,7 +253,12 @@ fn render_anchored(
                     let mut met = Met::default();
                     let (hit, k) = march_met(geo, o, d, t_min, &mut met);
                     met.hit = hit.is_some();
-                    let mut bounce = Met::default();
+                    // Unknown (so pixels between march theirs) unless a
+                    // mirror bounce records what it met.
+                    let mut bounce = Met {
+                        overflow: true,
+                        ..Met::default()
+                    };
                     let radiance = shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
                     Anchor {
                         met,
@@ -463,10 +468,12 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
     let Some(range) = sub.ray(i, j) else {
         return Vec3::ZERO;
     };
+    // Depths ascend along the ray: a bisection, so that deep rays (many
+    // objects) cost only a few reads more.
     let found = if !oriented.flipped {
-        range.clone().find(|&t| sub.depth(t) > z)
+        sub.first_deeper(range, z)
     } else {
-        range.clone().rev().find(|&t| sub.depth(t) < z)
+        sub.last_shallower(range, z)
     };
     match found {
         // It must send light back along the ray, towards the eye.
@@ -1092,6 +1099,7 @@ fn shade(
             let (hit, k) = match bounce {
                 Bounce::March => march_in(geo, origin, r, t_min),
                 Bounce::Record(met) => {
+                    *met = Met::default();
                     let (hit, k) = march_met(geo, origin, r, t_min, met);
                     met.hit = hit.is_some();
                     (hit, k)

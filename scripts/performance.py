@@ -7,7 +7,7 @@ demo), at n=300 m=16:
     own --stats (phases, cycles, T-intersections, bytes per T-intersection),
   - the field file's size, its load time, and the 300x300 frame time with
     interpolated and nearest reconstruction (`vlf render --stats --frames 20`,
-    best of 2 runs), and the interpolated frame's FLIP against the reference;
+    best of 3 runs, REPEATS), and the interpolated frame's FLIP against the reference;
 then how build time and memory grow with n (100, 200, 300 at m=16) and with m
 (8, 12, 16 at n=300); the paper's Figure 1(c) setting n=1000 m=8 (SKIP_BIG=1
 skips it); frame time against scene complexity (the demo box with 1 small
@@ -25,7 +25,7 @@ Environment (all optional): SKIP_BIG=1, SKIP_MITSUBA=1 (reuse
 docs/images/performance/mitsuba_curve.json if there, else the figures in
 ../shared/tools/README.md), SETTING=300x16, N_SWEEP=100,200,300,
 M_SWEEP=8,12,16, BIG=1000x8, BIG_TIMEOUT=1800 (seconds), COMPLEX=200x12,
-FRAMES=20, VLF=path (else cargo build --release), NO_CARGO=1,
+FRAMES=20, REPEATS=3, VLF=path (else cargo build --release), NO_CARGO=1,
 WORK=/tmp/vlf-performance, DOC_ONLY=1 (rewrite the doc from results.json).
 """
 
@@ -204,8 +204,9 @@ def render_stats(vlf, field, mode, work, tag, frames, out_img=None):
     return d
 
 
-def best_render(vlf, field, mode, work, tag, frames, repeats=2, out_img=None):
-    """Best (lowest frame time) of `repeats` runs; loads reported from the same run."""
+def best_render(vlf, field, mode, work, tag, frames, repeats=None, out_img=None):
+    """Best (lowest frame time) of `repeats` runs (REPEATS, default 3); loads reported from the same run."""
+    repeats = repeats or int(os.environ.get("REPEATS", "3"))
     runs = [render_stats(vlf, field, mode, work, "%s_%d" % (tag, i), frames, out_img) for i in range(repeats)]
     ok = [x for x in runs if "frame_ms" in x]
     best = min(ok, key=lambda x: x["frame_ms"]) if ok else runs[-1]
@@ -336,12 +337,14 @@ def main():
         "loadavg_start": os.getloadavg()[0],
         "setting": [N, M],
         "frames": frames,
+        "repeats": int(os.environ.get("REPEATS", "3")),
         "paper": paper_figures(),
         "command": " ".join("%s=%s" % (k, os.environ[k]) for k in
-                            ("SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "BIG", "COMPLEX", "FRAMES")
+                            ("SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "BIG", "COMPLEX", "FRAMES",
+                             "REPEATS")
                             if os.environ.get(k)) + (" " if any(os.environ.get(k) for k in (
                                 "SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "BIG", "COMPLEX",
-                                "FRAMES")) else "") + "python3 scripts/performance.py",
+                                "FRAMES", "REPEATS")) else "") + "python3 scripts/performance.py",
     }
 
     def save():
@@ -458,11 +461,11 @@ def write_doc(r):
              "comes from `python3 scripts/mitsuba_curve.py`, which the script runs.\n" % r["command"])
     busy = r["loadavg_start"] >= 1.5
     L.append("**All timings are from a %s-core machine%s** (1-minute load average %.1f when the run started%s); "
-             "frame times are the best of 2 runs of %d frames. Machine:\n" % (
+             "frame times are the best of %d runs of %d frames. Machine:\n" % (
                  r["nproc"], " shared with other work" if busy else "",
                  r["loadavg_start"], ", so they are noisy and pessimistic" if busy else
                  ", the trail of the runs before it; the whole machine was this script's while it ran",
-                 r["frames"]))
+                 r.get("repeats", 2), r["frames"]))
     L.append("```\n$ nproc\n%s\n$ lscpu | head\n%s\n$ free -h\n%s\n```\n" % (r["nproc"], r["lscpu"], r["free"]))
     L.append("Scene: `%s` (the built-in demo, the paper's Figure 1(a) box) at n = %d, m = %d, default transport, "
              "built to convergence (the default threshold). GB and MB in the targets are read as 10^9 and 10^6 "

@@ -251,7 +251,7 @@ fn render_anchored(
                     let (x, y) = (2 * a, 2 * b);
                     let (o, d) = ray(x, y);
                     let mut met = Met::default();
-                    let (hit, k) = march_met(geo, o, d, t_min, &mut met);
+                    let (hit, k) = march_met(geo, o, d, t_min, NO_PRIM, &mut met);
                     met.hit = hit.is_some();
                     // Unknown (so pixels between march theirs) unless a
                     // mirror bounce records what it met.
@@ -290,13 +290,13 @@ fn render_anchored(
                 let found = around
                     .as_ref()
                     .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
-                    .and_then(|met| nearest_among(geo, &met, o, d, t_min));
+                    .and_then(|met| nearest_among(geo, &met, o, d, t_min, NO_PRIM));
                 let (hit, k) = match found {
                     Some(hit) => {
                         met_pixels += 1;
                         (hit, geo.directions.nearest(d).index as usize)
                     }
-                    None => march_in(geo, o, d, t_min),
+                    None => march_in(geo, o, d, t_min, NO_PRIM),
                 };
                 // A mirror bounce between bounces off the same primitive
                 // meets what theirs met.
@@ -395,9 +395,10 @@ fn nearest_among(
     o: Vec3,
     d: Vec3,
     t_min: f32,
+    leaving: u32,
 ) -> Option<Option<SurfaceHit>> {
     let mut best: Option<SurfaceHit> = None;
-    for &prim in met.as_slice() {
+    for &prim in met.as_slice().iter().filter(|&&p| p != leaving) {
         let t_max = best.map_or(f32::INFINITY, |b| b.t);
         if let Some(t) = geo.primitives[prim as usize].intersect(o, d, t_min, t_max) {
             best = Some(SurfaceHit {
@@ -486,12 +487,35 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
 /// marching through the cells of the nearest subfield and meeting each
 /// candidate primitive exactly. Cost is bounded by the cells crossed.
 pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<SurfaceHit> {
-    march_in(geo, o, d, t_min).0
+    march_in(geo, o, d, t_min, NO_PRIM).0
 }
 
-/// [`march`], also saying which subfield it walked.
-fn march_in(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> (Option<SurfaceHit>, usize) {
-    march_met(geo, o, d, t_min, &mut Met::default())
+/// No primitive (a ray leaving none).
+const NO_PRIM: u32 = u32::MAX;
+
+/// The primitive a ray leaving `hit` cannot meet again (a flat one, or a
+/// sphere seen from outside, both convex towards the ray), or [`NO_PRIM`].
+fn left_behind(geo: &FieldGeometry, hit: &SurfaceHit) -> u32 {
+    let prim = &geo.primitives[hit.prim as usize];
+    let convex = geo.planes[hit.prim as usize] != glam::Vec4::ZERO
+        || matches!(prim.kind, crate::primitive::PrimKind::Sphere { .. }) && !prim.flipped;
+    if convex {
+        hit.prim
+    } else {
+        NO_PRIM
+    }
+}
+
+/// [`march`], also saying which subfield it walked, never meeting
+/// primitive `leaving` (the one the ray leaves, or [`NO_PRIM`]).
+fn march_in(
+    geo: &FieldGeometry,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    leaving: u32,
+) -> (Option<SurfaceHit>, usize) {
+    march_met(geo, o, d, t_min, leaving, &mut Met::default())
 }
 
 /// [`march_in`], recording in `met` the primitives whose samples it tested.
@@ -500,13 +524,14 @@ fn march_met(
     o: Vec3,
     d: Vec3,
     t_min: f32,
+    leaving: u32,
     met: &mut Met,
 ) -> (Option<SurfaceHit>, usize) {
     let mut work = FrameCounts {
         marches: 1,
         ..FrameCounts::default()
     };
-    let found = march_counting(geo, o, d, t_min, met, &mut work);
+    let found = march_counting(geo, o, d, t_min, leaving, met, &mut work);
     MARCH_COUNTS.with(|m| {
         let mut c = m.get();
         c.add(work);
@@ -521,6 +546,7 @@ fn march_counting(
     o: Vec3,
     d: Vec3,
     t_min: f32,
+    leaving: u32,
     met: &mut Met,
     work: &mut FrameCounts,
 ) -> (Option<SurfaceHit>, usize) {
@@ -685,6 +711,9 @@ fn march_counting(
                 };
                 let outside = tz < t_enter - reach || tz > t_exit + reach;
                 let prim_id = sub.prim(t) & !SAME;
+                if prim_id == leaving {
+                    continue;
+                }
                 if outside && !steep_sample(geo, dir, cell, z, prim_id, (za0, zb0)) {
                     continue;
                 }
@@ -709,6 +738,24 @@ fn march_counting(
                         let (mu, mv) = (0.5 * grid.h * qu.sqrt(), 0.5 * grid.h * qv.sqrt());
                         let (au, av) = (rel.dot(edge_u), rel.dot(edge_v));
                         if au < -mu || au > qu + mu || av < -mv || av > qv + mv {
+                            continue;
+                        }
+                    } else if let crate::primitive::PrimKind::Triangle {
+                        corners: [a, b, c], ..
+                    } = geo.primitives[prim_id as usize].kind
+                    {
+                        // Within the triangle, up to `TRIANGLE_MARGIN` cells
+                        // beyond its edges: its neighbours in the mesh take
+                        // over there, and a triangle steep to the subfield
+                        // (a mesh's silhouette) has its plane reach far
+                        // beyond it within one cell.
+                        let p = o + d * th;
+                        let nn = (b - a).cross(c - a);
+                        let reach = TRIANGLE_MARGIN * grid.h * nn.length();
+                        let outside = |u: Vec3, v: Vec3| {
+                            (v - u).cross(p - u).dot(nn) < -reach * (v - u).length()
+                        };
+                        if outside(a, b) || outside(b, c) || outside(c, a) {
                             continue;
                         }
                     }
@@ -821,6 +868,10 @@ fn march_counting(
         }
     }
 }
+
+/// How far beyond its edges, in cells, a triangle's plane still counts as
+/// the triangle in a march.
+const TRIANGLE_MARGIN: f32 = 0.05;
 
 /// The longest stretch of ray, in cells, beyond a cell over which its
 /// samples are tested against the ray.
@@ -1021,8 +1072,21 @@ pub fn interpolated_radiance(
     settings: &RenderSettings,
     seed: u32,
 ) -> Vec3 {
+    radiance_along(field, o, d, NO_PRIM, depth, settings, seed)
+}
+
+/// [`interpolated_radiance`] of a ray leaving primitive `leaving`.
+fn radiance_along(
+    field: &LightField,
+    o: Vec3,
+    d: Vec3,
+    leaving: u32,
+    depth: u32,
+    settings: &RenderSettings,
+    seed: u32,
+) -> Vec3 {
     let geo = &field.geometry;
-    match march_in(geo, o, d, 1e-4 * geo.grid.radius) {
+    match march_in(geo, o, d, 1e-4 * geo.grid.radius, leaving) {
         (Some(hit), k_ray) => shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
         (None, _) => Vec3::ZERO,
     }
@@ -1073,6 +1137,9 @@ fn shade(
         }
         let n = prim.shading_normal(hit.point);
         let origin = hit.point + ng * (1e-4 * geo.grid.radius);
+        // A bounce off a convex surface cannot meet it again (near its
+        // silhouette the field's tolerances would otherwise let it).
+        let leaving = left_behind(geo, hit);
         if material.is_glossy() {
             let count = if depth == 0 {
                 settings.glossy_samples.max(1)
@@ -1082,10 +1149,11 @@ fn shade(
             let mut sum = Vec3::ZERO;
             for s in 0..count {
                 if let Some(r) = glossy_direction(n, view, material.glossiness, s, count, seed) {
-                    sum += interpolated_radiance(
+                    sum += radiance_along(
                         field,
                         origin,
                         r,
+                        leaving,
                         depth + 1,
                         settings,
                         hash(seed ^ s),
@@ -1097,16 +1165,16 @@ fn shade(
             let r = 2.0 * view.dot(n) * n - view;
             let t_min = 1e-4 * geo.grid.radius;
             let (hit, k) = match bounce {
-                Bounce::March => march_in(geo, origin, r, t_min),
+                Bounce::March => march_in(geo, origin, r, t_min, leaving),
                 Bounce::Record(met) => {
                     *met = Met::default();
-                    let (hit, k) = march_met(geo, origin, r, t_min, met);
+                    let (hit, k) = march_met(geo, origin, r, t_min, leaving, met);
                     met.hit = hit.is_some();
                     (hit, k)
                 }
-                Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min) {
+                Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min, leaving) {
                     Some(hit) => (hit, geo.directions.nearest(r).index as usize),
-                    None => march_in(geo, origin, r, t_min),
+                    None => march_in(geo, origin, r, t_min, leaving),
                 },
             };
             if let Some(hit) = hit {

@@ -167,3 +167,62 @@ fn frame_counts_say_what_was_marched() {
         Default::default()
     );
 }
+
+/// The march finds what exact ray casting against every primitive finds,
+/// on a scene of meshes, spheres and rectangles (pinhole, every pixel).
+#[test]
+fn march_agrees_with_exact_ray_casting_on_meshes() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/meshes_lens.xml");
+    if !path.exists() {
+        println!("note: {} missing; skipping", path.display());
+        return;
+    }
+    let options = vlf::mitsuba::LoadOptions { approximate: true };
+    let scene = vlf::mitsuba::load_file(&path, &options)
+        .expect("loads")
+        .scene;
+    let field = build_field(
+        &scene,
+        "meshes_lens",
+        FieldParams { n: 120, m: 8 },
+        &PropagationParams::default(),
+        &mut BuildHooks {
+            phase: &mut |_, _| {},
+            tick: &|_| {},
+            cycle: &mut |_| {},
+        },
+    );
+    let geo = &field.geometry;
+    let mut view = field.views[0].clone();
+    view.aperture_radius = 0.0;
+    view.width = 120;
+    view.height = 120;
+    let camera = view.rays();
+    let t_min = 1e-4 * geo.grid.radius;
+    let (mut wrong, mut pixels) = (0, 0);
+    for y in 0..view.height {
+        for x in 0..view.width {
+            let (o, d) = camera.ray(x as f32 + 0.5, y as f32 + 0.5, glam::Vec2::ZERO);
+            let exact = geo
+                .primitives
+                .iter()
+                .filter_map(|p| p.intersect(o, d, t_min, f32::INFINITY))
+                .fold(f32::INFINITY, f32::min);
+            let marched = vlf::render::march(geo, o, d, t_min).map_or(f32::INFINITY, |h| h.t);
+            pixels += 1;
+            // The same surface, or one within a cell of it (the field's
+            // tolerance at edges and corners).
+            if (exact.is_finite() != marched.is_finite())
+                || (exact.is_finite() && (exact - marched).abs() > 2.0 * geo.grid.h)
+            {
+                wrong += 1;
+            }
+        }
+    }
+    eprintln!("{wrong} of {pixels} pixels marched to another surface");
+    assert!(
+        wrong * 100 < pixels,
+        "{wrong} of {pixels} pixels marched to another surface"
+    );
+}

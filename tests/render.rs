@@ -13,10 +13,10 @@ use vlf::render::{
     RenderSettings,
 };
 
-fn demo(n: u32, m: u32) -> LightField {
+fn build(scene: &vlf::scene::Scene, n: u32, m: u32) -> LightField {
     build_field(
-        &vlf::mitsuba::demo_scene(),
-        "demo",
+        scene,
+        "test",
         FieldParams { n, m },
         &PropagationParams::default(),
         &mut BuildHooks {
@@ -25,6 +25,10 @@ fn demo(n: u32, m: u32) -> LightField {
             cycle: &mut |_| {},
         },
     )
+}
+
+fn demo(n: u32, m: u32) -> LightField {
+    build(&vlf::mitsuba::demo_scene(), n, m)
 }
 
 /// A deterministic sequence in [0, 1).
@@ -182,17 +186,7 @@ fn march_agrees_with_exact_ray_casting_on_meshes() {
     let scene = vlf::mitsuba::load_file(&path, &options)
         .expect("loads")
         .scene;
-    let field = build_field(
-        &scene,
-        "meshes_lens",
-        FieldParams { n: 120, m: 8 },
-        &PropagationParams::default(),
-        &mut BuildHooks {
-            phase: &mut |_, _| {},
-            tick: &|_| {},
-            cycle: &mut |_| {},
-        },
-    );
+    let field = build(&scene, 120, 8);
     let geo = &field.geometry;
     let mut view = field.views[0].clone();
     view.aperture_radius = 0.0;

@@ -498,7 +498,7 @@ def write_doc(r):
         None if fb is None else fb <= 300 * MB)
     loads = [x for x in (ri.get("load_s"), rn.get("load_s")) if x is not None]
     ld = max(loads) if loads else None
-    row("field load time", "<= 1 s", f1(ld, ".2f", " s") + (" (worse of the two render runs, file in the page "
+    row("field load time", "<= 1 s", f1(ld, ".2f", " s") + (" (worse of the render runs, file in the page "
                                                          "cache)" if ld else ""),
         "not given", None if ld is None else ld <= 1)
     if big.get("skipped"):

@@ -877,10 +877,11 @@ const TRIANGLE_MARGIN: f32 = 0.05;
 /// samples are tested against the ray.
 const REACH_CELLS: f32 = 12.0;
 
-/// The most tangent of the angle between a surface and a subfield's
-/// direction for which a march still accepts the surface's samples by their
-/// slope (the ray then meets the surface at under about 7 degrees).
-const STEEP_TAN: f32 = 8.0;
+/// The most tangent of the angle between a surface's normal and a
+/// subfield's direction for which a march accepts the surface's samples by
+/// their slope (the ray then meets the surface at about 14 degrees; 8 made
+/// no difference on the demo and meshes_lens, 2 left grazing corners dark).
+const STEEP_TAN: f32 = 4.0;
 /// Depth, in cells, within which a sample of the steepest accepted surface
 /// may lie off the ray and still mark its crossing in the ray's cell.
 const STEEP_DEPTH_CELLS: f32 = 1.5 * (1.0 + 2.0 * STEEP_TAN);

@@ -1099,15 +1099,22 @@ impl FieldGeometry {
             self.grid.cell_coord(f.x) - 0.5,
             self.grid.cell_coord(f.y) - 0.5,
         );
-        let (i, j) = (floor_i32(u.x), floor_i32(u.y));
-        let fr = u - Vec2::new(i as f32, j as f32);
-        [
-            (i, j, (1.0 - fr.x) * (1.0 - fr.y)),
-            (i + 1, j, fr.x * (1.0 - fr.y)),
-            (i, j + 1, (1.0 - fr.x) * fr.y),
-            (i + 1, j + 1, fr.x * fr.y),
-        ]
+        bilinear_footprint(u)
     }
+}
+
+/// The four cells around cell coordinates `u` (already less half a cell,
+/// so that cell `(i, j)` is centred on `(i, j)`) and their bilinear weights.
+#[inline]
+pub fn bilinear_footprint(u: Vec2) -> [(i32, i32, f32); 4] {
+    let (i, j) = (floor_i32(u.x), floor_i32(u.y));
+    let fr = u - Vec2::new(i as f32, j as f32);
+    [
+        (i, j, (1.0 - fr.x) * (1.0 - fr.y)),
+        (i + 1, j, fr.x * (1.0 - fr.y)),
+        (i, j + 1, (1.0 - fr.x) * fr.y),
+        (i + 1, j + 1, fr.x * fr.y),
+    ]
 }
 
 /// The elements of one planar primitive by cell of its element subfield.

@@ -272,32 +272,18 @@ impl IrradianceMaps {
     #[inline]
     pub fn flat(&self, prim: u32, p: Vec3) -> Option<Vec3> {
         let map = self.maps.get(*self.of_prim.get(prim as usize)? as usize)?;
-        let u = map.u.truncate().dot(p) + map.u.w;
-        let v = map.v.truncate().dot(p) + map.v.w;
-        let (i, j) = (crate::field::floor_i32(u), crate::field::floor_i32(v));
-        let (fx, fy) = (u - i as f32, v - j as f32);
-        let (ci, cj) = (i - map.i0, j - map.j0);
-        let texel = |di: i32, dj: i32| {
-            let (x, y) = (ci + di, cj + dj);
-            if x < 0 || y < 0 || x >= map.cols || y >= map.rows {
-                [0.0; 4]
-            } else {
-                map.texels[(y * map.cols + x) as usize]
-            }
-        };
-        let weights = [
-            (0, 0, (1.0 - fx) * (1.0 - fy)),
-            (1, 0, fx * (1.0 - fy)),
-            (0, 1, (1.0 - fx) * fy),
-            (1, 1, fx * fy),
-        ];
+        let u = Vec2::new(
+            map.u.truncate().dot(p) + map.u.w,
+            map.v.truncate().dot(p) + map.v.w,
+        );
         let mut sum = Vec3::ZERO;
         let mut weight = 0.0;
-        for (di, dj, w) in weights {
-            if w <= 0.0 {
+        for (i, j, w) in crate::field::bilinear_footprint(u) {
+            let (x, y) = (i - map.i0, j - map.j0);
+            if w <= 0.0 || x < 0 || y < 0 || x >= map.cols || y >= map.rows {
                 continue;
             }
-            let t = texel(di, dj);
+            let t = map.texels[(y * map.cols + x) as usize];
             if t[3] > 0.0 {
                 sum += Vec3::new(t[0], t[1], t[2]) * w;
                 weight += w;

@@ -25,7 +25,9 @@
 //! fixed subfield per planar primitive, so that neighbouring pixels share
 //! cache lines however many objects there are.
 
-use crate::field::{floor_i32, FieldGeometry, SurfaceHit, BLOCK, NO_ELEMENT, SAME};
+use crate::field::{
+    bilinear_footprint, floor_i32, FieldGeometry, SurfaceHit, BLOCK, NO_ELEMENT, SAME,
+};
 use crate::fieldfile::LightField;
 use crate::image::Image;
 use crate::propagate::{glossy_direction, hash, sample_2d};
@@ -231,7 +233,7 @@ fn render_anchored(
     tally: &Tally,
 ) -> Image {
     let geo = &field.geometry;
-    let t_min = 1e-4 * geo.grid.radius;
+    let t_min = surface_epsilon(geo);
     let (w, h) = (view.width, view.height);
     let camera = view.rays();
     let ray = |x: u32, y: u32| camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO);
@@ -488,6 +490,13 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
 /// candidate primitive exactly. Cost is bounded by the cells crossed.
 pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<SurfaceHit> {
     march_in(geo, o, d, t_min, NO_PRIM).0
+}
+
+/// How far a ray must travel before it can meet a surface, and how far a
+/// bounce's origin is lifted off the surface it leaves.
+#[inline]
+fn surface_epsilon(geo: &FieldGeometry) -> f32 {
+    1e-4 * geo.grid.radius
 }
 
 /// No primitive (a ray leaving none).
@@ -916,17 +925,15 @@ fn steep_sample(
         n
     } else {
         let p = geo.grid.point(dir, cell.0, cell.1, z);
-        match geo.primitives[prim as usize].kind {
-            // Sample and crossing both lie on the sphere: no further apart
-            // than its diameter.
-            crate::primitive::PrimKind::Sphere { center, radius } => {
-                if dz > 2.0 * (radius + h) {
-                    return false;
-                }
-                (p - center) / radius
+        let primitive = &geo.primitives[prim as usize];
+        // Sample and crossing both lie on a sphere: no further apart than
+        // its diameter.
+        if let crate::primitive::PrimKind::Sphere { radius, .. } = primitive.kind {
+            if dz > 2.0 * (radius + h) {
+                return false;
             }
-            _ => geo.primitives[prim as usize].geometric_normal(p),
         }
+        sphere_normal(primitive, p)
     };
     let cos = n
         .dot(dir.w)
@@ -990,15 +997,10 @@ fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
     // The bilinear footprint of `p` (as `FieldGeometry::bilinear_cells`) and
     // its depth, found once for the four look-ups.
     let f = grid.to_frame(dir, p);
-    let u = Vec2::new(grid.cell_coord(f.x) - 0.5, grid.cell_coord(f.y) - 0.5);
-    let (i, j) = (floor_i32(u.x), floor_i32(u.y));
-    let fr = u - Vec2::new(i as f32, j as f32);
-    let cells = [
-        (i, j, (1.0 - fr.x) * (1.0 - fr.y)),
-        (i + 1, j, fr.x * (1.0 - fr.y)),
-        (i, j + 1, (1.0 - fr.x) * fr.y),
-        (i + 1, j + 1, fr.x * fr.y),
-    ];
+    let cells = bilinear_footprint(Vec2::new(
+        grid.cell_coord(f.x) - 0.5,
+        grid.cell_coord(f.y) - 0.5,
+    ));
     let mut sum = Vec3::ZERO;
     let mut weight = 0.0;
     for (i, j, w) in cells {
@@ -1087,7 +1089,7 @@ fn radiance_along(
     seed: u32,
 ) -> Vec3 {
     let geo = &field.geometry;
-    match march_in(geo, o, d, 1e-4 * geo.grid.radius, leaving) {
+    match march_in(geo, o, d, surface_epsilon(geo), leaving) {
         (Some(hit), k_ray) => shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
         (None, _) => Vec3::ZERO,
     }
@@ -1137,7 +1139,7 @@ fn shade(
             return (total - l).max(Vec3::ZERO) + l;
         }
         let n = prim.shading_normal(hit.point);
-        let origin = hit.point + ng * (1e-4 * geo.grid.radius);
+        let origin = hit.point + ng * surface_epsilon(geo);
         // A bounce off a convex surface cannot meet it again (near its
         // silhouette the field's tolerances would otherwise let it).
         let leaving = left_behind(geo, hit);
@@ -1164,7 +1166,7 @@ fn shade(
             l += material.ks * sum / count as f32;
         } else {
             let r = 2.0 * view.dot(n) * n - view;
-            let t_min = 1e-4 * geo.grid.radius;
+            let t_min = surface_epsilon(geo);
             let (hit, k) = match bounce {
                 Bounce::March => march_in(geo, origin, r, t_min, leaving),
                 Bounce::Record(met) => {

@@ -353,17 +353,20 @@ enum Bounce<'a> {
 }
 
 impl Met {
+    /// Records `prim`, saying where it is held (`None` once overflowed).
     #[inline]
-    fn add(&mut self, prim: u32) {
+    fn add(&mut self, prim: u32) -> Option<usize> {
         let len = self.len as usize;
-        if self.prims[..len].contains(&prim) {
-            return;
+        if let Some(slot) = self.prims[..len].iter().position(|&p| p == prim) {
+            return Some(slot);
         }
         if len == MET {
             self.overflow = true;
+            None
         } else {
             self.prims[len] = prim;
             self.len += 1;
+            Some(len)
         }
     }
 
@@ -401,8 +404,10 @@ fn nearest_among(
 ) -> Option<Option<SurfaceHit>> {
     let mut best: Option<SurfaceHit> = None;
     for &prim in met.as_slice().iter().filter(|&&p| p != leaving) {
-        let t_max = best.map_or(f32::INFINITY, |b| b.t);
-        if let Some(t) = geo.primitives[prim as usize].intersect(o, d, t_min, t_max) {
+        // Ties (a ray along two surfaces' edge) go to the first primitive.
+        let t_max = best.map_or(f32::INFINITY, |b| b.t + 1e-6);
+        let hit = geo.primitives[prim as usize].intersect(o, d, t_min, t_max);
+        if let Some(t) = hit.filter(|&t| best.is_none_or(|b| t < b.t - 1e-6 || prim < b.prim)) {
             best = Some(SurfaceHit {
                 t,
                 point: o + d * t,
@@ -636,8 +641,16 @@ fn march_counting(
     let (ja, jb) = (sub.j0, sub.j0 + sub.rows as i32 - 1);
     let bs = BLOCK as i32;
     let mut best: Option<SurfaceHit> = None;
+    // Per slot of `met`, whether its primitive's meeting was refused for a
+    // reason that holds for all its samples.
+    let mut refused: u8 = 0;
     let mut t_enter = t_in;
-    loop {
+    // Whether `best` lies on a rectangle's plane beyond its edges.
+    let mut best_beyond_edge = false;
+    // The nearest meeting with a rectangle's plane refused just beyond its
+    // edges: its distance and point.
+    let mut edge_miss: Option<(f32, Vec3)> = None;
+    let best = 'walk: loop {
         let t_exit = if t_next.x < t_next.y {
             t_next.x
         } else {
@@ -651,7 +664,7 @@ fn march_counting(
                 || (cell.1 < ja && du.y <= 0.0)
                 || (cell.1 > jb && du.y >= 0.0)
             {
-                return (best, k);
+                break 'walk best;
             }
         } else {
             // Depths the ray spans in this cell (with margins), in order.
@@ -726,9 +739,25 @@ fn march_counting(
                 if outside && !steep_sample(geo, dir, cell, z, prim_id, (za0, zb0)) {
                     continue;
                 }
-                met.add(prim_id);
+                // The ray meets a primitive at the same place whichever of
+                // its samples led here: once it is the nearest hit, or its
+                // meeting has been refused for a reason no sample changes
+                // (missed, behind the ray, beyond the nearest), its other
+                // samples need no test.
+                let slot = met.add(prim_id);
+                if best.as_ref().is_some_and(|b| b.prim == prim_id)
+                    || slot.is_some_and(|s| refused & (1 << s) != 0)
+                {
+                    continue;
+                }
+                let refuse = |refused: &mut u8| {
+                    if let Some(s) = slot {
+                        *refused |= 1 << s;
+                    }
+                };
                 work.tests += 1;
                 let plane = geo.planes[prim_id as usize];
+                let mut beyond_edge = false;
                 let th = if plane != glam::Vec4::ZERO {
                     let n = plane.truncate();
                     let th = (plane.w - n.dot(o)) / n.dot(d);
@@ -747,8 +776,18 @@ fn march_counting(
                         let (mu, mv) = (0.5 * grid.h * qu.sqrt(), 0.5 * grid.h * qv.sqrt());
                         let (au, av) = (rel.dot(edge_u), rel.dot(edge_v));
                         if au < -mu || au > qu + mu || av < -mv || av > qv + mv {
+                            // Just beyond the edge, a corner: the surface the
+                            // ray meets there may be held by the next column.
+                            let (nu, nv) = (EDGE_CELLS * mu, EDGE_CELLS * mv);
+                            let near_edge =
+                                au >= -nu && au <= qu + nu && av >= -nv && av <= qv + nv;
+                            if near_edge && edge_miss.is_none_or(|(t, _)| th < t) {
+                                edge_miss = Some((th, o + d * th));
+                            }
+                            refuse(&mut refused);
                             continue;
                         }
+                        beyond_edge = au < 0.0 || au > qu || av < 0.0 || av > qv;
                     } else if let crate::primitive::PrimKind::Triangle {
                         corners: [a, b, c], ..
                     } = geo.primitives[prim_id as usize].kind
@@ -765,6 +804,7 @@ fn march_counting(
                             (v - u).cross(p - u).dot(nn) < -reach * (v - u).length()
                         };
                         if outside(a, b) || outside(b, c) || outside(c, a) {
+                            refuse(&mut refused);
                             continue;
                         }
                     }
@@ -789,10 +829,14 @@ fn march_counting(
                     };
                     match hit {
                         Some(th) => th,
-                        None => continue,
+                        None => {
+                            refuse(&mut refused);
+                            continue;
+                        }
                     }
                 };
                 if th.is_nan() || th <= t_min || best.as_ref().is_some_and(|b| th > b.t + 1e-6) {
+                    refuse(&mut refused);
                     continue;
                 }
                 // The exact hit must lie in (or next to) this cell's column,
@@ -818,14 +862,19 @@ fn march_counting(
                 let facing = ng.dot(d) < 0.0;
                 let better = match &best {
                     None => true,
+                    // A tie (a ray along two surfaces' edge): the one facing
+                    // the ray, else the first primitive, as exact ray casting.
                     Some(b) => {
                         th < b.t - 1e-6
-                            || ((th - b.t).abs() <= 1e-6
-                                && facing
-                                && geo.normal_at(b.prim, b.point).dot(d) >= 0.0)
+                            || (th - b.t).abs() <= 1e-6 && {
+                                let best_facing = geo.normal_at(b.prim, b.point).dot(d) < 0.0;
+                                (facing && !best_facing)
+                                    || (facing == best_facing && prim_id < b.prim)
+                            }
                     }
                 };
                 if better {
+                    best_beyond_edge = beyond_edge;
                     best = Some(SurfaceHit {
                         t: th,
                         point: p,
@@ -836,17 +885,17 @@ fn march_counting(
         }
         if let Some(b) = &best {
             if b.t <= t_exit {
-                return (best, k);
+                break 'walk best;
             }
         }
         if t_exit >= t_out {
-            return (best, k);
+            break 'walk best;
         }
         t_enter = t_exit;
         if let Some(to) = jump {
             // Nothing in the cells passed over; restart the walk at `to`.
             if to >= t_out || best.as_ref().is_some_and(|b| b.t <= to) {
-                return (best, k);
+                break 'walk best;
             }
             t_enter = to;
             let u = u0 + du * (to - t_in);
@@ -875,8 +924,84 @@ fn march_counting(
             cell.1 += step.1;
             t_next.y += t_delta.y;
         }
+    };
+    // Where the march's answer is doubtful at a rectangle's edge, the
+    // columns around it tell.
+    let around = match &best {
+        Some(hit) if best_beyond_edge => Some(hit.point),
+        Some(hit) => edge_miss
+            .filter(|&(t, _)| t < hit.t && geo.normal_at(hit.prim, hit.point).dot(d) >= 0.0)
+            .map(|(_, p)| p),
+        None => edge_miss.map(|(_, p)| p),
+    };
+    match around {
+        Some(p) => (nearer_beside(geo, k, o, d, t_min, leaving, p, best, met), k),
+        None => (best, k),
     }
 }
+
+/// The first surface among those the field holds around point `p` (on the
+/// ray, at a rectangle's edge) that the ray meets before `best`. A march
+/// allows a rectangle's plane half a cell beyond its edges, so that
+/// surfaces meeting at a convex edge leave no gap; at a concave edge (two
+/// walls' corner) the column the ray crosses may hold only the plane it
+/// overshoots, or none it meets, while the next columns hold the wall the
+/// ray really meets.
+#[allow(clippy::too_many_arguments)]
+fn nearer_beside(
+    geo: &FieldGeometry,
+    k: usize,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    leaving: u32,
+    p: Vec3,
+    mut best: Option<SurfaceHit>,
+    met: &mut Met,
+) -> Option<SurfaceHit> {
+    let grid = &geo.grid;
+    let dir = geo.directions.get(k);
+    let sub = &geo.subfields[k];
+    let f = grid.to_frame(dir, p);
+    let (i, j) = (
+        floor_i32(grid.cell_coord(f.x)),
+        floor_i32(grid.cell_coord(f.y)),
+    );
+    // The walls at a corner are often steep to the subfield, their samples
+    // in neighbouring columns far apart in depth: as far as a march allows.
+    let tolerance = STEEP_DEPTH_CELLS * grid.h;
+    for (di, dj) in (-1..=1).flat_map(|a| (-1..=1).map(move |b| (a, b))) {
+        let Some(range) = sub.ray(i + di, j + dj) else {
+            continue;
+        };
+        for t in sub.window(range, f.z - tolerance, f.z + tolerance) {
+            let prim = sub.prim(t) & !SAME;
+            if best.is_some_and(|b| b.prim == prim)
+                || prim == leaving
+                || (sub.depth(t) - f.z).abs() > tolerance
+            {
+                continue;
+            }
+            let t_max = best.map_or(f32::INFINITY, |b| b.t);
+            let met_here = geo.primitives[prim as usize].intersect(o, d, t_min, t_max);
+            // Only the front of a surface (the back of a one-sided wall
+            // beyond the corner would be black).
+            if let Some(th) = met_here.filter(|&th| geo.normal_at(prim, o + d * th).dot(d) < 0.0) {
+                met.add(prim);
+                best = Some(SurfaceHit {
+                    t: th,
+                    point: o + d * th,
+                    prim,
+                });
+            }
+        }
+    }
+    best
+}
+
+/// How far beyond a rectangle's edges, in cells, a refused meeting with its
+/// plane still marks a corner for [`nearer_beside`].
+const EDGE_CELLS: f32 = 4.0;
 
 /// How far beyond its edges, in cells, a triangle's plane still counts as
 /// the triangle in a march.
@@ -1139,7 +1264,7 @@ fn shade(
             return (total - l).max(Vec3::ZERO) + l;
         }
         let n = prim.shading_normal(hit.point);
-        let origin = hit.point + ng * surface_epsilon(geo);
+        let origin = bounce_origin(geo, hit, ng);
         // A bounce off a convex surface cannot meet it again (near its
         // silhouette the field's tolerances would otherwise let it).
         let leaving = left_behind(geo, hit);
@@ -1187,6 +1312,30 @@ fn shade(
         }
     }
     l
+}
+
+/// Where a bounce off `hit` (geometric normal `ng`) leaves from: lifted off
+/// the surface, and on a rectangle kept two epsilons inside its edges, so
+/// that a bounce from the line where two walls meet meets the other wall
+/// beyond `t_min` instead of slipping past it out of the scene.
+fn bounce_origin(geo: &FieldGeometry, hit: &SurfaceHit, ng: Vec3) -> Vec3 {
+    let eps = surface_epsilon(geo);
+    let mut p = hit.point;
+    if let crate::primitive::PrimKind::Quad {
+        origin,
+        edge_u,
+        edge_v,
+    } = geo.primitives[hit.prim as usize].kind
+    {
+        for edge in [edge_u, edge_v] {
+            let (len2, inset) = (edge.length_squared(), 2.0 * eps * edge.length());
+            if len2 > 2.0 * inset {
+                let a = (p - origin).dot(edge);
+                p += edge * ((a.clamp(inset, len2 - inset) - a) / len2);
+            }
+        }
+    }
+    p + ng * eps
 }
 
 /// The paper's eye: rasterise the lens into every subfield, refract each ray
@@ -1305,4 +1454,59 @@ fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings)
         }
     }
     img
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::build::{build_field, BuildHooks};
+    use crate::field::FieldParams;
+    use crate::propagate::PropagationParams;
+
+    #[test]
+    fn a_bounce_from_where_two_walls_meet_meets_the_other_wall() {
+        let field = build_field(
+            &crate::mitsuba::demo_scene(),
+            "test",
+            FieldParams { n: 80, m: 6 },
+            &PropagationParams::default(),
+            &mut BuildHooks {
+                phase: &mut |_, _| {},
+                tick: &|_| {},
+                cycle: &mut |_| {},
+            },
+        );
+        let geo = &field.geometry;
+        // The demo's glossy wall (facing -x) and the floor (facing +y).
+        let facing = |n: Vec3| {
+            (0..geo.primitives.len() as u32)
+                .find(|&p| geo.planes[p as usize].truncate().dot(n) > 0.999)
+                .expect("wall")
+        };
+        let wall = facing(Vec3::NEG_X);
+        assert!(geo.materials[geo.primitives[wall as usize].object as usize].is_specular());
+        // Planes are `n . x = w`.
+        let floor_y = geo.planes[facing(Vec3::Y) as usize].w;
+        let wall_x = -geo.planes[wall as usize].w;
+        let eye = field.views[0].origin;
+        let settings = RenderSettings::default();
+        let seen = |p: Vec3| {
+            let d = (p - eye).normalize();
+            let hit = SurfaceHit {
+                t: (p - eye).length(),
+                point: p,
+                prim: wall,
+            };
+            let k = geo.directions.nearest(d).index as usize;
+            shade(&field, d, &hit, k, 0, &settings, 0, Bounce::March)
+        };
+        // On the line where the wall meets the floor, and a cell above it:
+        // the wall's reflection of the floor is there in both.
+        let edge = seen(Vec3::new(wall_x, floor_y, 0.0));
+        let above = seen(Vec3::new(wall_x, floor_y + geo.grid.h, 0.0));
+        assert!(
+            edge.length() > 0.7 * above.length(),
+            "at the edge {edge}, a cell above {above}"
+        );
+    }
 }

@@ -31,6 +31,15 @@ fn demo(n: u32, m: u32) -> LightField {
     build(&vlf::mitsuba::demo_scene(), n, m)
 }
 
+/// Distance to the first primitive along `(o, d)` by exact ray casting
+/// (infinite when none).
+fn exact_hit(geo: &vlf::field::FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> f32 {
+    geo.primitives
+        .iter()
+        .filter_map(|p| p.intersect(o, d, t_min, f32::INFINITY))
+        .fold(f32::INFINITY, f32::min)
+}
+
 /// A deterministic sequence in [0, 1).
 fn uniform(i: u32) -> f32 {
     (vlf::propagate::hash(i) >> 8) as f32 / (1u32 << 24) as f32
@@ -198,11 +207,7 @@ fn march_agrees_with_exact_ray_casting_on_meshes() {
     for y in 0..view.height {
         for x in 0..view.width {
             let (o, d) = camera.ray(x as f32 + 0.5, y as f32 + 0.5, glam::Vec2::ZERO);
-            let exact = geo
-                .primitives
-                .iter()
-                .filter_map(|p| p.intersect(o, d, t_min, f32::INFINITY))
-                .fold(f32::INFINITY, f32::min);
+            let exact = exact_hit(geo, o, d, t_min);
             let marched = vlf::render::march(geo, o, d, t_min).map_or(f32::INFINITY, |h| h.t);
             pixels += 1;
             // The same surface, or one within a cell of it (the field's
@@ -219,4 +224,43 @@ fn march_agrees_with_exact_ray_casting_on_meshes() {
         wrong * 100 < pixels,
         "{wrong} of {pixels} pixels marched to another surface"
     );
+}
+
+#[test]
+fn corners_of_a_closed_box_are_met_and_lit() {
+    // The demo box seen from its opening: its view's diagonals run along the
+    // edges where walls meet, where a column of the field may hold only the
+    // plane a ray overshoots, or none it meets.
+    let field = demo(100, 8);
+    let geo = &field.geometry;
+    let mut view = field.views[0].clone();
+    view.width = 200;
+    view.height = 200;
+    let camera = view.rays();
+    let t_min = 1e-4 * geo.grid.radius;
+    let (mut missed, mut overshot) = (0, 0);
+    for y in 0..view.height {
+        for x in 0..view.width {
+            let (o, d) = camera.ray(x as f32 + 0.5, y as f32 + 0.5, glam::Vec2::ZERO);
+            let exact = exact_hit(geo, o, d, t_min);
+            match vlf::render::march(geo, o, d, t_min) {
+                None => missed += 1,
+                // Beyond the nearest wall by more than rounding: on another
+                // wall's plane past the corner.
+                Some(hit) if hit.t > exact + 1e-3 * geo.grid.h => overshot += 1,
+                Some(_) => {}
+            }
+        }
+    }
+    assert_eq!((missed, overshot), (0, 0), "pixels missed, overshot");
+    // Every pixel of the closed box sees a lit surface, the glossy wall's
+    // reflections at the corners included (a bounce from the line where two
+    // walls meet must meet the other wall, not slip out of the box).
+    let image = render(&field, &view, &RenderSettings::default());
+    let black = image
+        .pixels
+        .iter()
+        .filter(|p| p.max_element() <= 0.0)
+        .count();
+    assert_eq!(black, 0, "black pixels");
 }

@@ -743,6 +743,10 @@ pub struct FieldGeometry {
     /// Per primitive, the direction its elements lie in if it is planar
     /// (`u32::MAX` for spheres, whose normal varies).
     pub element_directions: Vec<u32>,
+    /// Per primitive, a sphere's centre and radius, the radius negative
+    /// where its front faces inwards (all zero for other primitives): what
+    /// rendering reads of a sphere, 16 bytes apart.
+    pub spheres: Vec<glam::Vec4>,
 }
 
 impl FieldGeometry {
@@ -792,6 +796,19 @@ pub fn planes_of(primitives: &[Primitive]) -> Vec<glam::Vec4> {
                 let n = p.geometric_normal(origin);
                 n.extend(n.dot(origin))
             }
+        })
+        .collect()
+}
+
+/// The spheres among primitives (see [`FieldGeometry::spheres`]).
+pub fn spheres_of(primitives: &[Primitive]) -> Vec<glam::Vec4> {
+    primitives
+        .iter()
+        .map(|p| match p.kind {
+            PrimKind::Sphere { center, radius } => {
+                center.extend(if p.flipped { -radius } else { radius })
+            }
+            _ => glam::Vec4::ZERO,
         })
         .collect()
 }
@@ -868,6 +885,7 @@ impl FieldGeometry {
             directions,
             surfaces: surfaces_of(&primitives),
             planes: planes_of(&primitives),
+            spheres: spheres_of(&primitives),
             primitives,
             materials: crate::primitive::materials_of(scene),
             subfields,

@@ -626,6 +626,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
         directions,
         surfaces: crate::field::surfaces_of(&primitives),
         planes: crate::field::planes_of(&primitives),
+        spheres: crate::field::spheres_of(&primitives),
         primitives,
         materials,
         subfields,

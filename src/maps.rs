@@ -25,16 +25,22 @@ use rayon::prelude::*;
 /// No map: the primitive's irradiance is read through the field.
 const NO_MAP: u32 = u32::MAX;
 
-/// The irradiance maps of a field's flat surfaces.
+/// The irradiance maps of a field's flat surfaces and spheres.
 #[derive(Debug, Clone, Default)]
 pub struct IrradianceMaps {
-    /// Per primitive, its map in `maps`, or [`NO_MAP`].
+    /// Per primitive, its map: in `maps`, in `spheres` (with
+    /// [`SPHERE_MAP`] set), or [`NO_MAP`].
     of_prim: Vec<u32>,
     maps: Vec<FlatMap>,
-    /// Per primitive, its map in `spheres`, or [`NO_MAP`].
-    sphere_of_prim: Vec<u32>,
     spheres: Vec<SphereMap>,
+    /// Every sphere's texels, one after another and in shared-exponent
+    /// RGB ([`rgb9e5`], 4 bytes each): a frame's look-ups over many spheres
+    /// then touch few cache lines.
+    sphere_texels: Vec<u32>,
 }
+
+/// Marks a sphere's map in [`IrradianceMaps::of_prim`].
+const SPHERE_MAP: u32 = 1 << 31;
 
 /// One sphere's irradiance over the directions from its centre.
 #[derive(Debug, Clone)]
@@ -42,7 +48,46 @@ struct SphereMap {
     center: Vec3,
     /// Texels per side of the octahedral map.
     side: u32,
-    texels: Vec<Vec3>,
+    /// Its first texel in [`IrradianceMaps::sphere_texels`].
+    first: u32,
+}
+
+/// `v` (non-negative) in shared-exponent RGB: three 9-bit mantissas and a
+/// 5-bit exponent (as OpenGL's `RGB9_E5`), each channel within 2^-9 of the
+/// largest (rounded to nearest; negative and NaN channels read as 0).
+fn rgb9e5(v: Vec3) -> u32 {
+    const MAX: f32 = 511.0 / 512.0 * 65536.0;
+    let c = v.max(Vec3::ZERO).min(Vec3::splat(MAX));
+    let c = Vec3::new(
+        if c.x.is_nan() { 0.0 } else { c.x },
+        if c.y.is_nan() { 0.0 } else { c.y },
+        if c.z.is_nan() { 0.0 } else { c.z },
+    );
+    let largest = c.max_element();
+    let mut exponent = (largest.log2().floor().max(-16.0) as i32) + 16;
+    if (largest / exp2(exponent - 24) + 0.5).floor() >= 512.0 {
+        exponent += 1;
+    }
+    let scale = 1.0 / exp2(exponent - 24);
+    let m = |x: f32| ((x * scale + 0.5).floor() as u32).min(511);
+    m(c.x) | m(c.y) << 9 | m(c.z) << 18 | (exponent as u32) << 27
+}
+
+/// The value [`rgb9e5`] packed.
+#[inline]
+fn from_rgb9e5(bits: u32) -> Vec3 {
+    let scale = exp2((bits >> 27) as i32 - 24);
+    Vec3::new(
+        (bits & 511) as f32,
+        (bits >> 9 & 511) as f32,
+        (bits >> 18 & 511) as f32,
+    ) * scale
+}
+
+/// 2^e for e in [-126, 127], exactly.
+#[inline]
+fn exp2(e: i32) -> f32 {
+    f32::from_bits(((e + 127) as u32) << 23)
 }
 
 /// Octahedral map of unit vector `n` onto `[-1, 1]^2`.
@@ -101,8 +146,7 @@ impl IrradianceMaps {
                 _ => None,
             })
             .collect();
-        maps.sphere_of_prim = vec![NO_MAP; geo.primitives.len()];
-        maps.spheres = spheres
+        let texels: Vec<(u32, Vec<Vec3>)> = spheres
             .par_iter()
             .map(|&(id, center, radius)| {
                 // About one texel per element: elements lie about a cell
@@ -117,15 +161,17 @@ impl IrradianceMaps {
                         crate::render::searched_irradiance(field, p, id)
                     })
                     .collect();
-                SphereMap {
-                    center,
-                    side,
-                    texels,
-                }
+                (side, texels)
             })
             .collect();
-        for (m, &(id, _, _)) in spheres.iter().enumerate() {
-            maps.sphere_of_prim[id as usize] = m as u32;
+        for (&(id, center, _), (side, texels)) in spheres.iter().zip(texels) {
+            maps.of_prim[id as usize] = SPHERE_MAP | maps.spheres.len() as u32;
+            maps.spheres.push(SphereMap {
+                center,
+                side,
+                first: maps.sphere_texels.len() as u32,
+            });
+            maps.sphere_texels.extend(texels.into_iter().map(rgb9e5));
         }
         maps
     }
@@ -234,8 +280,8 @@ impl IrradianceMaps {
         IrradianceMaps {
             of_prim,
             maps,
-            sphere_of_prim: Vec::new(),
             spheres: Vec::new(),
+            sphere_texels: Vec::new(),
         }
     }
 
@@ -243,27 +289,39 @@ impl IrradianceMaps {
     /// four texels around `p`'s direction (`None` when it has none).
     #[inline]
     pub fn sphere(&self, prim: u32, p: Vec3) -> Option<Vec3> {
-        let map = self
-            .spheres
-            .get(*self.sphere_of_prim.get(prim as usize)? as usize)?;
+        match *self.of_prim.get(prim as usize)? {
+            m if m != NO_MAP && m & SPHERE_MAP != 0 => Some(self.sphere_at(m & !SPHERE_MAP, p)),
+            _ => None,
+        }
+    }
+
+    fn sphere_at(&self, sphere: u32, p: Vec3) -> Vec3 {
+        let map = &self.spheres[sphere as usize];
         let side = map.side as i32;
-        let e = octahedral((p - map.center).normalize_or_zero());
+        // The octahedral map divides by the L1 norm: no need to normalise.
+        let e = octahedral(p - map.center);
         let f = (e + 1.0) * (0.5 * map.side as f32) - 0.5;
         let (i, j) = (crate::field::floor_i32(f.x), crate::field::floor_i32(f.y));
         let (fx, fy) = (f.x - i as f32, f.y - j as f32);
+        let texels =
+            &self.sphere_texels[map.first as usize..(map.first as i32 + side * side) as usize];
         let texel = |a: i32, b: i32| {
-            map.texels[(b.clamp(0, side - 1) * side + a.clamp(0, side - 1)) as usize]
+            from_rgb9e5(texels[(b.clamp(0, side - 1) * side + a.clamp(0, side - 1)) as usize])
         };
         let top = texel(i, j) * (1.0 - fx) + texel(i + 1, j) * fx;
         let bottom = texel(i, j + 1) * (1.0 - fx) + texel(i + 1, j + 1) * fx;
-        Some(top * (1.0 - fy) + bottom * fy)
+        top * (1.0 - fy) + bottom * fy
     }
 
     /// Irradiance at `p` on `prim` from its map, flat or sphere (`None`
     /// where it has none, or no element lies near `p` on a flat one).
     #[inline]
     pub fn irradiance(&self, prim: u32, p: Vec3) -> Option<Vec3> {
-        self.flat(prim, p).or_else(|| self.sphere(prim, p))
+        match *self.of_prim.get(prim as usize)? {
+            NO_MAP => None,
+            m if m & SPHERE_MAP != 0 => Some(self.sphere_at(m & !SPHERE_MAP, p)),
+            m => self.flat_at(m, p),
+        }
     }
 
     /// Irradiance at `p` on primitive `prim`, interpolated bilinearly over
@@ -271,7 +329,15 @@ impl IrradianceMaps {
     /// map or no element lies in those cells.
     #[inline]
     pub fn flat(&self, prim: u32, p: Vec3) -> Option<Vec3> {
-        let map = self.maps.get(*self.of_prim.get(prim as usize)? as usize)?;
+        match *self.of_prim.get(prim as usize)? {
+            m if m != NO_MAP && m & SPHERE_MAP == 0 => self.flat_at(m, p),
+            _ => None,
+        }
+    }
+
+    #[inline]
+    fn flat_at(&self, map: u32, p: Vec3) -> Option<Vec3> {
+        let map = &self.maps[map as usize];
         let u = Vec2::new(
             map.u.truncate().dot(p) + map.u.w,
             map.v.truncate().dot(p) + map.v.w,
@@ -295,11 +361,39 @@ impl IrradianceMaps {
     /// Bytes the maps take in memory.
     pub fn bytes(&self) -> u64 {
         let texels: usize = self.maps.iter().map(|m| m.texels.len()).sum();
-        let sphere_texels: usize = self.spheres.iter().map(|m| m.texels.len()).sum();
         (texels * std::mem::size_of::<[f32; 4]>()
-            + sphere_texels * std::mem::size_of::<Vec3>()
+            + self.sphere_texels.len() * std::mem::size_of::<u32>()
             + self.maps.len() * std::mem::size_of::<FlatMap>()
             + self.spheres.len() * std::mem::size_of::<SphereMap>()
-            + (self.of_prim.len() + self.sphere_of_prim.len()) * 4) as u64
+            + self.of_prim.len() * 4) as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shared_exponent_rgb_keeps_each_channel_within_a_step_of_the_largest() {
+        let mut state = 12345u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 8) as f32 / (1u32 << 24) as f32
+        };
+        for scale in [1e-6, 1e-3, 0.25, 1.0, 17.0, 3000.0] {
+            for _ in 0..200 {
+                let v = Vec3::new(next(), next(), next()) * scale;
+                let back = from_rgb9e5(rgb9e5(v));
+                // (down to the format's smallest step, 2^-24)
+                let step = (v.max_element() / 256.0).max(exp2(-24));
+                assert!(
+                    (back - v).abs().max_element() <= step,
+                    "{v} read back as {back}"
+                );
+            }
+        }
+        assert_eq!(from_rgb9e5(rgb9e5(Vec3::ZERO)), Vec3::ZERO);
+        assert_eq!(from_rgb9e5(rgb9e5(Vec3::new(-1.0, f32::NAN, 2.0))).x, 0.0);
+        assert_eq!(from_rgb9e5(rgb9e5(Vec3::splat(1.0))), Vec3::splat(1.0));
     }
 }

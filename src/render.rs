@@ -296,7 +296,7 @@ fn render_anchored(
                 let (hit, k) = match found {
                     Some(hit) => {
                         met_pixels += 1;
-                        (hit, geo.directions.nearest(d).index as usize)
+                        (hit, UNKNOWN_SUBFIELD)
                     }
                     None => march_in(geo, o, d, t_min, NO_PRIM),
                 };
@@ -406,7 +406,7 @@ fn nearest_among(
     for &prim in met.as_slice().iter().filter(|&&p| p != leaving) {
         // Ties (a ray along two surfaces' edge) go to the first primitive.
         let t_max = best.map_or(f32::INFINITY, |b| b.t + 1e-6);
-        let hit = geo.primitives[prim as usize].intersect(o, d, t_min, t_max);
+        let hit = meet(geo, prim, o, d, t_min, t_max);
         if let Some(t) = hit.filter(|&t| best.is_none_or(|b| t < b.t - 1e-6 || prim < b.prim)) {
             best = Some(SurfaceHit {
                 t,
@@ -503,6 +503,11 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
 fn surface_epsilon(geo: &FieldGeometry) -> f32 {
     1e-4 * geo.grid.radius
 }
+
+/// A hit not found by marching: [`shade`] reads a curved surface's
+/// elements through the subfield nearest the ray, found only if its
+/// irradiance map cannot answer.
+const UNKNOWN_SUBFIELD: usize = usize::MAX;
 
 /// No primitive (a ray leaving none).
 const NO_PRIM: u32 = u32::MAX;
@@ -813,21 +818,7 @@ fn march_counting(
                     // A sphere: the first crossing along the camera ray (its
                     // side need not be the one this subfield's bit records,
                     // near the silhouette the two differ).
-                    let prim = &geo.primitives[prim_id as usize];
-                    let hit = match prim.kind {
-                        crate::primitive::PrimKind::Sphere { center, radius } => {
-                            crate::primitive::sphere_intersect(
-                                center,
-                                radius,
-                                o,
-                                d,
-                                t_min,
-                                f32::INFINITY,
-                            )
-                        }
-                        _ => prim.intersect(o, d, t_min, f32::INFINITY),
-                    };
-                    match hit {
+                    match meet(geo, prim_id, o, d, t_min, f32::INFINITY) {
                         Some(th) => th,
                         None => {
                             refuse(&mut refused);
@@ -849,11 +840,7 @@ fn march_counting(
                     continue;
                 }
                 // |dz| within 1.5 h (1 + 2 tan), multiplied through by cos.
-                let ng = if plane != glam::Vec4::ZERO {
-                    plane.truncate()
-                } else {
-                    sphere_normal(&geo.primitives[prim_id as usize], p)
-                };
+                let ng = front_normal(geo, prim_id, p);
                 let cos = ng.dot(dir.w).abs().max(0.05);
                 let sin = (1.0 - cos * cos).max(0.0).sqrt();
                 if (fp.z - sub.depth(t)).abs() * cos > 1.5 * grid.h * (cos + 2.0 * sin) {
@@ -983,7 +970,7 @@ fn nearer_beside(
                 continue;
             }
             let t_max = best.map_or(f32::INFINITY, |b| b.t);
-            let met_here = geo.primitives[prim as usize].intersect(o, d, t_min, t_max);
+            let met_here = meet(geo, prim, o, d, t_min, t_max);
             // Only the front of a surface (the back of a one-sided wall
             // beyond the corner would be black).
             if let Some(th) = met_here.filter(|&th| geo.normal_at(prim, o + d * th).dot(d) < 0.0) {
@@ -1050,15 +1037,13 @@ fn steep_sample(
         n
     } else {
         let p = geo.grid.point(dir, cell.0, cell.1, z);
-        let primitive = &geo.primitives[prim as usize];
         // Sample and crossing both lie on a sphere: no further apart than
         // its diameter.
-        if let crate::primitive::PrimKind::Sphere { radius, .. } = primitive.kind {
-            if dz > 2.0 * (radius + h) {
-                return false;
-            }
+        let sphere = geo.spheres[prim as usize];
+        if sphere != glam::Vec4::ZERO && dz > 2.0 * (sphere.w.abs() + h) {
+            return false;
         }
-        sphere_normal(primitive, p)
+        front_normal(geo, prim, p)
     };
     let cos = n
         .dot(dir.w)
@@ -1068,20 +1053,31 @@ fn steep_sample(
     dz * cos <= 1.5 * h * (cos + 2.0 * sin)
 }
 
-/// The front normal of sphere `prim` at `p` on it, dividing by the radius
-/// instead of normalising.
+/// The front normal of primitive `prim` at `p` on it: a plane's, or a
+/// sphere's dividing by its (signed) radius instead of normalising.
 #[inline]
-fn sphere_normal(prim: &crate::primitive::Primitive, p: Vec3) -> Vec3 {
-    match prim.kind {
-        crate::primitive::PrimKind::Sphere { center, radius } => {
-            let n = (p - center) / radius;
-            if prim.flipped {
-                -n
-            } else {
-                n
-            }
-        }
-        _ => prim.geometric_normal(p),
+fn front_normal(geo: &FieldGeometry, prim: u32, p: Vec3) -> Vec3 {
+    let plane = geo.planes[prim as usize];
+    if plane != glam::Vec4::ZERO {
+        return plane.truncate();
+    }
+    let sphere = geo.spheres[prim as usize];
+    if sphere != glam::Vec4::ZERO {
+        (p - sphere.truncate()) / sphere.w
+    } else {
+        geo.primitives[prim as usize].geometric_normal(p)
+    }
+}
+
+/// Where ray `(o, d)` meets primitive `prim` first in `(t_min, t_max)`
+/// (a sphere read from [`FieldGeometry::spheres`]).
+#[inline]
+fn meet(geo: &FieldGeometry, prim: u32, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
+    let sphere = geo.spheres[prim as usize];
+    if sphere != glam::Vec4::ZERO {
+        crate::primitive::sphere_intersect(sphere.truncate(), sphere.w.abs(), o, d, t_min, t_max)
+    } else {
+        geo.primitives[prim as usize].intersect(o, d, t_min, t_max)
     }
 }
 
@@ -1221,7 +1217,8 @@ fn radiance_along(
 }
 
 /// The radiance leaving `hit` back along ray direction `d`: its emission,
-/// diffuse light from the elements (read through subfield `k_ray` for a
+/// diffuse light from the elements (read through subfield `k_ray`, or the
+/// one nearest `d` where that is [`UNKNOWN_SUBFIELD`], for a
 /// curved primitive) and specular light followed for the remaining bounces.
 #[allow(clippy::too_many_arguments)]
 fn shade(
@@ -1236,7 +1233,7 @@ fn shade(
 ) -> Vec3 {
     let geo = &field.geometry;
     let prim = &geo.primitives[hit.prim as usize];
-    let ng = geo.normal_at(hit.prim, hit.point);
+    let ng = front_normal(geo, hit.prim, hit.point);
     if ng.dot(d) >= 0.0 {
         return Vec3::ZERO; // the back of a one-sided surface
     }
@@ -1247,13 +1244,20 @@ fn shade(
         // primitive's lie in its one element subfield; a curved one's are
         // spread over all directions, so they are read through the subfield
         // the march has just walked (its cells around the hit are in cache).
-        let k = match geo.element_directions[hit.prim as usize] {
-            u32::MAX => k_ray,
-            k => k as usize,
+        let irradiance = match field.irradiance_maps().irradiance(hit.prim, hit.point) {
+            Some(e) => e,
+            None => {
+                let k = match geo.element_directions[hit.prim as usize] {
+                    u32::MAX if k_ray == UNKNOWN_SUBFIELD => {
+                        geo.directions.nearest(d).index as usize
+                    }
+                    u32::MAX => k_ray,
+                    k => k as usize,
+                };
+                irradiance_in(field, hit.point, hit.prim, k)
+            }
         };
-        l += material.kd
-            * std::f32::consts::FRAC_1_PI
-            * irradiance_from(field, hit.point, hit.prim, k);
+        l += material.kd * std::f32::consts::FRAC_1_PI * irradiance;
     }
     if material.is_specular() {
         let view = -d;
@@ -1301,7 +1305,7 @@ fn shade(
                     (hit, k)
                 }
                 Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min, leaving) {
-                    Some(hit) => (hit, geo.directions.nearest(r).index as usize),
+                    Some(hit) => (hit, UNKNOWN_SUBFIELD),
                     None => march_in(geo, origin, r, t_min, leaving),
                 },
             };

@@ -25,7 +25,9 @@ Environment (all optional): SKIP_BIG=1, SKIP_MITSUBA=1 (reuse
 docs/images/performance/mitsuba_curve.json if there, else the figures in
 ../shared/tools/README.md), SETTING=300x16, N_SWEEP=100,200,300,
 M_SWEEP=8,12,16, BIG=1000x8, BIG_TIMEOUT=1800 (seconds), COMPLEX=200x12,
-FRAMES=20, REPEATS=3, VLF=path (else cargo build --release), NO_CARGO=1,
+COMPLEX_REPEATS=5 (rounds of the two complexity scenes' runs, taken in
+turn), PROFILE_FRAMES=400 (frames of each profiled, with perf where it is
+installed; SKIP_PROFILE=1 skips it), FRAMES=20, REPEATS=3, VLF=path (else cargo build --release), NO_CARGO=1,
 WORK=/tmp/vlf-performance, DOC_ONLY=1 (rewrite the doc from results.json).
 """
 
@@ -217,6 +219,33 @@ def best_render(vlf, field, mode, work, tag, frames, repeats=None, out_img=None)
     return best
 
 
+def profile(vlf, field, work, name, frames, hz=2000):
+    """Samples of `perf record -e cpu-clock` over one thread rendering `frames` frames: per function, its
+    self time in ms per frame (the load's functions included, spread over the frames)."""
+    data = os.path.join(work, name + ".perf.data")
+    cmd = ["perf", "record", "-q", "-e", "cpu-clock", "-F", str(hz), "-o", data, "--", vlf, "render", field, "-o",
+           os.path.join(work, name + "_profile.png"), "--view", "0", "--width", "300", "--height", "300",
+           "--threads", "1", "--stats", "--frames", str(frames)]
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    m = re.search(r"^frame:\s*([\d.]+)\s*ms", p.stdout, re.M)
+    if p.returncode != 0 or not m:
+        return {"error": error_line(p.stdout, p.returncode)}
+    rep = subprocess.run(["perf", "report", "-i", data, "--no-children", "-n", "--sort", "symbol", "--stdio"],
+                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True).stdout
+    symbols = {}
+    for line in rep.splitlines():
+        r = re.match(r"\s*[\d.]+%\s+(\d+)\s+\[[.k]\]\s+(.*\S)", line)
+        if r:
+            # (the report's further columns follow the name after two spaces)
+            name = re.split(r"\s{2,}", r.group(2))[0]
+            symbols[name] = symbols.get(name, 0.0) + int(r.group(1)) / hz / frames * 1000
+    try:
+        os.remove(data)
+    except OSError:
+        pass
+    return {"frames": frames, "hz": hz, "frame_ms": float(m.group(1)), "ms_per_frame": symbols}
+
+
 def compare(vlf, img):
     out = sh("%s compare %s %s" % (vlf, REF, img))
     m = re.search(r"rmse=(\S+)\s+relmse=(\S+)\s+flip=(\S+)", out.splitlines()[-1] if out else "")
@@ -396,15 +425,44 @@ def main():
     # 4. frame time against scene complexity
     cn, cm = env_setting("COMPLEX", "200x12")
     res["complexity"] = {"n": cn, "m": cm, "scenes": {}}
+    # Both fields are built first and their frames timed in turn, run by run
+    # (COMPLEX_REPEATS rounds, default 5), so that a slow spell of a shared
+    # machine falls on both scenes alike; the best run of each counts.
+    built = {}
     for name, (path, count) in complexity_scenes(work).items():
         b = build(vlf, path, cn, cm, work, "%s_n%d_m%d" % (name, cn, cm))
-        entry = {"spheres": count, "build": {k: v for k, v in b.items() if k != "stats_lines"}}
-        if b["rc"] == 0:
-            entry["interpolated"] = best_render(vlf, b["field"], "interpolated", work, name + "_interp", frames)
-            entry["nearest"] = best_render(vlf, b["field"], "nearest", work, name + "_nearest", frames)
+        built[name] = b
+        res["complexity"]["scenes"][name] = {"spheres": count,
+                                             "build": {k: v for k, v in b.items() if k != "stats_lines"}}
+    rounds = int(os.environ.get("COMPLEX_REPEATS", "5"))
+    res["complexity"]["repeats"] = rounds
+    runs = {}
+    for i in range(rounds):
+        for name, b in built.items():
+            if b["rc"] != 0:
+                continue
+            for mode, tag in (("interpolated", "interp"), ("nearest", "nearest")):
+                runs.setdefault((name, mode), []).append(
+                    render_stats(vlf, b["field"], mode, work, "%s_%s_%d" % (name, tag, i), frames))
+    for (name, mode), rs in runs.items():
+        ok = [x for x in rs if "frame_ms" in x]
+        best = min(ok, key=lambda x: x["frame_ms"]) if ok else rs[-1]
+        best["all_frame_ms"] = [x.get("frame_ms") for x in rs]
+        best["all_load_s"] = [x.get("load_s") for x in rs]
+        log("  %s render %-12s frame %s ms (runs %s)" % (name, mode, best.get("frame_ms"), best["all_frame_ms"]))
+        res["complexity"]["scenes"][name][mode] = best
+    # Where the difference goes: a profile of each field's frames on one thread.
+    prof = {}
+    if shutil.which("perf") and not os.environ.get("SKIP_PROFILE"):
+        for name, b in built.items():
+            if b["rc"] == 0:
+                prof[name] = profile(vlf, b["field"], work, name, int(os.environ.get("PROFILE_FRAMES", "400")))
+                log("  %s profile: %s" % (name, prof[name].get("error") or "%d functions" % len(
+                    prof[name]["ms_per_frame"])))
+    res["complexity"]["profile"] = prof
+    for b in built.values():
         drop(b)
-        res["complexity"]["scenes"][name] = entry
-        save()
+    save()
 
     # 5. Mitsuba's curve on the same view
     target_flip = res.get("flip", {}) and res["flip"]["flip"]
@@ -677,7 +735,28 @@ def write_doc(r):
                 f1(e.get("interpolated", {}).get("frame_ms"), ".2f"), f1(e.get("nearest", {}).get("frame_ms"), ".2f"),
                 mc.get("per_frame", "n/a"),
                 "%.1f / %.1f / %.1f" % (mc["cells"], mc["samples"], mc["tests"]) if mc else "n/a"))
-        L.append("\nMarch counts are from the interpolated run's `vlf render --stats`.\n")
+        prof = c.get("profile") or {}
+        p1, p2 = prof.get("spheres_1", {}), prof.get("spheres_1000", {})
+        if "ms_per_frame" in p1 and "ms_per_frame" in p2:
+            def clean(symbols):
+                out = {}
+                for k, v in symbols.items():
+                    k = re.split(r"\s{2,}", k)[0]
+                    out[k] = out.get(k, 0.0) + v
+                return out
+            s1, s2 = clean(p1["ms_per_frame"]), clean(p2["ms_per_frame"])
+            names = sorted(set(s1) | set(s2), key=lambda k: -abs(s2.get(k, 0) - s1.get(k, 0)))[:12]
+            L.append("\nWhere the time goes: `perf record -e cpu-clock` over one thread rendering %d frames of each "
+                     "field (%.2f vs %.2f ms a frame on one thread), self time per function in ms per frame, the "
+                     "functions whose time differs most between the two first (the load's, e.g. decoding, are "
+                     "spread over the frames):\n" % (p1["frames"], p1["frame_ms"], p2["frame_ms"]))
+            L.append("| function | 1 sphere ms | 1000 spheres ms | difference |")
+            L.append("|---|---|---|---|")
+            for k in names:
+                L.append("| `%s` | %.2f | %.2f | %+.2f |" % (k, s1.get(k, 0), s2.get(k, 0), s2.get(k, 0) - s1.get(k, 0)))
+        L.append("\nFrame times are the best of %s runs of each scene, the two scenes' runs taken in turn (so "
+                 "that a slow spell of the machine falls on both alike). March counts are from the interpolated "
+                 "run's `vlf render --stats`.\n" % c.get("repeats", "REPEATS"))
 
     # where the time and memory go
     L.append("## Where the time and memory go\n")
@@ -754,12 +833,16 @@ def write_doc(r):
                                m1["per_frame"], m2["per_frame"], m1["met_pixels"], m2["met_pixels"], m1["pixels"],
                                m1["cells"], m2["cells"], m1["samples"], m2["samples"], m1["tests"], m2["tests"]))
                 L.append("- Complexity: the 1000-sphere field has %.2fx the T-intersections of the 1-sphere field "
-                         "and its interpolated frame takes %.2fx as long.%s Shading costs the same per pixel on "
-                         "both (flat surfaces and spheres read irradiance maps). The extra reads also miss the caches "
-                         "more often, the denser field being larger. What would close the rest: a march "
-                         "whose cost does not grow with the surface near the ray, e.g. per-cell bounds on the "
-                         "depth of the first sample in each direction of travel, so that a march skips the "
-                         "samples behind its ray's depth span without reading them.%s"
+                         "and its interpolated frame takes %.2fx as long.%s The profile in the section above shows "
+                         "where the rest goes: the march, the pass over the pixels between anchors (more "
+                         "primitives met among the anchors' records) and shading the spheres (each sphere's map and "
+                         "records are read from beyond the caches, where a wall pixel reads one flat map that stays "
+                         "in them). What would close it: (1) a march whose reads do not grow with the surface near "
+                         "the ray: per block, the depth bounds of samples of steep surfaces kept apart from the "
+                         "others, so that the steep-sample band (`STEEP_DEPTH_CELLS` of depth each side of the "
+                         "ray's span, in `render.rs`) is read only where steep samples lie; (2) what shading reads of a primitive (material, "
+                         "map, sphere) packed in one record, so that a sphere pixel reads one cache line besides "
+                         "its texels.%s"
                          % (t2 / t1, b / a, per, near))
         L.append("\nRender `--stats` (best run):\n")
         L.append("```\n" + "\n".join(["interpolated:"] + ri.get("stats_lines", []) + ["nearest:"] +

@@ -1159,91 +1159,67 @@ fn push_paper(
                 .max(1e-3)
         })
         .collect();
-    // Shooters in descending order of unshot power, as progressive
-    // refinement prescribes (the deposits go to the next cycle, so the order
-    // fixes only the order of summation).
-    let h2 = geo.grid.h * geo.grid.h;
-    let mut power = vec![0.0f64; geo.materials.len()];
-    for (k, sub) in geo.subfields.iter().enumerate() {
-        let w = (h2 * geo.directions.get(k).weight) as f64;
-        for t in 0..sub.len() {
-            let l = unshot_out(geo, slots, unshot, k, t);
-            power[geo.primitives[(sub.prim(t) & !SAME) as usize].object as usize] +=
-                l.element_sum() as f64 * w;
-        }
-    }
-    let mut order: Vec<u32> = (0..geo.materials.len() as u32)
-        .filter(|&o| power[o as usize] > 0.0)
-        .collect();
-    order.sort_by(|a, b| {
-        power[*b as usize]
-            .total_cmp(&power[*a as usize])
-            .then(a.cmp(b))
-    });
+    // Progressive refinement shoots in descending order of unshot power; here
+    // every deposit goes to the next cycle, so the order fixes only the
+    // order of summation: one pass over the T-intersections (in subfield,
+    // ray and depth order, so the sums are the same whatever the thread
+    // count) does the shooting of every object at once.
     progress(CHUNKS as u64);
-    let last = order.last().copied();
-    for &shooter in &order {
-        for (k, sub) in geo.subfields.iter().enumerate() {
-            if Some(shooter) == last {
-                progress(1);
-            }
-            let dir = geo.directions.get(k);
-            for (i, j, range) in sub.rays() {
-                for s in range.clone() {
-                    if geo.primitives[(sub.prim(s) & !SAME) as usize].object != shooter {
-                        continue;
+    for (k, sub) in geo.subfields.iter().enumerate() {
+        progress(1);
+        let dir = geo.directions.get(k);
+        for (i, j, range) in sub.rays() {
+            for s in range.clone() {
+                let Some(r) = sub.partner(s, &range) else {
+                    continue;
+                };
+                if !faces_back(sub, s, r) {
+                    continue; // hits a back face: absorbed
+                }
+                let l = unshot_out(geo, slots, unshot, k, s);
+                if l == Vec3::ZERO {
+                    continue;
+                }
+                let material = geo.material_of(sub.prim(r));
+                // Diffuse: into the accumulator nearest the normal.
+                let e = sub.element(r);
+                if material.kd != Vec3::ZERO && e != NO_ELEMENT {
+                    let acc = &mut accumulator[e as usize];
+                    if acc.1 != cycle {
+                        *acc = (Vec3::ZERO, cycle); // the cycle-number trick
                     }
-                    let Some(r) = sub.partner(s, &range) else {
-                        continue;
+                    acc.0 += l * (dir.weight * element_cos[e as usize]);
+                }
+                // Specular: into the ray nearest the reflected direction (or a cone).
+                if material.is_specular() {
+                    let prim_id = sub.prim(r) & !SAME;
+                    let (x, n) = geo.surface_at(k, i, j, r);
+                    let back = -geo.leaving(k, s);
+                    let mut deposit = |out_dir: Vec3, share: f32| {
+                        let o = geo.directions.nearest(out_dir);
+                        let k2 = o.index as usize;
+                        let (i2, j2) = geo.nearest_cell(k2, x);
+                        let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
+                        if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
+                            let sub2 = &geo.subfields[k2];
+                            let along_plus = !o.flipped;
+                            if (sub2.prim(t2) & SAME != 0) == along_plus {
+                                let slot = slots[k2].get(t2);
+                                let dw2 = geo.directions.get(k2).weight;
+                                // Power-preserving: L' dw' = ks L dw.
+                                specular[k2][slot as usize] +=
+                                    material.ks * l * (share * dir.weight / dw2);
+                            }
+                        }
                     };
-                    if !faces_back(sub, s, r) {
-                        continue; // hits a back face: absorbed
-                    }
-                    let l = unshot_out(geo, slots, unshot, k, s);
-                    if l == Vec3::ZERO {
-                        continue;
-                    }
-                    let material = geo.material_of(sub.prim(r));
-                    // Diffuse: into the accumulator nearest the normal.
-                    let e = sub.element(r);
-                    if material.kd != Vec3::ZERO && e != NO_ELEMENT {
-                        let acc = &mut accumulator[e as usize];
-                        if acc.1 != cycle {
-                            *acc = (Vec3::ZERO, cycle); // the cycle-number trick
+                    if material.is_glossy() {
+                        let count = params.glossy_samples.max(1);
+                        let seed = hash(k as u32 ^ hash(r as u32));
+                        for d in glossy_directions(n, back, material.glossiness, count, seed) {
+                            deposit(d, 1.0 / count as f32);
                         }
-                        acc.0 += l * (dir.weight * element_cos[e as usize]);
-                    }
-                    // Specular: into the ray nearest the reflected direction (or a cone).
-                    if material.is_specular() {
-                        let prim_id = sub.prim(r) & !SAME;
-                        let (x, n) = geo.surface_at(k, i, j, r);
-                        let back = -geo.leaving(k, s);
-                        let mut deposit = |out_dir: Vec3, share: f32| {
-                            let o = geo.directions.nearest(out_dir);
-                            let k2 = o.index as usize;
-                            let (i2, j2) = geo.nearest_cell(k2, x);
-                            let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
-                            if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
-                                let sub2 = &geo.subfields[k2];
-                                let along_plus = !o.flipped;
-                                if (sub2.prim(t2) & SAME != 0) == along_plus {
-                                    let slot = slots[k2].get(t2);
-                                    let dw2 = geo.directions.get(k2).weight;
-                                    // Power-preserving: L' dw' = ks L dw.
-                                    specular[k2][slot as usize] +=
-                                        material.ks * l * (share * dir.weight / dw2);
-                                }
-                            }
-                        };
-                        if material.is_glossy() {
-                            let count = params.glossy_samples.max(1);
-                            let seed = hash(k as u32 ^ hash(r as u32));
-                            for d in glossy_directions(n, back, material.glossiness, count, seed) {
-                                deposit(d, 1.0 / count as f32);
-                            }
-                        } else {
-                            deposit(2.0 * back.dot(n) * n - back, 1.0);
-                        }
+                    } else {
+                        deposit(2.0 * back.dot(n) * n - back, 1.0);
                     }
                 }
             }

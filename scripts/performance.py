@@ -837,12 +837,13 @@ def write_doc(r):
                          "where the rest goes: the march, the pass over the pixels between anchors (more "
                          "primitives met among the anchors' records) and shading the spheres (each sphere's map and "
                          "records are read from beyond the caches, where a wall pixel reads one flat map that stays "
-                         "in them). What would close it: (1) a march whose reads do not grow with the surface near "
-                         "the ray: per block, the depth bounds of samples of steep surfaces kept apart from the "
-                         "others, so that the steep-sample band (`STEEP_DEPTH_CELLS` of depth each side of the "
-                         "ray's span, in `render.rs`) is read only where steep samples lie; (2) what shading reads of a primitive (material, "
-                         "map, sphere) packed in one record, so that a sphere pixel reads one cache line besides "
-                         "its texels.%s"
+                         "in them). Tried without shortening the frame: a narrower steep-sample band (most samples a "
+                         "march reads are whole short lists, not the band), windows cut by comparing stored depths "
+                         "(half the samples read, no faster), forming the frame in 16 x 16 pixel tiles, and sphere "
+                         "maps aligned to cache lines. What could close it: fewer cells per march where surfaces "
+                         "crowd (e.g. per block, the primitives it holds, each met once exactly, instead of every "
+                         "cell's samples), and what shading reads of a primitive (material, map, sphere) packed in "
+                         "one record, so that a sphere pixel reads one cache line besides its texels.%s"
                          % (t2 / t1, b / a, per, near))
         L.append("\nRender `--stats` (best run):\n")
         L.append("```\n" + "\n".join(["interpolated:"] + ri.get("stats_lines", []) + ["nearest:"] +

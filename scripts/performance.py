@@ -206,14 +206,20 @@ def render_stats(vlf, field, mode, work, tag, frames, out_img=None):
     return d
 
 
-def best_render(vlf, field, mode, work, tag, frames, repeats=None, out_img=None):
-    """Best (lowest frame time) of `repeats` runs (REPEATS, default 3); loads reported from the same run."""
-    repeats = repeats or int(os.environ.get("REPEATS", "3"))
-    runs = [render_stats(vlf, field, mode, work, "%s_%d" % (tag, i), frames, out_img) for i in range(repeats)]
+def best_of(runs):
+    """The run with the lowest frame time (else the last), with every run's frame time and load listed."""
     ok = [x for x in runs if "frame_ms" in x]
     best = min(ok, key=lambda x: x["frame_ms"]) if ok else runs[-1]
     best["all_frame_ms"] = [x.get("frame_ms") for x in runs]
     best["all_load_s"] = [x.get("load_s") for x in runs]
+    return best
+
+
+def best_render(vlf, field, mode, work, tag, frames, repeats=None, out_img=None):
+    """Best (lowest frame time) of `repeats` runs (REPEATS, default 3); loads reported from the same run."""
+    repeats = repeats or int(os.environ.get("REPEATS", "3"))
+    runs = [render_stats(vlf, field, mode, work, "%s_%d" % (tag, i), frames, out_img) for i in range(repeats)]
+    best = best_of(runs)
     log("  render %-12s frame %s ms (runs %s), load %s s" % (
         mode, best.get("frame_ms"), best["all_frame_ms"], best.get("load_s")))
     return best
@@ -445,10 +451,7 @@ def main():
                 runs.setdefault((name, mode), []).append(
                     render_stats(vlf, b["field"], mode, work, "%s_%s_%d" % (name, tag, i), frames))
     for (name, mode), rs in runs.items():
-        ok = [x for x in rs if "frame_ms" in x]
-        best = min(ok, key=lambda x: x["frame_ms"]) if ok else rs[-1]
-        best["all_frame_ms"] = [x.get("frame_ms") for x in rs]
-        best["all_load_s"] = [x.get("load_s") for x in rs]
+        best = best_of(rs)
         log("  %s render %-12s frame %s ms (runs %s)" % (name, mode, best.get("frame_ms"), best["all_frame_ms"]))
         res["complexity"]["scenes"][name][mode] = best
     # Where the difference goes: a profile of each field's frames on one thread.

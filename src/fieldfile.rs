@@ -164,7 +164,7 @@ impl LightField {
         field
     }
 
-    /// The irradiance maps of the field's flat surfaces.
+    /// The irradiance maps of the field's flat surfaces and spheres.
     #[inline]
     pub fn irradiance_maps(&self) -> &IrradianceMaps {
         &self.maps

@@ -57,12 +57,8 @@ struct SphereMap {
 /// largest (rounded to nearest; negative and NaN channels read as 0).
 fn rgb9e5(v: Vec3) -> u32 {
     const MAX: f32 = 511.0 / 512.0 * 65536.0;
+    // (`max` with 0 also turns a NaN channel into 0)
     let c = v.max(Vec3::ZERO).min(Vec3::splat(MAX));
-    let c = Vec3::new(
-        if c.x.is_nan() { 0.0 } else { c.x },
-        if c.y.is_nan() { 0.0 } else { c.y },
-        if c.z.is_nan() { 0.0 } else { c.z },
-    );
     let largest = c.max_element();
     let mut exponent = (largest.log2().floor().max(-16.0) as i32) + 16;
     if (largest / exp2(exponent - 24) + 0.5).floor() >= 512.0 {
@@ -126,8 +122,8 @@ struct FlatMap {
 }
 
 impl IrradianceMaps {
-    /// Maps of every flat surface of `geo` whose elements carry
-    /// `irradiance` (one value per element).
+    /// Maps of every flat surface and diffuse sphere of `field`, from the
+    /// irradiance its elements carry.
     ///
     /// A surface (object side) gets a map when all its primitives are planar,
     /// lie in one plane and so share one element subfield; a surface folded
@@ -285,16 +281,8 @@ impl IrradianceMaps {
         }
     }
 
-    /// Irradiance at `p` on sphere `prim` from its map, bilinearly over the
-    /// four texels around `p`'s direction (`None` when it has none).
-    #[inline]
-    pub fn sphere(&self, prim: u32, p: Vec3) -> Option<Vec3> {
-        match *self.of_prim.get(prim as usize)? {
-            m if m != NO_MAP && m & SPHERE_MAP != 0 => Some(self.sphere_at(m & !SPHERE_MAP, p)),
-            _ => None,
-        }
-    }
-
+    /// Irradiance at `p` on the sphere of map `sphere`, bilinearly over the
+    /// four texels around `p`'s direction.
     fn sphere_at(&self, sphere: u32, p: Vec3) -> Vec3 {
         let map = &self.spheres[sphere as usize];
         let side = map.side as i32;
@@ -324,17 +312,9 @@ impl IrradianceMaps {
         }
     }
 
-    /// Irradiance at `p` on primitive `prim`, interpolated bilinearly over
-    /// the elements in the four cells around it; `None` when `prim` has no
-    /// map or no element lies in those cells.
-    #[inline]
-    pub fn flat(&self, prim: u32, p: Vec3) -> Option<Vec3> {
-        match *self.of_prim.get(prim as usize)? {
-            m if m != NO_MAP && m & SPHERE_MAP == 0 => self.flat_at(m, p),
-            _ => None,
-        }
-    }
-
+    /// Irradiance at `p` from flat map `map`, interpolated bilinearly over
+    /// the elements in the four cells around it; `None` when no element
+    /// lies in those cells.
     #[inline]
     fn flat_at(&self, map: u32, p: Vec3) -> Option<Vec3> {
         let map = &self.maps[map as usize];

@@ -252,9 +252,7 @@ fn render_anchored(
                 .map(|a| {
                     let (x, y) = (2 * a, 2 * b);
                     let (o, d) = ray(x, y);
-                    let mut met = Met::default();
-                    let (hit, k) = march_met(geo, o, d, t_min, NO_PRIM, &mut met);
-                    met.hit = hit.is_some();
+                    let (hit, k, met) = march_met(geo, o, d, t_min, NO_PRIM);
                     // Unknown (so pixels between march theirs) unless a
                     // mirror bounce records what it met.
                     let mut bounce = Met {
@@ -515,9 +513,9 @@ const NO_PRIM: u32 = u32::MAX;
 /// The primitive a ray leaving `hit` cannot meet again (a flat one, or a
 /// sphere seen from outside, both convex towards the ray), or [`NO_PRIM`].
 fn left_behind(geo: &FieldGeometry, hit: &SurfaceHit) -> u32 {
-    let prim = &geo.primitives[hit.prim as usize];
-    let convex = geo.planes[hit.prim as usize] != glam::Vec4::ZERO
-        || matches!(prim.kind, crate::primitive::PrimKind::Sphere { .. }) && !prim.flipped;
+    // (an outward sphere's radius is positive in `FieldGeometry::spheres`)
+    let convex =
+        geo.planes[hit.prim as usize] != glam::Vec4::ZERO || geo.spheres[hit.prim as usize].w > 0.0;
     if convex {
         hit.prim
     } else {
@@ -534,29 +532,32 @@ fn march_in(
     t_min: f32,
     leaving: u32,
 ) -> (Option<SurfaceHit>, usize) {
-    march_met(geo, o, d, t_min, leaving, &mut Met::default())
+    let (hit, k, _) = march_met(geo, o, d, t_min, leaving);
+    (hit, k)
 }
 
-/// [`march_in`], recording in `met` the primitives whose samples it tested.
+/// [`march_in`], also giving its record: the primitives whose samples it
+/// tested, and whether it hit one.
 fn march_met(
     geo: &FieldGeometry,
     o: Vec3,
     d: Vec3,
     t_min: f32,
     leaving: u32,
-    met: &mut Met,
-) -> (Option<SurfaceHit>, usize) {
+) -> (Option<SurfaceHit>, usize, Met) {
     let mut work = FrameCounts {
         marches: 1,
         ..FrameCounts::default()
     };
-    let found = march_counting(geo, o, d, t_min, leaving, met, &mut work);
+    let mut met = Met::default();
+    let (hit, k) = march_counting(geo, o, d, t_min, leaving, &mut met, &mut work);
+    met.hit = hit.is_some();
     MARCH_COUNTS.with(|m| {
         let mut c = m.get();
         c.add(work);
         m.set(c);
     });
-    found
+    (hit, k, met)
 }
 
 /// [`march_met`], counting its work into `work`.
@@ -854,7 +855,7 @@ fn march_counting(
                     Some(b) => {
                         th < b.t - 1e-6
                             || (th - b.t).abs() <= 1e-6 && {
-                                let best_facing = geo.normal_at(b.prim, b.point).dot(d) < 0.0;
+                                let best_facing = front_normal(geo, b.prim, b.point).dot(d) < 0.0;
                                 (facing && !best_facing)
                                     || (facing == best_facing && prim_id < b.prim)
                             }
@@ -917,7 +918,7 @@ fn march_counting(
     let around = match &best {
         Some(hit) if best_beyond_edge => Some(hit.point),
         Some(hit) => edge_miss
-            .filter(|&(t, _)| t < hit.t && geo.normal_at(hit.prim, hit.point).dot(d) >= 0.0)
+            .filter(|&(t, _)| t < hit.t && front_normal(geo, hit.prim, hit.point).dot(d) >= 0.0)
             .map(|(_, p)| p),
         None => edge_miss.map(|(_, p)| p),
     };
@@ -973,7 +974,9 @@ fn nearer_beside(
             let met_here = meet(geo, prim, o, d, t_min, t_max);
             // Only the front of a surface (the back of a one-sided wall
             // beyond the corner would be black).
-            if let Some(th) = met_here.filter(|&th| geo.normal_at(prim, o + d * th).dot(d) < 0.0) {
+            if let Some(th) =
+                met_here.filter(|&th| front_normal(geo, prim, o + d * th).dot(d) < 0.0)
+            {
                 met.add(prim);
                 best = Some(SurfaceHit {
                     t: th,
@@ -1001,7 +1004,8 @@ const REACH_CELLS: f32 = 12.0;
 /// The most tangent of the angle between a surface's normal and a
 /// subfield's direction for which a march accepts the surface's samples by
 /// their slope (the ray then meets the surface at about 14 degrees; 8 made
-/// no difference on the demo and meshes_lens, 2 left grazing corners dark).
+/// no difference on the demo and meshes_lens; 2 left grazing corners dark
+/// until [`nearer_beside`] met corners from the neighbouring columns).
 const STEEP_TAN: f32 = 4.0;
 /// Depth, in cells, within which a sample of the steepest accepted surface
 /// may lie off the ray and still mark its crossing in the ray's cell.
@@ -1085,8 +1089,7 @@ fn meet(geo: &FieldGeometry, prim: u32, o: Vec3, d: Vec3, t_min: f32, t_max: f32
 /// elements of the subfield nearest the normal (read from the surface's
 /// irradiance map where it has one).
 pub fn interpolated_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
-    let k = field.geometry.element_direction(prim, p);
-    irradiance_from(field, p, prim, k)
+    irradiance_from(field, p, prim, || field.geometry.element_direction(prim, p))
 }
 
 /// [`interpolated_irradiance`] without the irradiance maps: searching the
@@ -1096,12 +1099,13 @@ pub fn searched_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
     irradiance_in(field, p, prim, k)
 }
 
-/// [`irradiance_in`], from the surface's irradiance map where it has one.
+/// [`irradiance_in`] through subfield `k()`, from the surface's irradiance
+/// map where it has one (then `k` is not asked).
 #[inline]
-fn irradiance_from(field: &LightField, p: Vec3, prim: u32, k: usize) -> Vec3 {
+fn irradiance_from(field: &LightField, p: Vec3, prim: u32, k: impl FnOnce() -> usize) -> Vec3 {
     match field.irradiance_maps().irradiance(prim, p) {
         Some(e) => e,
-        None => irradiance_in(field, p, prim, k),
+        None => irradiance_in(field, p, prim, k()),
     }
 }
 
@@ -1244,19 +1248,13 @@ fn shade(
         // primitive's lie in its one element subfield; a curved one's are
         // spread over all directions, so they are read through the subfield
         // the march has just walked (its cells around the hit are in cache).
-        let irradiance = match field.irradiance_maps().irradiance(hit.prim, hit.point) {
-            Some(e) => e,
-            None => {
-                let k = match geo.element_directions[hit.prim as usize] {
-                    u32::MAX if k_ray == UNKNOWN_SUBFIELD => {
-                        geo.directions.nearest(d).index as usize
-                    }
-                    u32::MAX => k_ray,
-                    k => k as usize,
-                };
-                irradiance_in(field, hit.point, hit.prim, k)
+        let irradiance = irradiance_from(field, hit.point, hit.prim, || {
+            match geo.element_directions[hit.prim as usize] {
+                u32::MAX if k_ray == UNKNOWN_SUBFIELD => geo.directions.nearest(d).index as usize,
+                u32::MAX => k_ray,
+                k => k as usize,
             }
-        };
+        });
         l += material.kd * std::f32::consts::FRAC_1_PI * irradiance;
     }
     if material.is_specular() {
@@ -1298,10 +1296,9 @@ fn shade(
             let t_min = surface_epsilon(geo);
             let (hit, k) = match bounce {
                 Bounce::March => march_in(geo, origin, r, t_min, leaving),
-                Bounce::Record(met) => {
-                    *met = Met::default();
-                    let (hit, k) = march_met(geo, origin, r, t_min, leaving, met);
-                    met.hit = hit.is_some();
+                Bounce::Record(record) => {
+                    let (hit, k, met) = march_met(geo, origin, r, t_min, leaving);
+                    *record = met;
                     (hit, k)
                 }
                 Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min, leaving) {

@@ -143,6 +143,10 @@ pub struct Subfield {
 /// Side of a depth-range block, in rays.
 pub const BLOCK: u32 = 8;
 
+/// Lists up to this long are windowed by [`Subfield::window`] without
+/// branching on their depths.
+const SHORT_LIST: usize = 8;
+
 /// Largest stored quantised depth.
 const DEPTH_LEVELS: f32 = 65535.0;
 
@@ -628,19 +632,34 @@ impl Subfield {
         Some(self.ray_start(r)..self.ray_start(r + 1))
     }
 
-    /// The T-intersections of `range` (one ray) with depth in `[lo, hi]`,
-    /// or all of a short ray's (callers test depth themselves).
+    /// The T-intersections of `range` (one ray) whose depths may lie in
+    /// `[lo, hi]`: all of them, and a few either side (callers test depths
+    /// themselves).
     #[inline]
     pub fn window(&self, range: Range<usize>, lo: f32, hi: f32) -> Range<usize> {
-        // Short lists are scanned whole by the caller (its own depth test
-        // rejects the rest); long ones are cut to the window by bisection.
-        if range.len() <= 8 {
-            return range;
+        // The bounds in stored levels, widened by a level for rounding
+        // (saturating casts: out of range and NaN bounds clamp).
+        let level = |z: f32| (z - self.depth_min) / self.depth_step;
+        let (below, upto) = ((level(lo) - 1.0) as u16, (level(hi) + 1.0) as u16);
+        let len = range.len();
+        // A short list (most are) is counted without branching on its
+        // depths, whose order of windows a march cannot predict: eight
+        // levels read at once, those beyond the list masked off.
+        if len <= SHORT_LIST {
+            if let Some(levels) = self.depth_q.get(range.start..range.start + SHORT_LIST) {
+                let (mut a, mut b) = (0, 0);
+                for (i, &q) in levels.iter().enumerate() {
+                    let inside = i < len;
+                    a += (inside & (q < below)) as usize;
+                    b += (inside & (q <= upto)) as usize;
+                }
+                return range.start + a..range.start + b.max(a);
+            }
         }
         let depths = &self.depth_q[range.clone()];
         let (a, b) = (
-            depths.partition_point(|&q| self.dequantise(q) < lo),
-            depths.partition_point(|&q| self.dequantise(q) <= hi),
+            depths.partition_point(|&q| q < below),
+            depths.partition_point(|&q| q <= upto),
         );
         range.start + a..range.start + b.max(a)
     }
@@ -649,6 +668,11 @@ impl Subfield {
     #[inline]
     pub fn first_deeper(&self, range: Range<usize>, z: f32) -> Option<usize> {
         let depths = &self.depth_q[range.clone()];
+        // An eye outside everything the ray meets (the usual view) needs
+        // one read, however many surfaces lie behind.
+        if depths.first().is_some_and(|&q| self.dequantise(q) > z) {
+            return Some(range.start);
+        }
         let i = depths.partition_point(|&q| self.dequantise(q) <= z);
         (i < depths.len()).then_some(range.start + i)
     }
@@ -657,6 +681,9 @@ impl Subfield {
     #[inline]
     pub fn last_shallower(&self, range: Range<usize>, z: f32) -> Option<usize> {
         let depths = &self.depth_q[range.clone()];
+        if depths.last().is_some_and(|&q| self.dequantise(q) < z) {
+            return Some(range.end - 1);
+        }
         let i = depths.partition_point(|&q| self.dequantise(q) < z);
         (i > 0).then(|| range.start + i - 1)
     }
@@ -1543,6 +1570,56 @@ mod tests {
             vec![],
         )
         .unwrap()
+    }
+
+    /// A window holds every T-intersection of its depth range, and the
+    /// depth searches agree with a scan of the list, on every ray.
+    #[test]
+    fn windows_and_depth_searches_agree_with_a_scan() {
+        let scene = test_scene();
+        let geo = FieldGeometry::build(&scene, FieldParams { n: 40, m: 4 }, &|_| {});
+        let radius = geo.grid.radius;
+        let mut state = 7u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            ((state >> 8) as f32 / (1u32 << 24) as f32 * 2.0 - 1.0) * 1.2 * radius
+        };
+        let mut lists = 0;
+        for sub in &geo.subfields {
+            for (_, _, range) in sub.rays() {
+                lists += (range.len() > 1) as usize;
+                for trial in 0..6 {
+                    // Bounds anywhere, and bounds on the stored depths
+                    // themselves (where rounding would cut a window short).
+                    let stored = |x: f32| {
+                        let i = ((x / (1.2 * radius) + 1.0) * 0.5 * range.len() as f32) as usize;
+                        sub.depth(range.start + i.min(range.len() - 1))
+                    };
+                    let (mut a, mut b) = (next(), next());
+                    if trial >= 2 && !range.is_empty() {
+                        (a, b) = (stored(a), stored(b));
+                    }
+                    let (lo, hi) = (a.min(b), a.max(b));
+                    let window = sub.window(range.clone(), lo, hi);
+                    assert!(window.start >= range.start && window.end <= range.end);
+                    for t in range.clone() {
+                        let z = sub.depth(t);
+                        assert!(
+                            !(lo..=hi).contains(&z) || window.contains(&t),
+                            "depth {z} in [{lo}, {hi}] outside window {window:?} of {range:?}"
+                        );
+                    }
+                    let deeper = range.clone().find(|&t| sub.depth(t) > a);
+                    assert_eq!(sub.first_deeper(range.clone(), a), deeper);
+                    let shallower = range.clone().rev().find(|&t| sub.depth(t) < a);
+                    assert_eq!(sub.last_shallower(range.clone(), a), shallower);
+                }
+            }
+        }
+        assert!(
+            lists > 1000,
+            "only {lists} rays hold more than one T-intersection"
+        );
     }
 
     /// Every ray's T-intersection list equals brute-force ray casting against

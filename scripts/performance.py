@@ -180,10 +180,11 @@ def build(vlf, scene, n, m, work, tag, timeout=None):
     return b
 
 
-def render_stats(vlf, field, mode, work, tag, frames, out_img=None):
+def render_stats(vlf, field, mode, work, tag, frames, out_img=None, extra=()):
     out_img = out_img or os.path.join(work, tag + ".png")
     r = timed([vlf, "render", field, "-o", out_img, "--view", "0", "--width", "300", "--height", "300",
-               "--reconstruction", mode, "--stats", "--frames", str(frames)], os.path.join(work, tag + ".render.log"))
+               "--reconstruction", mode, "--stats", "--frames", str(frames)] + list(extra),
+              os.path.join(work, tag + ".render.log"))
     d = {"rc": r["rc"], "wall_s": r["wall"], "rss_kib": r["rss_kib"], "mode": mode}
     m = re.search(r"^load:\s*([\d.]+)\s*(ms|s)\b", r["out"], re.M)
     if m:
@@ -199,6 +200,9 @@ def render_stats(vlf, field, mode, work, tag, frames, out_img=None):
     if m:
         d["marches"] = {"per_frame": int(m.group(1)), "met_pixels": int(m.group(2)), "pixels": int(m.group(3)),
                         "cells": float(m.group(4)), "samples": float(m.group(5)), "tests": float(m.group(6))}
+        among = re.search(r"([\d.]+) primitives met exactly per pixel between anchors", m.group(0))
+        if among:
+            d["marches"]["among"] = float(among.group(1))
     d["stats_lines"] = [l for l in r["out"].splitlines()
                         if re.match(r"\s*(load|first frame|frame|marches|field in|peak)", l)]
     if r["rc"] != 0:
@@ -250,6 +254,40 @@ def profile(vlf, field, work, name, frames, hz=2000):
     except OSError:
         pass
     return {"frames": frames, "hz": hz, "frame_ms": float(m.group(1)), "ms_per_frame": symbols}
+
+
+# The complexity section's frames: (key, reconstruction, extra arguments).
+COMPLEXITY_MODES = (("interpolated", "interpolated", ()), ("nearest", "nearest", ()),
+                    ("marched", "interpolated", ("--march-every-pixel",)))
+
+
+def simulate(vlf, field, work, name, frames=10):
+    """Per-frame counts from `valgrind --tool=cachegrind` (branch and cache simulation, one thread, a 48 KiB
+    L1 and 2 MiB last-level cache): a run of `frames` frames less a run of none, divided by `frames`."""
+    procs = {}
+    for n in (0, frames):
+        out = os.path.join(work, "%s_cg_%d.out" % (name, n))
+        procs[n] = (out, subprocess.Popen(
+            ["valgrind", "--tool=cachegrind", "--cache-sim=yes", "--branch-sim=yes", "--D1=49152,12,64",
+             "--LL=2097152,16,64", "--cachegrind-out-file=" + out, vlf, "render", field, "-o",
+             os.path.join(work, "%s_cg_%d.png" % (name, n)), "--view", "0", "--width", "300", "--height", "300",
+             "--threads", "1", "--stats", "--frames", str(n)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    totals = {}
+    for n, (out, p) in procs.items():
+        if p.wait() != 0:
+            return {"error": "cachegrind exited with %d" % p.returncode}
+        events = summary = None
+        with open(out) as f:
+            for line in f:
+                if line.startswith("events:"):
+                    events = line.split()[1:]
+                elif line.startswith("summary:"):
+                    summary = [int(v) for v in line.split()[1:]]
+        os.remove(out)
+        if not events or not summary:
+            return {"error": "no cachegrind summary"}
+        totals[n] = dict(zip(events, summary))
+    return {k: (totals[frames][k] - totals[0][k]) / frames for k in ("Ir", "Bcm", "D1mr", "DLmr")}
 
 
 def compare(vlf, img):
@@ -447,9 +485,9 @@ def main():
         for name, b in built.items():
             if b["rc"] != 0:
                 continue
-            for mode, tag in (("interpolated", "interp"), ("nearest", "nearest")):
-                runs.setdefault((name, mode), []).append(
-                    render_stats(vlf, b["field"], mode, work, "%s_%s_%d" % (name, tag, i), frames))
+            for key, mode, extra in COMPLEXITY_MODES:
+                runs.setdefault((name, key), []).append(
+                    render_stats(vlf, b["field"], mode, work, "%s_%s_%d" % (name, key, i), frames, extra=extra))
     for (name, mode), rs in runs.items():
         best = best_of(rs)
         log("  %s render %-12s frame %s ms (runs %s)" % (name, mode, best.get("frame_ms"), best["all_frame_ms"]))
@@ -463,6 +501,16 @@ def main():
                 log("  %s profile: %s" % (name, prof[name].get("error") or "%d functions" % len(
                     prof[name]["ms_per_frame"])))
     res["complexity"]["profile"] = prof
+    # The same frames counted by cachegrind's simulated caches and branch
+    # predictor (deterministic, unlike the timings): instructions, branch
+    # mispredictions and cache misses per frame.
+    sim = {}
+    if shutil.which("valgrind") and not os.environ.get("SKIP_CACHEGRIND"):
+        for name, b in built.items():
+            if b["rc"] == 0:
+                sim[name] = simulate(vlf, b["field"], work, name)
+                log("  %s cachegrind: %s" % (name, sim[name]))
+    res["complexity"]["simulated"] = sim
     for b in built.values():
         drop(b)
     save()
@@ -582,16 +630,14 @@ def write_doc(r):
             f1(pp.get("c_gb"), ".1f", " GB"), None if brss is None else (brss * 1024 <= 12 * GB and big.get("rc") == 0))
     cx = r.get("complexity", {}).get("scenes", {})
     if "spheres_1" in cx and "spheres_1000" in cx:
-        parts, oks = [], []
-        for mode in ("interpolated", "nearest"):
+        for mode, label in (("interpolated", "default (interpolated)"), ("nearest", "nearest")):
             a = cx["spheres_1"].get(mode, {}).get("frame_ms")
             b = cx["spheres_1000"].get(mode, {}).get("frame_ms")
-            if a and b:
-                d = (b - a) / a
-                parts.append("%s %.2f vs %.2f ms (%+.1f%%)" % (mode, a, b, 100 * d))
-                oks.append(abs(d) <= 0.10)
-        row("frame time, 1 vs 1000 spheres (n = %d, m = %d)" % (r["complexity"]["n"], r["complexity"]["m"]),
-            "within 10%", "; ".join(parts) or "n/a", "not given", all(oks) if oks else None)
+            d = (b - a) / a if a and b else None
+            row("frame time, 1 vs 1000 spheres (n = %d, m = %d), %s" % (r["complexity"]["n"], r["complexity"]["m"],
+                                                                         label),
+                "within 10%", "%.2f vs %.2f ms (%+.1f%%)" % (a, b, 100 * d) if d is not None else "n/a",
+                "not given", None if d is None else abs(d) <= 0.10)
     if head.get("rc") == 0:
         L.append("\nThe n = %d, m = %d field: %s rays, %s T-intersections, %s elements, **%s bytes per "
                  "T-intersection** in memory (engine's count), %s in memory, file %s on disk, %s propagation "
@@ -727,17 +773,39 @@ def write_doc(r):
         L.append("Two scenes written by the script: the demo box and its light with 1 small sphere (radius 0.035), "
                  "and with 1000 such spheres on a 10 x 10 x 10 grid (x, z in [-0.8, 0.8], y in [-0.8, 0.3]); both "
                  "built at n = %d, m = %d and rendered at 300 x 300.\n" % (c["n"], c["m"]))
-        L.append("| scene | spheres | T-intersections | build wall s | interpolated ms | nearest ms | marches per "
-                 "frame | cells / samples / exact tests per march |")
-        L.append("|---|---|---|---|---|---|---|---|")
+        L.append("| scene | spheres | T-intersections | build wall s | interpolated ms | nearest ms | every pixel "
+                 "marched ms | marches per frame | primitives met per pixel between anchors | cells / samples / "
+                 "exact tests per march |")
+        L.append("|---|---|---|---|---|---|---|---|---|---|")
         for name, e in cx.items():
             b = e["build"]
             mc = e.get("interpolated", {}).get("marches") or {}
-            L.append("| %s | %d | %s | %s | %s | %s | %s | %s |" % (
+            L.append("| %s | %d | %s | %s | %s | %s | %s | %s | %s | %s |" % (
                 name, e["spheres"], b.get("t_intersections", "n/a"), f1(b.get("wall_s")),
                 f1(e.get("interpolated", {}).get("frame_ms"), ".2f"), f1(e.get("nearest", {}).get("frame_ms"), ".2f"),
-                mc.get("per_frame", "n/a"),
+                f1(e.get("marched", {}).get("frame_ms"), ".2f"), mc.get("per_frame", "n/a"),
+                f1(mc.get("among"), ".2f"),
                 "%.1f / %.1f / %.1f" % (mc["cells"], mc["samples"], mc["tests"]) if mc else "n/a"))
+        ratios = []
+        for key, label in (("interpolated", "interpolated (default)"), ("nearest", "nearest"),
+                           ("marched", "interpolated with every pixel marched")):
+            a = cx.get("spheres_1", {}).get(key, {}).get("frame_ms")
+            b = cx.get("spheres_1000", {}).get(key, {}).get("frame_ms")
+            if a and b:
+                ratios.append("%s %+.1f%%" % (label, 100 * (b - a) / a))
+        if ratios:
+            L.append("\n1000 spheres against 1: " + "; ".join(ratios) + ".")
+        sim = c.get("simulated") or {}
+        q1, q2 = sim.get("spheres_1", {}), sim.get("spheres_1000", {})
+        if "Ir" in q1 and "Ir" in q2:
+            L.append("\nThe interpolated frame counted by `valgrind --tool=cachegrind --branch-sim=yes --cache-sim=yes` "
+                     "(one thread, 48 KiB L1, 2 MiB last-level cache; per frame, a run of 10 frames less a run of "
+                     "none; deterministic where timings are not):\n")
+            L.append("| per frame | 1 sphere | 1000 spheres | ratio |")
+            L.append("|---|---|---|---|")
+            for k, label in (("Ir", "instructions"), ("Bcm", "mispredicted conditional branches"),
+                             ("D1mr", "L1 data read misses"), ("DLmr", "last-level read misses")):
+                L.append("| %s | %.0f | %.0f | %.2f |" % (label, q1[k], q2[k], q2[k] / q1[k] if q1[k] else 0))
         prof = c.get("profile") or {}
         p1, p2 = prof.get("spheres_1", {}), prof.get("spheres_1000", {})
         if "ms_per_frame" in p1 and "ms_per_frame" in p2:
@@ -821,33 +889,52 @@ def write_doc(r):
             if t1 and t2 and a and b and abs(b - a) / a > 0.10:
                 na = cx["spheres_1"].get("nearest", {}).get("frame_ms")
                 nb = cx["spheres_1000"].get("nearest", {}).get("frame_ms")
+                ma = cx["spheres_1"].get("marched", {}).get("frame_ms")
+                mb = cx["spheres_1000"].get("marched", {}).get("frame_ms")
                 near = ""
                 if na and nb:
-                    near = (" The nearest look-up, which reads one ray per pixel (a bisection of its samples by "
-                            "depth), took %.2fx as long on the denser field: the same count of reads, each more "
-                            "likely to miss the caches." % (nb / na))
+                    near = (" The nearest look-up reads one ray per pixel (its first depth when the eye lies before "
+                            "the ray's surfaces, as here) and took %.2fx as long on the denser field (%s)." % (
+                                nb / na, "within the target" if abs(nb - na) / na <= 0.10 else "outside the target"))
                 per = ""
                 if m1 and m2:
-                    per = (" `vlf render --stats` on the two fields: %d vs %d marches per frame, about the same "
-                           "(the anchors are a fixed quarter of the pixels, and %d vs %d of the %d pixels are met "
-                           "among their anchors' primitives); but per march %.1f vs %.1f cells, %.1f vs %.1f "
-                           "samples read and %.1f vs %.1f primitives met exactly: more surface lies near each ray "
-                           "before its first hit, so each march reads and tests more." % (
-                               m1["per_frame"], m2["per_frame"], m1["met_pixels"], m2["met_pixels"], m1["pixels"],
+                    per = (" `vlf render --stats`: %d vs %d marches per frame (the anchors are a fixed quarter of "
+                           "the pixels); pixels between anchors met %s vs %s primitives each (one where their "
+                           "anchors agree on a surface, more where a silhouette passes between them); per march "
+                           "%.1f vs %.1f cells, %.1f vs %.1f samples read and %.1f vs %.1f primitives met exactly." % (
+                               m1["per_frame"], m2["per_frame"], f1(m1.get("among"), ".2f"), f1(m2.get("among"), ".2f"),
                                m1["cells"], m2["cells"], m1["samples"], m2["samples"], m1["tests"], m2["tests"]))
+                marched = ""
+                if ma and mb:
+                    marched = (" With every pixel marched (no anchors' shortcut; %.2f vs %.2f ms) the dense field is "
+                               "still %+.0f%% slower: the march itself does more where surfaces crowd near the "
+                               "ray." % (ma, mb, 100 * (mb - ma) / ma))
+                sim = c.get("simulated") or {}
+                q1, q2 = sim.get("spheres_1", {}), sim.get("spheres_1000", {})
+                branches = ""
+                if "Ir" in q1 and "Ir" in q2 and q1["Ir"] and q1["Bcm"]:
+                    branches = (" Cachegrind's counts (table above): %.2fx the instructions but %.2fx the "
+                                "mispredicted branches. Over walls every pixel takes the same path (the same "
+                                "primitive, the same map, a march that skips to one plane), so the branches that "
+                                "choose it are predicted; among spheres they change from pixel to pixel." % (
+                                    q2["Ir"] / q1["Ir"], q2["Bcm"] / q1["Bcm"]))
                 L.append("- Complexity: the 1000-sphere field has %.2fx the T-intersections of the 1-sphere field "
-                         "and its interpolated frame takes %.2fx as long.%s The profile in the section above shows "
-                         "where the rest goes: the march, the pass over the pixels between anchors (more "
-                         "primitives met among the anchors' records) and shading the spheres (each sphere's map and "
-                         "records are read from beyond the caches, where a wall pixel reads one flat map that stays "
-                         "in them). Tried without shortening the frame: a narrower steep-sample band (most samples a "
-                         "march reads are whole short lists, not the band), windows cut by comparing stored depths "
-                         "(half the samples read, no faster), forming the frame in 16 x 16 pixel tiles, and sphere "
-                         "maps aligned to cache lines. What could close it: fewer cells per march where surfaces "
-                         "crowd (e.g. per block, the primitives it holds, each met once exactly, instead of every "
-                         "cell's samples), and what shading reads of a primitive (material, map, sphere) packed in "
-                         "one record, so that a sphere pixel reads one cache line besides its texels.%s"
-                         % (t2 / t1, b / a, per, near))
+                         "and its interpolated frame takes %.2fx as long.%s%s The default frame's extra cost "
+                         "follows the silhouettes and the depth of surfaces near each ray, not the count of "
+                         "objects.%s%s The profile above shows where it goes: the march, the pass over the pixels "
+                         "between anchors (more primitives met there) and the spheres' meetings and map look-ups. "
+                         "Tried without shortening the frame enough to matter: a narrower steep-sample band, windows "
+                         "of the depth lists counted without branching (samples read per march 11.1 -> 4.1 on the "
+                         "1000-sphere field, the frame a few per cent faster), a stepping of the march without "
+                         "branches, forming the frame in 16 x 16 pixel tiles, sphere maps aligned to cache lines, "
+                         "and leaving out of the anchors' records the spheres their rays pass far from (almost none "
+                         "of the records' spheres are: they are the silhouettes' own). What could close it: work "
+                         "per pixel that does not depend on what the pixel sees, e.g. the pixels between anchors "
+                         "sorted by the path they take (anchors agreeing or not; wall or sphere) before they are met "
+                         "and shaded, so that each group's branches are predicted, and a march that reads one "
+                         "record per cell (the nearest front surface beyond a depth) instead of every sample near "
+                         "the ray. For views of many small objects the nearest look-up is the constant-time "
+                         "frame." % (t2 / t1, b / a, per, marched, branches, near))
         L.append("\nRender `--stats` (best run):\n")
         L.append("```\n" + "\n".join(["interpolated:"] + ri.get("stats_lines", []) + ["nearest:"] +
                                        rn.get("stats_lines", [])) + "\n```")

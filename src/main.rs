@@ -283,12 +283,16 @@ fn run(cli: Cli) -> Result<()> {
                 let (_, counts) = vlf::render::render_counted(&field, &view, &settings);
                 if counts.marches > 0 {
                     let per = |v: u64| v as f64 / counts.marches as f64;
+                    let pixels = view.width as u64 * view.height as u64;
+                    let anchors = view.width.div_ceil(2) as u64 * view.height.div_ceil(2) as u64;
                     println!(
-                        "marches per frame: {} ({} of {} pixels met among their anchors' primitives); \
-                         per march: {:.1} cells, {:.1} samples read, {:.1} met exactly",
+                        "marches per frame: {} ({} of {} pixels met among their anchors' primitives, \
+                         {:.2} primitives met exactly per pixel between anchors); per march: {:.1} cells, \
+                         {:.1} samples read, {:.1} met exactly",
                         counts.marches,
                         counts.met_pixels,
-                        view.width as u64 * view.height as u64,
+                        pixels,
+                        counts.among_tests as f64 / (pixels - anchors).max(1) as f64,
                         per(counts.cells),
                         per(counts.samples),
                         per(counts.tests)

@@ -103,6 +103,10 @@ pub struct FrameCounts {
     /// Pixels whose first surface was met among their anchors' primitives,
     /// without a march.
     pub met_pixels: u64,
+    /// Primitives met exactly for pixels between anchors: those their
+    /// anchors' marches met, one per pixel where the anchors agree on one
+    /// surface, more where a silhouette passes between them.
+    pub among_tests: u64,
 }
 
 impl FrameCounts {
@@ -112,6 +116,7 @@ impl FrameCounts {
         self.samples += o.samples;
         self.tests += o.tests;
         self.met_pixels += o.met_pixels;
+        self.among_tests += o.among_tests;
     }
 }
 
@@ -124,6 +129,7 @@ thread_local! {
             samples: 0,
             tests: 0,
             met_pixels: 0,
+            among_tests: 0,
         })
     };
 }
@@ -133,10 +139,12 @@ thread_local! {
 struct Tally(std::sync::Mutex<FrameCounts>);
 
 impl Tally {
-    /// Adds this thread's counts since its last flush, and `met_pixels`.
-    fn flush(&self, met_pixels: u64) {
+    /// Adds this thread's counts since its last flush, `met_pixels` and
+    /// `among_tests`.
+    fn flush(&self, met_pixels: u64, among_tests: u64) {
         let mut c = MARCH_COUNTS.with(|m| m.take());
         c.met_pixels += met_pixels;
+        c.among_tests += among_tests;
         if let Ok(mut total) = self.0.lock() {
             total.add(c);
         }
@@ -210,7 +218,7 @@ fn render_pixels(
                 }
                 *px = sum / samples as f32;
             }
-            tally.flush(0);
+            tally.flush(0, 0);
         });
     img
 }
@@ -268,7 +276,7 @@ fn render_anchored(
                     }
                 })
                 .collect();
-            tally.flush(0);
+            tally.flush(0, 0);
             row
         })
         .collect();
@@ -278,7 +286,7 @@ fn render_anchored(
         .par_chunks_mut(w as usize)
         .zip(0..h)
         .for_each(|(row, y)| {
-            let mut met_pixels = 0;
+            let (mut met_pixels, mut among_tests) = (0, 0);
             for (px, x) in row.iter_mut().zip(0..w) {
                 let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
                 if x % 2 == 0 && y % 2 == 0 {
@@ -290,7 +298,10 @@ fn render_anchored(
                 let found = around
                     .as_ref()
                     .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
-                    .and_then(|met| nearest_among(geo, &met, o, d, t_min, NO_PRIM));
+                    .and_then(|met| {
+                        among_tests += met.len as u64;
+                        nearest_among(geo, &met, o, d, t_min, NO_PRIM)
+                    });
                 let (hit, k) = match found {
                     Some(hit) => {
                         met_pixels += 1;
@@ -310,7 +321,7 @@ fn render_anchored(
                 };
                 *px = shaded(x, y, d, hit, k, bounce);
             }
-            tally.flush(met_pixels);
+            tally.flush(met_pixels, among_tests);
         });
     img
 }

@@ -1162,66 +1162,34 @@ fn push_paper(
     // Progressive refinement shoots in descending order of unshot power; here
     // every deposit goes to the next cycle, so the order fixes only the
     // order of summation: one pass over the T-intersections (in subfield,
-    // ray and depth order, so the sums are the same whatever the thread
-    // count) does the shooting of every object at once.
+    // ray and depth order) does the shooting of every object at once. The
+    // deposits of a batch of subfields are found in parallel and added in
+    // that order, so the sums are the same whatever the thread count.
     progress(CHUNKS as u64);
-    for (k, sub) in geo.subfields.iter().enumerate() {
-        progress(1);
-        let dir = geo.directions.get(k);
-        for (i, j, range) in sub.rays() {
-            for s in range.clone() {
-                let Some(r) = sub.partner(s, &range) else {
-                    continue;
-                };
-                if !faces_back(sub, s, r) {
-                    continue; // hits a back face: absorbed
-                }
-                let l = unshot_out(geo, slots, unshot, k, s);
-                if l == Vec3::ZERO {
-                    continue;
-                }
-                let material = geo.material_of(sub.prim(r));
-                // Diffuse: into the accumulator nearest the normal.
-                let e = sub.element(r);
-                if material.kd != Vec3::ZERO && e != NO_ELEMENT {
-                    let acc = &mut accumulator[e as usize];
+    let subfields: Vec<usize> = (0..geo.subfields.len()).collect();
+    for batch in subfields.chunks(PAPER_BATCH) {
+        let deposits: Vec<Vec<PaperDeposit>> = batch
+            .par_iter()
+            .map(|&k| {
+                let list = paper_deposits(geo, params, slots, unshot, k, &element_cos);
+                progress(1);
+                list
+            })
+            .collect();
+        for deposit in deposits.into_iter().flatten() {
+            match deposit {
+                PaperDeposit::Diffuse { element, power } => {
+                    let acc = &mut accumulator[element as usize];
                     if acc.1 != cycle {
                         *acc = (Vec3::ZERO, cycle); // the cycle-number trick
                     }
-                    acc.0 += l * (dir.weight * element_cos[e as usize]);
+                    acc.0 += power;
                 }
-                // Specular: into the ray nearest the reflected direction (or a cone).
-                if material.is_specular() {
-                    let prim_id = sub.prim(r) & !SAME;
-                    let (x, n) = geo.surface_at(k, i, j, r);
-                    let back = -geo.leaving(k, s);
-                    let mut deposit = |out_dir: Vec3, share: f32| {
-                        let o = geo.directions.nearest(out_dir);
-                        let k2 = o.index as usize;
-                        let (i2, j2) = geo.nearest_cell(k2, x);
-                        let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
-                        if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
-                            let sub2 = &geo.subfields[k2];
-                            let along_plus = !o.flipped;
-                            if (sub2.prim(t2) & SAME != 0) == along_plus {
-                                let slot = slots[k2].get(t2);
-                                let dw2 = geo.directions.get(k2).weight;
-                                // Power-preserving: L' dw' = ks L dw.
-                                specular[k2][slot as usize] +=
-                                    material.ks * l * (share * dir.weight / dw2);
-                            }
-                        }
-                    };
-                    if material.is_glossy() {
-                        let count = params.glossy_samples.max(1);
-                        let seed = hash(k as u32 ^ hash(r as u32));
-                        for d in glossy_directions(n, back, material.glossiness, count, seed) {
-                            deposit(d, 1.0 / count as f32);
-                        }
-                    } else {
-                        deposit(2.0 * back.dot(n) * n - back, 1.0);
-                    }
-                }
+                PaperDeposit::Specular {
+                    subfield,
+                    slot,
+                    radiance,
+                } => specular[subfield as usize][slot as usize] += radiance,
             }
         }
     }
@@ -1238,6 +1206,98 @@ fn push_paper(
         emission: false,
         statics: unshot.statics.clone(),
     }
+}
+
+/// Subfields whose paper-push deposits are found at once (in parallel)
+/// before being added in order: enough for the threads, few enough that
+/// the batch's deposit lists stay small (a few MiB each at n = 300).
+const PAPER_BATCH: usize = 16;
+
+/// What the paper's push adds to the next cycle from one lit segment.
+enum PaperDeposit {
+    /// Power into a diffuse element's accumulator.
+    Diffuse { element: u32, power: Vec3 },
+    /// Radiance into a specular slot of a subfield.
+    Specular {
+        subfield: u32,
+        slot: u32,
+        radiance: Vec3,
+    },
+}
+
+/// The paper push's deposits from the T-intersections of subfield `k`, in
+/// ray and depth order: each lit segment's unshot light into the element
+/// nearest the receiver's normal and, off a specular receiver, into the ray
+/// nearest the reflected direction (or a glossy cone's).
+fn paper_deposits(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    slots: &[Slots],
+    unshot: &Unshot,
+    k: usize,
+    element_cos: &[f32],
+) -> Vec<PaperDeposit> {
+    let sub = &geo.subfields[k];
+    let dir = geo.directions.get(k);
+    let mut out = Vec::new();
+    for (i, j, range) in sub.rays() {
+        for s in range.clone() {
+            let Some(r) = sub.partner(s, &range) else {
+                continue;
+            };
+            if !faces_back(sub, s, r) {
+                continue; // hits a back face: absorbed
+            }
+            let l = unshot_out(geo, slots, unshot, k, s);
+            if l == Vec3::ZERO {
+                continue;
+            }
+            let material = geo.material_of(sub.prim(r));
+            // Diffuse: into the accumulator nearest the normal.
+            let e = sub.element(r);
+            if material.kd != Vec3::ZERO && e != NO_ELEMENT {
+                out.push(PaperDeposit::Diffuse {
+                    element: e,
+                    power: l * (dir.weight * element_cos[e as usize]),
+                });
+            }
+            // Specular: into the ray nearest the reflected direction (or a cone).
+            if material.is_specular() {
+                let prim_id = sub.prim(r) & !SAME;
+                let (x, n) = geo.surface_at(k, i, j, r);
+                let back = -geo.leaving(k, s);
+                let mut deposit = |out_dir: Vec3, share: f32| {
+                    let o = geo.directions.nearest(out_dir);
+                    let k2 = o.index as usize;
+                    let (i2, j2) = geo.nearest_cell(k2, x);
+                    let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
+                    if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
+                        let sub2 = &geo.subfields[k2];
+                        let along_plus = !o.flipped;
+                        if (sub2.prim(t2) & SAME != 0) == along_plus {
+                            let dw2 = geo.directions.get(k2).weight;
+                            // Power-preserving: L' dw' = ks L dw.
+                            out.push(PaperDeposit::Specular {
+                                subfield: k2 as u32,
+                                slot: slots[k2].get(t2),
+                                radiance: material.ks * l * (share * dir.weight / dw2),
+                            });
+                        }
+                    }
+                };
+                if material.is_glossy() {
+                    let count = params.glossy_samples.max(1);
+                    let seed = hash(k as u32 ^ hash(r as u32));
+                    for d in glossy_directions(n, back, material.glossiness, count, seed) {
+                        deposit(d, 1.0 / count as f32);
+                    }
+                } else {
+                    deposit(2.0 * back.dot(n) * n - back, 1.0);
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Irradiance at every element straight from the emitters, by sampling them

@@ -25,9 +25,10 @@ Environment (all optional): SKIP_BIG=1, SKIP_MITSUBA=1 (reuse
 docs/images/performance/mitsuba_curve.json if there, else the figures in
 ../shared/tools/README.md), SETTING=300x16, N_SWEEP=100,200,300,
 M_SWEEP=8,12,16, BIG=1000x8, BIG_TIMEOUT=1800 (seconds), COMPLEX=200x12,
-COMPLEX_REPEATS=5 (rounds of the two complexity scenes' runs, taken in
+COMPLEX_REPEATS=9 (rounds of the two complexity scenes' runs, taken in
 turn), PROFILE_FRAMES=400 (frames of each profiled, with perf where it is
-installed; SKIP_PROFILE=1 skips it), FRAMES=20, REPEATS=3, VLF=path (else cargo build --release), NO_CARGO=1,
+installed; SKIP_PROFILE=1 skips it), SKIP_CACHEGRIND=1 (skips counting the
+complexity frames with valgrind's cachegrind, run where it is installed), FRAMES=20, REPEATS=3, VLF=path (else cargo build --release), NO_CARGO=1,
 WORK=/tmp/vlf-performance, DOC_ONLY=1 (rewrite the doc from results.json).
 """
 
@@ -470,7 +471,7 @@ def main():
     cn, cm = env_setting("COMPLEX", "200x12")
     res["complexity"] = {"n": cn, "m": cm, "scenes": {}}
     # Both fields are built first and their frames timed in turn, run by run
-    # (COMPLEX_REPEATS rounds, default 5), so that a slow spell of a shared
+    # (COMPLEX_REPEATS rounds, default 9), so that a slow spell of a shared
     # machine falls on both scenes alike; the best run of each counts.
     built = {}
     for name, (path, count) in complexity_scenes(work).items():
@@ -478,7 +479,7 @@ def main():
         built[name] = b
         res["complexity"]["scenes"][name] = {"spheres": count,
                                              "build": {k: v for k, v in b.items() if k != "stats_lines"}}
-    rounds = int(os.environ.get("COMPLEX_REPEATS", "5"))
+    rounds = int(os.environ.get("COMPLEX_REPEATS", "9"))
     res["complexity"]["repeats"] = rounds
     runs = {}
     for i in range(rounds):

@@ -24,7 +24,8 @@ docs/images/performance/{results,mitsuba_curve}.json.
 Environment (all optional): SKIP_BIG=1, SKIP_MITSUBA=1 (reuse
 docs/images/performance/mitsuba_curve.json if there, else the figures in
 ../shared/tools/README.md), SETTING=300x16, N_SWEEP=100,200,300,
-M_SWEEP=8,12,16, BIG=1000x8, BIG_TIMEOUT=1800 (seconds), COMPLEX=200x12,
+M_SWEEP=8,12,16, HEAD_BUILDS=2 (builds of the headline setting, the faster
+counts), BIG=1000x8, BIG_TIMEOUT=1800 (seconds), COMPLEX=200x12,
 COMPLEX_REPEATS=9 (rounds of the two complexity scenes' runs, taken in
 turn), PROFILE_FRAMES=400 (frames of each profiled, with perf where it is
 installed; SKIP_PROFILE=1 skips it), SKIP_CACHEGRIND=1 (skips counting the
@@ -427,7 +428,16 @@ def main():
             json.dump(res, f, indent=1)
 
     # 1. the headline build and its frames
-    head = build(vlf, SCENE, N, M, work, "demo_n%d_m%d" % (N, M))
+    # The headline build is the faster of HEAD_BUILDS (default 2), as the
+    # frames are the best of their runs: a shared machine's slow spell can
+    # add a fifth to one build.
+    heads = []
+    for i in range(max(1, int(os.environ.get("HEAD_BUILDS", "2")))):
+        heads.append(build(vlf, SCENE, N, M, work, "demo_n%d_m%d" % (N, M)))
+        log("  build %d: %s s" % (i + 1, heads[-1].get("wall_s")))
+    ok_heads = [b for b in heads if b["rc"] == 0]
+    head = min(ok_heads, key=lambda b: b["wall_s"]) if ok_heads else heads[-1]
+    head["all_wall_s"] = [b.get("wall_s") for b in heads]
     res["head"] = head
     if head["rc"] == 0:
         exr = os.path.join(work, "demo_interpolated.exr")
@@ -592,7 +602,9 @@ def write_doc(r):
         L.append("| %s | %s | %s | %s | %s |" % (what, target, measured, paper, verdict(ok)))
 
     bw = head.get("wall_s") if head.get("rc") == 0 else None
-    row("build n = %d, m = %d (wall)" % (N, M), "<= 20 s", f1(bw, ".1f", " s"),
+    row("build n = %d, m = %d (wall)" % (N, M), "<= 20 s", f1(bw, ".1f", " s") + (
+        " (the faster of builds of %s s)" % ", ".join(f1(x, ".1f") for x in head["all_wall_s"])
+        if len(head.get("all_wall_s", [])) > 1 else ""),
         f1(pp.get("a_minutes"), ".0f", " min (5 cycles)"), None if bw is None else bw <= 20)
     rss = head.get("rss_kib")
     row("build peak resident memory", "<= 1 GB", f1(rss and rss * 1024 / 2 ** 30, ".2f", " GiB"),
@@ -849,8 +861,9 @@ def write_doc(r):
                      "the rest (scene loading, start-up, exit) %.1f s.\n" % (
                          tot, ras, 100 * ras / tot, prop, 100 * prop / tot, f1(sav, ".1f"), other))
         if bw is not None and bw > 20:
-            L.append("- Build: %.1fx too slow for 20 s; even with no rasterisation at all, propagation alone would "
-                     "have to be %.1fx faster." % (bw / 20, (prop or bw) / 20))
+            L.append("- Build: %.1f s is %.0f%% over 20 s; propagation takes %s s of it, rasterise + link %s s "
+                     "(builds: %s s)." % (bw, 100 * (bw - 20) / 20, f1(prop, ".1f"), f1(ras, ".1f"),
+                                          ", ".join(f1(x, ".1f") for x in head.get("all_wall_s", [bw]))))
         if rss is not None and rss * 1024 > GB:
             fm = head.get("field_mem_bytes")
             L.append("- Memory: peak %.2f GiB is %.1fx the 1 GB budget; the field itself is %s in memory (%s bytes "

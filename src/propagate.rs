@@ -20,7 +20,9 @@
 //!
 //! With [`DirectLighting::Sampled`] (default) the first diffuse bounce from
 //! the emitters is computed by sampling the emitters with shadow rays instead
-//! of through the field's quantised directions.
+//! of through the field's quantised directions, and so is the light of the
+//! emitters' images in flat mirrors ([`sampled_mirrored`]), which the next
+//! gather then leaves out of what it reads off those mirrors.
 
 use crate::directions::Oriented;
 use crate::field::{FieldGeometry, NO_ELEMENT, SAME};
@@ -238,6 +240,11 @@ struct Unshot {
     /// and a frame's worth of specular radiance is the largest array.
     specular: Vec<Vec<Half3>>,
     emission: bool,
+    /// Whether the specular light is the emission's first reflection, found
+    /// by sampling the emitters: the next gather then takes what reaches the
+    /// diffuse receivers by way of flat mirrors from [`sampled_mirrored`]
+    /// instead of the field.
+    mirrored_emission: bool,
     statics: std::sync::Arc<Statics>,
 }
 
@@ -582,6 +589,7 @@ pub fn propagate(
             .map(|&c| vec![Half3::default(); c])
             .collect(),
         emission: true,
+        mirrored_emission: false,
         statics: std::sync::Arc::new(statics_of(geo, &radiance.slots)),
     };
     let mut reports = Vec::new();
@@ -681,6 +689,20 @@ pub fn propagate(
 /// The unshot radiance leaving T-intersection `t` of subfield `k`.
 #[inline(always)]
 fn unshot_out(geo: &FieldGeometry, slots: &[Slots], unshot: &Unshot, k: usize, t: usize) -> Vec3 {
+    unshot_out_but(geo, slots, unshot, k, t, &[])
+}
+
+/// [`unshot_out`] without the specular part where `no_specular` (by
+/// primitive; empty for none) says so.
+#[inline(always)]
+fn unshot_out_but(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    unshot: &Unshot,
+    k: usize,
+    t: usize,
+    no_specular: &[bool],
+) -> Vec3 {
     let sub = &geo.subfields[k];
     let shade = &unshot.statics.shades[(sub.prim(t) & !SAME) as usize];
     let mut out = if unshot.emission {
@@ -694,7 +716,11 @@ fn unshot_out(geo: &FieldGeometry, slots: &[Slots], unshot: &Unshot, k: usize, t
             out += shade.kd_over_pi * unshot.irradiance[e as usize];
         }
     }
-    if shade.specular {
+    if shade.specular
+        && !no_specular
+            .get((sub.prim(t) & !SAME) as usize)
+            .is_some_and(|&no| no)
+    {
         out += unshot.specular[k][slots[k].get(t) as usize].get();
     }
     out
@@ -748,8 +774,10 @@ fn faces_back(sub: &crate::field::Subfield, t: usize, p: usize) -> bool {
 
 /// The radiance arriving at point `x` on primitive side `prim` travelling
 /// against oriented direction `towards_source` (i.e. coming from there), read
-/// from the nearest ray of that direction. `None` if the field has no
-/// T-intersection of this surface there.
+/// from the nearest ray of that direction, less the specular light of the
+/// primitives `no_specular` marks (by primitive; empty for none). `None` if
+/// the field has no T-intersection of this surface there.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 fn arriving(
     geo: &FieldGeometry,
@@ -759,9 +787,13 @@ fn arriving(
     x: Vec3,
     prim: u32,
     tolerance: f32,
+    no_specular: &[bool],
 ) -> Option<Vec3> {
-    arriving_source(geo, o, x, prim, tolerance)
-        .map(|source| source.map_or(Vec3::ZERO, |(k, p)| unshot_out(geo, slots, unshot, k, p)))
+    arriving_source(geo, o, x, prim, tolerance).map(|source| {
+        source.map_or(Vec3::ZERO, |(k, p)| {
+            unshot_out_but(geo, slots, unshot, k, p, no_specular)
+        })
+    })
 }
 
 /// Where the light of [`arriving`] comes from: `None` if the field has no
@@ -906,6 +938,17 @@ fn gather_smooth(
     let receives: Vec<bool> = (0..count)
         .map(|e| geo.material_of(elements.prim[e]).kd != Vec3::ZERO)
         .collect();
+    // The emission's first reflection in flat mirrors is an image of each
+    // emitter behind the mirror: small facets show it through a few
+    // direction cells each, a lattice of bright patches on the receivers
+    // (one per cell), so it is sampled as direct light instead.
+    let flat_mirrors: Vec<bool> = if unshot.mirrored_emission {
+        (0..geo.primitives.len())
+            .map(|p| is_flat_mirror(geo, p))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let k_count = geo.directions.len();
     let chunk_len = k_count.div_ceil(CHUNKS);
     let mut irradiance = if gather_field {
@@ -942,6 +985,7 @@ fn gather_smooth(
                             elements.position[e],
                             elements.prim[e],
                             tol,
+                            &flat_mirrors,
                         ) {
                             e_sum[e] += l * weight;
                             found[e] += weight;
@@ -982,6 +1026,12 @@ fn gather_smooth(
             *e += d;
         }
     }
+    if flat_mirrors.iter().any(|&m| m) {
+        let mirrored = sampled_mirrored(geo, mirror_samples(params), rays, &flat_mirrors);
+        for (e, d) in irradiance.iter_mut().zip(mirrored) {
+            *e += d;
+        }
+    }
     let specular = specular_pull(
         geo,
         params,
@@ -995,6 +1045,7 @@ fn gather_smooth(
         irradiance,
         specular,
         emission: false,
+        mirrored_emission: sampled,
         statics: unshot.statics.clone(),
     }
 }
@@ -1019,26 +1070,7 @@ fn specular_pull(
         .iter()
         .enumerate()
         .filter(|(p, _)| geo.material_of(*p as u32).is_emitter())
-        .map(|(_, prim)| match prim.kind {
-            PrimKind::Sphere { center, radius } => (center, radius),
-            PrimKind::Quad {
-                origin,
-                edge_u,
-                edge_v,
-            } => (
-                origin + 0.5 * (edge_u + edge_v),
-                0.5 * (edge_u + edge_v).length().max((edge_u - edge_v).length()),
-            ),
-            PrimKind::Triangle {
-                corners: [a, b, c], ..
-            } => {
-                let m = (a + b + c) / 3.0;
-                (
-                    m,
-                    (a - m).length().max((b - m).length()).max((c - m).length()),
-                )
-            }
-        })
+        .map(|(_, prim)| bounding_sphere(prim))
         .collect();
     let may_see_emitter = |x: Vec3, r: Vec3, cone: f32| {
         emitters.iter().any(|&(c, rad)| {
@@ -1113,7 +1145,7 @@ fn specular_pull(
                 }
                 let o = geo.directions.nearest(r);
                 let tol = depth_tolerance(h, r.dot(n));
-                arriving(geo, slots, unshot, o, x, prim_id, tol)
+                arriving(geo, slots, unshot, o, x, prim_id, tol, &[])
             };
             // The mean over the lobe's samples (a sample below the surface
             // counts as dark), or the one mirrored direction.
@@ -1204,6 +1236,7 @@ fn push_paper(
             .map(|v| v.into_iter().map(Half3::new).collect())
             .collect(),
         emission: false,
+        mirrored_emission: false,
         statics: unshot.statics.clone(),
     }
 }
@@ -1355,6 +1388,237 @@ pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -
         .collect()
 }
 
+/// Samples per emitter image in a flat mirror: a quarter of the direct
+/// samples (the image is seen through the mirror, mostly through a facet
+/// much smaller than the emitter's own solid angle), at least 4.
+fn mirror_samples(params: &PropagationParams) -> u32 {
+    params.direct_samples.div_ceil(4).max(4)
+}
+
+/// Whether primitive `p` is an ideal mirror whose reflection is one plane's:
+/// a rectangle or a triangle shaded with its own normal.
+fn is_flat_mirror(geo: &FieldGeometry, p: usize) -> bool {
+    let material = geo.material_of(p as u32);
+    if !material.is_specular() || material.is_glossy() || material.is_emitter() {
+        return false;
+    }
+    let plane = geo.planes[p];
+    if plane == glam::Vec4::ZERO {
+        return false;
+    }
+    match geo.primitives[p].kind {
+        PrimKind::Quad { .. } => true,
+        PrimKind::Triangle { normals, .. } => {
+            normals.iter().all(|m| m.dot(plane.truncate()) > 1.0 - 1e-5)
+        }
+        PrimKind::Sphere { .. } => false,
+    }
+}
+
+/// `p` mirrored in the plane `n . x = w` (unit `n`).
+fn reflect_point(p: Vec3, plane: glam::Vec4) -> Vec3 {
+    p - 2.0 * (plane.truncate().dot(p) - plane.w) * plane.truncate()
+}
+
+/// The image of emitter `prim` in the mirror plane `plane`, facing as the
+/// emitter's reflection faces (a reflection turns a surface's handedness,
+/// so two edges or corners swap).
+fn mirrored_emitter(
+    prim: &crate::primitive::Primitive,
+    plane: glam::Vec4,
+) -> crate::primitive::Primitive {
+    let n = plane.truncate();
+    let vector = |v: Vec3| v - 2.0 * n.dot(v) * n;
+    let kind = match prim.kind {
+        PrimKind::Sphere { center, radius } => PrimKind::Sphere {
+            center: reflect_point(center, plane),
+            radius,
+        },
+        PrimKind::Quad {
+            origin,
+            edge_u,
+            edge_v,
+        } => PrimKind::Quad {
+            origin: reflect_point(origin, plane),
+            edge_u: vector(edge_v),
+            edge_v: vector(edge_u),
+        },
+        PrimKind::Triangle {
+            corners: [a, b, c],
+            normals: [na, nb, nc],
+        } => PrimKind::Triangle {
+            corners: [
+                reflect_point(a, plane),
+                reflect_point(c, plane),
+                reflect_point(b, plane),
+            ],
+            normals: [vector(na), vector(nc), vector(nb)],
+        },
+    };
+    crate::primitive::Primitive { kind, ..*prim }
+}
+
+/// Whether point `q` on flat primitive `prim`'s plane lies within `margin`
+/// of it.
+fn within_flat(prim: &crate::primitive::Primitive, q: Vec3, margin: f32) -> bool {
+    match prim.kind {
+        PrimKind::Quad {
+            origin,
+            edge_u,
+            edge_v,
+        } => {
+            // Coordinates along the edges (dual basis in the plane), and the
+            // margin in those units: its distance over the height between
+            // opposite edges.
+            let nn = edge_u.cross(edge_v);
+            let area = nn.length();
+            let rel = q - origin;
+            let a = rel.dot(edge_v.cross(nn)) / edge_u.dot(edge_v.cross(nn));
+            let b = rel.dot(nn.cross(edge_u)) / edge_v.dot(nn.cross(edge_u));
+            let (ma, mb) = (
+                margin * edge_v.length() / area,
+                margin * edge_u.length() / area,
+            );
+            a >= -ma && a <= 1.0 + ma && b >= -mb && b <= 1.0 + mb
+        }
+        PrimKind::Triangle {
+            corners: [a, b, c], ..
+        } => {
+            let nn = (b - a).cross(c - a);
+            let len = nn.length();
+            let outside =
+                |u: Vec3, v: Vec3| (v - u).cross(q - u).dot(nn) < -margin * (v - u).length() * len;
+            !(outside(a, b) || outside(b, c) || outside(c, a))
+        }
+        PrimKind::Sphere { .. } => false,
+    }
+}
+
+/// Irradiance at every element from the emitters' images in flat mirrors
+/// (`flat_mirrors`, by primitive): each image sampled as direct light, its
+/// samples kept where the ray from the element meets the mirror inside it
+/// and reaches the element and the emitter unblocked, weighted by the
+/// mirror's `ks`. Only mirror and emitter pairs whose image the element can
+/// see through the mirror at all are sampled.
+pub fn sampled_mirrored(
+    geo: &FieldGeometry,
+    samples: u32,
+    rays: &dyn SceneRays,
+    flat_mirrors: &[bool],
+) -> Vec<Vec3> {
+    let emitters: Vec<(usize, Vec3, f32)> = (0..geo.primitives.len())
+        .filter(|&p| geo.material_of(p as u32).is_emitter())
+        .map(|p| {
+            let (c, r) = bounding_sphere(&geo.primitives[p]);
+            (p, c, r)
+        })
+        .collect();
+    let mirrors: Vec<usize> = (0..geo.primitives.len())
+        .filter(|&p| flat_mirrors.get(p).is_some_and(|&m| m))
+        .collect();
+    let elements = &geo.elements;
+    let samples = samples.max(1);
+    let eps = 1e-4 * geo.grid.radius;
+    (0..elements.len())
+        .into_par_iter()
+        .with_min_len(256)
+        .map(|e| {
+            if emitters.is_empty() || geo.material_of(elements.prim[e]).kd == Vec3::ZERO {
+                return Vec3::ZERO;
+            }
+            let x = elements.position[e];
+            let n = elements.normal[e];
+            let ng = geo.normal_at(elements.prim[e], x);
+            let origin = x + ng * eps;
+            let mut total = Vec3::ZERO;
+            for &f in &mirrors {
+                if f as u32 == elements.prim[e] {
+                    continue;
+                }
+                let plane = geo.planes[f];
+                let nf = plane.truncate();
+                let above = nf.dot(origin) - plane.w;
+                if above <= 0.0 {
+                    continue; // behind the mirror
+                }
+                let mirror = &geo.primitives[f];
+                let ks = geo.material_of(f as u32).ks;
+                for &(p, c, r) in &emitters {
+                    let height = nf.dot(c) - plane.w;
+                    if height <= -r {
+                        continue; // the emitter lies behind the mirror
+                    }
+                    // The line to the image's centre crosses the mirror
+                    // within the image's radius (seen from the element) of it?
+                    let image = reflect_point(c, plane);
+                    let s = above / (above + height.max(0.0) + 1e-12);
+                    let q = origin + (image - origin) * s;
+                    if !within_flat(mirror, q, r * s + eps) {
+                        continue;
+                    }
+                    let virtual_emitter = mirrored_emitter(&geo.primitives[p], plane);
+                    let le = geo.materials[geo.primitives[p].object as usize].emission;
+                    let seed = hash(e as u32 ^ hash((f * 7919 + p) as u32 + 1));
+                    let mut sum = 0.0;
+                    for i in 0..samples {
+                        let (u, v) = sample_2d(i, samples, seed);
+                        let Some((dir, dist, weight)) =
+                            sample_emitter(&virtual_emitter, origin, u, v)
+                        else {
+                            continue;
+                        };
+                        let towards = -nf.dot(dir);
+                        let cos = n.dot(dir);
+                        if cos <= 0.0 || ng.dot(dir) <= 0.0 || towards <= 0.0 {
+                            continue;
+                        }
+                        // Where the ray meets the mirror, and what is left
+                        // of the path to the emitter after the bounce.
+                        let to_mirror = above / towards;
+                        let q = origin + dir * to_mirror;
+                        let beyond = dist - to_mirror;
+                        if beyond <= eps || !within_flat(mirror, q, 0.0) {
+                            continue;
+                        }
+                        let bounced = dir + 2.0 * towards * nf;
+                        if !rays.occluded(origin, dir, to_mirror - eps)
+                            && !rays.occluded(q + nf * eps, bounced, beyond * (1.0 - 1e-3) - eps)
+                        {
+                            sum += cos * weight;
+                        }
+                    }
+                    total += ks * le * (sum / samples as f32);
+                }
+            }
+            total
+        })
+        .collect()
+}
+
+/// A sphere holding primitive `prim`.
+fn bounding_sphere(prim: &crate::primitive::Primitive) -> (Vec3, f32) {
+    match prim.kind {
+        PrimKind::Sphere { center, radius } => (center, radius),
+        PrimKind::Quad {
+            origin,
+            edge_u,
+            edge_v,
+        } => (
+            origin + 0.5 * (edge_u + edge_v),
+            0.5 * (edge_u + edge_v).length().max((edge_u - edge_v).length()),
+        ),
+        PrimKind::Triangle {
+            corners: [a, b, c], ..
+        } => {
+            let m = (a + b + c) / 3.0;
+            (
+                m,
+                (a - m).length().max((b - m).length()).max((c - m).length()),
+            )
+        }
+    }
+}
+
 /// One sample of emitter `prim` seen from `x`: direction, distance and
 /// `1 / pdf` in solid angle (zero-weight samples return `None`).
 fn sample_emitter(
@@ -1434,6 +1698,93 @@ mod tests {
             mean_cos += r.dot(mirror) / 64.0;
         }
         assert!(mean_cos > 0.97, "{mean_cos}");
+    }
+
+    /// A small sphere light seen in a flat mirror lights the floor as its
+    /// image would: `ks pi L (r/d)^2 cos` (the irradiance of a sphere of
+    /// radiance `L` and radius `r` at distance `d`, angle `cos` to the
+    /// normal); where the line to the image passes beside the mirror, not at all.
+    #[test]
+    fn an_emitter_seen_in_a_flat_mirror_lights_as_its_image() {
+        use crate::scene::{Material, Object, Scene, Shape};
+        let object = |shape, material| Object {
+            name: "o".into(),
+            shape,
+            material,
+            two_sided: false,
+        };
+        let (center, radius, radiance) = (Vec3::new(0.5, 0.5, 0.0), 0.05, 10.0);
+        let scene = Scene::new(
+            vec![
+                object(
+                    Shape::Rectangle {
+                        origin: Vec3::new(-1.0, 0.0, -1.0),
+                        edge_u: Vec3::new(0.0, 0.0, 2.0),
+                        edge_v: Vec3::new(2.0, 0.0, 0.0),
+                    },
+                    Material::default(),
+                ),
+                // A strip of mirror at x = 1 facing -x, z in [-0.1, 0.1].
+                object(
+                    Shape::Rectangle {
+                        origin: Vec3::new(1.0, 0.0, -0.1),
+                        edge_u: Vec3::new(0.0, 0.0, 0.2),
+                        edge_v: Vec3::new(0.0, 2.0, 0.0),
+                    },
+                    Material {
+                        kd: Vec3::ZERO,
+                        ks: Vec3::splat(0.8),
+                        ..Material::default()
+                    },
+                ),
+                object(
+                    Shape::Sphere { center, radius },
+                    Material {
+                        kd: Vec3::ZERO,
+                        emission: Vec3::splat(radiance),
+                        ..Material::default()
+                    },
+                ),
+            ],
+            vec![],
+        )
+        .unwrap();
+        let geo = FieldGeometry::build(&scene, crate::field::FieldParams { n: 40, m: 4 }, &|_| {});
+        let bvh = crate::bvh::Bvh::build(&scene);
+        let rays = crate::build::BvhRays {
+            bvh: &bvh,
+            scene: &scene,
+        };
+        let flat: Vec<bool> = (0..geo.primitives.len())
+            .map(|p| is_flat_mirror(&geo, p))
+            .collect();
+        assert_eq!(flat.iter().filter(|&&m| m).count(), 1, "one flat mirror");
+        let lit = sampled_mirrored(&geo, 64, &rays, &flat);
+        let floor_element_near = |p: Vec3| {
+            (0..geo.elements.len())
+                .filter(|&e| geo.elements.normal[e].y > 0.99)
+                .min_by(|&a, &b| {
+                    let da = (geo.elements.position[a] - p).length();
+                    let db = (geo.elements.position[b] - p).length();
+                    da.total_cmp(&db)
+                })
+                .expect("floor elements")
+        };
+        // In line with the mirror: lit as by the image.
+        let e = floor_element_near(Vec3::new(0.3, 0.0, 0.0));
+        let x = geo.elements.position[e];
+        assert!(x.z.abs() < 0.06, "element at {x}");
+        let to_image = Vec3::new(1.5, 0.5, 0.0) - x;
+        let d = to_image.length();
+        let expected = 0.8 * PI * radiance * (radius / d).powi(2) * (to_image.y / d);
+        assert!(
+            (lit[e].x - expected).abs() <= 0.02 * expected,
+            "{} against {expected}",
+            lit[e].x
+        );
+        // Beside it: the line to the image passes the strip's end.
+        let e = floor_element_near(Vec3::new(0.3, 0.0, 0.6));
+        assert_eq!(lit[e], Vec3::ZERO, "at {}", geo.elements.position[e]);
     }
 
     #[test]

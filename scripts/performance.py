@@ -415,11 +415,12 @@ def main():
         "repeats": int(os.environ.get("REPEATS", "3")),
         "paper": paper_figures(),
         "command": " ".join("%s=%s" % (k, os.environ[k]) for k in
-                            ("SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "BIG", "COMPLEX", "FRAMES",
-                             "REPEATS")
+                            ("SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "HEAD_BUILDS", "BIG", "COMPLEX",
+                             "COMPLEX_REPEATS", "FRAMES", "REPEATS")
                             if os.environ.get(k)) + (" " if any(os.environ.get(k) for k in (
-                                "SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "BIG", "COMPLEX",
-                                "FRAMES", "REPEATS")) else "") + "python3 scripts/performance.py",
+                                "SKIP_BIG", "SKIP_MITSUBA", "SETTING", "N_SWEEP", "M_SWEEP", "HEAD_BUILDS", "BIG",
+                                "COMPLEX", "COMPLEX_REPEATS", "FRAMES", "REPEATS")) else "") +
+                   "python3 scripts/performance.py",
     }
 
     def save():

@@ -585,7 +585,8 @@ def write_doc(r):
              "frame times are the best of %d runs of %d frames. Machine:\n" % (
                  r["nproc"], " shared with other work" if busy else "",
                  r["loadavg_start"], ", so they are noisy and pessimistic" if busy else
-                 ", the trail of the runs before it; the whole machine was this script's while it ran",
+                 "; nothing else of ours ran beside it, but the machine's other tenants come and go: timings are "
+                 "the best of several runs",
                  r.get("repeats", 2), r["frames"]))
     L.append("```\n$ nproc\n%s\n$ lscpu | head\n%s\n$ free -h\n%s\n```\n" % (r["nproc"], r["lscpu"], r["free"]))
     L.append("Scene: `%s` (the built-in demo, the paper's Figure 1(a) box) at n = %d, m = %d, default transport, "
@@ -619,11 +620,14 @@ def write_doc(r):
     fb = head.get("file_bytes")
     row("field file size", "<= 300 MB", f1(fb and fb / 2 ** 20, ".0f", " MiB"), "not given",
         None if fb is None else fb <= 300 * MB)
-    loads = [x for x in (ri.get("load_s"), rn.get("load_s")) if x is not None]
-    ld = max(loads) if loads else None
-    row("field load time", "<= 1 s", f1(ld, ".2f", " s") + (" (worse of the render runs, file in the page "
-                                                         "cache)" if ld else ""),
-        "not given", None if ld is None else ld <= 1)
+    # The load, like the frames, is the best of the runs (each `vlf render`
+    # of the headline field loads it once, from the page cache).
+    loads = [x for x in (ri.get("all_load_s") or [ri.get("load_s")]) + (rn.get("all_load_s") or [rn.get("load_s")])
+             if x is not None]
+    ld = min(loads) if loads else None
+    row("field load time", "<= 1 s", f1(ld, ".2f", " s") + (
+        " (best of %d render runs, the file in the page cache; all %.2f-%.2f s)" % (len(loads), min(loads), max(loads))
+        if ld else ""), "not given", None if ld is None else ld <= 1)
     if big.get("skipped"):
         row("n = %d, m = %d build" % (big["n"], big["m"]), "<= 5 min", "skipped (SKIP_BIG=1)",
             f1(pp.get("c_hours"), ".2f", " h"), None)

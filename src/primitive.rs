@@ -71,6 +71,17 @@ pub fn sphere_intersect(
 }
 
 impl Primitive {
+    /// Surface area.
+    pub fn area(&self) -> f32 {
+        match self.kind {
+            PrimKind::Sphere { radius, .. } => 4.0 * std::f32::consts::PI * radius * radius,
+            PrimKind::Quad { edge_u, edge_v, .. } => edge_u.cross(edge_v).length(),
+            PrimKind::Triangle {
+                corners: [a, b, c], ..
+            } => 0.5 * (b - a).cross(c - a).length(),
+        }
+    }
+
     /// Geometric front normal at point `p` on the primitive.
     pub fn geometric_normal(&self, p: Vec3) -> Vec3 {
         let n = match self.kind {

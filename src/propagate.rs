@@ -943,9 +943,7 @@ fn gather_smooth(
     // direction cells each, a lattice of bright patches on the receivers
     // (one per cell), so it is sampled as direct light instead.
     let flat_mirrors: Vec<bool> = if unshot.mirrored_emission {
-        (0..geo.primitives.len())
-            .map(|p| is_flat_mirror(geo, p))
-            .collect()
+        sampled_flat_mirrors(geo, MIRROR_PAIRS)
     } else {
         Vec::new()
     };
@@ -1415,6 +1413,30 @@ fn is_flat_mirror(geo: &FieldGeometry, p: usize) -> bool {
     }
 }
 
+/// At most this many element and flat mirror pairs are tested for an
+/// emitter image by [`sampled_mirrored`] (each test a few dozen operations,
+/// a fraction of a second on two cores): a mesh of many flat mirror facets
+/// would otherwise cost elements times facets.
+const MIRROR_PAIRS: usize = 50_000_000;
+
+/// The flat mirrors whose emitter images [`sampled_mirrored`] samples (by
+/// primitive): all of them, or where elements times mirrors would pass
+/// [`MIRROR_PAIRS`], the largest that fit (the rest keep the field's light,
+/// as curved mirrors do).
+fn sampled_flat_mirrors(geo: &FieldGeometry, pairs: usize) -> Vec<bool> {
+    let mut flat = vec![false; geo.primitives.len()];
+    let mut by_area: Vec<(f32, usize)> = (0..geo.primitives.len())
+        .filter(|&p| is_flat_mirror(geo, p))
+        .map(|p| (-geo.primitives[p].area(), p))
+        .collect();
+    by_area.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let room = pairs / geo.elements.len().max(1);
+    for &(_, p) in by_area.iter().take(room) {
+        flat[p] = true;
+    }
+    flat
+}
+
 /// `p` mirrored in the plane `n . x = w` (unit `n`).
 fn reflect_point(p: Vec3, plane: glam::Vec4) -> Vec3 {
     p - 2.0 * (plane.truncate().dot(p) - plane.w) * plane.truncate()
@@ -1745,6 +1767,19 @@ mod tests {
                         ..Material::default()
                     },
                 ),
+                // A tiny mirror at x = -0.9 facing +x, out of the way.
+                object(
+                    Shape::Rectangle {
+                        origin: Vec3::new(-0.9, 0.0, 0.8),
+                        edge_u: Vec3::new(0.0, 0.1, 0.0),
+                        edge_v: Vec3::new(0.0, 0.0, 0.1),
+                    },
+                    Material {
+                        kd: Vec3::ZERO,
+                        ks: Vec3::splat(0.8),
+                        ..Material::default()
+                    },
+                ),
             ],
             vec![],
         )
@@ -1755,10 +1790,13 @@ mod tests {
             bvh: &bvh,
             scene: &scene,
         };
-        let flat: Vec<bool> = (0..geo.primitives.len())
-            .map(|p| is_flat_mirror(&geo, p))
-            .collect();
-        assert_eq!(flat.iter().filter(|&&m| m).count(), 1, "one flat mirror");
+        let flat = sampled_flat_mirrors(&geo, MIRROR_PAIRS);
+        assert_eq!(flat.iter().filter(|&&m| m).count(), 2, "two flat mirrors");
+        // Room for one mirror per element: the larger.
+        let largest = sampled_flat_mirrors(&geo, geo.elements.len());
+        assert_eq!(largest.iter().filter(|&&m| m).count(), 1);
+        let kept = largest.iter().position(|&m| m).expect("one kept");
+        assert!(geo.primitives[kept].area() > 0.3, "kept the strip");
         let lit = sampled_mirrored(&geo, 64, &rays, &flat);
         let floor_element_near = |p: Vec3| {
             (0..geo.elements.len())

@@ -70,6 +70,16 @@ pub fn sphere_intersect(
         .find(|&t| t > t_min && t < t_max)
 }
 
+/// Whether point `p` in the plane of triangle `[a, b, c]` lies inside it or
+/// within `margin` of its edges.
+#[inline]
+pub fn triangle_holds(a: Vec3, b: Vec3, c: Vec3, p: Vec3, margin: f32) -> bool {
+    let nn = (b - a).cross(c - a);
+    let reach = margin * nn.length();
+    let outside = |u: Vec3, v: Vec3| (v - u).cross(p - u).dot(nn) < -reach * (v - u).length();
+    !(outside(a, b) || outside(b, c) || outside(c, a))
+}
+
 impl Primitive {
     /// Surface area.
     pub fn area(&self) -> f32 {

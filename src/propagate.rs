@@ -1505,13 +1505,7 @@ fn within_flat(prim: &crate::primitive::Primitive, q: Vec3, margin: f32) -> bool
         }
         PrimKind::Triangle {
             corners: [a, b, c], ..
-        } => {
-            let nn = (b - a).cross(c - a);
-            let len = nn.length();
-            let outside =
-                |u: Vec3, v: Vec3| (v - u).cross(q - u).dot(nn) < -margin * (v - u).length() * len;
-            !(outside(a, b) || outside(b, c) || outside(c, a))
-        }
+        } => crate::primitive::triangle_holds(a, b, c, q, margin),
         PrimKind::Sphere { .. } => false,
     }
 }

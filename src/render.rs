@@ -815,12 +815,8 @@ fn march_counting(
                         // (a mesh's silhouette) has its plane reach far
                         // beyond it within one cell.
                         let p = o + d * th;
-                        let nn = (b - a).cross(c - a);
-                        let reach = TRIANGLE_MARGIN * grid.h * nn.length();
-                        let outside = |u: Vec3, v: Vec3| {
-                            (v - u).cross(p - u).dot(nn) < -reach * (v - u).length()
-                        };
-                        if outside(a, b) || outside(b, c) || outside(c, a) {
+                        let margin = TRIANGLE_MARGIN * grid.h;
+                        if !crate::primitive::triangle_holds(a, b, c, p, margin) {
                             refuse(&mut refused);
                             continue;
                         }

@@ -143,6 +143,47 @@ impl Bvh {
         Self::from_prims(prims)
     }
 
+    /// Builds the hierarchy over a field's primitives, once per geometry (a
+    /// two-sided object's second, flipped copies are left out): a hit's
+    /// `object` is the primitive's object and its `primitive` the index of
+    /// the primitive in `primitives`.
+    pub fn from_primitives(primitives: &[crate::primitive::Primitive]) -> Bvh {
+        use crate::primitive::PrimKind;
+        let prims = primitives
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| !p.flipped)
+            .map(|(index, p)| PrimRef {
+                prim: match p.kind {
+                    PrimKind::Sphere { center, radius } => Prim::Sphere { center, radius },
+                    PrimKind::Quad {
+                        origin,
+                        edge_u,
+                        edge_v,
+                    } => Prim::Rect {
+                        origin,
+                        u: edge_u,
+                        v: edge_v,
+                        normal: edge_u.cross(edge_v).normalize_or_zero(),
+                    },
+                    PrimKind::Triangle {
+                        corners: [a, b, c],
+                        normals,
+                    } => Prim::Tri {
+                        a,
+                        e1: b - a,
+                        e2: c - a,
+                        normal: (b - a).cross(c - a).normalize_or_zero(),
+                        vertex_normals: Some(normals),
+                    },
+                },
+                object: p.object,
+                primitive: index as u32,
+            })
+            .collect();
+        Self::from_prims(prims)
+    }
+
     fn from_prims(prims: Vec<PrimRef>) -> Bvh {
         let bounds: Vec<(Vec3, Vec3)> = prims.iter().map(|p| p.prim.bounds()).collect();
         let centers: Vec<Vec3> = bounds.iter().map(|(lo, hi)| 0.5 * (*lo + *hi)).collect();

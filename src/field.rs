@@ -774,6 +774,10 @@ pub struct FieldGeometry {
     /// where its front faces inwards (all zero for other primitives): what
     /// rendering reads of a sphere, 16 bytes apart.
     pub spheres: Vec<glam::Vec4>,
+    /// Per primitive, the triangles of its mesh across its edges (see
+    /// [`crate::primitive::neighbours_of`]): what lets the eye walk a dense
+    /// mesh from a triangle the field sampled to the one a ray crosses.
+    pub neighbours: Vec<[u32; 3]>,
 }
 
 impl FieldGeometry {
@@ -913,6 +917,7 @@ impl FieldGeometry {
             surfaces: surfaces_of(&primitives),
             planes: planes_of(&primitives),
             spheres: spheres_of(&primitives),
+            neighbours: crate::primitive::neighbours_of(&primitives),
             primitives,
             materials: crate::primitive::materials_of(scene),
             subfields,

@@ -13,6 +13,7 @@ pub mod atomic_write;
 pub mod build;
 pub mod bvh;
 pub mod codec;
+pub mod coverage;
 pub mod directions;
 pub mod field;
 pub mod fieldfile;

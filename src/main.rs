@@ -298,6 +298,20 @@ fn run(cli: Cli) -> Result<()> {
                         per(counts.tests)
                     );
                 }
+                let bvh = vlf::bvh::Bvh::from_primitives(&field.geometry.primitives);
+                if let Some(c) = vlf::coverage::coverage(&field, &bvh, &view, &settings) {
+                    println!(
+                        "coverage against exact ray casting: {} of {} pixels agree ({:.2}%); \
+                         {} see through to a surface behind, {} see one in front, {} another \
+                         object at the same depth",
+                        c.agree,
+                        c.pixels,
+                        100.0 * c.agreement(),
+                        c.behind,
+                        c.in_front,
+                        c.other_object
+                    );
+                }
                 println!("field in memory: {}", human_bytes(field.memory_bytes()));
                 println!(
                     "peak resident memory: {}",

@@ -80,6 +80,60 @@ pub fn triangle_holds(a: Vec3, b: Vec3, c: Vec3, p: Vec3, margin: f32) -> bool {
     !(outside(a, b) || outside(b, c) || outside(c, a))
 }
 
+/// How far point `p` in the plane of triangle `[a, b, c]` lies outside each
+/// of its edges (`a-b`, `b-c`, `c-a`), in units of length: negative inside.
+#[inline]
+pub fn triangle_outside(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> [f32; 3] {
+    let nn = (b - a).cross(c - a);
+    let inv = 1.0 / nn.length();
+    let outside = |u: Vec3, v: Vec3| -(v - u).cross(p - u).dot(nn) * inv / (v - u).length();
+    [outside(a, b), outside(b, c), outside(c, a)]
+}
+
+/// No triangle across an edge: a mesh's boundary, a non-manifold edge, or
+/// a primitive that is not a triangle.
+pub const NO_NEIGHBOUR: u32 = u32::MAX;
+
+/// Per primitive, the triangles of the same surface (object and side)
+/// across its edges `corner i - corner i+1`, or [`NO_NEIGHBOUR`]. Corners
+/// are matched by position, so a mesh whose vertices are split (per-face
+/// normals or UVs) is still one surface; an edge shared by more than two
+/// triangles links none of them.
+pub fn neighbours_of(primitives: &[Primitive]) -> Vec<[u32; 3]> {
+    use std::collections::HashMap;
+    let mut neighbours = vec![[NO_NEIGHBOUR; 3]; primitives.len()];
+    // Weld corners by position into vertex ids.
+    let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
+    let mut vertex = |p: Vec3| {
+        let key = p.to_array().map(|x| (x + 0.0).to_bits()); // -0 == +0
+        let next = ids.len() as u32;
+        *ids.entry(key).or_insert(next)
+    };
+    // (surface, low vertex, high vertex, primitive * 3 + edge)
+    let mut edges: Vec<(u32, u32, u32, u32)> = Vec::new();
+    for (index, prim) in primitives.iter().enumerate() {
+        if let PrimKind::Triangle { corners, .. } = prim.kind {
+            let v = corners.map(&mut vertex);
+            let surface = (prim.object << 1) | prim.flipped as u32;
+            for e in 0..3 {
+                let (a, b) = (v[e], v[(e + 1) % 3]);
+                if a != b {
+                    edges.push((surface, a.min(b), a.max(b), index as u32 * 3 + e as u32));
+                }
+            }
+        }
+    }
+    edges.sort_unstable();
+    for run in edges.chunk_by(|x, y| (x.0, x.1, x.2) == (y.0, y.1, y.2)) {
+        if let [first, second] = run {
+            let (p, q) = (first.3, second.3);
+            neighbours[(p / 3) as usize][(p % 3) as usize] = q / 3;
+            neighbours[(q / 3) as usize][(q % 3) as usize] = p / 3;
+        }
+    }
+    neighbours
+}
+
 impl Primitive {
     /// Surface area.
     pub fn area(&self) -> f32 {

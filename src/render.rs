@@ -174,6 +174,36 @@ pub fn render_counted(
     (image, tally.total())
 }
 
+/// The first surface the eye meets through each pixel's centre (row by
+/// row) in the frame `settings` form: for the default frame, an anchor's
+/// march or what a pixel between anchors met; otherwise the pixel's march.
+/// `None` for the nearest look-up and the paper's lens, which find no
+/// surface. What `vlf render --stats` checks against exact ray casting.
+pub fn first_surfaces(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+) -> Option<Vec<Option<SurfaceHit>>> {
+    if settings.reconstruction != Reconstruction::Interpolated {
+        return None;
+    }
+    if settings.march_every_pixel {
+        let geo = &field.geometry;
+        let t_min = surface_epsilon(geo);
+        let camera = view.rays();
+        let (w, h) = (view.width, view.height);
+        let hits = (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                let (o, d) = camera.ray((i % w) as f32 + 0.5, (i / w) as f32 + 0.5, Vec2::ZERO);
+                march(geo, o, d, t_min)
+            })
+            .collect();
+        return Some(hits);
+    }
+    Some(render_anchored(field, view, settings, &Tally::default(), true).1)
+}
+
 fn render_pixels(
     field: &LightField,
     view: &View,
@@ -190,7 +220,7 @@ fn render_pixels(
         && settings.reconstruction == Reconstruction::Interpolated
         && !settings.march_every_pixel
     {
-        return render_anchored(field, view, settings, tally);
+        return render_anchored(field, view, settings, tally, false).0;
     }
     let camera = view.rays();
     let mut img = Image::new(w, h);
@@ -239,7 +269,8 @@ fn render_anchored(
     view: &View,
     settings: &RenderSettings,
     tally: &Tally,
-) -> Image {
+    record: bool,
+) -> (Image, Vec<Option<SurfaceHit>>) {
     let geo = &field.geometry;
     let t_min = surface_epsilon(geo);
     let (w, h) = (view.width, view.height);
@@ -270,7 +301,7 @@ fn render_anchored(
                     let radiance = shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
                     Anchor {
                         met,
-                        prim: hit.map(|h| h.prim),
+                        hit,
                         bounce,
                         radiance,
                     }
@@ -282,15 +313,20 @@ fn render_anchored(
         .collect();
     // Pass 2: every other pixel, from what its anchors met.
     let mut img = Image::new(w, h);
-    img.pixels
+    let rows: Vec<Vec<Option<SurfaceHit>>> = img
+        .pixels
         .par_chunks_mut(w as usize)
         .zip(0..h)
-        .for_each(|(row, y)| {
+        .map(|(row, y)| {
             let (mut met_pixels, mut among_tests) = (0, 0);
+            let mut seen = Vec::with_capacity(if record { w as usize } else { 0 });
             for (px, x) in row.iter_mut().zip(0..w) {
                 let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
                 if x % 2 == 0 && y % 2 == 0 {
                     *px = anchor(x, y).radiance;
+                    if record {
+                        seen.push(anchor(x, y).hit);
+                    }
                     continue;
                 }
                 let (o, d) = ray(x, y);
@@ -313,25 +349,34 @@ fn render_anchored(
                 // meets what theirs met.
                 let bounce = around
                     .as_ref()
-                    .filter(|a| hit.is_some() && a.iter().all(|a| a.prim == hit.map(|h| h.prim)))
+                    .filter(|a| {
+                        hit.is_some()
+                            && a.iter()
+                                .all(|a| a.hit.map(|h| h.prim) == hit.map(|h| h.prim))
+                    })
                     .and_then(|a| Met::union(a.iter().map(|a| &a.bounce)));
                 let bounce = match &bounce {
                     Some(met) => Bounce::Among(met),
                     None => Bounce::March,
                 };
                 *px = shaded(x, y, d, hit, k, bounce);
+                if record {
+                    seen.push(hit);
+                }
             }
             tally.flush(met_pixels, among_tests);
-        });
-    img
+            seen
+        })
+        .collect();
+    (img, rows.concat())
 }
 
 /// What an anchor pixel's march found.
 struct Anchor {
     /// What its march met.
     met: Met,
-    /// The primitive it hit.
-    prim: Option<u32>,
+    /// The surface it hit.
+    hit: Option<SurfaceHit>,
     /// What its mirror bounce's march met.
     bounce: Met,
     radiance: Vec3,
@@ -412,11 +457,13 @@ fn nearest_among(
     leaving: u32,
 ) -> Option<Option<SurfaceHit>> {
     let mut best: Option<SurfaceHit> = None;
-    for &prim in met.as_slice().iter().filter(|&&p| p != leaving) {
+    for &seed in met.as_slice().iter().filter(|&&p| p != leaving) {
         // Ties (a ray along two surfaces' edge) go to the first primitive.
         let t_max = best.map_or(f32::INFINITY, |b| b.t + 1e-6);
-        let hit = meet(geo, prim, o, d, t_min, t_max);
-        if let Some(t) = hit.filter(|&t| best.is_none_or(|b| t < b.t - 1e-6 || prim < b.prim)) {
+        let hit = meet_surface(geo, seed, o, d, t_min, t_max).filter(|&(p, _)| p != leaving);
+        if let Some((prim, t)) =
+            hit.filter(|&(p, t)| best.is_none_or(|b| t < b.t - 1e-6 || p < b.prim))
+        {
             best = Some(SurfaceHit {
                 t,
                 point: o + d * t,
@@ -775,6 +822,10 @@ fn march_counting(
                 work.tests += 1;
                 let plane = geo.planes[prim_id as usize];
                 let mut beyond_edge = false;
+                // The primitive met: this sample's, or the one a walk over
+                // its mesh reached (at `th_walked`).
+                let mut hit_prim = prim_id;
+                let mut th_walked = None;
                 let th = if plane != glam::Vec4::ZERO {
                     let n = plane.truncate();
                     let th = (plane.w - n.dot(o)) / n.dot(d);
@@ -810,18 +861,29 @@ fn march_counting(
                     } = geo.primitives[prim_id as usize].kind
                     {
                         // Within the triangle, up to `TRIANGLE_MARGIN` cells
-                        // beyond its edges: its neighbours in the mesh take
-                        // over there, and a triangle steep to the subfield
-                        // (a mesh's silhouette) has its plane reach far
-                        // beyond it within one cell.
+                        // beyond its edges; beyond them, the mesh is walked
+                        // to the triangle the ray crosses (in a dense mesh
+                        // that one is often sampled by no ray near this one),
+                        // and a triangle steep to the subfield (a mesh's
+                        // silhouette) has its plane reach far beyond it
+                        // within one cell.
                         let p = o + d * th;
                         let margin = TRIANGLE_MARGIN * grid.h;
                         if !crate::primitive::triangle_holds(a, b, c, p, margin) {
-                            refuse(&mut refused);
-                            continue;
+                            match walk_to_crossing(geo, prim_id, o, d) {
+                                Some((found, t)) if found != leaving => {
+                                    met.add(found);
+                                    hit_prim = found;
+                                    th_walked = Some(t);
+                                }
+                                _ => {
+                                    refuse(&mut refused);
+                                    continue;
+                                }
+                            }
                         }
                     }
-                    th
+                    th_walked.unwrap_or(th)
                 } else {
                     // A sphere: the first crossing along the camera ray (its
                     // side need not be the one this subfield's bit records,
@@ -848,7 +910,7 @@ fn march_counting(
                     continue;
                 }
                 // |dz| within 1.5 h (1 + 2 tan), multiplied through by cos.
-                let ng = front_normal(geo, prim_id, p);
+                let ng = front_normal(geo, hit_prim, p);
                 let cos = ng.dot(dir.w).abs().max(0.05);
                 let sin = (1.0 - cos * cos).max(0.0).sqrt();
                 if (fp.z - sub.depth(t)).abs() * cos > 1.5 * grid.h * (cos + 2.0 * sin) {
@@ -864,7 +926,7 @@ fn march_counting(
                             || (th - b.t).abs() <= 1e-6 && {
                                 let best_facing = front_normal(geo, b.prim, b.point).dot(d) < 0.0;
                                 (facing && !best_facing)
-                                    || (facing == best_facing && prim_id < b.prim)
+                                    || (facing == best_facing && hit_prim < b.prim)
                             }
                     }
                 };
@@ -873,7 +935,7 @@ fn march_counting(
                     best = Some(SurfaceHit {
                         t: th,
                         point: p,
-                        prim: prim_id,
+                        prim: hit_prim,
                     });
                 }
             }
@@ -978,11 +1040,11 @@ fn nearer_beside(
                 continue;
             }
             let t_max = best.map_or(f32::INFINITY, |b| b.t);
-            let met_here = meet(geo, prim, o, d, t_min, t_max);
+            let met_here = meet_surface(geo, prim, o, d, t_min, t_max);
             // Only the front of a surface (the back of a one-sided wall
             // beyond the corner would be black).
-            if let Some(th) =
-                met_here.filter(|&th| front_normal(geo, prim, o + d * th).dot(d) < 0.0)
+            if let Some((prim, th)) = met_here
+                .filter(|&(p, th)| p != leaving && front_normal(geo, p, o + d * th).dot(d) < 0.0)
             {
                 met.add(prim);
                 best = Some(SurfaceHit {
@@ -1078,6 +1140,72 @@ fn front_normal(geo: &FieldGeometry, prim: u32, p: Vec3) -> Vec3 {
     } else {
         geo.primitives[prim as usize].geometric_normal(p)
     }
+}
+
+/// The most triangles a walk over a mesh visits (with triangles a tenth of
+/// a cell across, a walk spans about three cells).
+const WALK_STEPS: usize = 32;
+
+/// The triangle of `start`'s mesh that ray `(o, d)` crosses near `start`,
+/// and where: from `start`, step across the edge beyond which the ray meets
+/// the current triangle's plane (the one it lies furthest beyond) until the
+/// ray meets a triangle within [`TRIANGLE_MARGIN`] cells of its edges.
+/// `None` where the walk reaches the mesh's boundary, would step straight
+/// back (the ray passes between two triangles' planes: beside a fold, a
+/// silhouette), runs parallel to a plane, or takes more than
+/// [`WALK_STEPS`]. The ray's parameter is not bounded: callers check it.
+fn walk_to_crossing(geo: &FieldGeometry, start: u32, o: Vec3, d: Vec3) -> Option<(u32, f32)> {
+    let margin = TRIANGLE_MARGIN * geo.grid.h;
+    let (mut current, mut previous) = (start, crate::primitive::NO_NEIGHBOUR);
+    for _ in 0..WALK_STEPS {
+        let crate::primitive::PrimKind::Triangle {
+            corners: [a, b, c], ..
+        } = geo.primitives[current as usize].kind
+        else {
+            return None;
+        };
+        let plane = geo.planes[current as usize];
+        let n = plane.truncate();
+        let along = n.dot(d);
+        if along.abs() < 1e-6 {
+            return None;
+        }
+        let t = (plane.w - n.dot(o)) / along;
+        let outside = crate::primitive::triangle_outside(a, b, c, o + d * t);
+        let (edge, beyond) = (0..3)
+            .map(|e| (e, outside[e]))
+            .fold((0, f32::NEG_INFINITY), |m, x| if x.1 > m.1 { x } else { m });
+        if beyond <= margin {
+            return Some((current, t));
+        }
+        let next = geo.neighbours[current as usize][edge];
+        if next == crate::primitive::NO_NEIGHBOUR || next == previous {
+            return None;
+        }
+        (previous, current) = (current, next);
+    }
+    None
+}
+
+/// Where ray `(o, d)` meets the surface of primitive `prim` first in
+/// `(t_min, t_max)`, and which primitive it meets there: `prim` itself, or
+/// for a triangle of a mesh the one a walk from it reaches.
+#[inline]
+fn meet_surface(
+    geo: &FieldGeometry,
+    prim: u32,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    t_max: f32,
+) -> Option<(u32, f32)> {
+    if let Some(t) = meet(geo, prim, o, d, t_min, t_max) {
+        return Some((prim, t));
+    }
+    if geo.neighbours[prim as usize] == [crate::primitive::NO_NEIGHBOUR; 3] {
+        return None;
+    }
+    walk_to_crossing(geo, prim, o, d).filter(|&(_, t)| t > t_min && t < t_max)
 }
 
 /// Where ray `(o, d)` meets primitive `prim` first in `(t_min, t_max)`

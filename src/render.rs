@@ -1376,6 +1376,14 @@ fn shade(
     if ng.dot(d) >= 0.0 {
         return Vec3::ZERO; // the back of a one-sided surface
     }
+    // As in Mitsuba, a surface emits and reflects only towards the side its
+    // shading normal faces: where a smooth mesh's interpolated normal leans
+    // away from the eye (a box of shared vertices seen near its edges), it
+    // is black.
+    let n = prim.shading_normal(hit.point);
+    if n.dot(d) >= 0.0 {
+        return Vec3::ZERO;
+    }
     let material = geo.materials[prim.object as usize];
     let mut l = material.emission;
     if material.kd != Vec3::ZERO {
@@ -1400,7 +1408,6 @@ fn shade(
             let total = stored_radiance(field, hit.point, hit.prim, view);
             return (total - l).max(Vec3::ZERO) + l;
         }
-        let n = prim.shading_normal(hit.point);
         let origin = bounce_origin(geo, hit, ng);
         // A bounce off a convex surface cannot meet it again (near its
         // silhouette the field's tolerances would otherwise let it).

@@ -148,4 +148,10 @@ impl SceneRays for BvhRays<'_> {
             _ => Vec3::ZERO,
         }
     }
+
+    fn first_surface(&self, origin: Vec3, dir: Vec3) -> Option<(u32, Vec3, Vec3)> {
+        self.bvh
+            .intersect(origin, dir, f32::INFINITY)
+            .map(|hit| (hit.object, hit.point, hit.geometric_normal))
+    }
 }

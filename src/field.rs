@@ -778,6 +778,8 @@ pub struct FieldGeometry {
     /// [`crate::primitive::neighbours_of`]): what lets the eye walk a dense
     /// mesh from a triangle the field sampled to the one a ray crosses.
     pub neighbours: Vec<[u32; 3]>,
+    /// The primitives that emit light, in id order.
+    pub emitters: Vec<u32>,
 }
 
 impl FieldGeometry {
@@ -909,6 +911,7 @@ impl FieldGeometry {
                 sub
             })
             .collect();
+        let materials = crate::primitive::materials_of(scene);
         let mut geometry = FieldGeometry {
             params,
             grid,
@@ -918,8 +921,9 @@ impl FieldGeometry {
             planes: planes_of(&primitives),
             spheres: spheres_of(&primitives),
             neighbours: crate::primitive::neighbours_of(&primitives),
+            emitters: crate::primitive::emitters_of(&primitives, &materials),
             primitives,
-            materials: crate::primitive::materials_of(scene),
+            materials,
             subfields,
             elements: Elements::default(),
         };

@@ -628,6 +628,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
         planes: crate::field::planes_of(&primitives),
         spheres: crate::field::spheres_of(&primitives),
         neighbours: crate::primitive::neighbours_of(&primitives),
+        emitters: crate::primitive::emitters_of(&primitives, &materials),
         primitives,
         materials,
         subfields,

@@ -305,6 +305,13 @@ pub fn primitives_of(scene: &Scene) -> Vec<Primitive> {
     out
 }
 
+/// The primitives whose material emits, in id order.
+pub fn emitters_of(primitives: &[Primitive], materials: &[Material]) -> Vec<u32> {
+    (0..primitives.len() as u32)
+        .filter(|&p| materials[primitives[p as usize].object as usize].is_emitter())
+        .collect()
+}
+
 /// The materials of the scene's objects, indexed by object id.
 pub fn materials_of(scene: &Scene) -> Vec<Material> {
     scene.objects.iter().map(|o| o.material).collect()

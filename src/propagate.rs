@@ -32,6 +32,8 @@ use rayon::prelude::*;
 use std::f32::consts::PI;
 use std::time::Instant;
 
+mod caustics;
+
 /// Marks a T-intersection without specular storage.
 pub const NO_SLOT: u32 = u32::MAX;
 /// Directions are processed in this many fixed chunks, each with its own
@@ -131,6 +133,9 @@ pub trait SceneRays: Sync {
     /// The emitted radiance of the first surface along the ray (zero if it
     /// does not emit towards the ray's origin or nothing is hit).
     fn emission_seen(&self, origin: Vec3, dir: Vec3) -> Vec3;
+    /// The first surface along the ray: its object, the point, and its
+    /// geometric front normal there.
+    fn first_surface(&self, origin: Vec3, dir: Vec3) -> Option<(u32, Vec3, Vec3)>;
 }
 
 /// Progress ticks one propagation cycle reports.
@@ -947,6 +952,19 @@ fn gather_smooth(
     } else {
         Vec::new()
     };
+    // Curved mirrors show an emitter through a few direction cells, which
+    // the elements' one line per direction turns into a lattice of dots:
+    // their light is traced from the emitters instead (caustics).
+    let curved_mirrors: Vec<bool> = if unshot.mirrored_emission {
+        caustics::curved_mirrors(geo, |p| is_flat_mirror(geo, p))
+    } else {
+        Vec::new()
+    };
+    let no_specular: Vec<bool> = flat_mirrors
+        .iter()
+        .zip(&curved_mirrors)
+        .map(|(&f, &c)| f || c)
+        .collect();
     let k_count = geo.directions.len();
     let chunk_len = k_count.div_ceil(CHUNKS);
     let mut irradiance = if gather_field {
@@ -983,7 +1001,7 @@ fn gather_smooth(
                             elements.position[e],
                             elements.prim[e],
                             tol,
-                            &flat_mirrors,
+                            &no_specular,
                         ) {
                             e_sum[e] += l * weight;
                             found[e] += weight;
@@ -1027,6 +1045,12 @@ fn gather_smooth(
     if flat_mirrors.iter().any(|&m| m) {
         let mirrored = sampled_mirrored(geo, mirror_samples(params), rays, &flat_mirrors);
         for (e, d) in irradiance.iter_mut().zip(mirrored) {
+            *e += d;
+        }
+    }
+    if curved_mirrors.iter().any(|&m| m) {
+        let caustic = caustics::caustic_irradiance(geo, rays, &curved_mirrors);
+        for (e, d) in irradiance.iter_mut().zip(caustic) {
             *e += d;
         }
     }
@@ -1637,7 +1661,7 @@ fn bounding_sphere(prim: &crate::primitive::Primitive) -> (Vec3, f32) {
 
 /// One sample of emitter `prim` seen from `x`: direction, distance and
 /// `1 / pdf` in solid angle (zero-weight samples return `None`).
-fn sample_emitter(
+pub fn sample_emitter(
     prim: &crate::primitive::Primitive,
     x: Vec3,
     u: f32,

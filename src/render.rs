@@ -30,7 +30,7 @@ use crate::field::{
 };
 use crate::fieldfile::LightField;
 use crate::image::Image;
-use crate::propagate::{glossy_direction, hash, sample_2d};
+use crate::propagate::{glossy_direction, hash, sample_2d, sample_emitter};
 use crate::scene::View;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -1335,7 +1335,7 @@ pub fn interpolated_radiance(
     settings: &RenderSettings,
     seed: u32,
 ) -> Vec3 {
-    radiance_along(field, o, d, NO_PRIM, depth, settings, seed)
+    radiance_along(field, o, d, NO_PRIM, depth, settings, seed).0
 }
 
 /// [`interpolated_radiance`] of a ray leaving primitive `leaving`.
@@ -1347,12 +1347,73 @@ fn radiance_along(
     depth: u32,
     settings: &RenderSettings,
     seed: u32,
-) -> Vec3 {
+) -> (Vec3, Vec3) {
     let geo = &field.geometry;
     match march_in(geo, o, d, surface_epsilon(geo), leaving) {
-        (Some(hit), k_ray) => shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
-        (None, _) => Vec3::ZERO,
+        (Some(hit), k_ray) => (
+            shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
+            geo.material_of(hit.prim).emission,
+        ),
+        (None, _) => (Vec3::ZERO, Vec3::ZERO),
     }
+}
+
+/// The density in solid angle with which [`glossy_direction`] samples
+/// direction `wi` of the lobe (Beckmann roughness `alpha`) around the mirror
+/// direction of `view` about `n`: `D(h) cos(h) / (4 |view . h|)`.
+fn glossy_density(n: Vec3, view: Vec3, alpha: f32, wi: Vec3) -> f32 {
+    let half = (view + wi).normalize_or_zero();
+    let cos_h = half.dot(n);
+    if cos_h <= 0.0 || wi.dot(n) <= 0.0 {
+        return 0.0;
+    }
+    let cos2 = cos_h * cos_h;
+    let tan2 = (1.0 - cos2) / cos2;
+    let d = (-tan2 / (alpha * alpha)).exp() / (std::f32::consts::PI * alpha * alpha * cos2 * cos2);
+    d * cos_h / (4.0 * view.dot(half).abs().max(1e-6))
+}
+
+/// The emitters' light a glossy lobe reflects at `origin` (shading normal
+/// `n`, towards `view`), per unit `ks`: `count` samples of each emitter,
+/// weighted by the lobe's density over the emitter's, so that with the
+/// lobe's own samples (which leave emission out) the estimate is that of
+/// the lobe alone. An emitter sample counts where a march towards it meets
+/// it, or nothing before it.
+fn glossy_emitters(
+    geo: &FieldGeometry,
+    origin: Vec3,
+    n: Vec3,
+    view: Vec3,
+    alpha: f32,
+    count: u32,
+    seed: u32,
+) -> Vec3 {
+    let t_min = surface_epsilon(geo);
+    let mut total = Vec3::ZERO;
+    for &e in &geo.emitters {
+        let prim = &geo.primitives[e as usize];
+        let le = geo.material_of(e).emission;
+        let mut sum = 0.0;
+        for s in 0..count {
+            let (u, v) = sample_2d(s, count, hash(seed ^ e.wrapping_mul(0x9e37_79b9)));
+            let Some((wi, dist, weight)) = sample_emitter(prim, origin, u, v) else {
+                continue;
+            };
+            let density = glossy_density(n, view, alpha, wi);
+            if density <= 0.0 {
+                continue;
+            }
+            let seen = march(geo, origin, wi, t_min);
+            let visible = seen.is_none_or(|h| {
+                geo.primitives[h.prim as usize].object == prim.object || h.t >= dist * (1.0 - 1e-3)
+            });
+            if visible {
+                sum += density * weight;
+            }
+        }
+        total += le * (sum / count as f32);
+    }
+    total
 }
 
 /// The radiance leaving `hit` back along ray direction `d`: its emission,
@@ -1418,10 +1479,15 @@ fn shade(
             } else {
                 1
             };
+            // At the first bounce the emitters are sampled directly (a
+            // small light's highlight would sparkle through the lobe's few
+            // samples) and the lobe's samples carry only the light that is
+            // not emitted where they land.
+            let lit = depth == 0 && !geo.emitters.is_empty();
             let mut sum = Vec3::ZERO;
             for s in 0..count {
                 if let Some(r) = glossy_direction(n, view, material.glossiness, s, count, seed) {
-                    sum += radiance_along(
+                    let (found, emitted) = radiance_along(
                         field,
                         origin,
                         r,
@@ -1430,9 +1496,18 @@ fn shade(
                         settings,
                         hash(seed ^ s),
                     );
+                    sum += if lit {
+                        (found - emitted).max(Vec3::ZERO)
+                    } else {
+                        found
+                    };
                 }
             }
             l += material.ks * sum / count as f32;
+            if lit {
+                l += material.ks
+                    * glossy_emitters(geo, origin, n, view, material.glossiness, count, seed);
+            }
         } else {
             let r = 2.0 * view.dot(n) * n - view;
             let t_min = surface_epsilon(geo);

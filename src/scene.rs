@@ -150,14 +150,23 @@ impl Mesh {
         ]
     }
 
-    /// Fills `normals` with area-weighted smooth vertex normals (Mitsuba's default for OBJ).
+    /// Fills `normals` with smooth vertex normals as Mitsuba computes them
+    /// for a mesh file without normals: each face's unit normal weighted by
+    /// its angle at the vertex (Thuermer and Wuethrich), so that how a face
+    /// is split into triangles does not tilt the normal.
     pub fn compute_smooth_normals(&mut self) {
         let mut normals = vec![Vec3::ZERO; self.positions.len()];
         for t in 0..self.triangles.len() {
-            let [a, b, c] = self.corners(t);
-            let n = (b - a).cross(c - a);
-            for &v in &self.triangles[t] {
-                normals[v as usize] += n;
+            let corners = self.corners(t);
+            let n = (corners[1] - corners[0])
+                .cross(corners[2] - corners[0])
+                .normalize_or_zero();
+            for (i, &v) in self.triangles[t].iter().enumerate() {
+                let p = corners[i];
+                let to_next = (corners[(i + 1) % 3] - p).normalize_or_zero();
+                let to_previous = (corners[(i + 2) % 3] - p).normalize_or_zero();
+                let angle = to_next.dot(to_previous).clamp(-1.0, 1.0).acos();
+                normals[v as usize] += n * angle;
             }
         }
         for n in &mut normals {
@@ -580,6 +589,48 @@ impl Scene {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A cube of 8 shared vertices, each face split along one diagonal:
+    /// Mitsuba's angle weighting gives every corner the diagonal of the
+    /// cube as its normal however the faces are split (weighting by area
+    /// would lean each corner towards the faces split at it).
+    #[test]
+    fn smooth_normals_weight_faces_by_angle() {
+        let positions: Vec<Vec3> = (0..8)
+            .map(|i| {
+                Vec3::new(
+                    if i & 1 != 0 { 1.0 } else { -1.0 },
+                    if i & 2 != 0 { 1.0 } else { -1.0 },
+                    if i & 4 != 0 { 1.0 } else { -1.0 },
+                )
+            })
+            .collect();
+        let faces = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let mut mesh = Mesh {
+            positions: positions.clone(),
+            normals: None,
+            triangles: faces
+                .iter()
+                .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
+                .collect(),
+        };
+        mesh.compute_smooth_normals();
+        let normals = mesh.normals.expect("computed");
+        for (p, n) in positions.iter().zip(&normals) {
+            let expected = p.normalize();
+            assert!(
+                (*n - expected).length() < 1e-5,
+                "corner {p}: normal {n}, expected {expected}"
+            );
+        }
+    }
 
     fn sphere(radius: f32) -> Object {
         Object {

@@ -6,8 +6,11 @@ or the wrong one, e.g. the dashes along wall corners. Needs numpy and
 Pillow (or imageio).
 
     python3 scripts/dark_outliers.py IMAGE.png [IMAGE.png ...]
+    python3 scripts/dark_outliers.py --reference REF.png IMAGE.png [...]
 
-Prints per image the count and the first pixels (x, y).
+Prints per image the count and the first pixels (x, y). With
+--reference, counts instead the pixels under half the reference's 3 x 3
+median where that is not dark (what docs/fidelity.md reports).
 """
 
 import sys
@@ -34,10 +37,35 @@ def dark_outliers(img):
     return list(zip(xs.tolist(), ys.tolist()))
 
 
+def dark_against(reference, img):
+    """Pixels of `img` under half the 3 x 3 median of `reference` (same
+    size, sRGB) where that median is not dark: black speckles and dark
+    dashes where the reference is lit (the median keeps the reference's
+    path-tracing noise from counting)."""
+    g = img.sum(axis=2)
+    r = reference.sum(axis=2)
+    p = np.pad(r, 1, mode="edge")
+    h, w = r.shape
+    stack = np.stack([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=-1)
+    med = np.median(stack, axis=-1)
+    ys, xs = np.nonzero((g < 0.5 * med) & (med > 60))
+    return list(zip(xs.tolist(), ys.tolist()))
+
+
 def main():
-    if len(sys.argv) < 2:
+    args = sys.argv[1:]
+    if len(args) >= 2 and args[0] == "--reference":
+        try:
+            reference = read(args[1])
+            for path in args[2:]:
+                pts = dark_against(reference, read(path))
+                print("%s: %d dark outlier pixels against %s %s" % (path, len(pts), args[1], pts[:12]))
+        except (OSError, ValueError) as e:
+            sys.exit("%s" % e)
+        return
+    if not args:
         sys.exit(__doc__)
-    for path in sys.argv[1:]:
+    for path in args:
         try:
             pts = dark_outliers(read(path))
         except (OSError, ValueError) as e:

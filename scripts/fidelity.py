@@ -48,8 +48,10 @@ DOC = "docs/fidelity.md"
 RESULTS = os.path.join(IMG_DIR, "results.json")
 MODES = ["interpolated", "nearest", "lens"]
 DEFAULT_MODE = "interpolated"
-TARGET = 0.08
+TARGET = 0.05
 GOAL = 0.05
+# Dark outliers against the reference allowed, as a share of the pixels.
+OUTLIER_SHARE = 0.001
 VENV = "/tmp/vlf-venv"
 
 
@@ -122,6 +124,24 @@ def parse_compare(out):
         if m:
             return {"rmse": float(m.group(1)), "relmse": float(m.group(2)), "flip": float(m.group(3))}
     return None
+
+
+def count_dark(ref_png, png):
+    """Dark outliers of `png` against the reference (scripts/dark_outliers.py)."""
+    import numpy as np  # noqa: F401 (dark_outliers needs it)
+    from dark_outliers import dark_against, read
+    return len(dark_against(read(ref_png), read(png)))
+
+
+def parse_coverage(out):
+    """The coverage line of `vlf render --stats`: pixels agreeing with exact ray casting and the three kinds
+    of disagreement."""
+    m = re.search(r"coverage against exact ray casting: (\d+) of (\d+) pixels agree \(([\d.]+)%\); (\d+) see "
+                  r"through to a surface behind, (\d+) see one in front, (\d+) another object", out)
+    if not m:
+        return None
+    return {"agree": int(m.group(1)), "pixels": int(m.group(2)), "behind": int(m.group(4)),
+            "in_front": int(m.group(5)), "other_object": int(m.group(6))}
 
 
 def compose(paths, labels, out):
@@ -287,11 +307,19 @@ def main():
                     row["modes"][mode] = res
                     continue
                 res.update(metrics)
+                try:
+                    res["dark_outliers"] = count_dark(ref_png, png)
+                except Exception as e:  # noqa: BLE001 (a count must not lose the numbers)
+                    log("  dark outliers for %s failed: %s" % (rtag, e))
+                if mode == DEFAULT_MODE:
+                    _, sout, _, _ = run([vlf, "render", field, "-o", png, "--view", "0", "--stats",
+                                         "--frames", "1"], os.path.join(work, rtag + ".stats.log"))
+                    res["coverage"] = parse_coverage(sout)
                 image = rtag + ".png"
                 try:
                     title = "vlf n=%d m=%d %s, %s" % (n, m, label, mode)
                     compose([ref_png, png, err],
-                            ["reference (Mitsuba 3, 4096 spp)", title, "FLIP %.4f" % metrics["flip"]],
+                            ["reference (Mitsuba 3)", title, "FLIP %.4f" % metrics["flip"]],
                             os.path.join(IMG_DIR, image))
                     res["image"] = image
                 except Exception as e:  # a missing PNG must not lose the numbers
@@ -349,23 +377,36 @@ def write_doc(r):
         L.append("Noise floor (from `../shared/tools/README.md`): \"%s\"\n" % r["noise_floor"])
     if r.get("mitsuba_scale"):
         L.append("Scale (same file): \"%s\"\n" % r["mitsuba_scale"])
-    L.append("| scene | FLIP, n = %d m = %d, %s | target %.2f | goal %.2f |" % (req[0], req[1], DEFAULT_MODE,
-                                                                              TARGET, GOAL))
-    L.append("|---|---|---|---|")
+    L.append("Dark outliers: pixels of the default image under half the reference's 3 x 3 median where that "
+             "median is not dark (`python3 scripts/dark_outliers.py --reference REF.png IMAGE.png`): black "
+             "speckles and dark dashes; at most %.1f%% of the pixels allowed. Coverage: the first surface the "
+             "default eye finds at each pixel against exact ray casting over the same primitives (`vlf render "
+             "--stats`): pixels that agree, and those where the eye sees through to a surface behind.\n"
+             % (100 * OUTLIER_SHARE))
+    L.append("| scene | FLIP, n = %d m = %d, %s | target %.2f | dark outliers | coverage | seen through |"
+             % (req[0], req[1], DEFAULT_MODE, TARGET))
+    L.append("|---|---|---|---|---|---|")
     flips = []
     for scene, rows in r["scenes"].items():
         f = None
+        res = {}
         for row in rows:
             if (row["n"], row["m"]) == req and row["build"] == "default":
-                f = row["modes"].get(DEFAULT_MODE, {}).get("flip")
+                res = row["modes"].get(DEFAULT_MODE, {})
+                f = res.get("flip")
         if f is None:
-            L.append("| %s | n/a (failed) | missed | missed |" % scene)
+            L.append("| %s | n/a (failed) | missed | | | |" % scene)
             continue
         flips.append(f)
         t = "met (%.4f below)" % (TARGET - f) if f <= TARGET else "**missed** by %.4f (%.0f%% over)" % (
             f - TARGET, 100 * (f - TARGET) / TARGET)
-        g = "met" if f <= GOAL else "not yet (%.4f above)" % (f - GOAL)
-        L.append("| %s | %.4f | %s | %s |" % (scene, f, t, g))
+        dark = res.get("dark_outliers")
+        cov = res.get("coverage")
+        pixels = cov["pixels"] if cov else None
+        dark_cell = "n/a" if dark is None else "%d (%.3f%%)" % (dark, 100.0 * dark / pixels) if pixels else "%d" % dark
+        cov_cell = "n/a" if not cov else "%.2f%%" % (100.0 * cov["agree"] / cov["pixels"])
+        through = "n/a" if not cov else "%d" % cov["behind"]
+        L.append("| %s | %.4f | %s | %s | %s | %s |" % (scene, f, t, dark_cell, cov_cell, through))
     if flips:
         ok = all(f <= TARGET for f in flips) and len(flips) == len(r["scenes"])
         L.append("\nAll scenes meet the target: **%s** (mean over scenes %.4f, worst %.4f).\n"

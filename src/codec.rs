@@ -130,10 +130,47 @@ fn palette_width(len: usize) -> usize {
     }
 }
 
+/// The fewest and the most bytes the encoding of a subfield of `cells`
+/// rays and `len` T-intersections can take before compression: one byte
+/// (else four) per ray count; two per depth; the palette (at most one entry
+/// per T-intersection) and one to four bytes of index each; four per
+/// element link; six per specular value (at most one per T-intersection).
+pub fn raw_size_bounds(cells: usize, len: usize) -> (u64, u64) {
+    let (c, l) = (cells as u64, len as u64);
+    let least = 1 + c + 2 * l + 4 + l + 4 * l + 4;
+    let most = 1 + 4 * c + 2 * l + 4 + 4 * l.max(1) + 4 * l + 4 * l + 4 + 6 * l;
+    (least, most)
+}
+
+/// Decompresses a subfield's bytes, which must come to between `least`
+/// and `most` bytes. The output grows with what the data holds: it is
+/// never allocated ahead from a count the file states (a first guess is
+/// bounded by the compressed size).
+fn decompress(bytes: &[u8], least: u64, most: u64) -> Result<Vec<u8>, String> {
+    use std::io::Read;
+    let fail = |e: std::io::Error| format!("subfield data does not decompress: {e}");
+    let declared = zstd::zstd_safe::get_frame_content_size(bytes)
+        .ok()
+        .flatten()
+        .unwrap_or(0);
+    let guess = declared.min(most).min(64 * bytes.len() as u64 + 1024);
+    let mut raw = Vec::with_capacity(guess as usize);
+    let decoder = zstd::stream::read::Decoder::with_buffer(bytes).map_err(fail)?;
+    decoder.take(most + 1).read_to_end(&mut raw).map_err(fail)?;
+    if raw.len() as u64 > most {
+        return Err("subfield data larger than its ray and T-intersection counts allow".into());
+    }
+    if (raw.len() as u64) < least {
+        return Err("subfield data ends early".into());
+    }
+    Ok(raw)
+}
+
 /// Decodes what [`encode`] wrote for a subfield with the given rectangle and
 /// T-intersection count in a field of bounding radius `radius`. Returns the
 /// subfield (depth-range blocks computed) and the specular radiance, or what
-/// is wrong.
+/// is wrong. Every array is allocated only once the decompressed data is
+/// known to hold it, and the subfield is checked ([`Subfield::check`]).
 pub fn decode(
     bytes: &[u8],
     rect: (i32, i32, u32, u32),
@@ -142,15 +179,36 @@ pub fn decode(
 ) -> Result<(Subfield, Vec<Half3>), String> {
     let (_, _, cols, rows) = rect;
     let cells = (cols as usize) * (rows as usize);
-    // Upper bound of the raw size: guards the allocation against a bad length.
-    let bound = 1 + cells * 4 + len * 14 + 4 + 4 * len.min(1 << 24) + 4 + len * 6 + 64;
-    let raw = zstd::bulk::decompress(bytes, bound)
-        .map_err(|e| format!("subfield data does not decompress: {e}"))?;
+    let (least, most) = raw_size_bounds(cells, len);
+    let raw = decompress(bytes, least, most)?;
     let mut r = Cursor {
         bytes: &raw,
         pos: 0,
     };
-    let wide = r.take(1)?[0] != 0;
+    let offsets = read_ray_counts(&mut r, cells, len)?;
+    let q = read_depths(&mut r, cols, rows, &offsets)?;
+    let (palette, index) = read_prims(&mut r, len)?;
+    let element = read_element_links(&mut r, cols, rows, &offsets)?;
+    let spec = read_specular(&mut r, len)?;
+    if r.pos != raw.len() {
+        return Err("trailing bytes in subfield data".into());
+    }
+    let sub = Subfield::from_palette(rect, &offsets, q, radius, palette, index, element);
+    sub.check()?;
+    Ok((sub, spec))
+}
+
+/// The width flag and the ray counts, as CSR offsets adding up to `len`.
+fn read_ray_counts(r: &mut Cursor, cells: usize, len: usize) -> Result<Vec<u32>, String> {
+    let wide = match r.take(1)?[0] {
+        0 => false,
+        1 => true,
+        other => {
+            return Err(format!(
+                "subfield count width flag {other} is neither 0 nor 1"
+            ))
+        }
+    };
     let mut offsets = Vec::with_capacity(cells + 1);
     offsets.push(0u32);
     let mut total = 0u64;
@@ -165,12 +223,23 @@ pub fn decode(
     if total != len as u64 {
         return Err("ray counts do not add up to the T-intersection count".into());
     }
-    let mut q = vec![0u16; len];
+    Ok(offsets)
+}
+
+/// The quantised depths, undoing the prediction.
+fn read_depths(r: &mut Cursor, cols: u32, rows: u32, offsets: &[u32]) -> Result<Vec<u16>, String> {
+    let len = offsets.last().map_or(0, |&l| l as usize);
     let deltas = r.take(2 * len)?;
-    for_each_prediction(cols, rows, &offsets, |t, pred| {
+    let mut q = vec![0u16; len];
+    for_each_prediction(cols, rows, offsets, |t, pred| {
         let d = u16::from_le_bytes([deltas[2 * t], deltas[2 * t + 1]]);
         q[t] = d.wrapping_add(pred.map_or(0, |p| q[p]));
     });
+    Ok(q)
+}
+
+/// The primitive palette (ascending) and each T-intersection's index into it.
+fn read_prims(r: &mut Cursor, len: usize) -> Result<(Vec<u32>, PrimIndex), String> {
     let palette_len = r.u32()? as usize;
     if palette_len > len.max(1) {
         return Err("primitive palette larger than the subfield".into());
@@ -201,19 +270,35 @@ pub fn decode(
     if index.max().is_some_and(|i| i as usize >= palette_len) {
         return Err("primitive index outside the palette".into());
     }
-    let mut element = vec![0u32; len];
+    Ok((palette, index))
+}
+
+/// Each T-intersection's element id, undoing the prediction.
+fn read_element_links(
+    r: &mut Cursor,
+    cols: u32,
+    rows: u32,
+    offsets: &[u32],
+) -> Result<Vec<u32>, String> {
+    let len = offsets.last().map_or(0, |&l| l as usize);
     let raw_element = r.take(4 * len)?;
-    for_each_prediction(cols, rows, &offsets, |t, pred| {
+    let mut element = vec![0u32; len];
+    for_each_prediction(cols, rows, offsets, |t, pred| {
         let c = &raw_element[4 * t..4 * t + 4];
         let d = u32::from_le_bytes([c[0], c[1], c[2], c[3]]);
         element[t] = d.wrapping_add(pred.map_or(0, |p| element[p]));
     });
+    Ok(element)
+}
+
+/// The specular radiance, at most one value per T-intersection.
+fn read_specular(r: &mut Cursor, len: usize) -> Result<Vec<Half3>, String> {
     let spec_len = r.u32()? as usize;
     if spec_len > len {
         return Err("more specular values than T-intersections".into());
     }
     let raw_spec = r.take(6 * spec_len)?;
-    let spec = raw_spec
+    Ok(raw_spec
         .chunks_exact(6)
         .map(|c| {
             Half3::from_bits([
@@ -222,12 +307,7 @@ pub fn decode(
                 u16::from_le_bytes([c[4], c[5]]),
             ])
         })
-        .collect();
-    if r.pos != raw.len() {
-        return Err("trailing bytes in subfield data".into());
-    }
-    let sub = Subfield::from_palette(rect, &offsets, q, radius, palette, index, element);
-    Ok((sub, spec))
+        .collect())
 }
 
 struct Cursor<'a> {

@@ -219,6 +219,29 @@ impl RayStarts {
         }
     }
 
+    /// Checks that the starts cover `rays` rays, ascend from 0 and end at `len`.
+    fn check(&self, rays: usize, len: usize) -> Result<(), String> {
+        let (groups, starts, shift) = match self {
+            RayStarts::Byte { base, rel } => (base.len(), rel.len(), Self::BYTE_SHIFT),
+            RayStarts::Short { base, rel, shift } => (base.len(), rel.len(), *shift),
+        };
+        if shift > 4 || starts != rays + 1 || groups != (rays + 1).div_ceil(1 << shift) {
+            return Err("ray starts do not cover the rays".into());
+        }
+        let mut last = 0;
+        for r in 0..=rays {
+            let s = self.get(r);
+            if s < last {
+                return Err(format!("ray starts decrease at ray {r}"));
+            }
+            last = s;
+        }
+        if self.get(0) != 0 || last != len {
+            return Err("ray starts do not span the T-intersections".into());
+        }
+        Ok(())
+    }
+
     fn bytes(&self) -> usize {
         match self {
             RayStarts::Byte { base, rel } => base.len() * 4 + rel.len(),
@@ -328,6 +351,31 @@ impl PrimColumn {
                     .collect();
                 (p, idx)
             }
+        }
+    }
+
+    /// Checks that the column holds `len` values and every index lies in
+    /// an ascending palette.
+    fn check(&self, len: usize) -> Result<(), String> {
+        fn indexed<I: Copy + Into<usize>>(p: &[u32], i: &[I], len: usize) -> Result<(), String> {
+            if i.len() != len {
+                return Err("primitive indices do not match the T-intersections".into());
+            }
+            if p.windows(2).any(|w| w[0] >= w[1]) {
+                return Err("primitive palette not in ascending order".into());
+            }
+            if i.iter().any(|&x| x.into() >= p.len()) {
+                return Err("primitive index outside the palette".into());
+            }
+            Ok(())
+        }
+        match self {
+            PrimColumn::Narrow(p, i) => indexed(p, i, len),
+            PrimColumn::Mid(p, i) => indexed(p, i, len),
+            PrimColumn::Wide(v) if v.len() != len => {
+                Err("primitives do not match the T-intersections".into())
+            }
+            PrimColumn::Wide(_) => Ok(()),
         }
     }
 
@@ -449,6 +497,80 @@ impl Subfield {
                 .for_each(|(t, _)| set(t)),
         }
         mask
+    }
+
+    /// Checks that the subfield's arrays agree with one another, whatever
+    /// they were made from: ray starts ascending from 0 to the
+    /// T-intersection count, depths ascending along each ray, every
+    /// primitive index inside an ascending palette, element links held
+    /// densely (one per T-intersection) or with a mask and ranks that match
+    /// the links kept, and one depth-range block per block of rays. Says
+    /// what is wrong. (Primitive and element ids are checked against the
+    /// field by its reader.)
+    pub fn check(&self) -> Result<(), String> {
+        let rays = self.cols as usize * self.rows as usize;
+        let len = self.len();
+        self.starts.check(rays, len)?;
+        for r in 0..rays {
+            let depths = &self.depth_q[self.ray_start(r)..self.ray_start(r + 1)];
+            if depths.windows(2).any(|w| w[0] > w[1]) {
+                return Err(format!("depths out of order along ray {r}"));
+            }
+        }
+        self.prims.check(len)?;
+        self.check_links()?;
+        let blocks = self.cols.div_ceil(BLOCK) as usize * self.rows.div_ceil(BLOCK) as usize;
+        if self.blocks.len() != blocks {
+            return Err("depth-range blocks do not match the rays".into());
+        }
+        Ok(())
+    }
+
+    /// Checks the element links' storage (see [`Subfield::check`]).
+    fn check_links(&self) -> Result<(), String> {
+        let len = self.len();
+        if self.linked.is_empty() {
+            if self.elements.len() != len || !self.linked_rank.is_empty() {
+                return Err("element links do not match the T-intersections".into());
+            }
+            return Ok(());
+        }
+        if self.linked.len() != len.div_ceil(64) || self.linked_rank.len() != self.linked.len() {
+            return Err("element link mask does not match the T-intersections".into());
+        }
+        if !len.is_multiple_of(64) && self.linked[self.linked.len() - 1] >> (len % 64) != 0 {
+            return Err("element link mask marks T-intersections past the last".into());
+        }
+        let mut count = 0usize;
+        for (m, &rank) in self.linked.iter().zip(&self.linked_rank) {
+            if rank as usize != count {
+                return Err("element link ranks do not count the mask".into());
+            }
+            count += m.count_ones() as usize;
+        }
+        if count != self.elements.len() {
+            return Err("element link mask does not match the links kept".into());
+        }
+        Ok(())
+    }
+
+    /// The cell `(i, j)` of the ray holding T-intersection `t`, if there is one.
+    pub fn ray_of(&self, t: usize) -> Option<(i32, i32)> {
+        if t >= self.len() {
+            return None;
+        }
+        // The last ray starting at or before `t` (starts ascend).
+        let (mut lo, mut hi) = (0, self.cols as usize * self.rows as usize);
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if self.ray_start(mid) <= t {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let cols = self.cols as usize;
+        Some((self.i0 + (lo % cols) as i32, self.j0 + (lo / cols) as i32))
     }
 
     /// The largest primitive id (bit [`SAME`] cleared) any T-intersection

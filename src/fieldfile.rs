@@ -449,35 +449,135 @@ fn fov_axis_code(a: FovAxis) -> u32 {
     }
 }
 
+/// Parses the sections after the version and flags, checking every count,
+/// index, offset and view against the file's own sizes before it is used.
 fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, String> {
-    let json_len = r.u32()? as usize;
-    let header: Header =
-        serde_json::from_slice(&r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
+    let header = read_header(r)?;
     let params = FieldParams {
         n: header.n,
         m: header.m,
     };
-    params.check()?;
-    let material_count = r.u32()? as usize;
-    let mut materials = Vec::with_capacity(material_count.min(1 << 20));
-    for _ in 0..material_count {
-        materials.push(Material {
+    let materials = read_materials(r)?;
+    let primitives = read_primitives(r, materials.len())?;
+    let views = read_views(r)?;
+    let directions = DirectionSet::hemicube(params.m);
+    let (subfields, specular, slots) =
+        read_subfields(r, &header, &directions, &primitives, &materials)?;
+    let (elements, irradiance) = read_elements(r)?;
+    let tints: u64 = subfields.iter().map(|s| s.len() as u64).sum();
+    if header.tints != tints {
+        return Err(format!(
+            "header says {} T-intersections, the subfields hold {tints}",
+            header.tints
+        ));
+    }
+    if header.elements != elements.len() as u64 {
+        return Err(format!(
+            "header says {} elements, the file holds {}",
+            header.elements,
+            elements.len()
+        ));
+    }
+    let grid = Grid::new(
+        Vec3::from_array(header.grid_center),
+        header.grid_radius,
+        params.n,
+    );
+    check_links(&subfields, elements.len())?;
+    check_elements(
+        &elements,
+        &irradiance,
+        &subfields,
+        &grid,
+        &directions,
+        primitives.len(),
+    )?;
+    let geometry = FieldGeometry {
+        params,
+        grid,
+        element_directions: crate::field::element_directions_of(&primitives, &directions),
+        directions,
+        surfaces: crate::field::surfaces_of(&primitives),
+        planes: crate::field::planes_of(&primitives),
+        spheres: crate::field::spheres_of(&primitives),
+        neighbours: crate::primitive::neighbours_of(&primitives),
+        primitives,
+        materials,
+        subfields,
+        elements,
+    };
+    Ok(LightField::new(
+        geometry,
+        Radiance {
+            irradiance,
+            slots,
+            specular,
+        },
+        views,
+        header.build,
+    ))
+}
+
+/// The JSON header, with the field's parameters and bounding sphere checked.
+fn read_header<R: std::io::Read>(r: &mut Reader<R>) -> Result<Header, String> {
+    let json_len = r.u32()? as usize;
+    let header: Header =
+        serde_json::from_slice(&r.take(json_len)?).map_err(|e| format!("header: {e}"))?;
+    FieldParams {
+        n: header.n,
+        m: header.m,
+    }
+    .check()?;
+    let center = Vec3::from_array(header.grid_center);
+    let radius = header.grid_radius;
+    if !(center.is_finite() && radius.is_finite() && radius > 0.0) {
+        return Err(format!(
+            "header: bounding sphere centre {center} radius {radius} is not finite with a positive radius"
+        ));
+    }
+    Ok(header)
+}
+
+/// The materials, each checked as a scene's are.
+fn read_materials<R: std::io::Read>(r: &mut Reader<R>) -> Result<Vec<Material>, String> {
+    let count = r.u32()? as usize;
+    // (40 bytes each: the remaining bytes bound the allocation)
+    let mut materials = Vec::with_capacity(r.capacity(count, 40));
+    for i in 0..count {
+        let m = Material {
             kd: r.vec3()?,
             ks: r.vec3()?,
             glossiness: r.f32()?,
             emission: r.vec3()?,
-        });
+        };
+        m.check().map_err(|e| format!("material {i}: {e}"))?;
+        materials.push(m);
     }
-    let prim_count = r.u32()? as usize;
-    let mut primitives = Vec::with_capacity(prim_count.min(1 << 24));
-    for _ in 0..prim_count {
+    Ok(materials)
+}
+
+/// The primitives, each of a known kind, of an object that exists, with
+/// finite and non-degenerate geometry.
+fn read_primitives<R: std::io::Read>(
+    r: &mut Reader<R>,
+    material_count: usize,
+) -> Result<Vec<Primitive>, String> {
+    let count = r.u32()? as usize;
+    // (28 bytes at least each: a sphere)
+    let mut primitives = Vec::with_capacity(r.capacity(count, 28));
+    for i in 0..count {
+        let fail = |e: String| format!("primitive {i}: {e}");
         let object = r.u32()?;
         if object as usize >= material_count {
-            return Err(format!(
-                "primitive refers to object {object} of {material_count}"
-            ));
+            return Err(fail(format!(
+                "refers to object {object} of {material_count}"
+            )));
         }
-        let flipped = r.u32()? != 0;
+        let flipped = match r.u32()? {
+            0 => false,
+            1 => true,
+            other => return Err(fail(format!("flipped flag {other} is neither 0 nor 1"))),
+        };
         let kind = match r.u32()? {
             0 => PrimKind::Sphere {
                 center: r.vec3()?,
@@ -496,20 +596,54 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
                     normals: n,
                 }
             }
-            other => return Err(format!("unknown primitive kind {other}")),
+            other => return Err(fail(format!("unknown kind {other}"))),
         };
+        check_geometry(&kind).map_err(fail)?;
         primitives.push(Primitive {
             object,
             kind,
             flipped,
         });
     }
-    let view_count = r.u32()? as usize;
+    Ok(primitives)
+}
+
+/// Whether a primitive's geometry is finite and spans some area (as every
+/// primitive of a valid scene does).
+fn check_geometry(kind: &PrimKind) -> Result<(), String> {
+    let (points, normal): (&[Vec3], Vec3) = match kind {
+        PrimKind::Sphere { center, radius } => {
+            if !(center.is_finite() && radius.is_finite() && *radius > 0.0) {
+                return Err(format!(
+                    "sphere centre {center} radius {radius} is not finite with a positive radius"
+                ));
+            }
+            return Ok(());
+        }
+        PrimKind::Quad {
+            origin,
+            edge_u,
+            edge_v,
+        } => (&[*origin, *edge_u, *edge_v], edge_u.cross(*edge_v)),
+        PrimKind::Triangle { corners: c, .. } => (c, (c[1] - c[0]).cross(c[2] - c[0])),
+    };
+    if !points.iter().all(|p| p.is_finite()) {
+        return Err("coordinates are not finite".into());
+    }
+    if normal == Vec3::ZERO {
+        return Err("degenerate (zero area)".into());
+    }
+    Ok(())
+}
+
+/// The views, each checked as a scene's are.
+fn read_views<R: std::io::Read>(r: &mut Reader<R>) -> Result<Vec<View>, String> {
+    let count = r.u32()? as usize;
     let mut views = Vec::new();
-    for _ in 0..view_count {
+    for i in 0..count {
         let len = r.u32()? as usize;
         let name =
-            String::from_utf8(r.take(len)?).map_err(|_| "view name is not UTF-8".to_string())?;
+            String::from_utf8(r.take(len)?).map_err(|_| format!("view {i}: name is not UTF-8"))?;
         let origin = r.vec3()?;
         let forward = r.vec3()?;
         let up = r.vec3()?;
@@ -520,9 +654,9 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
             2 => FovAxis::Diagonal,
             3 => FovAxis::Smaller,
             4 => FovAxis::Larger,
-            other => return Err(format!("unknown fov axis {other}")),
+            other => return Err(format!("view {i} ({name}): unknown fov axis {other}")),
         };
-        views.push(View {
+        let view = View {
             name,
             origin,
             forward,
@@ -533,127 +667,197 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
             height: r.u32()?,
             aperture_radius: r.f32()?,
             focus_distance: r.f32()?,
-        });
+        };
+        view.check()
+            .map_err(|e| format!("view {i} ({}): {e}", view.name))?;
+        views.push(view);
     }
-    let directions = DirectionSet::hemicube(params.m);
-    let sub_count = r.u32()? as usize;
-    if sub_count != directions.len() {
-        return Err(format!(
-            "{sub_count} subfields, expected {}",
-            directions.len()
-        ));
+    Ok(views)
+}
+
+/// A subfield as decoded, with its specular radiance and slots.
+type Decoded = (Subfield, Vec<Half3>, Slots);
+
+/// The subfields, their specular radiance and their slots.
+type Subfields = (Vec<Subfield>, Vec<Vec<Half3>>, Vec<Slots>);
+
+/// A stored rectangle: first column, first row, columns, rows.
+type Rect = (i32, i32, u32, u32);
+
+/// The subfields, one per direction, each within the grid, decoded and
+/// checked ([`crate::codec::decode`]) while the reader goes on, its
+/// primitives among the field's and one specular value per specular
+/// T-intersection.
+fn read_subfields<R: std::io::Read + Send>(
+    r: &mut Reader<R>,
+    header: &Header,
+    directions: &DirectionSet,
+    primitives: &[Primitive],
+    materials: &[Material],
+) -> Result<Subfields, String> {
+    let count = r.u32()? as usize;
+    if count != directions.len() {
+        return Err(format!("{count} subfields, expected {}", directions.len()));
     }
-    // Each subfield is decoded (and its specular slots found) as soon as its
-    // bytes are read, while the reader goes on: reading overlaps decoding.
     let specular_prim: Vec<bool> = primitives
         .iter()
         .map(|p| materials[p.object as usize].is_specular())
         .collect();
-    type Decoded = Result<(Subfield, Vec<Half3>, Slots), String>;
-    let decoded: Vec<std::sync::Mutex<Option<Decoded>>> = (0..sub_count)
-        .map(|_| std::sync::Mutex::new(None))
-        .collect();
-    let grid_radius = header.grid_radius;
+    let decoded: Vec<std::sync::Mutex<Option<Result<Decoded, String>>>> =
+        (0..count).map(|_| std::sync::Mutex::new(None)).collect();
     rayon::scope(|scope| -> Result<(), String> {
-        for out in &decoded {
-            let i0 = r.u32()? as i32;
-            let j0 = r.u32()? as i32;
-            let cols = r.u32()?;
-            let rows = r.u32()?;
-            let len = r.u32()? as usize;
-            (cols as usize)
-                .checked_mul(rows as usize)
-                .filter(|&c| c <= (params.n as usize).pow(2))
-                .ok_or("subfield rectangle larger than the grid")?;
+        for (k, out) in decoded.iter().enumerate() {
+            let (rect, len) =
+                read_subfield_head(r, header.n).map_err(|e| format!("subfield {k}: {e}"))?;
             let size = r.u32()? as usize;
             let blob = r.take(size)?;
             let specular_prim = &specular_prim;
+            let radius = header.grid_radius;
             scope.spawn(move |_| {
-                let result = crate::codec::decode(&blob, (i0, j0, cols, rows), len, grid_radius)
+                let result = crate::codec::decode(&blob, rect, len, radius)
                     .and_then(|(sub, spec)| {
-                        if sub.max_prim_id().is_some_and(|p| p as usize >= prim_count) {
-                            return Err("T-intersection refers to a missing primitive".to_string());
+                        if let Some(p) = sub
+                            .max_prim_id()
+                            .filter(|&p| p as usize >= specular_prim.len())
+                        {
+                            return Err(format!(
+                                "T-intersection refers to primitive {p} of {}",
+                                specular_prim.len()
+                            ));
                         }
                         let slots = Slots::from_mask(
                             sub.prim_mask(|p| specular_prim[(p & !SAME) as usize]),
                         );
+                        if slots.len() != spec.len() {
+                            return Err(format!(
+                                "{} specular values for {} specular T-intersections",
+                                spec.len(),
+                                slots.len()
+                            ));
+                        }
                         Ok((sub, spec, slots))
-                    });
-                *out.lock().expect("no decoder panics") = Some(result);
+                    })
+                    .map_err(|e| format!("subfield {k}: {e}"));
+                if let Ok(mut slot) = out.lock() {
+                    *slot = Some(result);
+                }
             });
         }
         Ok(())
     })?;
-    let mut subfields = Vec::with_capacity(sub_count);
-    let mut specular = Vec::with_capacity(sub_count);
-    let mut slots = Vec::with_capacity(sub_count);
+    let mut subfields = Vec::with_capacity(count);
+    let mut specular = Vec::with_capacity(count);
+    let mut slots = Vec::with_capacity(count);
     for d in decoded {
-        let (sub, spec, slot) = d
-            .into_inner()
-            .expect("no decoder panics")
-            .expect("every subfield was decoded")?;
+        let result = d.into_inner().ok().flatten();
+        let (sub, spec, slot) = result.ok_or("a subfield was not decoded")??;
         subfields.push(sub);
         specular.push(spec);
         slots.push(slot);
     }
-    let element_count = r.u32()? as usize;
-    let sub_ids: Vec<u32> = r.array(element_count)?;
-    let tint: Vec<u32> = r.array(element_count)?;
-    let eprim: Vec<u32> = r.array(element_count)?;
+    Ok((subfields, specular, slots))
+}
+
+/// A subfield's rectangle (inside the `n x n` grid) and T-intersection count.
+fn read_subfield_head<R: std::io::Read>(
+    r: &mut Reader<R>,
+    n: u32,
+) -> Result<(Rect, usize), String> {
+    let (i0, j0, cols, rows) = (r.u32()?, r.u32()?, r.u32()?, r.u32()?);
+    let len = r.u32()? as usize;
+    let inside =
+        |first: u32, count: u32| count >= 1 && first.checked_add(count).is_some_and(|end| end <= n);
+    if !(inside(i0, cols) && inside(j0, rows)) {
+        return Err(format!(
+            "rectangle at ({i0}, {j0}) of {cols} x {rows} cells is not inside the {n} x {n} grid"
+        ));
+    }
+    Ok(((i0 as i32, j0 as i32, cols, rows), len))
+}
+
+/// The elements' subfield, T-intersection and primitive ids, positions,
+/// normals and irradiance (checked by [`check_elements`]).
+fn read_elements<R: std::io::Read>(r: &mut Reader<R>) -> Result<(Elements, Vec<Vec3>), String> {
+    let count = r.u32()? as usize;
+    let subfield: Vec<u32> = r.array(count)?;
+    let tint: Vec<u32> = r.array(count)?;
+    let prim: Vec<u32> = r.array(count)?;
     // Position, normal and irradiance per element, read as one block.
-    let triples: Vec<[f32; 9]> = r.array(element_count)?;
-    let position: Vec<Vec3> = triples.iter().map(|e| Vec3::from_slice(&e[0..3])).collect();
-    let normal: Vec<Vec3> = triples.iter().map(|e| Vec3::from_slice(&e[3..6])).collect();
-    let irradiance: Vec<Vec3> = triples.iter().map(|e| Vec3::from_slice(&e[6..9])).collect();
-    drop(triples);
-    for s in &subfields {
-        if s.linked_elements()
-            .iter()
-            .any(|&e| e != NO_ELEMENT && e as usize >= element_count)
-        {
-            return Err("T-intersection refers to a missing element".into());
-        }
-    }
-    let grid = Grid::new(
-        Vec3::from_array(header.grid_center),
-        header.grid_radius,
-        params.n,
-    );
-    let geometry = FieldGeometry {
-        params,
-        grid,
-        element_directions: crate::field::element_directions_of(&primitives, &directions),
-        directions,
-        surfaces: crate::field::surfaces_of(&primitives),
-        planes: crate::field::planes_of(&primitives),
-        spheres: crate::field::spheres_of(&primitives),
-        neighbours: crate::primitive::neighbours_of(&primitives),
-        primitives,
-        materials,
-        subfields,
-        elements: Elements {
-            subfield: sub_ids,
-            tint,
-            position,
-            normal,
-            prim: eprim,
-        },
+    let triples: Vec<[f32; 9]> = r.array(count)?;
+    let position = triples.iter().map(|e| Vec3::from_slice(&e[0..3])).collect();
+    let normal = triples.iter().map(|e| Vec3::from_slice(&e[3..6])).collect();
+    let irradiance = triples.iter().map(|e| Vec3::from_slice(&e[6..9])).collect();
+    let elements = Elements {
+        subfield,
+        tint,
+        position,
+        normal,
+        prim,
     };
-    for (k, s) in slots.iter().enumerate() {
-        if s.len() != specular[k].len() {
-            return Err("specular radiance does not match the specular T-intersections".into());
+    Ok((elements, irradiance))
+}
+
+/// Every T-intersection's element link names one of the `count` elements.
+fn check_links(subfields: &[Subfield], count: usize) -> Result<(), String> {
+    for (k, s) in subfields.iter().enumerate() {
+        let bad = s
+            .linked_elements()
+            .iter()
+            .find(|&&e| e != NO_ELEMENT && e as usize >= count);
+        if let Some(e) = bad {
+            return Err(format!(
+                "subfield {k}: T-intersection refers to element {e} of {count}"
+            ));
         }
     }
-    Ok(LightField::new(
-        geometry,
-        Radiance {
-            irradiance,
-            slots,
-            specular,
-        },
-        views,
-        header.build,
-    ))
+    Ok(())
+}
+
+/// Every element is a T-intersection of a subfield that exists, on the
+/// primitive it names, linked to itself, at that T-intersection's point
+/// (within a cell), with a finite normal and irradiance.
+fn check_elements(
+    e: &Elements,
+    irradiance: &[Vec3],
+    subfields: &[Subfield],
+    grid: &Grid,
+    directions: &DirectionSet,
+    prim_count: usize,
+) -> Result<(), String> {
+    for (i, light) in irradiance.iter().enumerate() {
+        let fail = |what: String| format!("element {i}: {what}");
+        let k = e.subfield[i] as usize;
+        let sub = subfields
+            .get(k)
+            .ok_or_else(|| fail(format!("in subfield {k} of {}", subfields.len())))?;
+        let t = e.tint[i] as usize;
+        let (ci, cj) = sub.ray_of(t).ok_or_else(|| {
+            fail(format!(
+                "T-intersection {t} of {} in subfield {k}",
+                sub.len()
+            ))
+        })?;
+        let prim = e.prim[i];
+        if prim as usize >= prim_count {
+            return Err(fail(format!("primitive {prim} of {prim_count}")));
+        }
+        if sub.prim(t) & !SAME != prim || sub.element(t) != i as u32 {
+            return Err(fail(format!(
+                "names primitive {prim}, its T-intersection {t} lies on {} and reads element {}",
+                sub.prim(t) & !SAME,
+                sub.element(t)
+            )));
+        }
+        let (p, n) = (e.position[i], e.normal[i]);
+        if !(p.is_finite() && n.is_finite() && light.is_finite()) {
+            return Err(fail("position, normal or irradiance is not finite".into()));
+        }
+        let at = grid.point(directions.get(k), ci, cj, sub.depth(t));
+        if (p - at).length() > grid.h {
+            return Err(fail(format!("lies at {p}, its T-intersection at {at}")));
+        }
+    }
+    Ok(())
 }
 
 struct CrcWriter<'a> {
@@ -700,6 +904,11 @@ impl<R: std::io::Read> Reader<R> {
         self.crc.update(buf);
         self.remaining -= buf.len() as u64;
         Ok(())
+    }
+    /// How many of `count` values of at least `bytes` bytes each the
+    /// remaining bytes can hold: a bound for an allocation ahead of them.
+    fn capacity(&self, count: usize, bytes: u64) -> usize {
+        count.min((self.remaining / bytes) as usize)
     }
     fn take(&mut self, n: usize) -> Result<Vec<u8>, String> {
         if n as u64 > self.remaining {

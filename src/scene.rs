@@ -465,7 +465,9 @@ impl View {
         }
     }
 
-    fn check(&self) -> Result<(), String> {
+    /// Checks the view (finite unit orientation, field of view, image size,
+    /// aperture and focus), saying what is wrong.
+    pub fn check(&self) -> Result<(), String> {
         if !(self.origin.is_finite() && self.forward.is_finite() && self.up.is_finite()) {
             return Err("position or orientation is not finite".into());
         }

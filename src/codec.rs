@@ -367,6 +367,25 @@ mod tests {
         }
     }
 
+    /// Every encoding lies within the size bounds of its counts, and a
+    /// count far beyond what the data holds is refused without allocating
+    /// for it (80 GB here).
+    #[test]
+    fn encodings_lie_within_their_size_bounds() {
+        let scene = crate::mitsuba::demo_scene();
+        let params = crate::field::FieldParams { n: 40, m: 4 };
+        let geo = crate::field::FieldGeometry::build(&scene, params, &|_| {});
+        for sub in &geo.subfields {
+            let bytes = encode(sub, &[]);
+            let raw = zstd::bulk::decompress(&bytes, 1 << 28).unwrap();
+            let (least, most) = raw_size_bounds((sub.cols * sub.rows) as usize, sub.len());
+            assert!((least..=most).contains(&(raw.len() as u64)));
+            let rect = (sub.i0, sub.j0, sub.cols, sub.rows);
+            let err = decode(&bytes, rect, 0xFFFF_FFF0, geo.grid.radius).unwrap_err();
+            assert!(err.contains("ends early"), "{err}");
+        }
+    }
+
     #[test]
     fn wide_palettes_and_sparse_links_round_trip() {
         // 300 and 70000 distinct primitives (16-bit indices, then values
@@ -379,7 +398,12 @@ mod tests {
                 offsets.push(offsets.last().unwrap() + c);
             }
             let total = *offsets.last().unwrap() as usize;
-            let depth_q: Vec<u16> = (0..total).map(|t| (t % 65536) as u16).collect();
+            // Depths ascend along each ray (as rasterisation leaves them).
+            let depth_q: Vec<u16> = offsets
+                .windows(2)
+                .enumerate()
+                .flat_map(|(r, w)| (0..w[1] - w[0]).map(move |q| (q * 800 + r as u32 % 97) as u16))
+                .collect();
             let prims: Vec<u32> = (0..total as u32).map(|t| t % distinct).collect();
             let links: Vec<u32> = (0..total as u32)
                 .map(|t| {

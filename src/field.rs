@@ -1797,6 +1797,41 @@ mod tests {
         );
     }
 
+    /// Built subfields pass their own check, and every T-intersection's
+    /// ray is found; a subfield whose arrays disagree fails it.
+    #[test]
+    fn built_subfields_pass_their_check_and_find_their_rays() {
+        let geo = FieldGeometry::build(&test_scene(), FieldParams { n: 40, m: 4 }, &|_| {});
+        for sub in &geo.subfields {
+            assert_eq!(sub.check(), Ok(()));
+            for (i, j, range) in sub.rays() {
+                for t in range {
+                    assert_eq!(sub.ray_of(t), Some((i, j)));
+                }
+            }
+            assert_eq!(sub.ray_of(sub.len()), None);
+        }
+        let sub = geo.subfields.iter().max_by_key(|s| s.len()).unwrap();
+        let mut fewer_blocks = sub.clone();
+        fewer_blocks.blocks.pop();
+        assert!(fewer_blocks.check().is_err());
+        let mut extra_link = sub.clone();
+        extra_link.elements.push(0);
+        assert!(extra_link.check().is_err());
+        let mut unsorted = sub.clone();
+        let r = (0..(sub.cols * sub.rows) as usize)
+            .find(|&r| sub.ray_start(r + 1) - sub.ray_start(r) >= 2)
+            .unwrap();
+        let t = sub.ray_start(r);
+        unsorted.depth_q.swap(t, t + 1);
+        if unsorted.depth_q[t] != unsorted.depth_q[t + 1] {
+            assert!(unsorted
+                .check()
+                .unwrap_err()
+                .contains("depths out of order"));
+        }
+    }
+
     #[test]
     fn shared_mesh_edge_is_hit_once() {
         // Two triangles sharing an edge: no ray crosses the quad they form twice or never.

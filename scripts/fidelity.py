@@ -15,12 +15,14 @@ folder as ../shared:
 
     python3 scripts/fidelity.py            # all three settings
     FAST=1 python3 scripts/fidelity.py     # only the required n=300 m=16 column
+    FIDELITY_SCENES=/tmp/vlf-classes FAST=1 python3 scripts/fidelity.py   # and the class scenes
 
 Environment (all optional):
     FAST=1            only the required setting
     SETTINGS=a,b,c    settings as NxM, e.g. "150x12,300x16,450x20" (the default)
     REQUIRED=300x16   the setting the target applies to (and the paper build's)
-    SCENES=x,y        only these scene names (default: every ../shared/scenes/*.xml)
+    SCENES=x,y        only these scene names (default: every ../shared/scenes/*.xml with a reference)
+    FIDELITY_SCENES=d also the scenes d/*.xml with references d/refs/*.exr (scripts/class_scenes.py)
     VLF=path          use this vlf binary (default: cargo build --release, then target/release/vlf)
     NO_CARGO=1        do not run cargo build (use target/release/vlf as it is)
     WORK=dir          scratch folder for fields and renders (default /tmp/vlf-fidelity)
@@ -218,7 +220,19 @@ def main():
     settings.sort()
     if fast:
         settings = [required]
-    scenes = sorted(f[:-4] for f in os.listdir(os.path.join(SHARED, "scenes")) if f.endswith(".xml"))
+    # (scene name, its XML, its reference EXR and PNG): the public scenes, and
+    # those of FIDELITY_SCENES (scripts/class_scenes.py writes them).
+    sources = {}
+    folders = [(os.path.join(SHARED, "scenes"), os.path.join(SHARED, "refs"))]
+    if os.environ.get("FIDELITY_SCENES"):
+        extra = os.environ["FIDELITY_SCENES"]
+        folders.append((extra, os.path.join(extra, "refs")))
+    for scene_dir, ref_dir in folders:
+        for f in sorted(os.listdir(scene_dir)):
+            if f.endswith(".xml") and os.path.exists(os.path.join(ref_dir, f[:-4] + ".exr")):
+                sources[f[:-4]] = (os.path.join(scene_dir, f), os.path.join(ref_dir, f[:-4] + ".exr"),
+                                   os.path.join(ref_dir, f[:-4] + ".png"))
+    scenes = sorted(sources)
     if os.environ.get("SCENES"):
         wanted = os.environ["SCENES"].split(",")
         scenes = [s for s in scenes if s in wanted]
@@ -248,7 +262,9 @@ def main():
         "required": list(required),
         "settings": [list(s) for s in settings],
         "modes": MODES,
-        "command": ("FAST=1 " if fast else "") + "python3 scripts/fidelity.py",
+        "command": ("FIDELITY_SCENES=%s " % os.environ["FIDELITY_SCENES"] if os.environ.get("FIDELITY_SCENES")
+                    else "") + ("FAST=1 " if fast else "") + "python3 scripts/fidelity.py",
+        "class_scenes": sorted(s for s in scenes if not sources[s][0].startswith(SHARED)),
         "noise_floor": noise_floor_text(),
         "mitsuba_scale": mitsuba_scale_text(),
         "scenes": {},
@@ -256,9 +272,7 @@ def main():
     total = len(scenes) * len(builds)
     done = 0
     for scene in scenes:
-        xml = os.path.join(SHARED, "scenes", scene + ".xml")
-        ref = os.path.join(SHARED, "refs", scene + ".exr")
-        ref_png = os.path.join(SHARED, "refs", scene + ".png")
+        xml, ref, ref_png = sources[scene]
         rows = []
         for label, n, m, extra in builds:
             done += 1
@@ -383,6 +397,12 @@ def write_doc(r):
              "default eye finds at each pixel against exact ray casting over the same primitives (`vlf render "
              "--stats`): pixels that agree, and those where the eye sees through to a surface behind.\n"
              % (100 * OUTLIER_SHARE))
+    if r.get("class_scenes"):
+        L.append("Scenes named `class_*` are not public: `python3 scripts/class_scenes.py` generates them (one "
+                 "per class of the public scenes: a dense mesh with given normals and a box without normals, a "
+                 "closed room from a corner at fov 76 with a mirror torus mesh and glossy spheres, a mirror "
+                 "icosphere mesh behind a thin lens close to a sphere) with Mitsuba 3 references at 1024 spp; "
+                 "nothing in vlf was tuned on them (target on unseen scenes: FLIP 0.06).\n")
     L.append("| scene | FLIP, n = %d m = %d, %s | target %.2f | dark outliers | coverage | seen through |"
              % (req[0], req[1], DEFAULT_MODE, TARGET))
     L.append("|---|---|---|---|---|---|")

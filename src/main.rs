@@ -311,6 +311,9 @@ fn run(cli: Cli) -> Result<()> {
                         c.in_front,
                         c.other_object
                     );
+                    if !c.behind_pixels.is_empty() {
+                        println!("  pixels that see through (x, y): {:?}", c.behind_pixels);
+                    }
                 }
                 println!("field in memory: {}", human_bytes(field.memory_bytes()));
                 println!(

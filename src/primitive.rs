@@ -80,16 +80,6 @@ pub fn triangle_holds(a: Vec3, b: Vec3, c: Vec3, p: Vec3, margin: f32) -> bool {
     !(outside(a, b) || outside(b, c) || outside(c, a))
 }
 
-/// How far point `p` in the plane of triangle `[a, b, c]` lies outside each
-/// of its edges (`a-b`, `b-c`, `c-a`), in units of length: negative inside.
-#[inline]
-pub fn triangle_outside(a: Vec3, b: Vec3, c: Vec3, p: Vec3) -> [f32; 3] {
-    let nn = (b - a).cross(c - a);
-    let inv = 1.0 / nn.length();
-    let outside = |u: Vec3, v: Vec3| -(v - u).cross(p - u).dot(nn) * inv / (v - u).length();
-    [outside(a, b), outside(b, c), outside(c, a)]
-}
-
 /// No triangle across an edge: a mesh's boundary, a non-manifold edge, or
 /// a primitive that is not a triangle.
 pub const NO_NEIGHBOUR: u32 = u32::MAX;

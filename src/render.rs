@@ -458,6 +458,20 @@ fn nearest_among(
 ) -> Option<Option<SurfaceHit>> {
     let mut best: Option<SurfaceHit> = None;
     for &seed in met.as_slice().iter().filter(|&&p| p != leaving) {
+        // A triangle of the surface already met, whose plane the ray meets
+        // within a cell of that hit, would be walked to the same place.
+        if best.is_some_and(|b| {
+            geo.surfaces[b.prim as usize] == geo.surfaces[seed as usize]
+                && geo.neighbours[seed as usize] != [crate::primitive::NO_NEIGHBOUR; 3]
+                && {
+                    let plane = geo.planes[seed as usize];
+                    let along = plane.truncate().dot(d);
+                    along != 0.0
+                        && ((plane.w - plane.truncate().dot(o)) / along - b.t).abs() < geo.grid.h
+                }
+        }) {
+            continue;
+        }
         // Ties (a ray along two surfaces' edge) go to the first primitive.
         let t_max = best.map_or(f32::INFINITY, |b| b.t + 1e-6);
         let hit = meet_surface(geo, seed, o, d, t_min, t_max).filter(|&(p, _)| p != leaving);
@@ -869,7 +883,14 @@ fn march_counting(
                         // within one cell.
                         let p = o + d * th;
                         let margin = TRIANGLE_MARGIN * grid.h;
+                        // (A surface crossed beyond the nearest hit so far
+                        // by more than a cell is not walked to.)
+                        let beyond_best = best.as_ref().is_some_and(|b| th > b.t + grid.h);
                         if !crate::primitive::triangle_holds(a, b, c, p, margin) {
+                            if beyond_best {
+                                refuse(&mut refused);
+                                continue;
+                            }
                             match walk_to_crossing(geo, prim_id, o, d) {
                                 Some((found, t)) if found != leaving => {
                                     met.add(found);
@@ -1148,14 +1169,15 @@ const WALK_STEPS: usize = 32;
 
 /// The triangle of `start`'s mesh that ray `(o, d)` crosses near `start`,
 /// and where: from `start`, step across the edge beyond which the ray meets
-/// the current triangle's plane (the one it lies furthest beyond) until the
-/// ray meets a triangle within [`TRIANGLE_MARGIN`] cells of its edges.
-/// `None` where the walk reaches the mesh's boundary, would step straight
-/// back (the ray passes between two triangles' planes: beside a fold, a
-/// silhouette), runs parallel to a plane, or takes more than
-/// [`WALK_STEPS`]. The ray's parameter is not bounded: callers check it.
+/// the current triangle's plane (the one it lies furthest beyond, by
+/// barycentric weight) until the ray meets a triangle inside its edges, or
+/// within [`TRIANGLE_MARGIN`] cells of them where the walk can go no
+/// further. `None` where it ends elsewhere (the mesh's boundary, or a step
+/// straight back: the ray passes between two triangles' planes, beside a
+/// fold or silhouette), where the ray runs parallel to a plane, or after
+/// [`WALK_STEPS`] triangles. The ray's parameter is not bounded: callers
+/// check it.
 fn walk_to_crossing(geo: &FieldGeometry, start: u32, o: Vec3, d: Vec3) -> Option<(u32, f32)> {
-    let margin = TRIANGLE_MARGIN * geo.grid.h;
     let (mut current, mut previous) = (start, crate::primitive::NO_NEIGHBOUR);
     for _ in 0..WALK_STEPS {
         let crate::primitive::PrimKind::Triangle {
@@ -1171,16 +1193,28 @@ fn walk_to_crossing(geo: &FieldGeometry, start: u32, o: Vec3, d: Vec3) -> Option
             return None;
         }
         let t = (plane.w - n.dot(o)) / along;
-        let outside = crate::primitive::triangle_outside(a, b, c, o + d * t);
-        let (edge, beyond) = (0..3)
-            .map(|e| (e, outside[e]))
-            .fold((0, f32::NEG_INFINITY), |m, x| if x.1 > m.1 { x } else { m });
-        if beyond <= margin {
+        let p = o + d * t;
+        // Barycentric weights of the edges' opposite corners, unnormalised
+        // (by twice the area): negative beyond the edge.
+        let nn = (b - a).cross(c - a);
+        let inside = [
+            (b - a).cross(p - a).dot(nn),
+            (c - b).cross(p - b).dot(nn),
+            (a - c).cross(p - c).dot(nn),
+        ];
+        let (edge, least) = (0..3)
+            .map(|e| (e, inside[e]))
+            .fold((0, f32::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
+        if least >= 0.0 {
             return Some((current, t));
         }
         let next = geo.neighbours[current as usize][edge];
         if next == crate::primitive::NO_NEIGHBOUR || next == previous {
-            return None;
+            // Nowhere further: the ray passes beside the mesh's boundary or
+            // between two triangles' planes (beside a fold, a silhouette),
+            // or within `TRIANGLE_MARGIN` cells of this triangle.
+            let margin = TRIANGLE_MARGIN * geo.grid.h;
+            return crate::primitive::triangle_holds(a, b, c, p, margin).then_some((current, t));
         }
         (previous, current) = (current, next);
     }
@@ -1203,6 +1237,13 @@ fn meet_surface(
         return Some((prim, t));
     }
     if geo.neighbours[prim as usize] == [crate::primitive::NO_NEIGHBOUR; 3] {
+        return None;
+    }
+    // Where the triangle's own plane is met more than a cell beyond
+    // `t_max`, the surface near it is too.
+    let plane = geo.planes[prim as usize];
+    let along = plane.truncate().dot(d);
+    if along != 0.0 && (plane.w - plane.truncate().dot(o)) / along > t_max + geo.grid.h {
         return None;
     }
     walk_to_crossing(geo, prim, o, d).filter(|&(_, t)| t > t_min && t < t_max)

@@ -61,16 +61,17 @@ def ensure_pil():
     """Re-run this script under a Python that has Pillow (a venv made on demand)."""
     try:
         import PIL  # noqa: F401
+        import numpy  # noqa: F401 (dark outliers)
         return
     except ImportError:
         pass
     py = os.path.join(VENV, "bin", "python")
     if os.path.abspath(sys.executable) == os.path.abspath(py):
-        sys.exit("Pillow still missing in %s" % VENV)
+        sys.exit("Pillow or numpy still missing in %s" % VENV)
     if not os.path.exists(py):
         print("[fidelity] Pillow missing: making %s" % VENV, flush=True)
         subprocess.check_call([sys.executable, "-m", "venv", VENV])
-    subprocess.check_call([py, "-m", "pip", "install", "-q", "Pillow"])
+    subprocess.check_call([py, "-m", "pip", "install", "-q", "Pillow", "numpy"])
     os.execv(py, [py, os.path.abspath(__file__)] + sys.argv[1:])
 
 

@@ -897,9 +897,10 @@ pub struct FieldGeometry {
     /// rendering reads of a sphere, 16 bytes apart.
     pub spheres: Vec<glam::Vec4>,
     /// Per primitive, the triangles of its mesh across its edges (see
-    /// [`crate::primitive::neighbours_of`]): what lets the eye walk a dense
-    /// mesh from a triangle the field sampled to the one a ray crosses.
-    pub neighbours: Vec<[u32; 3]>,
+    /// [`crate::primitive::neighbours_of`]) and its corners: what lets the
+    /// eye walk a dense mesh from a triangle the field sampled to the one a
+    /// ray crosses.
+    pub mesh: Vec<crate::primitive::MeshTriangle>,
     /// The primitives that emit light, in id order.
     pub emitters: Vec<u32>,
 }
@@ -1042,7 +1043,7 @@ impl FieldGeometry {
             surfaces: surfaces_of(&primitives),
             planes: planes_of(&primitives),
             spheres: spheres_of(&primitives),
-            neighbours: crate::primitive::neighbours_of(&primitives),
+            mesh: crate::primitive::mesh_triangles_of(&primitives),
             emitters: crate::primitive::emitters_of(&primitives, &materials),
             primitives,
             materials,

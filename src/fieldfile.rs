@@ -500,7 +500,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
         surfaces: crate::field::surfaces_of(&primitives),
         planes: crate::field::planes_of(&primitives),
         spheres: crate::field::spheres_of(&primitives),
-        neighbours: crate::primitive::neighbours_of(&primitives),
+        mesh: crate::primitive::mesh_triangles_of(&primitives),
         emitters: crate::primitive::emitters_of(&primitives, &materials),
         primitives,
         materials,

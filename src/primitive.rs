@@ -84,6 +84,39 @@ pub fn triangle_holds(a: Vec3, b: Vec3, c: Vec3, p: Vec3, margin: f32) -> bool {
 /// a primitive that is not a triangle.
 pub const NO_NEIGHBOUR: u32 = u32::MAX;
 
+/// A triangle as the eye's walk over its mesh reads it: its corners and
+/// the triangles across its edges ([`neighbours_of`]), 48 bytes together
+/// so that each step of a walk reads one cache line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeshTriangle {
+    /// Corners (zero for a primitive that is not a triangle).
+    pub corners: [Vec3; 3],
+    /// The triangles across edges `corner i - corner i+1`, or [`NO_NEIGHBOUR`].
+    pub neighbours: [u32; 3],
+}
+
+impl MeshTriangle {
+    /// Whether the triangle has no neighbour at all (or is no triangle).
+    pub fn alone(&self) -> bool {
+        self.neighbours == [NO_NEIGHBOUR; 3]
+    }
+}
+
+/// Per primitive, its [`MeshTriangle`].
+pub fn mesh_triangles_of(primitives: &[Primitive]) -> Vec<MeshTriangle> {
+    primitives
+        .iter()
+        .zip(neighbours_of(primitives))
+        .map(|(p, neighbours)| MeshTriangle {
+            corners: match p.kind {
+                PrimKind::Triangle { corners, .. } => corners,
+                _ => [Vec3::ZERO; 3],
+            },
+            neighbours,
+        })
+        .collect()
+}
+
 /// Per primitive, the triangles of the same surface (object and side)
 /// across its edges `corner i - corner i+1`, or [`NO_NEIGHBOUR`]. Corners
 /// are matched by position, so a mesh whose vertices are split (per-face

@@ -462,7 +462,7 @@ fn nearest_among(
         // within a cell of that hit, would be walked to the same place.
         if best.is_some_and(|b| {
             geo.surfaces[b.prim as usize] == geo.surfaces[seed as usize]
-                && geo.neighbours[seed as usize] != [crate::primitive::NO_NEIGHBOUR; 3]
+                && !geo.mesh[seed as usize].alone()
                 && {
                     let plane = geo.planes[seed as usize];
                     let along = plane.truncate().dot(d);
@@ -1180,23 +1180,18 @@ const WALK_STEPS: usize = 32;
 fn walk_to_crossing(geo: &FieldGeometry, start: u32, o: Vec3, d: Vec3) -> Option<(u32, f32)> {
     let (mut current, mut previous) = (start, crate::primitive::NO_NEIGHBOUR);
     for _ in 0..WALK_STEPS {
-        let crate::primitive::PrimKind::Triangle {
-            corners: [a, b, c], ..
-        } = geo.primitives[current as usize].kind
-        else {
-            return None;
-        };
-        let plane = geo.planes[current as usize];
-        let n = plane.truncate();
-        let along = n.dot(d);
-        if along.abs() < 1e-6 {
+        let triangle = &geo.mesh[current as usize];
+        let [a, b, c] = triangle.corners;
+        // The plane through the corners, its normal unnormalised.
+        let nn = (b - a).cross(c - a);
+        let along = nn.dot(d);
+        if along * along <= 1e-12 * nn.length_squared() {
             return None;
         }
-        let t = (plane.w - n.dot(o)) / along;
+        let t = nn.dot(a - o) / along;
         let p = o + d * t;
         // Barycentric weights of the edges' opposite corners, unnormalised
-        // (by twice the area): negative beyond the edge.
-        let nn = (b - a).cross(c - a);
+        // (by twice the area squared): negative beyond the edge.
         let inside = [
             (b - a).cross(p - a).dot(nn),
             (c - b).cross(p - b).dot(nn),
@@ -1208,7 +1203,7 @@ fn walk_to_crossing(geo: &FieldGeometry, start: u32, o: Vec3, d: Vec3) -> Option
         if least >= 0.0 {
             return Some((current, t));
         }
-        let next = geo.neighbours[current as usize][edge];
+        let next = triangle.neighbours[edge];
         if next == crate::primitive::NO_NEIGHBOUR || next == previous {
             // Nowhere further: the ray passes beside the mesh's boundary or
             // between two triangles' planes (beside a fold, a silhouette),
@@ -1236,7 +1231,7 @@ fn meet_surface(
     if let Some(t) = meet(geo, prim, o, d, t_min, t_max) {
         return Some((prim, t));
     }
-    if geo.neighbours[prim as usize] == [crate::primitive::NO_NEIGHBOUR; 3] {
+    if geo.mesh[prim as usize].alone() {
         return None;
     }
     // Where the triangle's own plane is met more than a cell beyond

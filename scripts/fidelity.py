@@ -386,8 +386,14 @@ def write_doc(r):
 
     L.append("## Target\n")
     L.append("Mean FLIP <= %.2f on every scene at n = %d, m = %d with the default mode (`%s`, default "
-             "transport), on the way to %.2f. Nothing is tuned per scene: every scene is built and rendered with "
-             "the same defaults.\n" % (TARGET, req[0], req[1], DEFAULT_MODE, GOAL))
+             "transport)%s. Nothing is tuned per scene: every scene is built and rendered with "
+             "the same defaults.\n" % (TARGET, req[0], req[1], DEFAULT_MODE,
+                                        "" if GOAL == TARGET else ", on the way to %.2f" % GOAL))
+    L.append("Where the dark outliers lie (closed rooms, the class scenes): on silhouettes against black, the "
+             "turned-away faces of boxes of shared vertices and the rims of mirrors, where the eye's one ray per "
+             "pixel (at the pixel's centre) is aliased against the reference's area-filtered pixels; a pixel "
+             "that is mostly wall but whose centre meets the black face counts. The coverage column shows how "
+             "few of them are a wrong surface.\n")
     if r.get("noise_floor"):
         L.append("Noise floor (from `../shared/tools/README.md`): \"%s\"\n" % r["noise_floor"])
     if r.get("mitsuba_scale"):

@@ -424,6 +424,21 @@ impl Met {
         }
     }
 
+    /// Moves `prim` to the front, keeping the others' order (or puts it
+    /// there, where there is room).
+    fn lead(&mut self, prim: u32) {
+        let len = self.len as usize;
+        match self.prims[..len].iter().position(|&p| p == prim) {
+            Some(i) => self.prims[..=i].rotate_right(1),
+            None if len < MET => {
+                self.prims[..=len].rotate_right(1);
+                self.prims[0] = prim;
+                self.len += 1;
+            }
+            None => {}
+        }
+    }
+
     fn as_slice(&self) -> &[u32] {
         &self.prims[..self.len as usize]
     }
@@ -624,6 +639,11 @@ fn march_met(
     let mut met = Met::default();
     let (hit, k) = march_counting(geo, o, d, t_min, leaving, &mut met, &mut work);
     met.hit = hit.is_some();
+    if let Some(h) = &hit {
+        // The primitive hit first: on a mesh, the pixels between anchors
+        // walk from it (a step or two) before the samples' triangles.
+        met.lead(h.prim);
+    }
     MARCH_COUNTS.with(|m| {
         let mut c = m.get();
         c.add(work);

@@ -580,6 +580,9 @@ def write_doc(r):
     L.append("    python3 scripts/performance.py\n")
     L.append("(`SKIP_BIG=1` skips the n = 1000, m = 8 build; this page was made with `%s`.) The Mitsuba 3 curve "
              "comes from `python3 scripts/mitsuba_curve.py`, which the script runs.\n" % r["command"])
+    L.append("What a dense mesh costs (`knot_box` against `paper_a_front`, frame and build measured side by side, "
+             "and a 1 000 000-triangle mesh's build) is on its own page, [mesh-cost.md](mesh-cost.md), made by "
+             "`python3 scripts/mesh_cost.py`.\n")
     busy = r["loadavg_start"] >= 1.5
     L.append("**All timings are from a %s-core machine%s** (1-minute load average %.1f when the run started%s); "
              "frame times are the best of %d runs of %d frames. Machine:\n" % (

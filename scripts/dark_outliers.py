@@ -27,14 +27,23 @@ def read(path):
         return np.asarray(iio.imread(path))[..., :3].astype(np.int64)
 
 
-def dark_outliers(img):
-    g = img.sum(axis=2)
+def median3(g):
+    """The median of each pixel's 3 x 3 neighbourhood (edges repeated)."""
     p = np.pad(g, 1, mode="edge")
     h, w = g.shape
     stack = np.stack([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=-1)
-    med = np.median(stack, axis=-1)
+    return np.median(stack, axis=-1)
+
+
+def darker_than_half(g, med):
+    """Pixels (x, y) of `g` under half of `med` where `med` is not dark."""
     ys, xs = np.nonzero((g < 0.5 * med) & (med > 60))
     return list(zip(xs.tolist(), ys.tolist()))
+
+
+def dark_outliers(img):
+    g = img.sum(axis=2)
+    return darker_than_half(g, median3(g))
 
 
 def dark_against(reference, img):
@@ -42,14 +51,7 @@ def dark_against(reference, img):
     size, sRGB) where that median is not dark: black speckles and dark
     dashes where the reference is lit (the median keeps the reference's
     path-tracing noise from counting)."""
-    g = img.sum(axis=2)
-    r = reference.sum(axis=2)
-    p = np.pad(r, 1, mode="edge")
-    h, w = r.shape
-    stack = np.stack([p[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)], axis=-1)
-    med = np.median(stack, axis=-1)
-    ys, xs = np.nonzero((g < 0.5 * med) & (med > 60))
-    return list(zip(xs.tolist(), ys.tolist()))
+    return darker_than_half(img.sum(axis=2), median3(reference.sum(axis=2)))
 
 
 def main():

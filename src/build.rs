@@ -74,6 +74,27 @@ pub fn peak_resident_bytes() -> u64 {
         .unwrap_or(0)
 }
 
+/// [`build_field`] without progress or cycle reports (for tests and
+/// library users who want only the field).
+pub fn build_field_quietly(
+    scene: &Scene,
+    scene_name: &str,
+    params: FieldParams,
+    prop: &PropagationParams,
+) -> LightField {
+    build_field(
+        scene,
+        scene_name,
+        params,
+        prop,
+        &mut BuildHooks {
+            phase: &mut |_, _| {},
+            tick: &|_| {},
+            cycle: &mut |_| {},
+        },
+    )
+}
+
 /// Rasterises and propagates `scene` into a light field.
 pub fn build_field(
     scene: &Scene,

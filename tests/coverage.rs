@@ -3,7 +3,7 @@
 //! BVH over the same primitives.
 
 use glam::Vec3;
-use vlf::build::{build_field, BuildHooks};
+use vlf::build::build_field_quietly;
 use vlf::bvh::Bvh;
 use vlf::coverage::coverage;
 use vlf::field::FieldParams;
@@ -13,16 +13,11 @@ use vlf::render::RenderSettings;
 use vlf::scene::{Material, Mesh, Object, Scene, Shape};
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field(
+    build_field_quietly(
         scene,
         "test",
         FieldParams { n, m },
         &PropagationParams::default(),
-        &mut BuildHooks {
-            phase: &mut |_, _| {},
-            tick: &|_| {},
-            cycle: &mut |_| {},
-        },
     )
 }
 

@@ -2,7 +2,7 @@
 //! must stay below a bound measured with an honest margin.
 
 use std::path::Path;
-use vlf::build::{build_field, BuildHooks};
+use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
 use vlf::image::Image;
 use vlf::metrics::compare;
@@ -17,16 +17,11 @@ fn demo_at_low_resolution_stays_close_to_mitsuba() {
         return;
     }
     let reference = Image::load(&reference).expect("reference");
-    let field = build_field(
+    let field = build_field_quietly(
         &vlf::mitsuba::demo_scene(),
         "demo",
         FieldParams { n: 100, m: 8 },
         &PropagationParams::default(),
-        &mut BuildHooks {
-            phase: &mut |_, _| {},
-            tick: &|_| {},
-            cycle: &mut |_| {},
-        },
     );
     let view = &field.views[0];
     let mut scores = Vec::new();

@@ -131,7 +131,8 @@ fn loaded_field_equals_the_saved_one() {
     assert_eq!(a.planes, b.planes);
     assert_eq!(a.element_directions, b.element_directions);
     assert_eq!(a.spheres, b.spheres);
-    assert_eq!(a.neighbours, b.neighbours);
+    assert!(a.mesh == b.mesh, "mesh records differ");
+    assert_eq!(a.emitters, b.emitters);
     assert!(field.radiance == loaded.radiance, "radiance differs");
     assert_eq!(field.views, loaded.views);
     assert_eq!(field.build, loaded.build);

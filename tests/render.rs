@@ -3,7 +3,7 @@
 //! (every fourth pixel marched) with marching every pixel.
 
 use glam::Vec3;
-use vlf::build::{build_field, BuildHooks};
+use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::primitive::PrimKind;
@@ -14,16 +14,11 @@ use vlf::render::{
 };
 
 fn build(scene: &vlf::scene::Scene, n: u32, m: u32) -> LightField {
-    build_field(
+    build_field_quietly(
         scene,
         "test",
         FieldParams { n, m },
         &PropagationParams::default(),
-        &mut BuildHooks {
-            phase: &mut |_, _| {},
-            tick: &|_| {},
-            cycle: &mut |_| {},
-        },
     )
 }
 

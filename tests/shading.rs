@@ -3,7 +3,7 @@
 //! faces the eye.
 
 use glam::Vec3;
-use vlf::build::{build_field, BuildHooks};
+use vlf::build::build_field_quietly;
 use vlf::bvh::Bvh;
 use vlf::field::FieldParams;
 use vlf::propagate::PropagationParams;
@@ -58,16 +58,11 @@ fn a_smooth_box_is_black_where_its_shading_normal_turns_from_the_eye() {
         two_sided: false,
     });
     let scene = Scene::new(objects, demo.views.clone()).expect("valid");
-    let field = build_field(
+    let field = build_field_quietly(
         &scene,
         "test",
         FieldParams { n: 100, m: 8 },
         &PropagationParams::default(),
-        &mut BuildHooks {
-            phase: &mut |_, _| {},
-            tick: &|_| {},
-            cycle: &mut |_| {},
-        },
     );
     let mut view = field.views[0].clone();
     view.width = 160;

@@ -175,8 +175,9 @@ pub fn render_counted(
 }
 
 /// The first surface the eye meets through each pixel's centre (row by
-/// row) in the frame `settings` form: for the default frame, an anchor's
-/// march or what a pixel between anchors met; otherwise the pixel's march.
+/// row) in the frame `settings` form: for the default pinhole frame, an
+/// anchor's march or what a pixel between anchors met; otherwise (every
+/// pixel marched, or several samples per pixel) the centre ray's march.
 /// `None` for the nearest look-up and the paper's lens, which find no
 /// surface. What `vlf render --stats` checks against exact ray casting.
 pub fn first_surfaces(
@@ -187,7 +188,9 @@ pub fn first_surfaces(
     if settings.reconstruction != Reconstruction::Interpolated {
         return None;
     }
-    if settings.march_every_pixel {
+    // A frame of several samples per pixel (a thin lens) marches them all.
+    let samples = samples_per_pixel(view, settings);
+    if settings.march_every_pixel || samples > 1 {
         let geo = &field.geometry;
         let t_min = surface_epsilon(geo);
         let camera = view.rays();
@@ -204,6 +207,16 @@ pub fn first_surfaces(
     Some(render_anchored(field, view, settings, &Tally::default(), true).1)
 }
 
+/// Samples per pixel of a pixel-driven frame: the settings', or where they
+/// say 0, 1 for a pinhole and 16 for a thin lens.
+fn samples_per_pixel(view: &View, settings: &RenderSettings) -> u32 {
+    match settings.samples {
+        0 if view.aperture_radius > 0.0 => 16,
+        0 => 1,
+        s => s,
+    }
+}
+
 fn render_pixels(
     field: &LightField,
     view: &View,
@@ -211,11 +224,7 @@ fn render_pixels(
     tally: &Tally,
 ) -> Image {
     let (w, h) = (view.width, view.height);
-    let samples = match settings.samples {
-        0 if view.aperture_radius > 0.0 => 16,
-        0 => 1,
-        s => s,
-    };
+    let samples = samples_per_pixel(view, settings);
     if samples == 1
         && settings.reconstruction == Reconstruction::Interpolated
         && !settings.march_every_pixel

@@ -169,6 +169,30 @@ impl Primitive {
         }
     }
 
+    /// A point on the primitive from two uniform numbers in [0, 1),
+    /// uniform by area.
+    pub fn point_on(&self, u: f32, v: f32) -> Vec3 {
+        match self.kind {
+            PrimKind::Sphere { center, radius } => {
+                let z = 1.0 - 2.0 * u;
+                let r = (1.0 - z * z).max(0.0).sqrt();
+                let phi = std::f32::consts::TAU * v;
+                center + radius * Vec3::new(r * phi.cos(), r * phi.sin(), z)
+            }
+            PrimKind::Quad {
+                origin,
+                edge_u,
+                edge_v,
+            } => origin + edge_u * u + edge_v * v,
+            PrimKind::Triangle {
+                corners: [a, b, c], ..
+            } => {
+                let su = u.sqrt();
+                a * (1.0 - su) + b * (su * (1.0 - v)) + c * (su * v)
+            }
+        }
+    }
+
     /// Geometric front normal at point `p` on the primitive.
     pub fn geometric_normal(&self, p: Vec3) -> Vec3 {
         let n = match self.kind {

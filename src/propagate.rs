@@ -1689,22 +1689,8 @@ pub fn sample_emitter(
             let dist = -bq - disc.sqrt();
             Some((dir, dist, 2.0 * PI * (1.0 - cos_max)))
         }
-        PrimKind::Quad {
-            origin,
-            edge_u,
-            edge_v,
-        } => {
-            let y = origin + edge_u * u + edge_v * v;
-            let area = edge_u.cross(edge_v).length();
-            planar_sample(prim, x, y, area)
-        }
-        PrimKind::Triangle {
-            corners: [a, b, c], ..
-        } => {
-            let su = u.sqrt();
-            let y = a * (1.0 - su) + b * (su * (1.0 - v)) + c * (su * v);
-            let area = 0.5 * (b - a).cross(c - a).length();
-            planar_sample(prim, x, y, area)
+        PrimKind::Quad { .. } | PrimKind::Triangle { .. } => {
+            planar_sample(prim, x, prim.point_on(u, v), prim.area())
         }
     }
 }

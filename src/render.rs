@@ -487,12 +487,7 @@ fn nearest_among(
         if best.is_some_and(|b| {
             geo.surfaces[b.prim as usize] == geo.surfaces[seed as usize]
                 && !geo.mesh[seed as usize].alone()
-                && {
-                    let plane = geo.planes[seed as usize];
-                    let along = plane.truncate().dot(d);
-                    along != 0.0
-                        && ((plane.w - plane.truncate().dot(o)) / along - b.t).abs() < geo.grid.h
-                }
+                && plane_distance(geo, seed, o, d).is_some_and(|t| (t - b.t).abs() < geo.grid.h)
         }) {
             continue;
         }
@@ -1245,6 +1240,15 @@ fn walk_to_crossing(geo: &FieldGeometry, start: u32, o: Vec3, d: Vec3) -> Option
     None
 }
 
+/// Where along ray `(o, d)` it meets the plane of planar primitive `prim`
+/// (`None` for a sphere, or a ray parallel to the plane).
+#[inline]
+fn plane_distance(geo: &FieldGeometry, prim: u32, o: Vec3, d: Vec3) -> Option<f32> {
+    let plane = geo.planes[prim as usize];
+    let along = plane.truncate().dot(d);
+    (along != 0.0).then(|| (plane.w - plane.truncate().dot(o)) / along)
+}
+
 /// Where ray `(o, d)` meets the surface of primitive `prim` first in
 /// `(t_min, t_max)`, and which primitive it meets there: `prim` itself, or
 /// for a triangle of a mesh the one a walk from it reaches.
@@ -1265,9 +1269,7 @@ fn meet_surface(
     }
     // Where the triangle's own plane is met more than a cell beyond
     // `t_max`, the surface near it is too.
-    let plane = geo.planes[prim as usize];
-    let along = plane.truncate().dot(d);
-    if along != 0.0 && (plane.w - plane.truncate().dot(o)) / along > t_max + geo.grid.h {
+    if plane_distance(geo, prim, o, d).is_some_and(|t| t > t_max + geo.grid.h) {
         return None;
     }
     walk_to_crossing(geo, prim, o, d).filter(|&(_, t)| t > t_min && t < t_max)

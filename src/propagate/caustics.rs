@@ -13,7 +13,6 @@
 
 use super::{hash, sample_2d, SceneRays};
 use crate::field::FieldGeometry;
-use crate::primitive::{PrimKind, Primitive};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -77,29 +76,6 @@ impl AreaSampler {
             self.prims[i],
             ((target - below) / width).clamp(0.0, 1.0 - f32::EPSILON),
         )
-    }
-}
-
-/// A point on `prim` from two uniform numbers, uniform by area.
-fn point_on(prim: &Primitive, u: f32, v: f32) -> Vec3 {
-    match prim.kind {
-        PrimKind::Sphere { center, radius } => {
-            let z = 1.0 - 2.0 * u;
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = std::f32::consts::TAU * v;
-            center + radius * Vec3::new(r * phi.cos(), r * phi.sin(), z)
-        }
-        PrimKind::Quad {
-            origin,
-            edge_u,
-            edge_v,
-        } => origin + edge_u * u + edge_v * v,
-        PrimKind::Triangle {
-            corners: [a, b, c], ..
-        } => {
-            let su = u.sqrt();
-            a * (1.0 - su) + b * (su * (1.0 - v)) + c * (su * v)
-        }
     }
 }
 
@@ -239,8 +215,8 @@ fn trace(
     let (a, b) = sample_2d(index, PHOTONS_PER_PAIR, hash(seed ^ 0x68e3_1da4));
     let (m, a) = mirrors.pick(a);
     let mirror = &geo.primitives[m];
-    let y = point_on(source, u, v);
-    let z = point_on(mirror, a, b);
+    let y = source.point_on(u, v);
+    let z = mirror.point_on(a, b);
     let to_mirror = z - y;
     let dist2 = to_mirror.length_squared();
     let dist = dist2.sqrt();

@@ -1,7 +1,25 @@
 //! Writing output files whole or not at all: a temporary sibling, then a rename.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Temporary files being written now, removed by [`remove_unfinished`] when
+/// the process is interrupted, so that a stopped write leaves nothing behind.
+static UNFINISHED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn unfinished() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    UNFINISHED.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Removes the temporary files of every write still in progress (called on
+/// SIGINT or SIGTERM before the process exits). A write that has already
+/// been renamed into place is complete and stays.
+pub fn remove_unfinished() {
+    for tmp in unfinished().drain(..) {
+        let _ = std::fs::remove_file(tmp);
+    }
+}
 
 /// Writes `bytes` to `path` through a temporary file in the same directory,
 /// renamed into place only after everything was written and flushed.
@@ -21,15 +39,22 @@ pub fn write_atomically_with(
     tmp_name.push(file_name);
     tmp_name.push(format!(".{}.tmp", std::process::id()));
     let tmp = path.with_file_name(tmp_name);
+    unfinished().push(tmp.clone());
     let result = (|| {
         let mut writer = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
         fill(&mut writer)?;
         let file = writer.into_inner().map_err(|e| e.into_error())?;
         file.sync_all()?;
-        std::fs::rename(&tmp, path)
+        // Renamed under the lock: an interrupt either removes the whole
+        // temporary file first or finds it already in place.
+        let mut pending = unfinished();
+        let renamed = std::fs::rename(&tmp, path);
+        pending.retain(|p| p != &tmp);
+        renamed
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
+        unfinished().retain(|p| p != &tmp);
     }
     result
 }

@@ -5,11 +5,12 @@
 //! in `field` and `propagate`.
 
 use crate::bvh::Bvh;
+use crate::checkpoint::{Checkpoint, CheckpointError, Resumed};
 use crate::field::{
     estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
 };
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
-use crate::propagate::{propagate, propagation_bytes, CycleReport, PropagationParams, SceneRays};
+use crate::propagate::{propagation_bytes, CycleReport, Propagation, PropagationParams, SceneRays};
 use crate::scene::Scene;
 use glam::Vec3;
 use std::time::Instant;
@@ -103,34 +104,58 @@ pub fn build_field(
     prop: &PropagationParams,
     hooks: &mut BuildHooks,
 ) -> LightField {
-    let k = crate::directions::DirectionSet::hemicube(params.m).len() as u64;
-    (hooks.phase)("rasterise + link", 2 * k);
-    let start = Instant::now();
-    let geometry = FieldGeometry::build(scene, params, hooks.tick);
-    let rasterise_seconds = start.elapsed().as_secs_f64();
+    build_field_resumable(scene, scene_name, params, prop, hooks, None, None)
+        .expect("a build without checkpoints does no file input or output")
+}
+
+/// [`build_field`] that starts from what a checkpoint held (`resumed`, from
+/// [`Checkpoint::resume`]) and, with `checkpoint`, saves the geometry after
+/// rasterisation and the propagation state after every cycle. The field is
+/// the same, bit for bit, however often the build was stopped and resumed
+/// (the build record's timings add up the sessions).
+pub fn build_field_resumable(
+    scene: &Scene,
+    scene_name: &str,
+    params: FieldParams,
+    prop: &PropagationParams,
+    hooks: &mut BuildHooks,
+    resumed: Option<Resumed>,
+    checkpoint: Option<&Checkpoint>,
+) -> Result<LightField, CheckpointError> {
+    let (geometry, rasterise_seconds, state) = match resumed {
+        Some(Resumed {
+            geometry: (geometry, seconds),
+            state,
+        }) => (geometry, seconds, state),
+        None => {
+            let k = crate::directions::DirectionSet::hemicube(params.m).len() as u64;
+            (hooks.phase)("rasterise + link", 2 * k);
+            let start = Instant::now();
+            let geometry = FieldGeometry::build(scene, params, hooks.tick);
+            let seconds = start.elapsed().as_secs_f64();
+            if let Some(c) = checkpoint {
+                (hooks.phase)("checkpoint", 0);
+                c.save_geometry(&geometry, seconds)?;
+            }
+            (geometry, seconds, None)
+        }
+    };
     let bvh = Bvh::build(scene);
     let rays = BvhRays { bvh: &bvh, scene };
+    let (mut state, seconds_before) = state.unwrap_or_else(|| (Propagation::start(&geometry), 0.0));
     let start = Instant::now();
     let steps = crate::propagate::cycle_steps(&geometry);
-    let mut cycles = Vec::new();
-    let phase = &mut *hooks.phase;
-    let on_cycle = &mut *hooks.cycle;
-    let mut cycle_no = 0u32;
-    phase("cycle 1", steps);
-    let (radiance, _) = propagate(
-        &geometry,
-        prop,
-        &rays,
-        hooks.tick,
-        &mut |r: &CycleReport| {
-            cycles.push(CycleBooks::from(r));
-            on_cycle(r);
-            cycle_no += 1;
-            phase(&format!("cycle {}", cycle_no + 1), steps);
-        },
-    );
-    let propagate_seconds = start.elapsed().as_secs_f64();
-    LightField::new(
+    while !state.finished() {
+        (hooks.phase)(&format!("cycle {}", state.reports().len() + 1), steps);
+        state.step(&geometry, prop, &rays, hooks.tick, hooks.cycle);
+        if let Some(c) = checkpoint {
+            let seconds = seconds_before + start.elapsed().as_secs_f64();
+            c.save_state(&state, rasterise_seconds, seconds)?;
+        }
+    }
+    let propagate_seconds = seconds_before + start.elapsed().as_secs_f64();
+    let (radiance, reports) = state.into_result();
+    Ok(LightField::new(
         geometry,
         radiance,
         scene.views.clone(),
@@ -143,9 +168,9 @@ pub fn build_field(
             rasterise_seconds,
             propagate_seconds,
             peak_bytes: peak_resident_bytes(),
-            cycles,
+            cycles: reports.iter().map(CycleBooks::from).collect(),
         },
-    )
+    ))
 }
 
 /// Exact scene queries through a BVH.

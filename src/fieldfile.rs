@@ -101,8 +101,53 @@ pub struct CycleBooks {
     pub escaped: [f32; 3],
     /// Power left unshot.
     pub unshot: [f32; 3],
+    /// Power the books do not account for (see [`CycleReport::residual`]);
+    /// zero in files written before it was recorded.
+    #[serde(default)]
+    pub residual: [f32; 3],
     /// Wall time.
     pub seconds: f64,
+}
+
+/// Writes a field given by its parts to `path` through a temporary file
+/// (what [`LightField::save`] does, without the eye's derived tables: build
+/// checkpoints save a rasterised geometry with zero radiance this way).
+pub fn save_parts(
+    path: &Path,
+    geometry: &FieldGeometry,
+    radiance: &Radiance,
+    views: &[View],
+    build: &BuildInfo,
+) -> Result<(), FieldFileError> {
+    let name = path.display().to_string();
+    write_atomically_with(path, |file| {
+        let mut w = CrcWriter {
+            inner: file,
+            crc: crc32fast::Hasher::new(),
+            len: 0,
+        };
+        LightField::write_payload(&mut w, geometry, radiance, views, build)?;
+        let crc = w.crc.clone().finalize();
+        let len = w.len;
+        let file = w.inner;
+        file.write_all(&len.to_le_bytes())?;
+        file.write_all(&crc.to_le_bytes())?;
+        file.write_all(TRAILER_MAGIC)
+    })
+    .map_err(|source| FieldFileError::Io { path: name, source })
+}
+
+impl BuildInfo {
+    /// Zeroes the timings and the peak memory, so that a build's record
+    /// depends only on its scene and settings (`vlf build --reproducible`).
+    pub fn clear_timings(&mut self) {
+        self.rasterise_seconds = 0.0;
+        self.propagate_seconds = 0.0;
+        self.peak_bytes = 0;
+        for c in &mut self.cycles {
+            c.seconds = 0.0;
+        }
+    }
 }
 
 impl From<&CycleReport> for CycleBooks {
@@ -113,6 +158,7 @@ impl From<&CycleReport> for CycleBooks {
             absorbed: r.absorbed.to_array(),
             escaped: r.escaped.to_array(),
             unshot: r.unshot.to_array(),
+            residual: r.residual.to_array(),
             seconds: r.seconds,
         }
     }
@@ -230,26 +276,22 @@ impl LightField {
 
     /// Writes the field to `path` through a temporary file.
     pub fn save(&self, path: &Path) -> Result<(), FieldFileError> {
-        let name = path.display().to_string();
-        write_atomically_with(path, |file| {
-            let mut w = CrcWriter {
-                inner: file,
-                crc: crc32fast::Hasher::new(),
-                len: 0,
-            };
-            self.write_payload(&mut w)?;
-            let crc = w.crc.clone().finalize();
-            let len = w.len;
-            let file = w.inner;
-            file.write_all(&len.to_le_bytes())?;
-            file.write_all(&crc.to_le_bytes())?;
-            file.write_all(TRAILER_MAGIC)
-        })
-        .map_err(|source| FieldFileError::Io { path: name, source })
+        save_parts(
+            path,
+            &self.geometry,
+            &self.radiance,
+            &self.views,
+            &self.build,
+        )
     }
 
-    fn write_payload(&self, w: &mut CrcWriter) -> std::io::Result<()> {
-        let g = &self.geometry;
+    fn write_payload(
+        w: &mut CrcWriter,
+        g: &FieldGeometry,
+        radiance: &Radiance,
+        views: &[View],
+        build: &BuildInfo,
+    ) -> std::io::Result<()> {
         w.bytes(MAGIC)?;
         w.u32(VERSION)?;
         w.u32(0)?;
@@ -260,7 +302,7 @@ impl LightField {
             grid_radius: g.grid.radius,
             tints: g.tint_count(),
             elements: g.elements.len() as u64,
-            build: self.build.clone(),
+            build: build.clone(),
         };
         let json = serde_json::to_vec(&header).map_err(std::io::Error::other)?;
         w.u32(json.len() as u32)?;
@@ -300,8 +342,8 @@ impl LightField {
                 }
             }
         }
-        w.u32(self.views.len() as u32)?;
-        for v in &self.views {
+        w.u32(views.len() as u32)?;
+        for v in views {
             w.u32(v.name.len() as u32)?;
             w.bytes(v.name.as_bytes())?;
             w.vec3(v.origin)?;
@@ -321,7 +363,7 @@ impl LightField {
         for (subs, specs) in g
             .subfields
             .chunks(BATCH)
-            .zip(self.radiance.specular.chunks(BATCH))
+            .zip(radiance.specular.chunks(BATCH))
         {
             let blobs: Vec<Vec<u8>> = subs
                 .par_iter()
@@ -346,7 +388,7 @@ impl LightField {
         for i in 0..e.len() {
             w.vec3(e.position[i])?;
             w.vec3(e.normal[i])?;
-            w.vec3(self.radiance.irradiance[i])?;
+            w.vec3(radiance.irradiance[i])?;
         }
         Ok(())
     }

@@ -12,6 +12,7 @@
 pub mod atomic_write;
 pub mod build;
 pub mod bvh;
+pub mod checkpoint;
 pub mod codec;
 pub mod coverage;
 pub mod directions;

@@ -1,28 +1,27 @@
 //! The `vlf` command-line program: build, render, inspect and compare light fields.
 
 mod cli {
+    pub mod build;
     pub mod compare;
     pub mod reference;
+    pub mod units;
     pub mod view;
     pub mod walk;
+
+    pub use super::set_threads;
 }
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Args, Parser, Subcommand};
+use cli::units::{fmt_rgb, human_bytes};
 use glam::Vec3;
-use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Instant;
-use vlf::build::{
-    available_memory, build_field, estimate_build_bytes, peak_resident_bytes, BuildHooks,
-};
-use vlf::field::FieldParams;
+use vlf::build::peak_resident_bytes;
 use vlf::fieldfile::LightField;
-use vlf::mitsuba::{self, LoadOptions};
-use vlf::propagate::{CycleReport, DirectLighting, PropagationParams, Transport};
+use vlf::mitsuba;
 use vlf::render::{render, Reconstruction, RenderSettings};
-use vlf::scene::{Scene, View};
+use vlf::scene::View;
 
 /// Virtual light fields: global illumination precomputed into parallel ray
 /// subfields, then images from any eye position in constant time.
@@ -36,7 +35,7 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Rasterise a scene into a light field, propagate its light, save it.
-    Build(BuildArgs),
+    Build(cli::build::BuildArgs),
     /// Render an image of a saved field.
     Render(RenderArgs),
     /// Show a field file's parameters, sizes and per-cycle energy.
@@ -51,51 +50,6 @@ enum Command {
     View(cli::view::ViewArgs),
     /// Render a key-framed camera path to numbered PNG frames (and a video with ffmpeg).
     Walk(cli::walk::WalkArgs),
-}
-
-#[derive(Args, Debug, Clone)]
-struct FieldOptions {
-    /// Rays per side of each parallel subfield.
-    #[arg(short = 'n', long, default_value_t = 300)]
-    n: u32,
-    /// Vertices per side of the hemicube's top face (directional resolution).
-    #[arg(short = 'm', long, default_value_t = 16)]
-    m: u32,
-    /// Stop when the unshot power falls below this fraction of the emitted power.
-    #[arg(long, default_value_t = 0.01)]
-    threshold: f32,
-    /// Stop after this many cycles (cycle 0 is the emission).
-    #[arg(long, default_value_t = 50)]
-    max_cycles: u32,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Radiance transport: the paper's push, or the smooth gather.
-    #[arg(long, value_enum, default_value_t = Transport::Smooth)]
-    transport: Transport,
-    /// First bounce from the emitters: through the field (paper) or sampled.
-    #[arg(long, value_enum, default_value_t = DirectLighting::Sampled)]
-    direct: DirectLighting,
-    /// Shadow-ray samples per element and emitter for sampled direct light.
-    #[arg(long, default_value_t = 64)]
-    direct_samples: u32,
-    /// Print time per phase, peak memory and sizes.
-    #[arg(long)]
-    stats: bool,
-}
-
-#[derive(Args, Debug)]
-struct BuildArgs {
-    /// Scene file (Mitsuba 3 XML).
-    scene: PathBuf,
-    /// Output field file.
-    #[arg(short, long)]
-    output: PathBuf,
-    /// Replace what vlf cannot represent by the nearest vlf material, with a warning.
-    #[arg(long)]
-    approximate: bool,
-    #[command(flatten)]
-    field: FieldOptions,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -184,7 +138,7 @@ struct DemoArgs {
     #[arg(short, long, default_value = "vlf-demo")]
     output: PathBuf,
     #[command(flatten)]
-    field: FieldOptions,
+    field: cli::build::FieldOptions,
 }
 
 fn parse_vec3(s: &str) -> Result<Vec3, String> {
@@ -204,11 +158,35 @@ fn parse_vec3(s: &str) -> Result<Vec3, String> {
 
 fn main() {
     quiet_on_closed_pipe();
+    stop_cleanly_on_signals();
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
+}
+
+/// Ctrl-C (SIGINT) or SIGTERM stops any command at once: the temporary
+/// files of unfinished writes are removed (an output path holds a whole file
+/// or none; a build's last checkpoint stays), and the exit status is 128 plus
+/// the signal's number (130, 143), as shells report it.
+fn stop_cleanly_on_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            vlf::atomic_write::remove_unfinished();
+            let name = if signal == SIGINT {
+                "SIGINT"
+            } else {
+                "SIGTERM"
+            };
+            eprintln!("\ninterrupted by {name}: stopped, no partial output left");
+            std::process::exit(128 + signal);
+        }
+    });
 }
 
 /// `vlf info FILE | head` closes stdout early: end quietly, as Unix tools do
@@ -231,24 +209,7 @@ fn quiet_on_closed_pipe() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Build(args) => {
-            set_threads(args.field.threads)?;
-            let loaded = mitsuba::load_file(
-                &args.scene,
-                &LoadOptions {
-                    approximate: args.approximate,
-                },
-            )?;
-            for w in &loaded.warnings {
-                eprintln!("warning: {w}");
-            }
-            let field = build_with_progress(
-                &loaded.scene,
-                &args.scene.display().to_string(),
-                &args.field,
-            )?;
-            save_field(&field, &args.output, args.field.stats)
-        }
+        Command::Build(args) => cli::build::run(&args),
         Command::Render(args) => {
             set_threads(args.threads)?;
             let start = Instant::now();
@@ -333,7 +294,8 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn set_threads(threads: Option<usize>) -> Result<()> {
+/// Starts `threads` worker threads (default: one per core).
+pub fn set_threads(threads: Option<usize>) -> Result<()> {
     if let Some(t) = threads {
         if t == 0 {
             bail!("--threads must be at least 1");
@@ -343,152 +305,6 @@ fn set_threads(threads: Option<usize>) -> Result<()> {
             .build_global()
             .map_err(|e| anyhow!("cannot start {t} threads: {e}"))?;
     }
-    Ok(())
-}
-
-fn human_bytes(b: u64) -> String {
-    let b = b as f64;
-    if b >= 1024.0 * 1024.0 * 1024.0 {
-        format!("{:.2} GiB", b / (1024.0 * 1024.0 * 1024.0))
-    } else if b >= 1024.0 * 1024.0 {
-        format!("{:.1} MiB", b / (1024.0 * 1024.0))
-    } else {
-        format!("{:.1} KiB", b / 1024.0)
-    }
-}
-
-fn propagation_params(opts: &FieldOptions) -> Result<PropagationParams> {
-    if !(opts.threshold.is_finite() && opts.threshold >= 0.0 && opts.threshold < 1.0) {
-        bail!("--threshold {} must lie in [0, 1)", opts.threshold);
-    }
-    if opts.max_cycles == 0 {
-        bail!("--max-cycles must be at least 1");
-    }
-    Ok(PropagationParams {
-        transport: opts.transport,
-        direct: opts.direct,
-        threshold: opts.threshold,
-        max_cycles: opts.max_cycles,
-        direct_samples: opts.direct_samples.max(1),
-        ..PropagationParams::default()
-    })
-}
-
-fn fmt_rgb(v: Vec3) -> String {
-    format!("{:>9.4} {:>9.4} {:>9.4}", v.x, v.y, v.z)
-}
-
-fn build_with_progress(scene: &Scene, name: &str, opts: &FieldOptions) -> Result<LightField> {
-    let params = FieldParams {
-        n: opts.n,
-        m: opts.m,
-    };
-    params.check().map_err(|e| anyhow!("{e}"))?;
-    let prop = propagation_params(opts)?;
-    let need = estimate_build_bytes(scene, params);
-    let k = vlf::directions::DirectionSet::hemicube(params.m).len();
-    eprintln!(
-        "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {}",
-        params.n,
-        params.m,
-        vlf::field::estimate_tints(scene, params),
-        human_bytes(need)
-    );
-    if let Some(avail) = available_memory() {
-        if need > avail {
-            bail!(
-                "this build needs about {} but only {} is available; lower -n or -m",
-                human_bytes(need),
-                human_bytes(avail)
-            );
-        }
-    }
-    let style = ProgressStyle::with_template("{prefix:>18} [{bar:40}] {pos}/{len} {elapsed}")
-        .expect("valid template")
-        .progress_chars("=> ");
-    let start = Instant::now();
-    let current = std::sync::Arc::new(Mutex::new(None::<ProgressBar>));
-    let tick_bar = current.clone();
-    let tick = move |n: u64| {
-        if let Some(b) = tick_bar.lock().expect("progress lock").as_ref() {
-            b.inc(n);
-        }
-    };
-    let phase_bar = current.clone();
-    let mut phase = |name: &str, len: u64| {
-        let mut slot = phase_bar.lock().expect("progress lock");
-        if let Some(old) = slot.take() {
-            old.finish_and_clear();
-        }
-        let b = ProgressBar::new(len)
-            .with_style(style.clone())
-            .with_prefix(name.to_string());
-        *slot = Some(b);
-    };
-    let mut on_cycle = |r: &CycleReport| {
-        let line = format!(
-            "cycle {:>2}: shot {} | absorbed {} | escaped {} | unshot {} | {:.2} s",
-            r.cycle,
-            fmt_rgb(r.shot),
-            fmt_rgb(r.absorbed),
-            fmt_rgb(r.escaped),
-            fmt_rgb(r.unshot),
-            r.seconds
-        );
-        match current.lock().expect("progress lock").as_ref() {
-            Some(b) if !b.is_hidden() => b.println(line),
-            _ => eprintln!("{line}"),
-        }
-    };
-    let field = build_field(
-        scene,
-        name,
-        params,
-        &prop,
-        &mut BuildHooks {
-            phase: &mut phase,
-            tick: &tick,
-            cycle: &mut on_cycle,
-        },
-    );
-    if let Some(b) = current.lock().expect("progress lock").take() {
-        b.finish_and_clear();
-    }
-    let total = start.elapsed().as_secs_f64();
-    let geo = &field.geometry;
-    eprintln!(
-        "built in {:.2} s: rasterise + link {:.2} s, propagate {:.2} s ({} cycles); {} T-intersections, {} elements",
-        total,
-        field.build.rasterise_seconds,
-        field.build.propagate_seconds,
-        field.build.cycles.len(),
-        geo.tint_count(),
-        geo.elements.len()
-    );
-    if opts.stats {
-        let bytes = field.memory_bytes();
-        eprintln!(
-            "stats: rays {}, T-intersections {}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
-            geo.ray_count(),
-            geo.tint_count(),
-            geo.elements.len(),
-            human_bytes(bytes),
-            bytes as f64 / geo.tint_count().max(1) as f64,
-            human_bytes(peak_resident_bytes())
-        );
-        eprintln!("{}", memory_parts_line(&field));
-    }
-    Ok(field)
-}
-
-fn save_field(field: &LightField, path: &Path, stats: bool) -> Result<()> {
-    let start = Instant::now();
-    field.save(path)?;
-    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-    if stats {
-        eprintln!("saved in {:.2} s", start.elapsed().as_secs_f64());
-    }
-    println!("wrote {} ({})", path.display(), human_bytes(size));
     Ok(())
 }
 
@@ -622,7 +438,7 @@ fn info(path: &Path) -> Result<()> {
         human_bytes(field.memory_bytes()),
         field.memory_bytes() as f64 / g.tint_count().max(1) as f64
     );
-    println!("{}", memory_parts_line(&field));
+    println!("{}", cli::build::memory_parts_line(&field));
     println!(
         "propagation: transport {}, direct {}, threshold {}, max cycles {}",
         b.transport, b.direct, b.threshold, b.max_cycles
@@ -667,8 +483,14 @@ fn demo(args: &DemoArgs) -> Result<()> {
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("creating {}", args.output.display()))?;
     let scene = mitsuba::demo_scene();
-    let field = build_with_progress(&scene, "built-in demo (paper_a_front.xml)", &args.field)?;
-    save_field(&field, &args.output.join("demo.vlf"), args.field.stats)?;
+    let (field, _) = cli::build::build_with_progress(
+        &scene,
+        "built-in demo (paper_a_front.xml)",
+        &args.field,
+        args.field.max_memory,
+        None,
+    )?;
+    cli::build::save_field(&field, &args.output.join("demo.vlf"), args.field.stats)?;
     for view in &field.views {
         for (mode, label) in [
             (Reconstruction::Interpolated, "interpolated"),
@@ -691,15 +513,4 @@ fn demo(args: &DemoArgs) -> Result<()> {
     }
     println!("wrote {}", args.output.display());
     Ok(())
-}
-
-/// The field's memory by part, with bytes per T-intersection for each.
-fn memory_parts_line(field: &LightField) -> String {
-    let tints = field.geometry.tint_count().max(1) as f64;
-    let parts: Vec<String> = field
-        .memory_parts()
-        .iter()
-        .map(|(name, b)| format!("{name} {} ({:.2} B/T)", human_bytes(*b), *b as f64 / tints))
-        .collect();
-    format!("memory by part: {}", parts.join(", "))
 }

@@ -30,9 +30,11 @@ use crate::primitive::PrimKind;
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
-use std::time::Instant;
 
 mod caustics;
+mod driver;
+
+pub use driver::{propagate, Propagation};
 
 /// Marks a T-intersection without specular storage.
 pub const NO_SLOT: u32 = u32::MAX;
@@ -104,12 +106,16 @@ pub struct CycleReport {
     pub cycle: u32,
     /// Power that was unshot at the start of the cycle and was shot.
     pub shot: Vec3,
-    /// Power absorbed by the receivers (or hitting back faces).
+    /// Power absorbed by the receivers, summed at the receivers.
     pub absorbed: Vec3,
     /// Power that left the scene.
     pub escaped: Vec3,
     /// Power received and waiting to be shot in the next cycle.
     pub unshot: Vec3,
+    /// What the books do not account for: `shot - absorbed - escaped -
+    /// unshot`, light that met no receiver that records it (back faces,
+    /// black surfaces) and the discretisation's error.
+    pub residual: Vec3,
     /// Wall time of the cycle in seconds.
     pub seconds: f64,
 }
@@ -123,6 +129,22 @@ pub struct Radiance {
     pub slots: Vec<Slots>,
     /// Per subfield, total specular radiance leaving each slotted T-intersection.
     pub specular: Vec<Vec<Half3>>,
+}
+
+impl Radiance {
+    /// No light yet, shaped for `geo`: what a field holds before propagation.
+    pub fn zero(geo: &FieldGeometry) -> Self {
+        let slots = specular_slots(geo);
+        let specular = slots
+            .iter()
+            .map(|s| vec![Half3::default(); s.len()])
+            .collect();
+        Radiance {
+            irradiance: vec![Vec3::ZERO; geo.elements.len()],
+            slots,
+            specular,
+        }
+    }
 }
 
 /// Exact ray queries against the scene (a BVH), used where the first bounce
@@ -564,133 +586,6 @@ impl Statics {
     }
 }
 
-/// Propagates radiance through `geo` in cycles until the unshot power falls
-/// below the threshold. `occluded(origin, dir, t_max)` answers shadow rays for
-/// sampled direct light. `on_cycle` receives each cycle's books as it closes.
-pub fn propagate(
-    geo: &FieldGeometry,
-    params: &PropagationParams,
-    rays: &dyn SceneRays,
-    progress: &(dyn Fn(u64) + Sync),
-    on_cycle: &mut dyn FnMut(&CycleReport),
-) -> (Radiance, Vec<CycleReport>) {
-    let slots = specular_slots(geo);
-    let slot_counts: Vec<usize> = slots.iter().map(Slots::len).collect();
-    let zero_spec = || {
-        slot_counts
-            .iter()
-            .map(|&c| vec![Half3::default(); c])
-            .collect::<Vec<_>>()
-    };
-    let mut radiance = Radiance {
-        irradiance: vec![Vec3::ZERO; geo.elements.len()],
-        slots,
-        specular: zero_spec(),
-    };
-    let mut unshot = Unshot {
-        irradiance: vec![Vec3::ZERO; geo.elements.len()],
-        specular: slot_counts
-            .iter()
-            .map(|&c| vec![Half3::default(); c])
-            .collect(),
-        emission: true,
-        mirrored_emission: false,
-        statics: std::sync::Arc::new(statics_of(geo, &radiance.slots)),
-    };
-    let mut reports = Vec::new();
-    let start = Instant::now();
-    let (mut shot, mut escaped) = shot_and_escaped(geo, &unshot);
-    let emitted = shot;
-    let mut cycle = 0;
-    let mut cycle_start = start;
-    let mut spare: Option<Vec<Vec<Half3>>> = None;
-    loop {
-        let done_by_count = cycle + 1 >= params.max_cycles;
-        let next = if done_by_count {
-            None
-        } else {
-            Some(match params.transport {
-                Transport::Smooth => gather_smooth(
-                    geo,
-                    params,
-                    &radiance.slots,
-                    &unshot,
-                    rays,
-                    NextCycle {
-                        number: cycle + 1,
-                        spare: spare.take().unwrap_or_default(),
-                    },
-                    progress,
-                ),
-                Transport::Paper => {
-                    push_paper(geo, params, &radiance.slots, &unshot, cycle + 1, progress)
-                }
-            })
-        };
-        let (next_shot, next_escaped) = match &next {
-            Some(n) => shot_and_escaped(geo, n),
-            None => (Vec3::ZERO, Vec3::ZERO),
-        };
-        let report = CycleReport {
-            cycle,
-            shot,
-            absorbed: shot - escaped - next_shot,
-            escaped,
-            unshot: if next.is_some() {
-                next_shot
-            } else {
-                shot - escaped
-            },
-            seconds: cycle_start.elapsed().as_secs_f64(),
-        };
-        // When stopping by count, what was shot is neither absorbed nor escaped
-        // yet: it stays unshot.
-        let report = if next.is_none() {
-            CycleReport {
-                absorbed: Vec3::ZERO,
-                escaped: Vec3::ZERO,
-                unshot: shot,
-                ..report
-            }
-        } else {
-            report
-        };
-        on_cycle(&report);
-        reports.push(report);
-        cycle_start = Instant::now();
-        let Some(next) = next else { break };
-        for (total, add) in radiance.irradiance.iter_mut().zip(&next.irradiance) {
-            *total += *add;
-        }
-        radiance
-            .specular
-            .par_iter_mut()
-            .zip(next.specular.par_iter())
-            .for_each(|(total, add)| add_half3(total, add));
-        // The arrays just shot hold the next cycle's output (no reallocation,
-        // so the allocator's footprint stays flat over the cycles).
-        spare = Some(std::mem::replace(&mut unshot, next).specular);
-        shot = next_shot;
-        escaped = next_escaped;
-        cycle += 1;
-        if shot.max_element() <= params.threshold * emitted.max_element() {
-            // Nothing left worth shooting: close the books with what remains unshot.
-            let report = CycleReport {
-                cycle,
-                shot,
-                absorbed: Vec3::ZERO,
-                escaped: Vec3::ZERO,
-                unshot: shot,
-                seconds: 0.0,
-            };
-            on_cycle(&report);
-            reports.push(report);
-            break;
-        }
-    }
-    (radiance, reports)
-}
-
 /// The unshot radiance leaving T-intersection `t` of subfield `k`.
 #[inline(always)]
 fn unshot_out(geo: &FieldGeometry, slots: &[Slots], unshot: &Unshot, k: usize, t: usize) -> Vec3 {
@@ -729,46 +624,6 @@ fn unshot_out_but(
         out += unshot.specular[k][slots[k].get(t) as usize].get();
     }
     out
-}
-
-/// Total unshot power `sum L h^2 dw`, and the part of it that leaves the
-/// scene (no partner along the ray), from the static étendues: O(elements +
-/// specular slots) instead of a sweep over every T-intersection.
-fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
-    let st = &unshot.statics;
-    let (mut shot, mut escaped) = if unshot.emission {
-        st.emitted
-    } else {
-        (Vec3::ZERO, Vec3::ZERO)
-    };
-    for (e, irradiance) in unshot.irradiance.iter().enumerate() {
-        let shade = &st.shades[geo.elements.prim[e] as usize];
-        if shade.diffuse {
-            let l = shade.kd_over_pi * *irradiance;
-            shot += l * st.element_etendue[e].0;
-            escaped += l * st.element_etendue[e].1;
-        }
-    }
-    let h2 = geo.grid.h * geo.grid.h;
-    let per_subfield: Vec<(Vec3, Vec3)> = unshot
-        .specular
-        .par_iter()
-        .enumerate()
-        .map(|(k, spec)| {
-            let w = h2 * geo.directions.get(k).weight;
-            let sum = sum_half3(spec);
-            let gone: Vec3 = st.slot_escapes[k]
-                .iter()
-                .map(|&s| spec[s as usize].get())
-                .sum();
-            (sum * w, gone * w)
-        })
-        .collect();
-    for (a, b) in per_subfield {
-        shot += a;
-        escaped += b;
-    }
-    (shot, escaped)
 }
 
 /// Whether the partner `p` of `t` faces back towards `t` (light arrives at its front).

@@ -278,6 +278,16 @@ fn ideal_mirror_shows_the_emitter_at_its_radiance() {
     }
 }
 
+/// The most of a cycle's shot power the books may leave unplaced, and of the
+/// emitted power over all cycles, for the smooth gather (whose late cycles
+/// read a subset of the directions) and the paper's push (docs/reliability.md).
+fn residual_bounds(transport: Transport) -> (f32, f32) {
+    match transport {
+        Transport::Smooth => (0.10, 0.06),
+        Transport::Paper => (0.03, 0.01),
+    }
+}
+
 #[test]
 fn energy_books_close_for_every_transport() {
     let scene = vlf::mitsuba::demo_scene();
@@ -288,8 +298,8 @@ fn energy_books_close_for_every_transport() {
     ] {
         let (_, reports) = build(
             &scene,
-            50,
-            5,
+            100,
+            8,
             PropagationParams {
                 transport,
                 direct,
@@ -297,24 +307,39 @@ fn energy_books_close_for_every_transport() {
                 ..PropagationParams::default()
             },
         );
-        let emitted = reports[0].shot;
-        let mut books = Vec3::ZERO;
+        // The absorbed power is summed at the receivers, independently of
+        // what was shot: what the books cannot place (the residual: light
+        // lost to surfaces that record nothing, or made or lost by the
+        // discretisation) must stay small in every cycle and over all.
+        let emitted = reports[0].shot.max_element();
+        let (residual_per_cycle, residual_total) = residual_bounds(transport);
+        let mut residual = Vec3::ZERO;
         for r in &reports {
-            books += r.absorbed + r.escaped;
-            // Nothing may be created: a cycle absorbs or passes on what it shot.
+            eprintln!(
+                "{transport:?} {direct:?} cycle {}: residual {:.4} of shot",
+                r.cycle,
+                r.residual.max_element() / r.shot.max_element()
+            );
             assert!(
-                r.absorbed.min_element() >= -0.02 * r.shot.max_element(),
+                r.absorbed.min_element() >= 0.0 && r.escaped.min_element() >= 0.0,
                 "{transport:?}: {r:?}"
             );
             assert!(
-                r.unshot.max_element() <= r.shot.max_element() * 1.0001 + 1e-9,
-                "{transport:?}: {r:?}"
+                r.residual.abs().max_element() <= residual_per_cycle * r.shot.max_element(),
+                "{transport:?} {direct:?}: cycle {} leaves {} of {} unaccounted",
+                r.cycle,
+                r.residual,
+                r.shot
             );
+            residual += r.residual;
         }
-        books += reports.last().expect("cycles").unshot;
+        eprintln!(
+            "{transport:?} {direct:?}: residual over all cycles {:.4} of the emitted power",
+            residual.abs().max_element() / emitted
+        );
         assert!(
-            ((books - emitted).abs() / emitted).max_element() < 1e-4,
-            "{transport:?}: {books} vs {emitted}"
+            residual.abs().max_element() <= residual_total * emitted,
+            "{transport:?} {direct:?}: {residual} of {emitted} W unaccounted"
         );
         assert!(
             reports.len() >= 3,

@@ -1,0 +1,334 @@
+//! `vlf build`: a scene rasterised and propagated into a field file, with
+//! progress bars, the memory check, checkpoints and resumption.
+
+use super::units::{fmt_rgb, human_bytes, parse_size};
+use anyhow::{anyhow, bail, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+use vlf::build::{
+    available_memory, build_field_resumable, estimate_build_bytes, peak_resident_bytes, BuildHooks,
+};
+use vlf::checkpoint::Checkpoint;
+use vlf::field::FieldParams;
+use vlf::fieldfile::LightField;
+use vlf::mitsuba::{self, LoadOptions};
+use vlf::propagate::{CycleReport, DirectLighting, PropagationParams, Transport};
+use vlf::scene::Scene;
+
+/// Runs `vlf build`.
+pub fn run(args: &BuildArgs) -> Result<()> {
+    super::set_threads(args.field.threads)?;
+    let loaded = mitsuba::load_file(
+        &args.scene,
+        &LoadOptions {
+            approximate: args.approximate,
+        },
+    )?;
+    for w in &loaded.warnings {
+        eprintln!("warning: {w}");
+    }
+    let checkpoint = match (&args.checkpoint, &args.resume) {
+        (Some(dir), _) => Some((dir.as_path(), false)),
+        (None, Some(dir)) => Some((dir.as_path(), true)),
+        (None, None) => None,
+    };
+    let (mut field, checkpoint) = build_with_progress(
+        &loaded.scene,
+        &args.scene.display().to_string(),
+        &args.field,
+        args.field.max_memory,
+        checkpoint,
+    )?;
+    if args.reproducible {
+        field.build.clear_timings();
+    }
+    save_field(&field, &args.output, args.field.stats)?;
+    if let Some(c) = checkpoint {
+        c.remove()?;
+    }
+    Ok(())
+}
+
+/// Resolution and propagation settings shared by `vlf build` and `vlf demo`.
+#[derive(Args, Debug, Clone)]
+pub struct FieldOptions {
+    /// Rays per side of each parallel subfield.
+    #[arg(short = 'n', long, default_value_t = 300)]
+    pub n: u32,
+    /// Vertices per side of the hemicube's top face (directional resolution).
+    #[arg(short = 'm', long, default_value_t = 16)]
+    pub m: u32,
+    /// Stop when the unshot power falls below this fraction of the emitted power.
+    #[arg(long, default_value_t = 0.01)]
+    pub threshold: f32,
+    /// Stop after this many cycles (cycle 0 is the emission).
+    #[arg(long, default_value_t = 50)]
+    pub max_cycles: u32,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Radiance transport: the paper's push, or the smooth gather.
+    #[arg(long, value_enum, default_value_t = Transport::Smooth)]
+    pub transport: Transport,
+    /// First bounce from the emitters: through the field (paper) or sampled.
+    #[arg(long, value_enum, default_value_t = DirectLighting::Sampled)]
+    pub direct: DirectLighting,
+    /// Shadow-ray samples per element and emitter for sampled direct light.
+    #[arg(long, default_value_t = 64)]
+    pub direct_samples: u32,
+    /// Print time per phase, peak memory and sizes.
+    #[arg(long)]
+    pub stats: bool,
+    /// Refuse a build whose memory estimate exceeds SIZE (e.g. 512M, 2G).
+    #[arg(long, value_name = "SIZE", value_parser = parse_size)]
+    pub max_memory: Option<u64>,
+}
+
+/// `vlf build`'s arguments.
+#[derive(Args, Debug)]
+pub struct BuildArgs {
+    /// Scene file (Mitsuba 3 XML).
+    pub scene: PathBuf,
+    /// Output field file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace what vlf cannot represent by the nearest vlf material, with a warning.
+    #[arg(long)]
+    pub approximate: bool,
+    /// Save a checkpoint into DIR after rasterisation and after every cycle
+    /// (starting over if DIR holds one); removed once the field is written.
+    #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+    pub checkpoint: Option<PathBuf>,
+    /// Continue the build checkpointed in DIR (the same command with
+    /// --resume DIR instead of --checkpoint DIR), and go on checkpointing there.
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
+    /// Leave timings and peak memory out of the field file, so the same
+    /// scene and settings always give the same bytes.
+    #[arg(long)]
+    pub reproducible: bool,
+    #[command(flatten)]
+    pub field: FieldOptions,
+}
+
+/// The propagation settings of `opts`, checked.
+pub fn propagation_params(opts: &FieldOptions) -> Result<PropagationParams> {
+    if !(opts.threshold.is_finite() && opts.threshold >= 0.0 && opts.threshold < 1.0) {
+        bail!("--threshold {} must lie in [0, 1)", opts.threshold);
+    }
+    if opts.max_cycles == 0 {
+        bail!("--max-cycles must be at least 1");
+    }
+    Ok(PropagationParams {
+        transport: opts.transport,
+        direct: opts.direct,
+        threshold: opts.threshold,
+        max_cycles: opts.max_cycles,
+        direct_samples: opts.direct_samples.max(1),
+        ..PropagationParams::default()
+    })
+}
+
+/// Saves `field` to `path` (atomically) and says so.
+pub fn save_field(field: &LightField, path: &Path, stats: bool) -> Result<()> {
+    let start = Instant::now();
+    field.save(path)?;
+    let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    if stats {
+        eprintln!(
+            "saved in {:.2} s; peak resident with saving {}",
+            start.elapsed().as_secs_f64(),
+            human_bytes(peak_resident_bytes())
+        );
+    }
+    println!("wrote {} ({})", path.display(), human_bytes(size));
+    Ok(())
+}
+
+/// The field's memory by part, with bytes per T-intersection for each.
+pub fn memory_parts_line(field: &LightField) -> String {
+    let tints = field.geometry.tint_count().max(1) as f64;
+    let parts: Vec<String> = field
+        .memory_parts()
+        .iter()
+        .map(|(name, b)| format!("{name} {} ({:.2} B/T)", human_bytes(*b), *b as f64 / tints))
+        .collect();
+    format!("memory by part: {}", parts.join(", "))
+}
+
+/// Builds `scene` with progress bars and the cycles' books on stderr,
+/// refusing before any allocation a build that will not fit in memory (or in
+/// `max_memory`); with `checkpoint`, resuming what it holds when `resume`.
+pub fn build_with_progress(
+    scene: &Scene,
+    name: &str,
+    opts: &FieldOptions,
+    max_memory: Option<u64>,
+    checkpoint: Option<(&Path, bool)>,
+) -> Result<(LightField, Option<Checkpoint>)> {
+    let params = FieldParams {
+        n: opts.n,
+        m: opts.m,
+    };
+    params.check().map_err(|e| anyhow!("{e}"))?;
+    let prop = propagation_params(opts)?;
+    let need = estimate_build_bytes(scene, params);
+    let k = vlf::directions::DirectionSet::hemicube(params.m).len();
+    eprintln!(
+        "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {}",
+        params.n,
+        params.m,
+        vlf::field::estimate_tints(scene, params),
+        human_bytes(need)
+    );
+    if let Some(limit) = max_memory {
+        if need > limit {
+            bail!(
+                "this build needs about {}, more than --max-memory {}; lower -n or -m",
+                human_bytes(need),
+                human_bytes(limit)
+            );
+        }
+    }
+    if let Some(avail) = available_memory() {
+        if need > avail {
+            bail!(
+                "this build needs about {} but only {} is available; lower -n or -m",
+                human_bytes(need),
+                human_bytes(avail)
+            );
+        }
+    }
+    let style = ProgressStyle::with_template("{prefix:>18} [{bar:40}] {pos}/{len} {elapsed}")
+        .expect("valid template")
+        .progress_chars("=> ");
+    let start = Instant::now();
+    let current = std::sync::Arc::new(Mutex::new(None::<ProgressBar>));
+    let tick_bar = current.clone();
+    let tick = move |n: u64| {
+        if let Some(b) = tick_bar.lock().expect("progress lock").as_ref() {
+            b.inc(n);
+        }
+    };
+    let phase_bar = current.clone();
+    // The high-water mark of resident memory as each phase ends, for --stats.
+    let mut phase_peaks: Vec<(String, u64)> = Vec::new();
+    let mut phase = |name: &str, len: u64| {
+        phase_peaks.push((name.to_string(), peak_resident_bytes()));
+        let mut slot = phase_bar.lock().expect("progress lock");
+        if let Some(old) = slot.take() {
+            old.finish_and_clear();
+        }
+        let b = ProgressBar::new(len)
+            .with_style(style.clone())
+            .with_prefix(name.to_string());
+        *slot = Some(b);
+    };
+    let mut on_cycle = |r: &CycleReport| {
+        let line = format!(
+            "cycle {:>2}: shot {} | absorbed {} | escaped {} | unshot {} | residual {} | {:.2} s",
+            r.cycle,
+            fmt_rgb(r.shot),
+            fmt_rgb(r.absorbed),
+            fmt_rgb(r.escaped),
+            fmt_rgb(r.unshot),
+            fmt_rgb(r.residual),
+            r.seconds
+        );
+        match current.lock().expect("progress lock").as_ref() {
+            Some(b) if !b.is_hidden() => b.println(line),
+            _ => eprintln!("{line}"),
+        }
+    };
+    let checkpoint = match checkpoint {
+        Some((dir, resume)) => {
+            let c = Checkpoint::new(dir, scene, name, params, &prop)?;
+            let resumed = if resume { c.resume()? } else { None };
+            match &resumed {
+                None if resume => eprintln!(
+                    "{}: no checkpoint of this build yet: starting from the beginning",
+                    dir.display()
+                ),
+                None => {}
+                Some(r) => {
+                    let cycles = r.state.as_ref().map_or(&[][..], |(s, _)| s.reports());
+                    eprintln!(
+                        "{}: resuming after rasterisation{}",
+                        dir.display(),
+                        match cycles.len() {
+                            0 => String::new(),
+                            1 => " and 1 cycle".to_string(),
+                            n => format!(" and {n} cycles"),
+                        }
+                    );
+                    for r in cycles {
+                        on_cycle(r);
+                    }
+                }
+            }
+            Some((c, resumed))
+        }
+        None => None,
+    };
+    let (checkpoint, resumed) = match checkpoint {
+        Some((c, r)) => (Some(c), r),
+        None => (None, None),
+    };
+    let field = build_field_resumable(
+        scene,
+        name,
+        params,
+        &prop,
+        &mut BuildHooks {
+            phase: &mut phase,
+            tick: &tick,
+            cycle: &mut on_cycle,
+        },
+        resumed,
+        checkpoint.as_ref(),
+    )?;
+    if let Some(b) = current.lock().expect("progress lock").take() {
+        b.finish_and_clear();
+    }
+    let total = start.elapsed().as_secs_f64();
+    let geo = &field.geometry;
+    eprintln!(
+        "built in {:.2} s: rasterise + link {:.2} s, propagate {:.2} s ({} cycles); {} T-intersections, {} elements",
+        total,
+        field.build.rasterise_seconds,
+        field.build.propagate_seconds,
+        field.build.cycles.len(),
+        geo.tint_count(),
+        geo.elements.len()
+    );
+    if opts.stats {
+        let bytes = field.memory_bytes();
+        eprintln!(
+            "stats: rays {}, T-intersections {}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
+            geo.ray_count(),
+            geo.tint_count(),
+            geo.elements.len(),
+            human_bytes(bytes),
+            bytes as f64 / geo.tint_count().max(1) as f64,
+            human_bytes(peak_resident_bytes())
+        );
+        eprintln!("{}", memory_parts_line(&field));
+        // Each entry holds the mark at the start of its phase: the next
+        // entry's (or the end's) is the mark as it ended.
+        let ends = phase_peaks
+            .iter()
+            .skip(1)
+            .map(|(_, b)| *b)
+            .chain([peak_resident_bytes()]);
+        let by_phase: Vec<String> = phase_peaks
+            .iter()
+            .zip(ends)
+            .map(|((name, _), end)| format!("{name} {}", human_bytes(end)))
+            .collect();
+        eprintln!("peak resident as each phase ended: {}", by_phase.join(", "));
+    }
+    Ok((field, checkpoint))
+}

@@ -60,19 +60,28 @@ pub fn available_memory() -> Option<u64> {
     Some(kb * 1024)
 }
 
-/// Peak resident memory of this process so far, in bytes (0 if unknown).
-pub fn peak_resident_bytes() -> u64 {
+/// Resident memory of this process now, in bytes (0 if unknown).
+pub fn current_resident_bytes() -> u64 {
+    proc_status_kib("VmRSS:") * 1024
+}
+
+/// A `/proc/self/status` line's value in KiB (0 if unknown).
+fn proc_status_kib(key: &str) -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
         .and_then(|t| {
-            t.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+            t.lines().find(|l| l.starts_with(key)).and_then(|l| {
                 l.split_whitespace()
                     .nth(1)
                     .and_then(|v| v.parse::<u64>().ok())
             })
         })
-        .map(|kb| kb * 1024)
         .unwrap_or(0)
+}
+
+/// Peak resident memory of this process so far, in bytes (0 if unknown).
+pub fn peak_resident_bytes() -> u64 {
+    proc_status_kib("VmHWM:") * 1024
 }
 
 /// [`build_field`] without progress or cycle reports (for tests and

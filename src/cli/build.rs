@@ -178,11 +178,12 @@ pub fn build_with_progress(
     let need = estimate_build_bytes(scene, params);
     let k = vlf::directions::DirectionSet::hemicube(params.m).len();
     eprintln!(
-        "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {}",
+        "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {} (holding {} now)",
         params.n,
         params.m,
         vlf::field::estimate_tints(scene, params),
-        human_bytes(need)
+        human_bytes(need),
+        human_bytes(vlf::build::current_resident_bytes())
     );
     if let Some(limit) = max_memory {
         if need > limit {

@@ -1,7 +1,8 @@
 //! Image regression against the Mitsuba 3 references: a small field's error
 //! must stay below a bound measured with an honest margin.
 
-use std::path::Path;
+mod common;
+
 use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
 use vlf::image::Image;
@@ -11,12 +12,7 @@ use vlf::render::{render, Reconstruction, RenderSettings};
 
 #[test]
 fn demo_at_low_resolution_stays_close_to_mitsuba() {
-    let reference = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/refs/paper_a_front.exr");
-    if !reference.exists() {
-        eprintln!("skipped: {} is missing", reference.display());
-        return;
-    }
-    let reference = Image::load(&reference).expect("reference");
+    let reference = Image::load(&common::shared("refs/paper_a_front.exr")).expect("reference");
     let field = build_field_quietly(
         &vlf::mitsuba::demo_scene(),
         "demo",

@@ -3,6 +3,9 @@
 //! include), every error kind, the approximations, and a per-pixel
 //! silhouette check of each scene's first view against the reference renders.
 
+mod common;
+
+use common::shared;
 use glam::{Vec2, Vec3};
 use std::path::{Path, PathBuf};
 use vlf::image::Image;
@@ -11,10 +14,6 @@ use vlf::scene::{FovAxis, Scene, Shape};
 
 fn data_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/mitsuba")
-}
-
-fn shared() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared")
 }
 
 fn load_with(xml: &str, approximate: bool) -> Result<LoadedScene, MitsubaError> {
@@ -59,13 +58,11 @@ fn rect_normal(shape: &Shape) -> Vec3 {
     }
 }
 
-fn shared_scene(name: &str) -> Option<LoadedScene> {
-    let path = shared().join("scenes").join(name);
-    if !path.exists() {
-        eprintln!("note: {} is missing; test skipped", path.display());
-        return None;
-    }
-    Some(mitsuba::load_file(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}")))
+/// `../shared/scenes/NAME`, loaded; the test fails when it is missing.
+#[track_caller]
+fn shared_scene(name: &str) -> LoadedScene {
+    let path = shared(&format!("scenes/{name}"));
+    mitsuba::load_file(&path, &LoadOptions::default()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 // ---------------------------------------------------------------- shared scenes
@@ -87,9 +84,7 @@ fn check_box_walls(s: &Scene) {
 
 #[test]
 fn paper_a_front_loads() {
-    let Some(l) = shared_scene("paper_a_front.xml") else {
-        return;
-    };
+    let l = shared_scene("paper_a_front.xml");
     let s = &l.scene;
     assert!(l.warnings.is_empty(), "{:?}", l.warnings);
     assert_eq!(s.objects.len(), 7);
@@ -122,9 +117,7 @@ fn paper_a_front_loads() {
 
 #[test]
 fn paper_a_inside_loads() {
-    let Some(l) = shared_scene("paper_a_inside.xml") else {
-        return;
-    };
+    let l = shared_scene("paper_a_inside.xml");
     let s = &l.scene;
     assert_eq!(s.objects.len(), 7);
     check_box_walls(s);
@@ -139,9 +132,7 @@ fn paper_a_inside_loads() {
 
 #[test]
 fn meshes_lens_loads() {
-    let Some(l) = shared_scene("meshes_lens.xml") else {
-        return;
-    };
+    let l = shared_scene("meshes_lens.xml");
     let s = &l.scene;
     assert_eq!(s.objects.len(), 9);
     check_box_walls(s);
@@ -183,23 +174,16 @@ fn meshes_lens_loads() {
 fn demo_is_paper_a_front() {
     let demo = mitsuba::demo_scene();
     assert_eq!(demo.objects.len(), 7);
-    let path = shared().join("scenes/paper_a_front.xml");
-    match std::fs::read_to_string(&path) {
-        Ok(text) => {
-            assert_eq!(
-                text,
-                mitsuba::DEMO_XML,
-                "scenes/paper_a_front.xml differs from {}",
-                path.display()
-            );
-            let shared = mitsuba::load_file(&path, &LoadOptions::default()).unwrap();
-            assert_eq!(shared.scene, demo);
-        }
-        Err(_) => eprintln!(
-            "note: {} is missing; byte comparison skipped",
-            path.display()
-        ),
-    }
+    let path = shared("scenes/paper_a_front.xml");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(
+        text,
+        mitsuba::DEMO_XML,
+        "scenes/paper_a_front.xml differs from {}",
+        path.display()
+    );
+    let shared = mitsuba::load_file(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(shared.scene, demo);
 }
 
 // ---------------------------------------------------------------- transforms
@@ -760,26 +744,23 @@ fn first_hit(scene: &Scene, o: Vec3, d: Vec3) -> Option<usize> {
 
 #[test]
 fn silhouettes_match_references() {
-    let scenes_dir = shared().join("scenes");
-    let Ok(entries) = std::fs::read_dir(&scenes_dir) else {
-        eprintln!(
-            "note: {} is missing; silhouette test skipped",
-            scenes_dir.display()
-        );
-        return;
-    };
-    let mut xmls: Vec<PathBuf> = entries
+    let scenes_dir = shared("scenes");
+    let mut xmls: Vec<PathBuf> = std::fs::read_dir(&scenes_dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", scenes_dir.display()))
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|e| e == "xml"))
         .collect();
     xmls.sort();
+    // The six public scenes, each with its reference.
+    assert!(
+        xmls.len() >= 6,
+        "only {} scenes in {}",
+        xmls.len(),
+        scenes_dir.display()
+    );
     for xml in xmls {
         let stem = xml.file_stem().unwrap().to_string_lossy().to_string();
-        let ref_path = shared().join("refs").join(format!("{stem}.exr"));
-        if !ref_path.exists() {
-            eprintln!("note: {} is missing; {stem} skipped", ref_path.display());
-            continue;
-        }
+        let ref_path = shared(&format!("refs/{stem}.exr"));
         let scene = mitsuba::load_file(&xml, &LoadOptions::default())
             .unwrap()
             .scene;

@@ -1,14 +1,12 @@
 //! The reference path tracer against closed-form answers and Mitsuba 3's images.
 
+mod common;
+
 use glam::Vec3;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use vlf::image::Image;
 use vlf::reference::render;
 use vlf::scene::{Material, Object, Scene, Shape, View};
-
-fn shared() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared")
-}
 
 fn object(name: &str, shape: Shape, material: Material) -> Object {
     Object {
@@ -19,18 +17,17 @@ fn object(name: &str, shape: Shape, material: Material) -> Object {
     }
 }
 
-/// `../shared/scenes/paper_a_front.xml` through the Mitsuba loader, at `width x height`.
-fn paper_a_front(width: u32, height: u32) -> Option<(Scene, View)> {
-    let path = shared().join("scenes/paper_a_front.xml");
-    if !path.exists() {
-        println!("note: {} missing; skipping", path.display());
-        return None;
-    }
-    let loaded = vlf::mitsuba::load_file(&path, &vlf::mitsuba::LoadOptions::default()).unwrap();
+/// The repository's copy of `paper_a_front.xml` (the same bytes as
+/// `../shared/scenes/paper_a_front.xml`, tests/mitsuba.rs checks) through the
+/// Mitsuba loader, at `width x height`.
+fn paper_a_front(width: u32, height: u32) -> (Scene, View) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/paper_a_front.xml");
+    let loaded = vlf::mitsuba::load_file(&path, &vlf::mitsuba::LoadOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
     let mut view = loaded.scene.views[0].clone();
     view.width = width;
     view.height = height;
-    Some((loaded.scene, view))
+    (loaded.scene, view)
 }
 
 fn mean(img: &Image) -> Vec3 {
@@ -200,9 +197,7 @@ fn mirror_shows_the_emitter_at_full_radiance() {
 
 #[test]
 fn same_bytes_for_any_thread_count() {
-    let Some((scene, view)) = paper_a_front(24, 20) else {
-        return;
-    };
+    let (scene, view) = paper_a_front(24, 20);
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -223,18 +218,8 @@ fn same_bytes_for_any_thread_count() {
 /// Le 0.5) while pure diffuse and pure mirror scenes agree to 0.03%.
 #[test]
 fn paper_a_front_agrees_with_mitsuba() {
-    let path = shared().join("refs/paper_a_front.exr");
-    if !path.exists() {
-        println!(
-            "note: {} missing; skipping the comparison with Mitsuba",
-            path.display()
-        );
-        return;
-    }
-    let reference = Image::load(&path).unwrap();
-    let Some((scene, view)) = paper_a_front(reference.width, reference.height) else {
-        return;
-    };
+    let reference = Image::load(&common::shared("refs/paper_a_front.exr")).unwrap();
+    let (scene, view) = paper_a_front(reference.width, reference.height);
     let low = render(&scene, &view, 4, None);
     let high = render(&scene, &view, 16, None);
 

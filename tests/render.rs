@@ -2,6 +2,8 @@
 //! irradiance maps with the field's own search, and the anchored frame
 //! (every fourth pixel marched) with marching every pixel.
 
+mod common;
+
 use glam::Vec3;
 use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
@@ -180,12 +182,7 @@ fn frame_counts_say_what_was_marched() {
 /// on a scene of meshes, spheres and rectangles (pinhole, every pixel).
 #[test]
 fn march_agrees_with_exact_ray_casting_on_meshes() {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scenes/meshes_lens.xml");
-    if !path.exists() {
-        println!("note: {} missing; skipping", path.display());
-        return;
-    }
+    let path = common::shared("scenes/meshes_lens.xml");
     let options = vlf::mitsuba::LoadOptions { approximate: true };
     let scene = vlf::mitsuba::load_file(&path, &options)
         .expect("loads")

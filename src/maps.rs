@@ -354,24 +354,26 @@ mod tests {
     use super::*;
 
     #[test]
-    fn shared_exponent_rgb_keeps_each_channel_within_a_step_of_the_largest() {
+    fn shared_exponent_rgb_keeps_each_channel_within_2_to_the_minus_9_of_the_largest() {
         let mut state = 12345u32;
         let mut next = || {
             state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (state >> 8) as f32 / (1u32 << 24) as f32
         };
+        let mut worst = 0.0f32;
         for scale in [1e-6, 1e-3, 0.25, 1.0, 17.0, 3000.0] {
             for _ in 0..200 {
                 let v = Vec3::new(next(), next(), next()) * scale;
                 let back = from_rgb9e5(rgb9e5(v));
-                // (down to the format's smallest step, 2^-24)
-                let step = (v.max_element() / 256.0).max(exp2(-24));
-                assert!(
-                    (back - v).abs().max_element() <= step,
-                    "{v} read back as {back}"
-                );
+                // Rounded to nearest: within 2^-9 of the largest channel
+                // (half the format's smallest step, 2^-25, at the bottom).
+                let bound = (v.max_element() * exp2(-9)).max(exp2(-25));
+                let error = (back - v).abs().max_element();
+                worst = worst.max(error / bound);
+                assert!(error <= bound, "{v} read back as {back}");
             }
         }
+        eprintln!("worst error: {worst} of the bound");
         assert_eq!(from_rgb9e5(rgb9e5(Vec3::ZERO)), Vec3::ZERO);
         assert_eq!(from_rgb9e5(rgb9e5(Vec3::new(-1.0, f32::NAN, 2.0))).x, 0.0);
         assert_eq!(from_rgb9e5(rgb9e5(Vec3::splat(1.0))), Vec3::splat(1.0));

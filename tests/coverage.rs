@@ -95,8 +95,9 @@ fn the_eye_sees_a_dense_mesh_as_ray_casting_does() {
         };
         let c = coverage(&field, &bvh, &view, &settings).expect("the interpolated eye");
         eprintln!("march every pixel {every}: {c:?}");
+        // docs/design.md: 99.9% or more (measured 99.98% and 99.97%).
         assert!(
-            c.agreement() >= 0.995,
+            c.agreement() >= 0.999,
             "march every pixel {every}: only {:.2}% agree: {c:?}",
             100.0 * c.agreement()
         );

@@ -34,8 +34,9 @@ fn demo_at_low_resolution_stays_close_to_mitsuba() {
         eprintln!("{mode:?}: {m}");
         scores.push(m);
     }
-    // Measured at n = 100, m = 8 (2026-12): FLIP 0.110, relMSE 0.020; the
-    // bounds leave about 25% (FLIP) and 50% (relMSE) for platform rounding.
+    // docs/fidelity.md's target is FLIP <= 0.05 at n = 300, m = 16; it holds
+    // at n = 100, m = 8 too. Measured (2026-12-16, engine 1ae3c44): FLIP
+    // 0.0483, relMSE 0.00132; the relMSE bound leaves 50%.
     assert!(
         scores[0].flip < BOUND_INTERPOLATED_FLIP,
         "interpolated: {}",
@@ -55,5 +56,5 @@ fn demo_at_low_resolution_stays_close_to_mitsuba() {
     );
 }
 
-const BOUND_INTERPOLATED_FLIP: f64 = 0.14;
-const BOUND_INTERPOLATED_RELMSE: f64 = 0.03;
+const BOUND_INTERPOLATED_FLIP: f64 = 0.05;
+const BOUND_INTERPOLATED_RELMSE: f64 = 0.002;

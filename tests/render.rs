@@ -108,8 +108,9 @@ fn sphere_maps_follow_the_field_search() {
     let relative = diff / total;
     eprintln!("sphere maps: mean difference {relative:.4} of the searched irradiance");
     // The map samples the search about once per element and interpolates;
-    // the search itself is piecewise constant per element.
-    assert!(relative < 0.1, "mean difference {relative}");
+    // the search itself is piecewise constant per element. docs/design.md:
+    // within 1.2% (measured 1.13%).
+    assert!(relative < 0.012, "mean difference {relative}");
 }
 
 #[test]
@@ -141,11 +142,13 @@ fn anchored_frame_matches_marching_every_pixel() {
     eprintln!("{far} of {pixels} pixels differ by over 10%, mean difference {mean:.5}");
     // The anchored frame meets exactly what the march finds in the field,
     // so it differs only where the march's tolerances do (edges, corners).
+    // docs/design.md: all but 0.2% of the pixels (measured 35 of 25 600,
+    // mean difference 0.00062).
     assert!(
-        far * 100 < pixels * 2,
+        far * 1000 <= pixels * 2,
         "{far} of {pixels} pixels differ by over 10%"
     );
-    assert!(mean < 0.01, "mean difference {mean}");
+    assert!(mean < 0.001, "mean difference {mean}");
 }
 
 #[test]
@@ -212,8 +215,10 @@ fn march_agrees_with_exact_ray_casting_on_meshes() {
         }
     }
     eprintln!("{wrong} of {pixels} pixels marched to another surface");
+    // README: 99.9-100% of the pixels agree with exact ray casting
+    // (measured 12 of 14 400 wrong).
     assert!(
-        wrong * 100 < pixels,
+        wrong * 1000 <= pixels,
         "{wrong} of {pixels} pixels marched to another surface"
     );
 }

@@ -400,7 +400,8 @@ def write_doc(r):
         L.append("Scale (same file): \"%s\"\n" % r["mitsuba_scale"])
     L.append("Dark outliers: pixels of the default image under half the reference's 3 x 3 median where that "
              "median is not dark (`python3 scripts/dark_outliers.py --reference REF.png IMAGE.png`): black "
-             "speckles and dark dashes; at most %.1f%% of the pixels allowed. Coverage: the first surface the "
+             "speckles and dark dashes; the goal is at most %.1f%% of the pixels (a count over it is marked "
+             "**over**). Coverage: the first surface the "
              "default eye finds at each pixel against exact ray casting over the same primitives (`vlf render "
              "--stats`): pixels that agree, and those where the eye sees through to a surface behind.\n"
              % (100 * OUTLIER_SHARE))
@@ -431,6 +432,8 @@ def write_doc(r):
         cov = res.get("coverage")
         pixels = cov["pixels"] if cov else None
         dark_cell = "n/a" if dark is None else "%d (%.3f%%)" % (dark, 100.0 * dark / pixels) if pixels else "%d" % dark
+        if dark is not None and pixels and dark > OUTLIER_SHARE * pixels:
+            dark_cell += " **over**"
         cov_cell = "n/a" if not cov else "%.2f%%" % (100.0 * cov["agree"] / cov["pixels"])
         through = "n/a" if not cov else "%d" % cov["behind"]
         L.append("| %s | %.4f | %s | %s | %s | %s |" % (scene, f, t, dark_cell, cov_cell, through))

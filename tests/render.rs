@@ -215,7 +215,7 @@ fn march_agrees_with_exact_ray_casting_on_meshes() {
         }
     }
     eprintln!("{wrong} of {pixels} pixels marched to another surface");
-    // README: 99.9-100% of the pixels agree with exact ray casting
+    // README: 99.89-100% of the pixels agree with exact ray casting
     // (measured 12 of 14 400 wrong).
     assert!(
         wrong * 1000 <= pixels,

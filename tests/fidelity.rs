@@ -1,7 +1,8 @@
 //! Image regression against the Mitsuba 3 references: a small field's error
 //! must stay below a bound measured with an honest margin.
 
-use std::path::Path;
+mod common;
+
 use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
 use vlf::image::Image;
@@ -11,12 +12,7 @@ use vlf::render::{render, Reconstruction, RenderSettings};
 
 #[test]
 fn demo_at_low_resolution_stays_close_to_mitsuba() {
-    let reference = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/refs/paper_a_front.exr");
-    if !reference.exists() {
-        eprintln!("skipped: {} is missing", reference.display());
-        return;
-    }
-    let reference = Image::load(&reference).expect("reference");
+    let reference = Image::load(&common::shared("refs/paper_a_front.exr")).expect("reference");
     let field = build_field_quietly(
         &vlf::mitsuba::demo_scene(),
         "demo",
@@ -38,8 +34,9 @@ fn demo_at_low_resolution_stays_close_to_mitsuba() {
         eprintln!("{mode:?}: {m}");
         scores.push(m);
     }
-    // Measured at n = 100, m = 8 (2026-12): FLIP 0.110, relMSE 0.020; the
-    // bounds leave about 25% (FLIP) and 50% (relMSE) for platform rounding.
+    // docs/fidelity.md's target is FLIP <= 0.05 at n = 300, m = 16; it holds
+    // at n = 100, m = 8 too. Measured (2026-12-16, engine 1ae3c44): FLIP
+    // 0.0483, relMSE 0.00132; the relMSE bound leaves 50%.
     assert!(
         scores[0].flip < BOUND_INTERPOLATED_FLIP,
         "interpolated: {}",
@@ -59,5 +56,5 @@ fn demo_at_low_resolution_stays_close_to_mitsuba() {
     );
 }
 
-const BOUND_INTERPOLATED_FLIP: f64 = 0.14;
-const BOUND_INTERPOLATED_RELMSE: f64 = 0.03;
+const BOUND_INTERPOLATED_FLIP: f64 = 0.05;
+const BOUND_INTERPOLATED_RELMSE: f64 = 0.002;

@@ -12,6 +12,7 @@ use crate::field::{
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
 use crate::propagate::{propagation_bytes, CycleReport, Propagation, PropagationParams, SceneRays};
 use crate::scene::Scene;
+pub use crate::memory::{available_memory, current_resident_bytes, peak_resident_bytes};
 use glam::Vec3;
 use std::time::Instant;
 
@@ -25,16 +26,54 @@ pub struct BuildHooks<'a> {
     pub cycle: &'a mut dyn FnMut(&CycleReport),
 }
 
-/// The memory a build of `scene` at `params` is expected to need, in bytes.
+/// What a build is expected to hold at its peak, by part (bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MemoryEstimate {
+    /// What the process holds before the build (code, the loaded scene).
+    pub process: u64,
+    /// The field's copy of the primitives, the BVH and the eye's mesh records.
+    pub primitives: u64,
+    /// Rasterising and linking the geometry.
+    pub geometry: u64,
+    /// The finished geometry with the propagation state.
+    pub propagation: u64,
+}
+
+impl MemoryEstimate {
+    /// The expected peak: the process, the primitives and the larger phase.
+    pub fn total(&self) -> u64 {
+        self.process + self.primitives + self.geometry.max(self.propagation)
+    }
+}
+
+/// Bytes per primitive beyond the scene's own copy: the field's primitive
+/// records and mesh records, the BVH's nodes and references, and the
+/// rasteriser's per-thread projections (measured: knot_box's 200 000
+/// triangles hold about 400 bytes each over paper_a_front at n = 40 and 200).
+const BYTES_PER_PRIMITIVE: u64 = 400;
+/// Thread stacks, the allocator's slack and the progress display.
+const RUNTIME_BYTES: u64 = 8 << 20;
+
+/// The memory a build of `scene` at `params` is expected to need, in bytes
+/// (this process's resident memory now plus [`estimate_build_parts`]).
 pub fn estimate_build_bytes(scene: &Scene, params: FieldParams) -> u64 {
+    estimate_build_parts(scene, params, current_resident_bytes()).total()
+}
+
+/// The parts of a build's expected peak, for a process holding `process`
+/// bytes before it starts.
+pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) -> MemoryEstimate {
     let tints = estimate_tints(scene, params);
+    let sided_area = |o: &crate::scene::Object| {
+        o.shape.area() as f64 * if o.two_sided { 2.0 } else { 1.0 }
+    };
     let specular_area: f64 = scene
         .objects
         .iter()
         .filter(|o| o.material.is_specular())
-        .map(|o| o.shape.area() as f64)
+        .map(sided_area)
         .sum();
-    let area: f64 = scene.objects.iter().map(|o| o.shape.area() as f64).sum();
+    let area: f64 = scene.objects.iter().map(sided_area).sum();
     let share = if area > 0.0 {
         specular_area / area
     } else {
@@ -43,45 +82,12 @@ pub fn estimate_build_bytes(scene: &Scene, params: FieldParams) -> u64 {
     let (_, radius) = scene.bounding_sphere();
     let h = 2.0 * radius as f64 / params.n as f64;
     let elements = (area / (h * h)).ceil() as u64;
-    // The larger of the two phases: linking the geometry, or the finished
-    // geometry with the propagation state.
-    let geometry = tints * BUILD_BYTES_PER_TINT;
-    let propagation = tints * FIELD_BYTES_PER_TINT + propagation_bytes(tints, share, elements);
-    // The process itself (code, scene, BVH, thread stacks).
-    const PROCESS_BYTES: u64 = 40 << 20;
-    geometry.max(propagation) + PROCESS_BYTES
-}
-
-/// Memory the system reports as available, in bytes (None if unknown).
-pub fn available_memory() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb * 1024)
-}
-
-/// Resident memory of this process now, in bytes (0 if unknown).
-pub fn current_resident_bytes() -> u64 {
-    proc_status_kib("VmRSS:") * 1024
-}
-
-/// A `/proc/self/status` line's value in KiB (0 if unknown).
-fn proc_status_kib(key: &str) -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|t| {
-            t.lines().find(|l| l.starts_with(key)).and_then(|l| {
-                l.split_whitespace()
-                    .nth(1)
-                    .and_then(|v| v.parse::<u64>().ok())
-            })
-        })
-        .unwrap_or(0)
-}
-
-/// Peak resident memory of this process so far, in bytes (0 if unknown).
-pub fn peak_resident_bytes() -> u64 {
-    proc_status_kib("VmHWM:") * 1024
+    MemoryEstimate {
+        process: process + RUNTIME_BYTES,
+        primitives: scene.primitive_count() as u64 * BYTES_PER_PRIMITIVE,
+        geometry: tints * BUILD_BYTES_PER_TINT,
+        propagation: tints * FIELD_BYTES_PER_TINT + propagation_bytes(tints, share, elements),
+    }
 }
 
 /// [`build_field`] without progress or cycle reports (for tests and

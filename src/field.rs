@@ -1011,7 +1011,7 @@ pub fn estimate_tints(scene: &Scene, params: FieldParams) -> u64 {
 pub const BUILD_BYTES_PER_TINT: u64 = 14;
 /// Bytes per T-intersection of the finished geometry (depth 2, primitive 1,
 /// element link 4, ray starts and blocks about 1.2), rounded up.
-pub const FIELD_BYTES_PER_TINT: u64 = 9;
+pub const FIELD_BYTES_PER_TINT: u64 = 10;
 
 impl FieldGeometry {
     /// Rasterises every primitive of `scene` into the subfields of a field of

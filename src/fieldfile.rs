@@ -742,6 +742,20 @@ fn read_subfields<R: std::io::Read + Send>(
     if count != directions.len() {
         return Err(format!("{count} subfields, expected {}", directions.len()));
     }
+    // A small compressed stream can state a huge field: refuse one that
+    // cannot fit before decoding any of it, and decode no more than stated.
+    let need = header.tints.saturating_mul(crate::field::FIELD_BYTES_PER_TINT);
+    if let Some(available) = crate::memory::available_memory() {
+        if need > available {
+            return Err(format!(
+                "it states {} T-intersections, about {} MiB to load, more than the {} MiB available",
+                header.tints,
+                need >> 20,
+                available >> 20
+            ));
+        }
+    }
+    let mut stated: u64 = 0;
     let specular_prim: Vec<bool> = primitives
         .iter()
         .map(|p| materials[p.object as usize].is_specular())
@@ -752,6 +766,13 @@ fn read_subfields<R: std::io::Read + Send>(
         for (k, out) in decoded.iter().enumerate() {
             let (rect, len) =
                 read_subfield_head(r, header.n).map_err(|e| format!("subfield {k}: {e}"))?;
+            stated += len as u64;
+            if stated > header.tints {
+                return Err(format!(
+                    "subfield {k}: the subfields state more than the header's {} T-intersections",
+                    header.tints
+                ));
+            }
             let size = r.u32()? as usize;
             let blob = r.take(size)?;
             let specular_prim = &specular_prim;

@@ -20,6 +20,7 @@ pub mod field;
 pub mod fieldfile;
 pub mod image;
 pub mod maps;
+pub mod memory;
 pub mod metrics;
 pub mod mitsuba;
 pub mod primitive;

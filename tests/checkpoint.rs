@@ -2,7 +2,10 @@
 //! `--resume` end with the same bytes as a build that ran through, whatever
 //! the point a real SIGKILL stopped it at; SIGINT and SIGTERM stop a build
 //! within a second with the last checkpoint kept and no partial output;
-//! `--max-memory` refuses a build before it starts.
+//! `--max-memory` refuses a build before it starts, and the estimate it
+//! checks lies within 10% of the measured peak on every shared scene.
+
+mod common;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -246,4 +249,52 @@ fn max_memory_refuses_a_build_before_it_starts() {
         .expect("runs");
     assert_eq!(out.status.code(), Some(2), "clap's usage error");
     assert!(String::from_utf8_lossy(&out.stderr).contains("'lots' is not a size"));
+}
+
+/// A size as `vlf` prints it ("123.4 MiB") in bytes.
+fn printed_bytes(text: &str, after: &str) -> f64 {
+    let at = text.find(after).unwrap_or_else(|| panic!("no '{after}' in {text}")) + after.len();
+    let mut words = text[at..].split_whitespace();
+    let value: f64 = words.next().and_then(|v| v.parse().ok()).expect("a number");
+    let unit = match words.next() {
+        Some("KiB") => 1024.0,
+        Some("MiB") => 1024.0 * 1024.0,
+        Some("GiB") => 1024.0 * 1024.0 * 1024.0,
+        other => panic!("unit {other:?} in {text}"),
+    };
+    value * unit
+}
+
+#[test]
+fn the_memory_estimate_is_within_ten_percent_of_the_peak() {
+    let scenes = common::shared("scenes");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&scenes).expect("scenes") {
+        let scene = entry.expect("entry").path();
+        if scene.extension().and_then(|e| e.to_str()) != Some("xml") {
+            continue;
+        }
+        let out = Command::new(env!("CARGO_BIN_EXE_vlf"))
+            .arg("build")
+            .arg(&scene)
+            .arg("-o")
+            .arg(dir.path().join("f.vlf"))
+            .args(["-n", "120", "-m", "10", "--stats"])
+            .output()
+            .expect("runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{}: {err}", scene.display());
+        let estimate = printed_bytes(&err, "needs about ");
+        let peak = printed_bytes(&err, "peak resident with saving ");
+        let ratio = estimate / peak;
+        eprintln!("{}: estimate / peak {ratio:.3}", scene.display());
+        assert!(
+            (ratio - 1.0).abs() <= 0.10,
+            "{}: estimate {estimate} against a peak of {peak} bytes",
+            scene.display()
+        );
+        checked += 1;
+    }
+    assert!(checked >= 6, "only {checked} scenes in {}", scenes.display());
 }

@@ -508,6 +508,12 @@ fn header_that_disagrees_with_the_sections() {
     let header: serde_json::Value = serde_json::from_slice(&bytes[layout.json.clone()]).unwrap();
     for (key, value, what) in [
         ("tints", serde_json::json!(1), "T-intersections"),
+        // A zip bomb's stated size is refused before anything is decoded.
+        (
+            "tints",
+            serde_json::json!(1u64 << 40),
+            "MiB to load, more than the",
+        ),
         ("elements", serde_json::json!(3), "elements"),
         ("grid_radius", serde_json::json!(-1.0), "bounding sphere"),
         ("grid_radius", serde_json::json!(1e39), "header"),

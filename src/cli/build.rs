@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 use vlf::build::{
-    available_memory, build_field_resumable, estimate_build_bytes, peak_resident_bytes, BuildHooks,
+    available_memory, build_field_resumable, estimate_build_parts, peak_resident_bytes, BuildHooks,
 };
 use vlf::checkpoint::Checkpoint;
 use vlf::field::FieldParams;
@@ -175,7 +175,8 @@ pub fn build_with_progress(
     };
     params.check().map_err(|e| anyhow!("{e}"))?;
     let prop = propagation_params(opts)?;
-    let need = estimate_build_bytes(scene, params);
+    let parts = estimate_build_parts(scene, params, vlf::build::current_resident_bytes());
+    let need = parts.total();
     let k = vlf::directions::DirectionSet::hemicube(params.m).len();
     eprintln!(
         "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {} (holding {} now)",
@@ -317,6 +318,13 @@ pub fn build_with_progress(
             human_bytes(peak_resident_bytes())
         );
         eprintln!("{}", memory_parts_line(&field));
+        eprintln!(
+            "memory estimate: process {}, primitives {}, rasterise + link {}, propagation {}",
+            human_bytes(parts.process),
+            human_bytes(parts.primitives),
+            human_bytes(parts.geometry),
+            human_bytes(parts.propagation)
+        );
         // Each entry holds the mark at the start of its phase: the next
         // entry's (or the end's) is the mark as it ended.
         let ends = phase_peaks

@@ -10,9 +10,9 @@ use crate::field::{
     estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
 };
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
+pub use crate::memory::{available_memory, current_resident_bytes, peak_resident_bytes};
 use crate::propagate::{propagation_bytes, CycleReport, Propagation, PropagationParams, SceneRays};
 use crate::scene::Scene;
-pub use crate::memory::{available_memory, current_resident_bytes, peak_resident_bytes};
 use glam::Vec3;
 use std::time::Instant;
 
@@ -52,7 +52,7 @@ impl MemoryEstimate {
 /// triangles hold about 400 bytes each over paper_a_front at n = 40 and 200).
 const BYTES_PER_PRIMITIVE: u64 = 400;
 /// Thread stacks, the allocator's slack and the progress display.
-const RUNTIME_BYTES: u64 = 8 << 20;
+const RUNTIME_BYTES: u64 = 4 << 20;
 
 /// The memory a build of `scene` at `params` is expected to need, in bytes
 /// (this process's resident memory now plus [`estimate_build_parts`]).
@@ -64,9 +64,8 @@ pub fn estimate_build_bytes(scene: &Scene, params: FieldParams) -> u64 {
 /// bytes before it starts.
 pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) -> MemoryEstimate {
     let tints = estimate_tints(scene, params);
-    let sided_area = |o: &crate::scene::Object| {
-        o.shape.area() as f64 * if o.two_sided { 2.0 } else { 1.0 }
-    };
+    let sided_area =
+        |o: &crate::scene::Object| o.shape.area() as f64 * if o.two_sided { 2.0 } else { 1.0 };
     let specular_area: f64 = scene
         .objects
         .iter()
@@ -82,11 +81,19 @@ pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) ->
     let (_, radius) = scene.bounding_sphere();
     let h = 2.0 * radius as f64 / params.n as f64;
     let elements = (area / (h * h)).ceil() as u64;
+    // Each T-intersection's primitive is a palette index of 1 byte (counted
+    // in FIELD_BYTES_PER_TINT), 2 or 4 when a subfield holds more primitives.
+    let palette_bytes = match scene.primitive_count() {
+        0..=256 => 0,
+        257..=65536 => 1,
+        _ => 3,
+    };
     MemoryEstimate {
         process: process + RUNTIME_BYTES,
         primitives: scene.primitive_count() as u64 * BYTES_PER_PRIMITIVE,
         geometry: tints * BUILD_BYTES_PER_TINT,
-        propagation: tints * FIELD_BYTES_PER_TINT + propagation_bytes(tints, share, elements),
+        propagation: tints * (FIELD_BYTES_PER_TINT + palette_bytes)
+            + propagation_bytes(tints, share, elements),
     }
 }
 

@@ -1002,7 +1002,11 @@ pub fn estimate_tints(scene: &Scene, params: FieldParams) -> u64 {
         .map(|o| o.shape.area() as f64 * if o.two_sided { 2.0 } else { 1.0 })
         .sum();
     let directions = DirectionSet::hemicube(params.m).len() as f64;
-    (directions * area / (2.0 * h * h)).ceil() as u64
+    // A primitive covers the cells its projection touches, not only its
+    // area: on all six shared scenes at n = 40 to 300 the rasterised count
+    // is 2.8-3.0% above the area's.
+    const EDGE_CELLS: f64 = 1.03;
+    (EDGE_CELLS * directions * area / (2.0 * h * h)).ceil() as u64
 }
 
 /// Bytes per T-intersection while the geometry is built: depth, primitive,

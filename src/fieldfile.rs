@@ -744,7 +744,9 @@ fn read_subfields<R: std::io::Read + Send>(
     }
     // A small compressed stream can state a huge field: refuse one that
     // cannot fit before decoding any of it, and decode no more than stated.
-    let need = header.tints.saturating_mul(crate::field::FIELD_BYTES_PER_TINT);
+    let need = header
+        .tints
+        .saturating_mul(crate::field::FIELD_BYTES_PER_TINT);
     if let Some(available) = crate::memory::available_memory() {
         if need > available {
             return Err(format!(

@@ -244,9 +244,11 @@ pub fn propagation_bytes(tints: u64, specular_share: f64, elements: u64) -> u64 
     // Slot bits and ranks: 0.19 bytes per T-intersection.
     let slots = tints / 5;
     // Per specular T-intersection: total, unshot and next radiance (half
-    // floats, 6 bytes each), its mirror source (4) and a share for the sparse
-    // specular sources (2).
-    let specular = (24.0 * specular_share * tints as f64) as u64;
+    // floats, 6 bytes each) and a share of the mirror sources (dense for
+    // ideal mirrors, none for glossy slots): 20 bytes as measured at the
+    // peak on paper_a_front (n = 40 to 300), whose specular slots are mostly
+    // ideal mirrors.
+    let specular = (20.0 * specular_share * tints as f64) as u64;
     // Per element: total, unshot and next irradiance, étendue and hemisphere,
     // and one accumulator (12 + 4 bytes) per gather chunk.
     let elems = elements * (12 * 3 + 12 + 16 * CHUNKS as u64);

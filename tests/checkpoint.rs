@@ -253,7 +253,10 @@ fn max_memory_refuses_a_build_before_it_starts() {
 
 /// A size as `vlf` prints it ("123.4 MiB") in bytes.
 fn printed_bytes(text: &str, after: &str) -> f64 {
-    let at = text.find(after).unwrap_or_else(|| panic!("no '{after}' in {text}")) + after.len();
+    let at = text
+        .find(after)
+        .unwrap_or_else(|| panic!("no '{after}' in {text}"))
+        + after.len();
     let mut words = text[at..].split_whitespace();
     let value: f64 = words.next().and_then(|v| v.parse().ok()).expect("a number");
     let unit = match words.next() {
@@ -296,5 +299,9 @@ fn the_memory_estimate_is_within_ten_percent_of_the_peak() {
         );
         checked += 1;
     }
-    assert!(checked >= 6, "only {checked} scenes in {}", scenes.display());
+    assert!(
+        checked >= 6,
+        "only {checked} scenes in {}",
+        scenes.display()
+    );
 }

@@ -56,6 +56,7 @@ mod parse;
 use crate::scene::{FovAxis, Material, Object, Scene, SceneError, Shape, View};
 use bsdf::BsdfInfo;
 use glam::{Mat4, Vec3};
+pub use mesh::{read_obj, read_ply};
 use parse::{attr, required_attr, Params, Props, Src, Xform};
 use roxmltree::Node;
 use std::collections::HashMap;

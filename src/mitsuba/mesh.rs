@@ -5,6 +5,7 @@
 
 use crate::scene::Mesh;
 use glam::Vec3;
+use std::io::{BufRead, Read};
 use std::path::Path;
 
 /// Segments around a tessellated disk or cylinder.
@@ -12,19 +13,24 @@ pub(super) const SEGMENTS: u32 = 128;
 
 /// Reads an OBJ file; all its objects and groups become one mesh.
 pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    read_obj(&mut std::io::BufReader::new(file))
+}
+
+/// Reads an OBJ mesh from `reader` (the bytes of a file); all its objects and
+/// groups become one mesh, in object space. `mtllib` lines are not followed
+/// (materials come from the scene). The error says what is wrong, without
+/// the file's name.
+pub fn read_obj(reader: &mut impl BufRead) -> Result<Mesh, String> {
     let options = tobj::LoadOptions {
         single_index: true,
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, _materials) = tobj::load_obj(path, &options).map_err(|e| match e {
-        tobj::LoadError::OpenFileFailed => match std::fs::metadata(path) {
-            Err(io) => format!("cannot open: {io}"),
-            Ok(_) => "cannot open".to_string(),
-        },
-        other => format!("not a valid OBJ file: {other}"),
-    })?;
+    let no_materials = |_: &Path| Ok((Vec::new(), Default::default()));
+    let (models, _materials) = tobj::load_obj_buf(reader, &options, no_materials)
+        .map_err(|e| format!("not a valid OBJ file: {e}"))?;
     let mut mesh = Mesh {
         positions: Vec::new(),
         normals: Some(Vec::new()),
@@ -74,11 +80,18 @@ pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
 
 /// Reads an ASCII or binary PLY file (`vertex` x/y/z[/nx/ny/nz], `face` vertex_indices).
 pub(super) fn load_ply(path: &Path) -> Result<Mesh, String> {
+    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    read_ply(&mut file)
+}
+
+/// Reads an ASCII or binary PLY mesh from `reader` (the bytes of a file):
+/// `vertex` x/y/z[/nx/ny/nz] and `face` vertex_indices, in object space.
+/// The error says what is wrong, without the file's name.
+pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
     use ply_rs_bw::parser::Parser;
     use ply_rs_bw::ply::{DefaultElement, Property};
-    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
     let ply = Parser::<DefaultElement>::new()
-        .read_ply(&mut file)
+        .read_ply(reader)
         .map_err(|e| format!("not a valid PLY file: {e}"))?;
     let scalar = |p: Option<&Property>| -> Option<f32> {
         Some(match p? {

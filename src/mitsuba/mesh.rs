@@ -88,11 +88,27 @@ pub(super) fn load_ply(path: &Path) -> Result<Mesh, String> {
 /// `vertex` x/y/z[/nx/ny/nz] and `face` vertex_indices, in object space.
 /// The error says what is wrong, without the file's name.
 pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
-    use ply_rs_bw::parser::Parser;
-    use ply_rs_bw::ply::{DefaultElement, Property};
-    let ply = Parser::<DefaultElement>::new()
-        .read_ply(reader)
-        .map_err(|e| format!("not a valid PLY file: {e}"))?;
+    use ply_rs_bw::parser::{Parser, Reader};
+    use ply_rs_bw::ply::{DefaultElement, Encoding, Property};
+    let invalid = |e: ply_rs_bw::parser::ParseError| format!("not a valid PLY file: {e}");
+    let parser = Parser::<DefaultElement>::new();
+    let mut reader = Reader::new(std::io::BufReader::new(reader));
+    let header = parser.read_header(&mut reader).map_err(invalid)?;
+    // A binary element without properties takes no bytes: nothing in the
+    // file bounds its count, and reading a count of billions never ends.
+    if header.encoding != Encoding::Ascii {
+        if let Some(e) = header
+            .elements
+            .values()
+            .find(|e| e.count > 0 && e.properties.is_empty())
+        {
+            return Err(format!(
+                "not a valid PLY file: element '{}' has {} entries but no properties",
+                e.name, e.count
+            ));
+        }
+    }
+    let payload = parser.read_payload(&mut reader, &header).map_err(invalid)?;
     let scalar = |p: Option<&Property>| -> Option<f32> {
         Some(match p? {
             Property::Float(v) => *v,
@@ -106,7 +122,7 @@ pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
             _ => return None,
         })
     };
-    let vertices = ply.payload.get("vertex").ok_or("has no 'vertex' element")?;
+    let vertices = payload.get("vertex").ok_or("has no 'vertex' element")?;
     let mut positions = Vec::with_capacity(vertices.len());
     let mut normals = Some(Vec::with_capacity(vertices.len()));
     for (i, v) in vertices.iter().enumerate() {
@@ -128,7 +144,7 @@ pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
             _ => normals = None,
         }
     }
-    let faces = ply.payload.get("face").ok_or("has no 'face' element")?;
+    let faces = payload.get("face").ok_or("has no 'face' element")?;
     let count = positions.len();
     let mut triangles = Vec::with_capacity(faces.len());
     for (f, face) in faces.iter().enumerate() {

@@ -1,0 +1,62 @@
+//! Regression tests for what fuzzing found (docs/reliability.md, "Fuzzing"):
+//! each input under `tests/data/fuzz/` once made a reader panic, abort,
+//! hang or exhaust memory; now it gets a clear error, quickly.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::Duration;
+use vlf::mitsuba::{self, LoadOptions};
+
+fn input(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/fuzz")
+        .join(name)
+}
+
+fn bytes(name: &str) -> Vec<u8> {
+    std::fs::read(input(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Runs `f` on another thread and returns its result, failing the test if
+/// it takes longer than `seconds` (a hang or a runaway allocation before
+/// the fix; the thread is left behind and ends with the test process).
+fn within<T: Send + 'static>(seconds: u64, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    match rx.recv_timeout(Duration::from_secs(seconds)) {
+        Ok(v) => v,
+        Err(mpsc::RecvTimeoutError::Timeout) => panic!("did not finish within {seconds} s"),
+        Err(mpsc::RecvTimeoutError::Disconnected) => panic!("panicked"),
+    }
+}
+
+/// Loads a one-shape scene whose mesh is the input `name` (of type `kind`).
+fn load_mesh_scene(kind: &str, name: &str) -> Result<mitsuba::LoadedScene, mitsuba::MitsubaError> {
+    let xml = format!(
+        "<scene version=\"3.0.0\">\n<shape type=\"{kind}\"><string name=\"filename\" value=\"{name}\"/></shape>\n</scene>\n"
+    );
+    let dir = input("");
+    mitsuba::load_str(&xml, "fuzz.xml", &dir, &LoadOptions::default())
+}
+
+/// A binary PLY whose element has no properties and a count of four
+/// billion: the element takes no bytes, so the reader looped (and
+/// allocated) four billion times; libFuzzer reported a timeout.
+#[test]
+fn ply_binary_element_without_properties() {
+    let name = "ply_element_without_properties.ply";
+    let data = bytes(name);
+    let e = within(10, move || mitsuba::read_ply(&mut &data[..]))
+        .expect_err("a PLY with a property-less element of four billion entries");
+    assert!(
+        e.contains("element 'vertex' has 4000000000 entries but no properties"),
+        "{e}"
+    );
+    let e = within(10, move || load_mesh_scene("ply", name))
+        .expect_err("the scene refers to the bad PLY")
+        .to_string();
+    assert!(e.starts_with("fuzz.xml:2:19: mesh file"), "{e}");
+    assert!(e.contains("no properties"), "{e}");
+}

@@ -60,3 +60,24 @@ fn ply_binary_element_without_properties() {
     assert!(e.starts_with("fuzz.xml:2:19: mesh file"), "{e}");
     assert!(e.contains("no properties"), "{e}");
 }
+
+/// Defaults built from defaults, eight references each, twelve deep: the
+/// last would be 550 GB ("billion laughs"); the loader allocated until it
+/// ran out of memory. Now a substitution longer than 64 KiB is an error at
+/// the first default that makes one (p5, line 7).
+#[test]
+fn xml_parameter_expansion() {
+    let path = input("xml_parameter_expansion.xml");
+    let e = within(10, move || {
+        mitsuba::load_file(&path, &LoadOptions::default())
+    })
+    .expect_err("a scene whose defaults expand to 550 GB")
+    .to_string();
+    assert!(
+        e.ends_with(
+            "xml_parameter_expansion.xml:7:5: <default> attribute 'value': \
+             substituting '$p4' makes the value longer than 65536 bytes"
+        ),
+        "{e}"
+    );
+}

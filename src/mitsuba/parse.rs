@@ -39,15 +39,21 @@ impl<'a, 'i> Src<'a, 'i> {
     }
 }
 
+/// The longest value `$name` substitution may make (64 KiB).
+pub(super) const MAX_SUBSTITUTED: usize = 1 << 16;
+
 /// `$name` parameters from `<default>` elements.
 pub(super) struct Params(pub HashMap<String, String>);
 
 impl Params {
-    /// Replaces every `$name` in `text` by its value; an unknown name is an error.
+    /// Replaces every `$name` in `text` by its value; an unknown name is an
+    /// error, and so is a result longer than [`MAX_SUBSTITUTED`] bytes (and
+    /// than `text`): defaults built from defaults double at each step.
     pub fn substitute(&self, text: &str) -> Result<String, String> {
         if !text.contains('$') {
             return Ok(text.to_string());
         }
+        let cap = text.len().max(MAX_SUBSTITUTED);
         let mut out = String::with_capacity(text.len());
         let mut rest = text;
         while let Some(i) = rest.find('$') {
@@ -63,6 +69,11 @@ impl Params {
             }
             let name = &after[..len];
             match self.0.get(name) {
+                Some(v) if out.len() + v.len() > cap => {
+                    return Err(format!(
+                        "substituting '${name}' makes the value longer than {cap} bytes"
+                    ))
+                }
                 Some(v) => out.push_str(v),
                 None => {
                     return Err(format!(

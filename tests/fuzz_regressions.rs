@@ -81,3 +81,43 @@ fn xml_parameter_expansion() {
         "{e}"
     );
 }
+
+/// A relative texture coordinate index (-5) reaching before the first (of
+/// one): `tobj` turned it into 2^64 - 4 and doubled it, an arithmetic
+/// overflow (a panic where overflow checks are on: the fuzz build, a debug
+/// build). Now refused before `tobj` sees it.
+#[test]
+fn obj_relative_index_before_first() {
+    let name = "obj_relative_index_before_first.obj";
+    let data = bytes(name);
+    let e = within(10, move || mitsuba::read_obj(&mut &data[..]))
+        .expect_err("a face with texture coordinate -5 of 1");
+    assert_eq!(
+        e,
+        "not a valid OBJ file: line 6: texture coordinate index -5 is out of range \
+         (1 texture coordinates before it)"
+    );
+    let e = within(10, move || load_mesh_scene("obj", name))
+        .expect_err("the scene refers to the bad OBJ")
+        .to_string();
+    assert!(
+        e.contains("texture coordinate index -5 is out of range"),
+        "{e}"
+    );
+}
+
+/// A normal index of 6148914691236517207: `tobj`'s offset 3 x (index - 1) + 2
+/// wrapped past 2^64 to 4, a panic where overflow checks are on and, in a
+/// release build, a mesh whose first vertex took floats 2 to 4 of the
+/// normals as its normal. Now refused.
+#[test]
+fn obj_normal_index_wraps() {
+    let data = bytes("obj_normal_index_wraps.obj");
+    let e = within(10, move || mitsuba::read_obj(&mut &data[..]))
+        .expect_err("a face with normal index 6148914691236517207 of 2");
+    assert_eq!(
+        e,
+        "not a valid OBJ file: line 7: normal index 6148914691236517207 is out of range \
+         (2 normals before it)"
+    );
+}

@@ -5,7 +5,7 @@
 
 use crate::scene::Mesh;
 use glam::Vec3;
-use std::io::{BufRead, Read};
+use std::io::Read;
 use std::path::Path;
 
 /// Segments around a tessellated disk or cylinder.
@@ -13,23 +13,28 @@ pub(super) const SEGMENTS: u32 = 128;
 
 /// Reads an OBJ file; all its objects and groups become one mesh.
 pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
-    let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    read_obj(&mut std::io::BufReader::new(file))
+    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    read_obj(&mut file)
 }
 
 /// Reads an OBJ mesh from `reader` (the bytes of a file); all its objects and
 /// groups become one mesh, in object space. `mtllib` lines are not followed
 /// (materials come from the scene). The error says what is wrong, without
 /// the file's name.
-pub fn read_obj(reader: &mut impl BufRead) -> Result<Mesh, String> {
+pub fn read_obj(reader: &mut impl Read) -> Result<Mesh, String> {
     let options = tobj::LoadOptions {
         single_index: true,
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
     };
+    let mut bytes = Vec::new();
+    reader
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read: {e}"))?;
+    check_face_indices(&bytes)?;
     let no_materials = |_: &Path| Ok((Vec::new(), Default::default()));
-    let (models, _materials) = tobj::load_obj_buf(reader, &options, no_materials)
+    let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, no_materials)
         .map_err(|e| format!("not a valid OBJ file: {e}"))?;
     let mut mesh = Mesh {
         positions: Vec::new(),
@@ -76,6 +81,52 @@ pub fn read_obj(reader: &mut impl BufRead) -> Result<Mesh, String> {
     }
     check(&mesh)?;
     Ok(mesh)
+}
+
+/// Refuses the face indices whose arithmetic overflows in `tobj` (a panic in
+/// a debug build, a wrong vertex in a release one): a relative (negative)
+/// index reaching before the first position, texture coordinate or normal,
+/// or an index past `u32`. `tobj` reports every other bad index itself.
+/// Lines are split and keyed as `tobj` splits and keys them.
+fn check_face_indices(bytes: &[u8]) -> Result<(), String> {
+    const KINDS: [(&str, &str); 3] = [
+        ("vertex", "vertices"),
+        ("texture coordinate", "texture coordinates"),
+        ("normal", "normals"),
+    ];
+    // Positions, texture coordinates and normals so far.
+    let mut counts = [0i64; 3];
+    for (n, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let Ok(line) = std::str::from_utf8(line) else {
+            continue;
+        };
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => counts[0] += 1,
+            Some("vt") => counts[1] += 1,
+            Some("vn") => counts[2] += 1,
+            Some("f") | Some("l") => {
+                for word in words {
+                    for (k, part) in word.split('/').enumerate().take(3) {
+                        let Ok(i) = part.parse::<i64>() else {
+                            continue;
+                        };
+                        if i < -counts[k] || i > u32::MAX as i64 {
+                            let (kind, kinds) = KINDS[k];
+                            return Err(format!(
+                                "not a valid OBJ file: line {}: {kind} index {i} is out of \
+                                 range ({} {kinds} before it)",
+                                n + 1,
+                                counts[k]
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// Reads an ASCII or binary PLY file (`vertex` x/y/z[/nx/ny/nz], `face` vertex_indices).

@@ -59,6 +59,15 @@ fn ply_binary_element_without_properties() {
         .to_string();
     assert!(e.starts_with("fuzz.xml:2:19: mesh file"), "{e}");
     assert!(e.contains("no properties"), "{e}");
+    // The same, as the ply target found it (saved as an out-of-memory
+    // failure): a face element of 42949672958 entries, its property
+    // commented out.
+    let data = bytes("ply_element_without_properties_oom.ply");
+    let e = within(10, move || mitsuba::read_ply(&mut &data[..])).expect_err("the fuzzer's PLY");
+    assert!(
+        e.contains("element 'face' has 42949672958 entries but no properties"),
+        "{e}"
+    );
 }
 
 /// Defaults built from defaults, eight references each, twelve deep: the

@@ -15,9 +15,12 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::ops::Range;
 
-/// `floor` as an integer without a libm call (the hot look-ups use it).
+/// `floor` as an integer without a libm call (the hot look-ups use it),
+/// clamped to +-1e9 (far outside any grid), so that a neighbour `i +- 1`
+/// never overflows; NaN gives 0.
 #[inline]
 pub fn floor_i32(x: f32) -> i32 {
+    let x = x.clamp(-1.0e9, 1.0e9);
     let i = x as i32;
     i - ((i as f32) > x) as i32
 }

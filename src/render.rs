@@ -684,6 +684,18 @@ fn march_counting(
     if t_in >= t_out {
         return (None, k);
     }
+    // From far away (an eye at 1e20), walk from where the ray enters the
+    // bounding sphere: the walk below is in f32 about the origin, and the
+    // cells of a far origin rounded to garbage (billions of them to walk).
+    if oc.length_squared() > (FAR_RADII * grid.radius).powi(2) {
+        let entry = o + d * t_in;
+        if (entry - grid.center).length_squared() > (2.0 * grid.radius).powi(2) {
+            // Too far for f32 to place the ray near the scene at all.
+            return (None, k);
+        }
+        let (hit, k) = march_counting(geo, entry, d, 0.0, leaving, met, work);
+        return (hit.map(|h| SurfaceHit { t: t_in + h.t, ..h }), k);
+    }
     let f0 = grid.to_frame(dir, o);
     let dv = Vec3::new(d.dot(dir.a), d.dot(dir.b), d.dot(dir.w));
     // Cell-space DDA (`Grid::cell_coord` with one division for all).
@@ -1114,6 +1126,10 @@ const TRIANGLE_MARGIN: f32 = 0.05;
 /// The longest stretch of ray, in cells, beyond a cell over which its
 /// samples are tested against the ray.
 const REACH_CELLS: f32 = 12.0;
+
+/// Beyond this many bounding radii from the centre, a ray is marched from
+/// where it enters the bounding sphere ([`march`]).
+const FAR_RADII: f32 = 64.0;
 
 /// The most tangent of the angle between a surface's normal and a
 /// subfield's direction for which a march accepts the surface's samples by

@@ -130,3 +130,55 @@ fn obj_normal_index_wraps() {
          (2 normals before it)"
     );
 }
+
+/// Renders every view of the field file `name` at 8 x 8 with each
+/// reconstruction, each frame within `seconds`.
+fn render_views(name: &str, seconds: u64) {
+    use vlf::fieldfile::LightField;
+    use vlf::render::{render, Reconstruction, RenderSettings};
+    let field = LightField::from_bytes(&bytes(name), name).expect("the field loads");
+    let field = std::sync::Arc::new(field);
+    for i in 0..field.views.len() {
+        for reconstruction in [
+            Reconstruction::Nearest,
+            Reconstruction::Interpolated,
+            Reconstruction::Lens,
+        ] {
+            let field = field.clone();
+            let image = within(seconds, move || {
+                let mut view = field.views[i].clone();
+                (view.width, view.height) = (8, 8);
+                let settings = RenderSettings {
+                    reconstruction,
+                    ..RenderSettings::default()
+                };
+                render(&field, &view, &settings)
+            });
+            assert_eq!(image.pixels.len(), 64);
+            assert!(
+                image.pixels.iter().all(|p| p.is_finite()),
+                "{reconstruction:?}"
+            );
+        }
+    }
+}
+
+/// A field whose view stands 2.3e23 along z (found by the field-file target,
+/// its trailer stamped again): the cell of the eye's ray, floored from
+/// beyond i32, overflowed (a panic where overflow checks are on).
+#[test]
+fn field_view_far_away() {
+    render_views("field_view_far_away.vlf", 20);
+    // The floor saturates rather than wrapping to the far side.
+    assert_eq!(vlf::field::floor_i32(-1e30), -1_000_000_000);
+    assert_eq!(vlf::field::floor_i32(1e30), 1_000_000_000);
+    assert_eq!(vlf::field::floor_i32(-2.5), -3);
+    assert_eq!(vlf::field::floor_i32(f32::NAN), 0);
+}
+
+/// The same field with its eye at (1e20, 0, 3): the march walked cells
+/// rounded to garbage, billions of them (an 8 x 8 frame took minutes).
+#[test]
+fn field_view_far_hang() {
+    render_views("field_view_far_hang.vlf", 20);
+}

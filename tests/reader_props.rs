@@ -4,7 +4,7 @@
 //! repository's scene and mesh files and on random bytes. Each input gives
 //! an error or a valid scene (a checked mesh), never a panic.
 //!
-//! `PROPTEST_CASES` sets the cases per property (default 1024, a few seconds
+//! `PROPTEST_CASES` sets the cases per property (default 4096, under a second
 //! in all with `--release`).
 
 use proptest::prelude::*;
@@ -17,7 +17,7 @@ fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
         .ok()
         .and_then(|c| c.parse().ok())
-        .unwrap_or(1024)
+        .unwrap_or(4096)
 }
 
 fn repo(path: &str) -> PathBuf {

@@ -7,6 +7,9 @@
 #   scripts/fuzz.sh run TARGET SECONDS  fuzz TARGET for SECONDS (one process, niced)
 #   scripts/fuzz.sh repro TARGET FILE   run TARGET once on FILE (a crash to debug)
 #
+# seeds: VLF=path uses that vlf binary for the fields (default: cargo build
+# --release), VLF_SHARED the shared folder (default ../shared), FUZZ_CORPUS
+# another folder than fuzz/corpus (run always uses fuzz/corpus/TARGET).
 # Targets: mitsuba_xml, obj, ply, field_file. cargo-fuzz needs a nightly
 # compiler (it passes -Z flags for the sanitizer and the coverage
 # instrumentation); RUSTC_BOOTSTRAP=1 lets the stable compiler accept them.
@@ -18,7 +21,7 @@ export RUSTC_BOOTSTRAP=1
 # One core per fuzzer: the field reader and the renderer use rayon.
 export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-1}
 targets="mitsuba_xml obj ply field_file"
-corpus=fuzz/corpus
+corpus=${FUZZ_CORPUS:-fuzz/corpus}
 shared=${VLF_SHARED:-$root/../shared}
 
 # Every string literal of tests/mitsuba.rs that holds XML, as a scene file.
@@ -109,5 +112,5 @@ case ${1:-} in
             -print_final_stats=1 $(dict_args "$target"))
         ;;
     repro) (cd fuzz && cargo fuzz run "$2" "$(realpath "$3")") ;;
-    *) sed -n '2,12p' "$0"; exit 2 ;;
+    *) sed -n '2,15p' "$0"; exit 2 ;;
 esac

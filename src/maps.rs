@@ -147,7 +147,10 @@ impl IrradianceMaps {
             .map(|&(id, center, radius)| {
                 // About one texel per element: elements lie about a cell
                 // apart, a texel spans about 3.5 / side radians.
-                let side = ((3.5 * radius / geo.grid.h).ceil() as u32 + 1).clamp(2, 512);
+                // (saturating: a sphere of radius 1e30 gets the largest map)
+                let side = ((3.5 * radius / geo.grid.h).ceil() as u32)
+                    .saturating_add(1)
+                    .clamp(2, 512);
                 let texels = (0..side * side)
                     .map(|t| {
                         let e = (Vec2::new((t % side) as f32, (t / side) as f32) + 0.5)

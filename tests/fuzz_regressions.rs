@@ -182,3 +182,18 @@ fn field_view_far_away() {
 fn field_view_far_hang() {
     render_views("field_view_far_hang.vlf", 20);
 }
+
+/// A field whose diffuse sphere has a radius of 1e9 cells or more (found by
+/// the field-file target): the side of its irradiance map, a float cast to
+/// u32 (saturating) plus one, overflowed (a panic where overflow checks are
+/// on; in release it wrapped to 0, so the largest sphere got the smallest
+/// map, 2 x 2). Now the largest, 512 x 512 texels of 4 bytes.
+#[test]
+fn field_sphere_huge_radius() {
+    use vlf::fieldfile::LightField;
+    let name = "field_sphere_huge_radius.vlf";
+    let field = LightField::from_bytes(&bytes(name), name).expect("the field loads");
+    let bytes = field.irradiance_maps().bytes();
+    assert!(bytes >= 512 * 512 * 4, "irradiance maps of {bytes} bytes");
+    render_views(name, 20);
+}

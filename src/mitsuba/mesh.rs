@@ -5,6 +5,7 @@
 
 use crate::scene::Mesh;
 use glam::Vec3;
+use std::io::Read;
 use std::path::Path;
 
 /// Segments around a tessellated disk or cylinder.
@@ -12,19 +13,29 @@ pub(super) const SEGMENTS: u32 = 128;
 
 /// Reads an OBJ file; all its objects and groups become one mesh.
 pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
+    let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    read_obj(&mut file)
+}
+
+/// Reads an OBJ mesh from `reader` (the bytes of a file); all its objects and
+/// groups become one mesh, in object space. `mtllib` lines are not followed
+/// (materials come from the scene). The error says what is wrong, without
+/// the file's name.
+pub fn read_obj(reader: &mut impl Read) -> Result<Mesh, String> {
     let options = tobj::LoadOptions {
         single_index: true,
         triangulate: true,
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, _materials) = tobj::load_obj(path, &options).map_err(|e| match e {
-        tobj::LoadError::OpenFileFailed => match std::fs::metadata(path) {
-            Err(io) => format!("cannot open: {io}"),
-            Ok(_) => "cannot open".to_string(),
-        },
-        other => format!("not a valid OBJ file: {other}"),
-    })?;
+    let mut bytes = Vec::new();
+    reader
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read: {e}"))?;
+    check_face_indices(&bytes)?;
+    let no_materials = |_: &Path| Ok((Vec::new(), Default::default()));
+    let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, no_materials)
+        .map_err(|e| format!("not a valid OBJ file: {e}"))?;
     let mut mesh = Mesh {
         positions: Vec::new(),
         normals: Some(Vec::new()),
@@ -72,14 +83,83 @@ pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
     Ok(mesh)
 }
 
+/// Refuses the face indices whose arithmetic overflows in `tobj` (a panic in
+/// a debug build, a wrong vertex in a release one): a relative (negative)
+/// index reaching before the first position, texture coordinate or normal,
+/// or an index past `u32`. `tobj` reports every other bad index itself.
+/// Lines are split and keyed as `tobj` splits and keys them.
+fn check_face_indices(bytes: &[u8]) -> Result<(), String> {
+    const KINDS: [(&str, &str); 3] = [
+        ("vertex", "vertices"),
+        ("texture coordinate", "texture coordinates"),
+        ("normal", "normals"),
+    ];
+    // Positions, texture coordinates and normals so far.
+    let mut counts = [0i64; 3];
+    for (n, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        let Ok(line) = std::str::from_utf8(line) else {
+            continue;
+        };
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("v") => counts[0] += 1,
+            Some("vt") => counts[1] += 1,
+            Some("vn") => counts[2] += 1,
+            Some("f") | Some("l") => {
+                for word in words {
+                    for (k, part) in word.split('/').enumerate().take(3) {
+                        let Ok(i) = part.parse::<i64>() else {
+                            continue;
+                        };
+                        if i < -counts[k] || i > u32::MAX as i64 {
+                            let (kind, kinds) = KINDS[k];
+                            return Err(format!(
+                                "not a valid OBJ file: line {}: {kind} index {i} is out of \
+                                 range ({} {kinds} before it)",
+                                n + 1,
+                                counts[k]
+                            ));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 /// Reads an ASCII or binary PLY file (`vertex` x/y/z[/nx/ny/nz], `face` vertex_indices).
 pub(super) fn load_ply(path: &Path) -> Result<Mesh, String> {
-    use ply_rs_bw::parser::Parser;
-    use ply_rs_bw::ply::{DefaultElement, Property};
     let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    let ply = Parser::<DefaultElement>::new()
-        .read_ply(&mut file)
-        .map_err(|e| format!("not a valid PLY file: {e}"))?;
+    read_ply(&mut file)
+}
+
+/// Reads an ASCII or binary PLY mesh from `reader` (the bytes of a file):
+/// `vertex` x/y/z[/nx/ny/nz] and `face` vertex_indices, in object space.
+/// The error says what is wrong, without the file's name.
+pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
+    use ply_rs_bw::parser::{Parser, Reader};
+    use ply_rs_bw::ply::{DefaultElement, Encoding, Property};
+    let invalid = |e: ply_rs_bw::parser::ParseError| format!("not a valid PLY file: {e}");
+    let parser = Parser::<DefaultElement>::new();
+    let mut reader = Reader::new(std::io::BufReader::new(reader));
+    let header = parser.read_header(&mut reader).map_err(invalid)?;
+    // A binary element without properties takes no bytes: nothing in the
+    // file bounds its count, and reading a count of billions never ends.
+    if header.encoding != Encoding::Ascii {
+        if let Some(e) = header
+            .elements
+            .values()
+            .find(|e| e.count > 0 && e.properties.is_empty())
+        {
+            return Err(format!(
+                "not a valid PLY file: element '{}' has {} entries but no properties",
+                e.name, e.count
+            ));
+        }
+    }
+    let payload = parser.read_payload(&mut reader, &header).map_err(invalid)?;
     let scalar = |p: Option<&Property>| -> Option<f32> {
         Some(match p? {
             Property::Float(v) => *v,
@@ -93,7 +173,7 @@ pub(super) fn load_ply(path: &Path) -> Result<Mesh, String> {
             _ => return None,
         })
     };
-    let vertices = ply.payload.get("vertex").ok_or("has no 'vertex' element")?;
+    let vertices = payload.get("vertex").ok_or("has no 'vertex' element")?;
     let mut positions = Vec::with_capacity(vertices.len());
     let mut normals = Some(Vec::with_capacity(vertices.len()));
     for (i, v) in vertices.iter().enumerate() {
@@ -115,7 +195,7 @@ pub(super) fn load_ply(path: &Path) -> Result<Mesh, String> {
             _ => normals = None,
         }
     }
-    let faces = ply.payload.get("face").ok_or("has no 'face' element")?;
+    let faces = payload.get("face").ok_or("has no 'face' element")?;
     let count = positions.len();
     let mut triangles = Vec::with_capacity(faces.len());
     for (f, face) in faces.iter().enumerate() {

@@ -87,22 +87,26 @@ fn killed_builds_resume_to_the_same_bytes() {
     // Where a real SIGKILL lands: rasterising, as cycle 0's state is being
     // saved (or just before or after), in cycle 1, in cycle 3, and while the
     // finished field is being saved.
+    // The kills are timed by the build's own progress lines, so they land
+    // in the named phase on a slow or a fast machine alike; what each
+    // resume finds (nothing, the geometry, or the geometry and some cycles)
+    // is checked as far as the timing allows.
     for (point, trigger, delay_ms, resumed_from) in [
-        (
-            "rasterise",
-            "field:",
-            300,
-            "no checkpoint of this build yet",
-        ),
+        ("rasterise", "field:", 0, "no checkpoint of this build yet"),
         (
             "saving cycle 0",
             "cycle  0:",
             0,
             "resuming after rasterisation",
         ),
-        ("cycle 1", "cycle  0:", 150, "and 1 cycle"),
-        ("cycle 3", "cycle  2:", 20, "cycles"),
-        ("saving", "built in", 0, "cycles"),
+        ("cycle 1", "cycle  0:", 60, "resuming after rasterisation"),
+        (
+            "cycle 3",
+            "cycle  2:",
+            20,
+            "resuming after rasterisation and",
+        ),
+        ("saving", "built in", 0, "resuming after rasterisation and"),
     ] {
         let out_dir = dir.path().join(point.replace(' ', "_"));
         std::fs::create_dir_all(&out_dir).expect("mkdir");

@@ -29,16 +29,6 @@ fn bytes_of(field: &LightField, dir: &std::path::Path, name: &str) -> Vec<u8> {
     std::fs::read(&path).expect("read back")
 }
 
-fn zero_timings(field: &mut LightField) {
-    let b = &mut field.build;
-    b.rasterise_seconds = 0.0;
-    b.propagate_seconds = 0.0;
-    b.peak_bytes = 0;
-    for c in &mut b.cycles {
-        c.seconds = 0.0;
-    }
-}
-
 #[test]
 fn same_bytes_for_one_and_two_threads() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -51,7 +41,7 @@ fn same_bytes_for_one_and_two_threads() {
                 .build()
                 .expect("pool");
             let mut field = pool.install(|| build_demo(48, 5, transport));
-            zero_timings(&mut field);
+            field.build.clear_timings();
             files.push(bytes_of(&field, dir.path(), &format!("t{threads}.vlf")));
             let view = field.views[0].clone();
             images.push(pool.install(|| {

@@ -11,7 +11,7 @@ use std::time::Instant;
 use vlf::build::{
     available_memory, build_field_resumable, estimate_build_parts, peak_resident_bytes, BuildHooks,
 };
-use vlf::checkpoint::Checkpoint;
+use vlf::checkpoint::{Checkpoint, Resumed};
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::mitsuba::{self, LoadOptions};
@@ -245,38 +245,11 @@ pub fn build_with_progress(
             _ => eprintln!("{line}"),
         }
     };
-    let checkpoint = match checkpoint {
-        Some((dir, resume)) => {
-            let c = Checkpoint::new(dir, scene, name, params, &prop)?;
-            let resumed = if resume { c.resume()? } else { None };
-            match &resumed {
-                None if resume => eprintln!(
-                    "{}: no checkpoint of this build yet: starting from the beginning",
-                    dir.display()
-                ),
-                None => {}
-                Some(r) => {
-                    let cycles = r.state.as_ref().map_or(&[][..], |(s, _)| s.reports());
-                    eprintln!(
-                        "{}: resuming after rasterisation{}",
-                        dir.display(),
-                        match cycles.len() {
-                            0 => String::new(),
-                            1 => " and 1 cycle".to_string(),
-                            n => format!(" and {n} cycles"),
-                        }
-                    );
-                    for r in cycles {
-                        on_cycle(r);
-                    }
-                }
-            }
-            Some((c, resumed))
-        }
-        None => None,
-    };
     let (checkpoint, resumed) = match checkpoint {
-        Some((c, r)) => (Some(c), r),
+        Some((dir, resume)) => {
+            let (c, r) = open_checkpoint(dir, resume, scene, name, params, &prop, &mut on_cycle)?;
+            (Some(c), r)
+        }
         None => (None, None),
     };
     let field = build_field_resumable(
@@ -340,4 +313,43 @@ pub fn build_with_progress(
         eprintln!("peak resident as each phase ended: {}", by_phase.join(", "));
     }
     Ok((field, checkpoint))
+}
+
+/// The checkpoint directory of this build and, when resuming, what it
+/// holds, with the books of the cycles it already closed replayed through
+/// `on_cycle`.
+fn open_checkpoint(
+    dir: &Path,
+    resume: bool,
+    scene: &Scene,
+    name: &str,
+    params: FieldParams,
+    prop: &PropagationParams,
+    on_cycle: &mut dyn FnMut(&CycleReport),
+) -> Result<(Checkpoint, Option<Resumed>)> {
+    let c = Checkpoint::new(dir, scene, name, params, prop)?;
+    let resumed = if resume { c.resume()? } else { None };
+    match &resumed {
+        None if resume => eprintln!(
+            "{}: no checkpoint of this build yet: starting from the beginning",
+            dir.display()
+        ),
+        None => {}
+        Some(r) => {
+            let cycles = r.state.as_ref().map_or(&[][..], |(s, _)| s.reports());
+            eprintln!(
+                "{}: resuming after rasterisation{}",
+                dir.display(),
+                match cycles.len() {
+                    0 => String::new(),
+                    1 => " and 1 cycle".to_string(),
+                    n => format!(" and {n} cycles"),
+                }
+            );
+            for r in cycles {
+                on_cycle(r);
+            }
+        }
+    }
+    Ok((c, resumed))
 }

@@ -15,6 +15,9 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::ops::Range;
 
+mod rims;
+pub use rims::Rims;
+
 /// `floor` as an integer without a libm call (the hot look-ups use it),
 /// clamped to +-1e9 (far outside any grid), so that a neighbour `i +- 1`
 /// never overflows; NaN gives 0.
@@ -708,21 +711,32 @@ impl Subfield {
         self.depth_q.len()
     }
 
-    /// Computes [`Subfield::blocks`] from the depths.
+    /// Computes [`Subfield::blocks`] from the depths (a block's range also
+    /// covers the rays bordering it).
     pub fn compute_blocks(&mut self) {
         let bc = self.cols.div_ceil(BLOCK);
         let br = self.rows.div_ceil(BLOCK);
         let mut blocks = vec![(f32::INFINITY, f32::NEG_INFINITY); (bc * br) as usize];
         let mut start = 0;
         for cj in 0..self.rows {
-            let row = ((cj / BLOCK) * bc) as usize;
             for ci in 0..self.cols {
                 let r = (cj * self.cols + ci) as usize;
                 let end = self.ray_start(r + 1);
                 if end > start {
-                    let b = &mut blocks[row + (ci / BLOCK) as usize];
-                    b.0 = b.0.min(self.depth(start));
-                    b.1 = b.1.max(self.depth(end - 1));
+                    let (lo, hi) = (self.depth(start), self.depth(end - 1));
+                    // Into its own block and any block a neighbouring ray
+                    // lies in: a march reading a rim's neighbours
+                    // (`Rims`) skips no block that holds them.
+                    let span = |c: u32, last: u32| {
+                        (c.saturating_sub(1) / BLOCK)..=((c + 1).min(last) / BLOCK)
+                    };
+                    for bj in span(cj, self.rows - 1) {
+                        for bi in span(ci, self.cols - 1) {
+                            let b = &mut blocks[(bj * bc + bi) as usize];
+                            b.0 = b.0.min(lo);
+                            b.1 = b.1.max(hi);
+                        }
+                    }
                 }
                 start = end;
             }
@@ -889,6 +903,8 @@ pub struct FieldGeometry {
     /// Per primitive, its surface: object and side (`object << 1 | flipped`).
     /// T-intersections of one surface are interchangeable for look-ups.
     pub surfaces: Vec<u32>,
+    /// Which stored rays lie beside a surface's edge (derived on first use).
+    pub rims: Rims,
     /// Per primitive, the plane of a planar primitive: front normal and
     /// `n . p` (all zero for spheres).
     pub planes: Vec<glam::Vec4>,
@@ -1048,6 +1064,7 @@ impl FieldGeometry {
             element_directions: element_directions_of(&primitives, &directions),
             directions,
             surfaces: surfaces_of(&primitives),
+            rims: Rims::new(subfields.len()),
             planes: planes_of(&primitives),
             spheres: spheres_of(&primitives),
             mesh: crate::primitive::mesh_triangles_of(&primitives),
@@ -1059,6 +1076,14 @@ impl FieldGeometry {
         };
         geometry.link_elements(progress);
         geometry
+    }
+
+    /// Whether stored ray `(i, j)` of subfield `k` lies beside a surface's
+    /// edge (see [`Rims`]).
+    #[inline]
+    pub fn is_rim(&self, k: usize, i: i32, j: i32) -> bool {
+        self.rims
+            .is_rim(k, &self.subfields[k], &self.surfaces, i, j)
     }
 
     /// Total number of T-intersections.

@@ -540,6 +540,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
         element_directions: crate::field::element_directions_of(&primitives, &directions),
         directions,
         surfaces: crate::field::surfaces_of(&primitives),
+        rims: crate::field::Rims::new(subfields.len()),
         planes: crate::field::planes_of(&primitives),
         spheres: crate::field::spheres_of(&primitives),
         mesh: crate::primitive::mesh_triangles_of(&primitives),

@@ -483,11 +483,13 @@ fn nearest_among(
     let mut best: Option<SurfaceHit> = None;
     for &seed in met.as_slice().iter().filter(|&&p| p != leaving) {
         // A triangle of the surface already met, whose plane the ray meets
-        // within a cell of that hit, would be walked to the same place.
+        // within a cell beyond that hit, would be walked to the same place
+        // (one met before it may be a face across an edge, nearer).
         if best.is_some_and(|b| {
             geo.surfaces[b.prim as usize] == geo.surfaces[seed as usize]
                 && !geo.mesh[seed as usize].alone()
-                && plane_distance(geo, seed, o, d).is_some_and(|t| (t - b.t).abs() < geo.grid.h)
+                && plane_distance(geo, seed, o, d)
+                    .is_some_and(|t| t >= b.t - 1e-6 && t - b.t < geo.grid.h)
         }) {
             continue;
         }
@@ -825,175 +827,216 @@ fn march_counting(
                 }
             }
             work.cells += 1;
-            let range = if near { sub.ray(cell.0, cell.1) } else { None };
-            for t in range
-                .map(|r| sub.window(r, zlo - steep_margin, zhi + steep_margin))
-                .unwrap_or(0..0)
-            {
-                // Depths ascend along the list: past the widest window, done.
-                work.samples += 1;
-                let z = sub.depth(t);
-                if z > zhi + steep_margin {
-                    break;
-                }
-                if z < zlo - steep_margin {
-                    continue;
-                }
-                // Depth of the camera ray where it would meet this surface sample.
-                let tz = if inv_dz != 0.0 {
-                    (z - f0.z) * inv_dz
-                } else {
-                    t_enter
-                };
-                let outside = tz < t_enter - reach || tz > t_exit + reach;
-                let prim_id = sub.prim(t) & !SAME;
-                if prim_id == leaving {
-                    continue;
-                }
-                if outside && !steep_sample(geo, dir, cell, z, prim_id, (za0, zb0)) {
-                    continue;
-                }
-                // The ray meets a primitive at the same place whichever of
-                // its samples led here: once it is the nearest hit, or its
-                // meeting has been refused for a reason no sample changes
-                // (missed, behind the ray, beyond the nearest), its other
-                // samples need no test.
-                let slot = met.add(prim_id);
-                if best.as_ref().is_some_and(|b| b.prim == prim_id)
-                    || slot.is_some_and(|s| refused & (1 << s) != 0)
+            // The ray's own column, then (at a rim) its eight
+            // neighbours': where the ray crosses a surface within a cell of
+            // that surface's edge or silhouette, the column of the crossing
+            // may hold no sample of it (its centre ray passes the surface
+            // by), while a neighbouring column's does.
+            let columns = match near {
+                false => 0,
+                true if geo.is_rim(k, cell.0, cell.1) => NEIGHBOURHOOD.len(),
+                true => 1,
+            };
+            // The mesh surfaces the ray's own column holds near its depths:
+            // a neighbour's triangle of one of them, near the same depth,
+            // would be walked to where the own column's is.
+            let mut own_meshes = [(u32::MAX, 0.0f32); OWN_MESHES];
+            for (c, &(di, dj)) in NEIGHBOURHOOD[..columns].iter().enumerate() {
+                let own = c == 0;
+                let column = (cell.0 + di, cell.1 + dj);
+                let range = sub.ray(column.0, column.1);
+                for t in range
+                    .map(|r| sub.window(r, zlo - steep_margin, zhi + steep_margin))
+                    .unwrap_or(0..0)
                 {
-                    continue;
-                }
-                let refuse = |refused: &mut u8| {
-                    if let Some(s) = slot {
-                        *refused |= 1 << s;
+                    // Depths ascend along the list: past the widest window, done.
+                    work.samples += 1;
+                    let z = sub.depth(t);
+                    if z > zhi + steep_margin {
+                        break;
                     }
-                };
-                work.tests += 1;
-                let plane = geo.planes[prim_id as usize];
-                let mut beyond_edge = false;
-                // The primitive met: this sample's, or the one a walk over
-                // its mesh reached (at `th_walked`).
-                let mut hit_prim = prim_id;
-                let mut th_walked = None;
-                let th = if plane != glam::Vec4::ZERO {
-                    let n = plane.truncate();
-                    let th = (plane.w - n.dot(o)) / n.dot(d);
-                    // A rectangle has no neighbour to hand over to at its
-                    // edges: its plane counts only up to half a cell beyond them.
-                    if let crate::primitive::PrimKind::Quad {
-                        origin,
-                        edge_u,
-                        edge_v,
-                    } = geo.primitives[prim_id as usize].kind
-                    {
-                        // In units of edge length: rel . e / |e|^2 within
-                        // [-h / 2|e|, 1 + h / 2|e|], multiplied through by |e|^2.
-                        let rel = o + d * th - origin;
-                        let (qu, qv) = (edge_u.length_squared(), edge_v.length_squared());
-                        let (mu, mv) = (0.5 * grid.h * qu.sqrt(), 0.5 * grid.h * qv.sqrt());
-                        let (au, av) = (rel.dot(edge_u), rel.dot(edge_v));
-                        if au < -mu || au > qu + mu || av < -mv || av > qv + mv {
-                            // Just beyond the edge, a corner: the surface the
-                            // ray meets there may be held by the next column.
-                            let (nu, nv) = (EDGE_CELLS * mu, EDGE_CELLS * mv);
-                            let near_edge =
-                                au >= -nu && au <= qu + nu && av >= -nv && av <= qv + nv;
-                            if near_edge && edge_miss.is_none_or(|(t, _)| th < t) {
-                                edge_miss = Some((th, o + d * th));
+                    if z < zlo - steep_margin {
+                        continue;
+                    }
+                    // Depth of the camera ray where it would meet this surface sample.
+                    let tz = if inv_dz != 0.0 {
+                        (z - f0.z) * inv_dz
+                    } else {
+                        t_enter
+                    };
+                    let outside = tz < t_enter - reach || tz > t_exit + reach;
+                    let prim_id = sub.prim(t) & !SAME;
+                    if prim_id == leaving {
+                        continue;
+                    }
+                    if outside && !steep_sample(geo, dir, column, z, prim_id, (za0, zb0)) {
+                        continue;
+                    }
+                    if !geo.mesh[prim_id as usize].alone() {
+                        let surface = geo.surfaces[prim_id as usize];
+                        if own {
+                            if let Some(free) = own_meshes.iter_mut().find(|m| m.0 == u32::MAX) {
+                                *free = (surface, z);
                             }
-                            refuse(&mut refused);
+                        } else if own_meshes.iter().any(|&(s, zo)| {
+                            s == surface && (z - zo).abs() <= mesh_layer_gap(geo, dir, prim_id)
+                        }) {
                             continue;
                         }
-                        beyond_edge = au < 0.0 || au > qu || av < 0.0 || av > qv;
-                    } else if let crate::primitive::PrimKind::Triangle {
-                        corners: [a, b, c], ..
-                    } = geo.primitives[prim_id as usize].kind
+                    }
+                    // The ray meets a primitive at the same place whichever of
+                    // its samples led here: once it is the nearest hit, or its
+                    // meeting has been refused for a reason no sample changes
+                    // (missed, behind the ray, beyond the nearest), its other
+                    // samples need no test.
+                    let slot = met.add(prim_id);
+                    if best.as_ref().is_some_and(|b| b.prim == prim_id)
+                        || slot.is_some_and(|s| refused & (1 << s) != 0)
                     {
-                        // Within the triangle, up to `TRIANGLE_MARGIN` cells
-                        // beyond its edges; beyond them, the mesh is walked
-                        // to the triangle the ray crosses (in a dense mesh
-                        // that one is often sampled by no ray near this one),
-                        // and a triangle steep to the subfield (a mesh's
-                        // silhouette) has its plane reach far beyond it
-                        // within one cell.
-                        let p = o + d * th;
-                        let margin = TRIANGLE_MARGIN * grid.h;
-                        // (A surface crossed beyond the nearest hit so far
-                        // by more than a cell is not walked to.)
-                        let beyond_best = best.as_ref().is_some_and(|b| th > b.t + grid.h);
-                        if !crate::primitive::triangle_holds(a, b, c, p, margin) {
-                            if beyond_best {
+                        continue;
+                    }
+                    let refuse = |refused: &mut u8| {
+                        if let Some(s) = slot {
+                            *refused |= 1 << s;
+                        }
+                    };
+                    work.tests += 1;
+                    let plane = geo.planes[prim_id as usize];
+                    let mut beyond_edge = false;
+                    // The primitive met: this sample's, or the one a walk over
+                    // its mesh reached (at `th_walked`).
+                    let mut hit_prim = prim_id;
+                    let mut th_walked = None;
+                    let th = if plane != glam::Vec4::ZERO {
+                        let n = plane.truncate();
+                        let th = (plane.w - n.dot(o)) / n.dot(d);
+                        // A rectangle has no neighbour to hand over to at its
+                        // edges: its plane counts only up to half a cell beyond them.
+                        if let crate::primitive::PrimKind::Quad {
+                            origin,
+                            edge_u,
+                            edge_v,
+                        } = geo.primitives[prim_id as usize].kind
+                        {
+                            // In units of edge length: rel . e / |e|^2 within
+                            // [-h / 2|e|, 1 + h / 2|e|], multiplied through by |e|^2.
+                            let rel = o + d * th - origin;
+                            let (qu, qv) = (edge_u.length_squared(), edge_v.length_squared());
+                            let (mu, mv) = (0.5 * grid.h * qu.sqrt(), 0.5 * grid.h * qv.sqrt());
+                            let (au, av) = (rel.dot(edge_u), rel.dot(edge_v));
+                            let (mu, mv) = if own { (mu, mv) } else { (0.0, 0.0) };
+                            if au < -mu || au > qu + mu || av < -mv || av > qv + mv {
+                                if !own {
+                                    // (Only its own column's samples take a
+                                    // rectangle beyond its edges.)
+                                    continue;
+                                }
+                                // Just beyond the edge, a corner: the surface the
+                                // ray meets there may be held by the next column.
+                                let (nu, nv) = (EDGE_CELLS * mu, EDGE_CELLS * mv);
+                                let near_edge =
+                                    au >= -nu && au <= qu + nu && av >= -nv && av <= qv + nv;
+                                if near_edge && edge_miss.is_none_or(|(t, _)| th < t) {
+                                    edge_miss = Some((th, o + d * th));
+                                }
                                 refuse(&mut refused);
                                 continue;
                             }
-                            match walk_to_crossing(geo, prim_id, o, d) {
-                                Some((found, t)) if found != leaving => {
-                                    met.add(found);
-                                    hit_prim = found;
-                                    th_walked = Some(t);
-                                }
-                                _ => {
+                            beyond_edge = au < 0.0 || au > qu || av < 0.0 || av > qv;
+                        } else if let crate::primitive::PrimKind::Triangle {
+                            corners: [a, b, c],
+                            ..
+                        } = geo.primitives[prim_id as usize].kind
+                        {
+                            // Within the triangle, up to `TRIANGLE_MARGIN` cells
+                            // beyond its edges; beyond them, the mesh is walked
+                            // to the triangle the ray crosses (in a dense mesh
+                            // that one is often sampled by no ray near this one),
+                            // and a triangle steep to the subfield (a mesh's
+                            // silhouette) has its plane reach far beyond it
+                            // within one cell.
+                            let p = o + d * th;
+                            let margin = TRIANGLE_MARGIN * grid.h;
+                            // (A surface crossed beyond the nearest hit so far
+                            // by more than a cell is not walked to.)
+                            let beyond_best = best.as_ref().is_some_and(|b| th > b.t + grid.h);
+                            if !crate::primitive::triangle_holds(a, b, c, p, margin) {
+                                if beyond_best {
                                     refuse(&mut refused);
                                     continue;
                                 }
+                                match walk_to_crossing(geo, prim_id, o, d) {
+                                    Some((found, t)) if found != leaving => {
+                                        met.add(found);
+                                        hit_prim = found;
+                                        th_walked = Some(t);
+                                    }
+                                    _ => {
+                                        refuse(&mut refused);
+                                        continue;
+                                    }
+                                }
                             }
                         }
-                    }
-                    th_walked.unwrap_or(th)
-                } else {
-                    // A sphere: the first crossing along the camera ray (its
-                    // side need not be the one this subfield's bit records,
-                    // near the silhouette the two differ).
-                    match meet(geo, prim_id, o, d, t_min, f32::INFINITY) {
-                        Some(th) => th,
-                        None => {
-                            refuse(&mut refused);
-                            continue;
-                        }
-                    }
-                };
-                if th.is_nan() || th <= t_min || best.as_ref().is_some_and(|b| th > b.t + 1e-6) {
-                    refuse(&mut refused);
-                    continue;
-                }
-                // The exact hit must lie in (or next to) this cell's column,
-                // near the depth the field recorded there.
-                let p = o + d * th;
-                let fp = grid.to_frame(dir, p);
-                if (fp.x - grid.cell_centre(cell.0)).abs() > 1.5 * grid.h
-                    || (fp.y - grid.cell_centre(cell.1)).abs() > 1.5 * grid.h
-                {
-                    continue;
-                }
-                // |dz| within 1.5 h (1 + 2 tan), multiplied through by cos.
-                let ng = front_normal(geo, hit_prim, p);
-                let cos = ng.dot(dir.w).abs().max(0.05);
-                let sin = (1.0 - cos * cos).max(0.0).sqrt();
-                if (fp.z - sub.depth(t)).abs() * cos > 1.5 * grid.h * (cos + 2.0 * sin) {
-                    continue;
-                }
-                let facing = ng.dot(d) < 0.0;
-                let better = match &best {
-                    None => true,
-                    // A tie (a ray along two surfaces' edge): the one facing
-                    // the ray, else the first primitive, as exact ray casting.
-                    Some(b) => {
-                        th < b.t - 1e-6
-                            || (th - b.t).abs() <= 1e-6 && {
-                                let best_facing = front_normal(geo, b.prim, b.point).dot(d) < 0.0;
-                                (facing && !best_facing)
-                                    || (facing == best_facing && hit_prim < b.prim)
+                        th_walked.unwrap_or(th)
+                    } else {
+                        // A sphere: the first crossing along the camera ray (its
+                        // side need not be the one this subfield's bit records,
+                        // near the silhouette the two differ).
+                        match meet(geo, prim_id, o, d, t_min, f32::INFINITY) {
+                            Some(th) => th,
+                            None => {
+                                refuse(&mut refused);
+                                continue;
                             }
+                        }
+                    };
+                    if th.is_nan() || th <= t_min || best.as_ref().is_some_and(|b| th > b.t + 1e-6)
+                    {
+                        refuse(&mut refused);
+                        continue;
                     }
-                };
-                if better {
-                    best_beyond_edge = beyond_edge;
-                    best = Some(SurfaceHit {
-                        t: th,
-                        point: p,
-                        prim: hit_prim,
-                    });
+                    // The exact hit must lie in (or next to) this cell's column,
+                    // near the depth the field recorded there.
+                    let p = o + d * th;
+                    let fp = grid.to_frame(dir, p);
+                    if (fp.x - grid.cell_centre(cell.0)).abs() > 1.5 * grid.h
+                        || (fp.y - grid.cell_centre(cell.1)).abs() > 1.5 * grid.h
+                    {
+                        continue;
+                    }
+                    // |dz| within 1.5 h (1 + 2 tan), multiplied through by cos.
+                    let ng = front_normal(geo, hit_prim, p);
+                    let cos = ng.dot(dir.w).abs().max(0.05);
+                    let sin = (1.0 - cos * cos).max(0.0).sqrt();
+                    // (A neighbour's sample lies up to a diagonal further off.)
+                    let cells = if own { 1.5 } else { 3.0 };
+                    if (fp.z - sub.depth(t)).abs() * cos > cells * grid.h * (cos + 2.0 * sin) {
+                        continue;
+                    }
+                    let facing = ng.dot(d) < 0.0;
+                    let better = match &best {
+                        None => true,
+                        // A tie (a ray along two surfaces' edge): the one facing
+                        // the ray, else the first primitive, as exact ray casting.
+                        Some(b) => {
+                            th < b.t - 1e-6
+                                || (th - b.t).abs() <= 1e-6 && {
+                                    let best_facing =
+                                        front_normal(geo, b.prim, b.point).dot(d) < 0.0;
+                                    (facing && !best_facing)
+                                        || (facing == best_facing && hit_prim < b.prim)
+                                }
+                        }
+                    };
+                    if better {
+                        best_beyond_edge = beyond_edge;
+                        best = Some(SurfaceHit {
+                            t: th,
+                            point: p,
+                            prim: hit_prim,
+                        });
+                    }
                 }
             }
         }
@@ -1114,6 +1157,37 @@ fn nearer_beside(
     }
     best
 }
+
+/// How many mesh samples of its own column a march remembers when it reads
+/// a rim's neighbours.
+const OWN_MESHES: usize = 8;
+
+/// The most depth between samples of one mesh surface in neighbouring
+/// columns, for triangle `prim`'s slope to `dir` (up to [`STEEP_TAN`]).
+#[inline]
+fn mesh_layer_gap(geo: &FieldGeometry, dir: &crate::directions::Direction, prim: u32) -> f32 {
+    let cos = geo.planes[prim as usize]
+        .truncate()
+        .dot(dir.w)
+        .abs()
+        .max(1.0 / (1.0 + STEEP_TAN * STEEP_TAN).sqrt());
+    let tan = (1.0 - cos * cos).max(0.0).sqrt() / cos;
+    3.0 * geo.grid.h * (1.0 + tan)
+}
+
+/// The columns a march reads samples from at each cell near a surface, as
+/// offsets from the ray's cell: its own first, then its eight neighbours.
+const NEIGHBOURHOOD: [(i32, i32); 9] = [
+    (0, 0),
+    (-1, 0),
+    (1, 0),
+    (0, -1),
+    (0, 1),
+    (-1, -1),
+    (1, -1),
+    (-1, 1),
+    (1, 1),
+];
 
 /// How far beyond a rectangle's edges, in cells, a refused meeting with its
 /// plane still marks a corner for [`nearer_beside`].

@@ -12,6 +12,8 @@ use vlf::propagate::PropagationParams;
 use vlf::render::RenderSettings;
 use vlf::scene::{Material, Mesh, Object, Scene, Shape};
 
+mod common;
+
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
     build_field_quietly(
         scene,
@@ -137,4 +139,123 @@ fn coverage_counts_what_ray_casting_sees() {
         ..RenderSettings::default()
     };
     assert!(coverage(&field, &bvh, &view, &nearest).is_none());
+}
+
+/// Coverage of `view` (every pixel marched, then the default frame), with
+/// what sees through a surface.
+fn both_frames(field: &LightField, view: &vlf::scene::View) -> [vlf::coverage::Coverage; 2] {
+    let bvh = Bvh::from_primitives(&field.geometry.primitives);
+    [true, false].map(|every| {
+        let settings = RenderSettings {
+            march_every_pixel: every,
+            ..RenderSettings::default()
+        };
+        coverage(field, &bvh, view, &settings).expect("the interpolated eye")
+    })
+}
+
+/// A box made of 12 triangles over 8 shared corners, turned so that the
+/// eye sees two of its faces meet at an edge.
+fn box_mesh(center: Vec3, half: f32, turn: f32) -> Mesh {
+    let rotate = glam::Mat3::from_rotation_y(turn) * glam::Mat3::from_rotation_x(0.3);
+    let positions = (0..8)
+        .map(|i| {
+            let corner = Vec3::new(
+                if i & 1 == 0 { -half } else { half },
+                if i & 2 == 0 { -half } else { half },
+                if i & 4 == 0 { -half } else { half },
+            );
+            center + rotate * corner
+        })
+        .collect();
+    // Outward winding, two triangles per face.
+    let faces = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let triangles = faces
+        .iter()
+        .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
+        .collect();
+    let mut mesh = Mesh {
+        positions,
+        normals: None,
+        triangles,
+    };
+    mesh.compute_smooth_normals();
+    mesh
+}
+
+/// Where a surface begins or ends within a cell of where the eye's ray
+/// crosses it (a sphere's silhouette close to the eye, a box mesh's edges,
+/// the near edges of the room), the column of the crossing may hold no
+/// sample of it: the eye must read the neighbouring columns' samples
+/// (`vlf::field::Rims`) and never see through to what lies behind; and a
+/// pixel between anchors must not take a box mesh's face behind the edge
+/// for the one in front. Without the neighbours' samples 13 marched pixels
+/// saw through here; without the second, 6 of the default frame.
+#[test]
+fn no_pixel_sees_through_an_edge_or_silhouette() {
+    let demo = vlf::mitsuba::demo_scene();
+    let eye = demo.views[0].origin;
+    let forward = demo.views[0].forward;
+    let mut objects = demo.objects.clone();
+    objects.push(Object {
+        name: "near sphere".into(),
+        shape: Shape::Sphere {
+            center: eye + forward * 0.6 + Vec3::new(0.1, -0.05, 0.0),
+            radius: 0.08,
+        },
+        material: Material::diffuse(Vec3::splat(0.6)),
+        two_sided: false,
+    });
+    objects.push(Object {
+        name: "crate".into(),
+        shape: Shape::Mesh(box_mesh(Vec3::new(-0.3, -0.55, 0.1), 0.3, 0.6)),
+        material: Material::diffuse(Vec3::new(0.5, 0.4, 0.3)),
+        two_sided: false,
+    });
+    let scene = Scene::new(objects, demo.views.clone()).expect("valid scene");
+    let field = build(&scene, 80, 6);
+    let mut view = field.views[0].clone();
+    view.width = 160;
+    view.height = 160;
+    for (c, every) in both_frames(&field, &view).iter().zip([true, false]) {
+        eprintln!("march every pixel {every}: {c:?}");
+        assert_eq!(c.behind, 0, "march every pixel {every}: {c:?}");
+        assert!(c.agreement() >= 0.998, "march every pixel {every}: {c:?}");
+    }
+}
+
+/// The shared scenes of the kinds users bring (a closed room from inside
+/// at fov 80 with a crate mesh, a sphere close to a thin lens, a dense
+/// knot): at n = 120, m = 10 no pixel of the default frame (nor of every
+/// pixel marched) sees through a surface, but for a few at the knot's
+/// grazing silhouettes.
+#[test]
+fn shared_scenes_are_seen_as_ray_casting_sees_them() {
+    // (knot_box: 83 of 90000 at this coarse n, beside contours whose
+    // normal is within a few degrees of the subfield's plane.)
+    for (name, most_behind) in [("closed_room", 0), ("near_lens", 0), ("knot_box", 120)] {
+        let path = common::shared(&format!("scenes/{name}.xml"));
+        let loaded = vlf::mitsuba::load_file(&path, &vlf::mitsuba::LoadOptions::default())
+            .expect("shared scene loads");
+        let field = build(&loaded.scene, 120, 10);
+        let view = field.views[0].clone();
+        for (c, every) in both_frames(&field, &view).iter().zip([true, false]) {
+            eprintln!("{name}, march every pixel {every}: {c:?}");
+            assert!(
+                c.behind <= most_behind,
+                "{name}, march every pixel {every}: {c:?}"
+            );
+            assert!(
+                c.agreement() >= 0.998,
+                "{name}, march every pixel {every}: {c:?}"
+            );
+        }
+    }
 }

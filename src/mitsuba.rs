@@ -24,7 +24,9 @@
 //! | `emitter` `area` inside a shape (`radiance` = 1) | `emission = radiance` |
 //! | `sensor` `perspective`, `thinlens` (`fov`, `fov_axis`, `focal_length`, `to_world`, `aperture_radius`, `focus_distance`) | [`View`] named by its `id`, else `view0`, `view1`, ... |
 //! | `film` `hdrfilm` (`width` = 768, `height` = 576) | [`View::width`], [`View::height`] |
-//! | `integrator`, `sampler`, `rfilter`, `near_clip`, `far_clip` | ignored |
+//! | `integrator` `path`, `volpath`, `prb`, ... (`max_depth`), `direct` | [`LoadedScene::max_depth`] (`direct`: 2) |
+//! | spectra (`<spectrum>` values, files, `regular`, `irregular`, `blackbody`, `uniform`, `srgb`, `d65`) | linear sRGB as Mitsuba's RGB variants make it (see `spectrum.rs`) |
+//! | `sampler`, `rfilter`, `near_clip`, `far_clip` | ignored (a non-box `rfilter` with a warning) |
 //!
 //! Anything the vlf model cannot represent is refused with an
 //! [`MitsubaError::Unsupported`] naming the element and its place, unless
@@ -33,7 +35,7 @@
 //!
 //! | refused by default | approximation |
 //! |---|---|
-//! | textures (`<texture>`, texture `ref`s, sampled spectra) | their mean (bitmaps: the image mean, checkerboard: the mean colour, otherwise 0.5 grey) |
+//! | textures (`<texture>`, texture `ref`s) | their mean (bitmaps: the image mean, checkerboard: the mean colour, otherwise 0.5 grey) |
 //! | `plastic`, `roughplastic` | `kd = (1-F0)*diffuse_reflectance`, `ks = F0*specular_reflectance` (F0 from the IORs, about 0.04) |
 //! | `dielectric`, `thindielectric`, `roughdielectric` | black, two-sided, `ks = F0` (about 0.04) |
 //! | `conductor` with a named metal or `eta`/`k` | `ks` from a table of normal-incidence reflectances (unknown metals 0.9 grey) or from the Fresnel formula at normal incidence |
@@ -50,8 +52,10 @@
 //! shapes (`rectangle`, `disk`, `cylinder`) keep their frame's normal `M^-T n`.
 
 mod bsdf;
+mod cie;
 mod mesh;
 mod parse;
+mod spectrum;
 
 use crate::scene::{FovAxis, Material, Object, Scene, SceneError, Shape, View};
 use bsdf::BsdfInfo;
@@ -66,12 +70,30 @@ use std::path::{Path, PathBuf};
 /// The built-in demo scene: the repository's copy of `paper_a_front.xml`.
 pub const DEMO_XML: &str = include_str!("../scenes/paper_a_front.xml");
 
-/// How strictly to map Mitsuba onto the vlf model.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+/// How strictly to map Mitsuba onto the vlf model, and the scene's parameters.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct LoadOptions {
     /// Replace what vlf cannot represent by the nearest equivalent (with a
     /// warning) instead of refusing the scene.
     pub approximate: bool,
+    /// `$name` parameters set as `mitsuba -D name=value` sets them: they
+    /// override the scene's `<default>`s and need none; as in Mitsuba, one
+    /// that no `$name` in the scene uses is an error. The last of a name wins.
+    pub defines: Vec<(String, String)>,
+}
+
+/// Parses a `-D NAME=VALUE` argument (split at the first `=`; the name is
+/// letters, digits and `_`, as a `$name` in a scene can only be).
+pub fn parse_define(arg: &str) -> Result<(String, String), String> {
+    let Some((name, value)) = arg.split_once('=') else {
+        return Err(format!("expected NAME=VALUE, got '{arg}'"));
+    };
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(format!(
+            "'{name}' in '{arg}' is not a parameter name (letters, digits and '_', as in $name)"
+        ));
+    }
+    Ok((name.to_string(), value.to_string()))
 }
 
 /// A loaded scene and the warnings raised while mapping it.
@@ -81,6 +103,10 @@ pub struct LoadedScene {
     pub scene: Scene,
     /// One line per approximation or ignored property, each starting with `FILE:LINE:COL:`.
     pub warnings: Vec<String>,
+    /// The integrator's bounce limit: Mitsuba's `max_depth` (1: emitters
+    /// only, 2: direct light, 3: one indirect bounce, ...); `None` for no
+    /// limit (`-1`, the default, or no integrator).
+    pub max_depth: Option<u32>,
 }
 
 /// A position in a scene file (1-based line and column).
@@ -149,6 +175,16 @@ pub enum MitsubaError {
         /// What is wrong with it.
         message: String,
     },
+    /// A `-D` parameter that no `$name` in the scene uses (Mitsuba refuses these too).
+    #[error("{file}: -D {name}={value} is not used: the scene has no '${name}' (Mitsuba refuses unused parameters too)")]
+    UnusedDefine {
+        /// The scene file.
+        file: String,
+        /// The parameter's name.
+        name: String,
+        /// Its value.
+        value: String,
+    },
     /// The mapped scene failed validation ([`Scene::new`]).
     #[error("{place}: {source}")]
     Scene {
@@ -205,6 +241,7 @@ enum Named {
     Bsdf(BsdfInfo),
     Shape(Vec<Object>),
     Texture { ty: String, mean: Vec3, how: String },
+    Spectrum(bsdf::SpectrumPlugin),
     Other(String),
 }
 
@@ -214,6 +251,7 @@ impl Named {
             Named::Bsdf(_) => "BSDF".into(),
             Named::Shape(_) => "shape".into(),
             Named::Texture { .. } => "texture".into(),
+            Named::Spectrum(_) => "spectrum".into(),
             Named::Other(tag) => tag.clone(),
         }
     }
@@ -231,6 +269,8 @@ struct Loader<'o> {
     views: Vec<View>,
     view_places: Vec<Place>,
     include_stack: Vec<PathBuf>,
+    /// The `<integrator>` met so far and its bounce limit.
+    integrator: Option<(Place, Option<u32>)>,
 }
 
 const MAX_INCLUDE_DEPTH: usize = 32;
@@ -239,7 +279,7 @@ impl<'o> Loader<'o> {
     fn new(options: &'o LoadOptions) -> Self {
         Loader {
             options,
-            params: Params(HashMap::new()),
+            params: Params::new(options.defines.iter().cloned().collect()),
             warnings: Vec::new(),
             named: HashMap::new(),
             defined_at: HashMap::new(),
@@ -248,6 +288,7 @@ impl<'o> Loader<'o> {
             views: Vec::new(),
             view_places: Vec::new(),
             include_stack: Vec::new(),
+            integrator: None,
         }
     }
 
@@ -261,6 +302,18 @@ impl<'o> Loader<'o> {
             legacy: false,
         };
         self.document(&src, root)?;
+        if let Some((name, value)) = self
+            .options
+            .defines
+            .iter()
+            .find(|(name, _)| !self.params.was_used(name))
+        {
+            return Err(MitsubaError::UnusedDefine {
+                file: file.to_string(),
+                name: name.clone(),
+                value: value.clone(),
+            });
+        }
         let objects = std::mem::take(&mut self.objects);
         let views = std::mem::take(&mut self.views);
         let scene = Scene::new(objects, views).map_err(|source| {
@@ -277,6 +330,7 @@ impl<'o> Loader<'o> {
         Ok(LoadedScene {
             scene,
             warnings: self.warnings,
+            max_depth: self.integrator.and_then(|(_, d)| d),
         })
     }
 
@@ -360,7 +414,7 @@ impl<'o> Loader<'o> {
         for d in root.children().filter(|n| n.has_tag_name("default")) {
             let name = required_attr(&src, &self.params, d, "name")?;
             let value = required_attr(&src, &self.params, d, "value")?;
-            self.params.0.entry(name).or_insert(value);
+            self.params.values.entry(name).or_insert(value);
         }
         for child in root.children().filter(|n| n.is_element()) {
             self.scene_child(&src, child)?;
@@ -375,7 +429,8 @@ impl<'o> Loader<'o> {
     ) -> Result<(), MitsubaError> {
         let tag = node.tag_name().name();
         match tag {
-            "default" | "integrator" | "sampler" => {}
+            "default" | "sampler" => {}
+            "integrator" => self.integrator(src, node)?,
             "include" => self.include(src, node)?,
             "shape" => {
                 self.shape(src, node)?;
@@ -389,6 +444,16 @@ impl<'o> Loader<'o> {
                         "{}: a top-level <bsdf> without an 'id' cannot be used; ignored",
                         src.place(node)
                     ));
+                }
+            }
+            "texture" | "spectrum" if bsdf::is_spectrum_plugin(src, &self.params, node)? => {
+                let plugin = self.spectrum_plugin(src, node)?;
+                match attr(src, &self.params, node, "id")? {
+                    Some(id) => self.define(src, node, id, Named::Spectrum(plugin))?,
+                    None => self.warnings.push(format!(
+                        "{}: a top-level <{tag}> without an 'id' cannot be used; ignored",
+                        src.place(node)
+                    )),
                 }
             }
             "texture" => {
@@ -457,6 +522,89 @@ impl<'o> Loader<'o> {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Reads an `<integrator>`: the path tracers' `max_depth` becomes the
+    /// build's bounce limit; `direct` is a limit of 2.
+    fn integrator<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<(), MitsubaError> {
+        let ty = required_attr(src, &self.params, node, "type")?;
+        let place = src.place(node);
+        if let Some((first, _)) = &self.integrator {
+            return Err(src.invalid(
+                node,
+                format!("a scene has one <integrator>; the first is at {first}"),
+            ));
+        }
+        let props = Props::parse(src, &self.params, node)?;
+        let what = props.what.clone();
+        props.ignore(&[
+            "rr_depth",
+            "samples_per_pass",
+            "timeout",
+            "emitter_samples",
+            "bsdf_samples",
+            "shading_samples",
+        ]);
+        let depth = match ty.as_str() {
+            "path" | "volpath" | "volpathmis" | "prb" | "prb_basic" | "prbvolpath"
+            | "direct_projective" | "prb_projective" | "ptracer" => {
+                match props.integer(src, "max_depth")? {
+                    None | Some((-1, _)) => None,
+                    Some((d, n)) if d < -1 => {
+                        return Err(src.invalid(
+                            n,
+                            format!("max_depth {d} of {what} must be -1 (no limit) or >= 0"),
+                        ))
+                    }
+                    Some((0, n)) => {
+                        self.approximate(
+                            &src.place(n),
+                            &what,
+                            "has max_depth 0 (Mitsuba renders a black image)",
+                            "max_depth 1 (the emitters alone)",
+                        )?;
+                        Some(1)
+                    }
+                    Some((d, _)) => Some(d.min(i64::from(u32::MAX)) as u32),
+                }
+            }
+            "direct" => Some(2),
+            other => {
+                self.approximate(
+                    &place,
+                    &what,
+                    &format!(
+                        "is a '{other}' integrator; vlf computes radiance with global illumination"
+                    ),
+                    "a path tracer without a depth limit",
+                )?;
+                props.ignore_all();
+                None
+            }
+        };
+        if props.boolean(src, "hide_emitters", false)? {
+            self.approximate(
+                &place,
+                &what,
+                "hides the emitters seen directly (hide_emitters)",
+                "the emitters shown",
+            )?;
+        }
+        if let Some(child) = props.children.first() {
+            self.approximate(
+                &src.place(*child),
+                &format!("<{}> inside {what}", child.tag_name().name()),
+                "is not used by vlf",
+                "nothing (it is dropped)",
+            )?;
+        }
+        self.warn_unused(src, &props);
+        self.integrator = Some((place, depth));
         Ok(())
     }
 
@@ -737,7 +885,8 @@ impl<'o> Loader<'o> {
                         ));
                     }
                     let ep = Props::parse(src, &self.params, *child)?;
-                    let radiance = self.color(src, &ep, "radiance", 1.0)?;
+                    let radiance =
+                        self.color(src, &ep, "radiance", 1.0, spectrum::Role::Emission)?;
                     self.warn_unused(src, &ep);
                     if emission.replace(radiance).is_some() {
                         return Err(
@@ -1118,10 +1267,25 @@ mod tests {
 
     #[test]
     fn substitution() {
-        let p = Params([("a".to_string(), "1".to_string())].into_iter().collect());
+        let p = Params::new([("a".to_string(), "1".to_string())].into_iter().collect());
+        assert!(!p.was_used("a"));
         assert_eq!(p.substitute("x$a y $a").unwrap(), "x1 y 1");
+        assert!(p.was_used("a"));
         assert!(p.substitute("$b").is_err());
         assert_eq!(p.substitute("cost $").unwrap(), "cost $");
+    }
+
+    #[test]
+    fn define_arguments() {
+        assert_eq!(parse_define("a_1=x=y"), Ok(("a_1".into(), "x=y".into())));
+        assert_eq!(parse_define("a="), Ok(("a".into(), String::new())));
+        assert!(parse_define("novalue").unwrap_err().contains("NAME=VALUE"));
+        assert!(parse_define("=3")
+            .unwrap_err()
+            .contains("not a parameter name"));
+        assert!(parse_define("a-b=3")
+            .unwrap_err()
+            .contains("not a parameter name"));
     }
 
     #[test]

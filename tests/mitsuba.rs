@@ -17,7 +17,15 @@ fn data_dir() -> PathBuf {
 }
 
 fn load_with(xml: &str, approximate: bool) -> Result<LoadedScene, MitsubaError> {
-    mitsuba::load_str(xml, "test.xml", &data_dir(), &LoadOptions { approximate })
+    mitsuba::load_str(
+        xml,
+        "test.xml",
+        &data_dir(),
+        &LoadOptions {
+            approximate,
+            ..LoadOptions::default()
+        },
+    )
 }
 
 fn load(xml: &str) -> Result<LoadedScene, MitsubaError> {
@@ -923,5 +931,144 @@ fn malformed_mesh_files_error_without_panicking() {
                 );
             }
         }
+    }
+}
+
+// ---------------------------------------------------------------- -D, integrator
+
+fn load_defined(xml: &str, defines: &[(&str, &str)]) -> Result<LoadedScene, MitsubaError> {
+    let options = LoadOptions {
+        defines: defines
+            .iter()
+            .map(|(n, v)| (n.to_string(), v.to_string()))
+            .collect(),
+        ..LoadOptions::default()
+    };
+    mitsuba::load_str(xml, "test.xml", &data_dir(), &options)
+}
+
+#[test]
+fn command_line_parameters_override_defaults() {
+    let xml = scene(
+        "<default name=\"r\" value=\"0.25\"/>\n\
+         <shape type=\"sphere\"><float name=\"radius\" value=\"$r\"/><point name=\"center\" x=\"$x\" y=\"0\" z=\"0\"/></shape>",
+    );
+    // $x has no default: without -D the scene cannot load, with it it does.
+    assert!(err(&xml).contains("$x"));
+    let s = load_defined(&xml, &[("x", "2"), ("r", "0.5")])
+        .unwrap()
+        .scene;
+    assert!(
+        matches!(s.objects[0].shape, Shape::Sphere { radius, center } if radius == 0.5 && center.x == 2.0)
+    );
+    // The last of a name wins, as the command line reads.
+    let s = load_defined(&xml, &[("x", "2"), ("x", "3")]).unwrap().scene;
+    assert!(matches!(s.objects[0].shape, Shape::Sphere { center, .. } if center.x == 3.0));
+    // A parameter nothing uses is refused (Mitsuba: "Found unused parameters").
+    let e = load_defined(&xml, &[("x", "2"), ("rr", "1")])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("test.xml:") && e.contains("-D rr=1 is not used"),
+        "{e}"
+    );
+    // Parameters reach included files, and win over their defaults there.
+    let l = mitsuba::load_file(
+        &data_dir().join("include_main.xml"),
+        &LoadOptions {
+            defines: vec![("reflect".into(), "0.5".into())],
+            ..LoadOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(l
+        .scene
+        .objects
+        .iter()
+        .all(|o| o.material.kd == Vec3::splat(0.5)));
+}
+
+#[test]
+fn integrator_max_depth_is_read() {
+    let depth = |integrator: &str| {
+        load_with(
+            &scene(&format!("{integrator}\n<shape type=\"sphere\"/>")),
+            false,
+        )
+        .map(|l| l.max_depth)
+    };
+    assert_eq!(depth("").unwrap(), None);
+    assert_eq!(depth("<integrator type=\"path\"/>").unwrap(), None);
+    assert_eq!(
+        depth("<integrator type=\"path\"><integer name=\"max_depth\" value=\"-1\"/></integrator>")
+            .unwrap(),
+        None
+    );
+    assert_eq!(
+        depth("<integrator type=\"path\"><integer name=\"max_depth\" value=\"3\"/><integer name=\"rr_depth\" value=\"5\"/></integrator>")
+            .unwrap(),
+        Some(3)
+    );
+    assert_eq!(
+        depth(
+            "<integrator type=\"volpath\"><integer name=\"max_depth\" value=\"1\"/></integrator>"
+        )
+        .unwrap(),
+        Some(1)
+    );
+    assert_eq!(depth("<integrator type=\"direct\"/>").unwrap(), Some(2));
+    let e = depth(
+        "<integrator type=\"path\">\n  <integer name=\"max_depth\" value=\"-4\"/></integrator>",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.starts_with("test.xml:3:3:") && e.contains("-4"), "{e}");
+    let e = depth("<integrator type=\"path\"/><integrator type=\"path\"/>")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("one <integrator>"), "{e}");
+    // What vlf cannot do is refused, and approximated on request.
+    for (integrator, word, approximated) in [
+        ("<integrator type=\"path\"><integer name=\"max_depth\" value=\"0\"/></integrator>", "max_depth 0", Some(1)),
+        ("<integrator type=\"aov\"><string name=\"aovs\" value=\"dd.y:depth\"/></integrator>", "'aov' integrator", None),
+        ("<integrator type=\"path\"><boolean name=\"hide_emitters\" value=\"true\"/></integrator>", "hide_emitters", None),
+    ] {
+        let xml = scene(&format!("{integrator}\n<shape type=\"sphere\"/>"));
+        let e = err(&xml);
+        assert!(e.starts_with("test.xml:2:") && e.contains(word), "{e}");
+        let l = load_with(&xml, true).unwrap();
+        assert_eq!(l.max_depth, approximated, "{integrator}");
+        assert!(l.warnings.iter().any(|w| w.contains(word) && w.contains("approximated by")));
+    }
+}
+
+#[test]
+fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
+    let xml = scene(
+        "<shape type=\"sphere\"><bsdf type=\"plastic\"/></shape>\n\
+         <shape type=\"sphere\"><bsdf type=\"dielectric\"/></shape>\n\
+         <emitter type=\"constant\"/>",
+    );
+    let e = err(&xml);
+    assert!(
+        e.starts_with("test.xml:2:22:") && e.contains("<bsdf type=\"plastic\">"),
+        "{e}"
+    );
+    let l = load_with(&xml, true).unwrap();
+    let approximations: Vec<&String> = l
+        .warnings
+        .iter()
+        .filter(|w| w.contains("approximated by"))
+        .collect();
+    assert_eq!(approximations.len(), 3, "{:?}", l.warnings);
+    for (w, (place, what)) in approximations.iter().zip([
+        ("test.xml:2:22:", "<bsdf type=\"plastic\">"),
+        ("test.xml:3:22:", "<bsdf type=\"dielectric\">"),
+        ("test.xml:4:1:", "<emitter type=\"constant\">"),
+    ]) {
+        assert!(
+            w.starts_with(place) && w.contains(what) && !w.contains('\n'),
+            "{w}"
+        );
     }
 }

@@ -216,7 +216,15 @@ fn check_xml(bytes: &[u8]) {
     let xml = String::from_utf8_lossy(bytes);
     let base = repo("fuzz/meshes");
     for approximate in [false, true] {
-        match mitsuba::load_str(&xml, "mutated.xml", &base, &LoadOptions { approximate }) {
+        match mitsuba::load_str(
+            &xml,
+            "mutated.xml",
+            &base,
+            &LoadOptions {
+                approximate,
+                ..LoadOptions::default()
+            },
+        ) {
             Ok(loaded) => {
                 loaded.scene.validate().expect("a loaded scene is valid");
             }

@@ -186,7 +186,10 @@ fn frame_counts_say_what_was_marched() {
 #[test]
 fn march_agrees_with_exact_ray_casting_on_meshes() {
     let path = common::shared("scenes/meshes_lens.xml");
-    let options = vlf::mitsuba::LoadOptions { approximate: true };
+    let options = vlf::mitsuba::LoadOptions {
+        approximate: true,
+        ..Default::default()
+    };
     let scene = vlf::mitsuba::load_file(&path, &options)
         .expect("loads")
         .scene;

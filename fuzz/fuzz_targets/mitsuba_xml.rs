@@ -13,7 +13,7 @@ fuzz_target!(|data: &[u8]| {
     let xml = String::from_utf8_lossy(data);
     let base = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/meshes"));
     for approximate in [false, true] {
-        if let Ok(loaded) = load_str(&xml, "fuzz.xml", base, &LoadOptions { approximate }) {
+        if let Ok(loaded) = load_str(&xml, "fuzz.xml", base, &LoadOptions { approximate, ..LoadOptions::default() }) {
             assert!(loaded.scene.validate().is_ok());
         }
     }

@@ -25,10 +25,21 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         &args.scene,
         &LoadOptions {
             approximate: args.approximate,
+            defines: args.defines.clone(),
         },
     )?;
     for w in &loaded.warnings {
         eprintln!("warning: {w}");
+    }
+    let mut field_options = args.field.clone();
+    if let Some(depth) = loaded.max_depth {
+        if depth < field_options.max_cycles {
+            eprintln!(
+                "integrator max_depth = {depth}: propagating {depth} cycle(s), {}",
+                depth_meaning(depth)
+            );
+            field_options.max_cycles = depth;
+        }
     }
     let checkpoint = match (&args.checkpoint, &args.resume) {
         (Some(dir), _) => Some((dir.as_path(), false)),
@@ -38,8 +49,8 @@ pub fn run(args: &BuildArgs) -> Result<()> {
     let (mut field, checkpoint) = build_with_progress(
         &loaded.scene,
         &args.scene.display().to_string(),
-        &args.field,
-        args.field.max_memory,
+        &field_options,
+        field_options.max_memory,
         checkpoint,
     )?;
     if args.reproducible {
@@ -50,6 +61,19 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         c.remove()?;
     }
     Ok(())
+}
+
+/// What a Mitsuba `max_depth` of `depth` leaves in the field: cycle 0 is
+/// the emission and each further cycle one more bounce.
+pub fn depth_meaning(depth: u32) -> String {
+    match depth {
+        0 | 1 => "the emitters alone (no reflected light)".into(),
+        2 => "the emitters and direct light".into(),
+        d => format!(
+            "the emitters, direct light and {} indirect bounce(s)",
+            d - 2
+        ),
+    }
 }
 
 /// Resolution and propagation settings shared by `vlf build` and `vlf demo`.
@@ -98,6 +122,10 @@ pub struct BuildArgs {
     /// Replace what vlf cannot represent by the nearest vlf material, with a warning.
     #[arg(long)]
     pub approximate: bool,
+    /// Set the scene's parameter `$NAME` to VALUE, as `mitsuba -D` does
+    /// (overrides its `<default>`; repeatable).
+    #[arg(short = 'D', long = "define", value_name = "NAME=VALUE", value_parser = mitsuba::parse_define)]
+    pub defines: Vec<(String, String)>,
     /// Save a checkpoint into DIR after rasterisation and after every cycle
     /// (starting over if DIR holds one); removed once the field is written.
     #[arg(long, value_name = "DIR", conflicts_with = "resume")]

@@ -36,6 +36,10 @@ pub struct ReferenceArgs {
     /// warning) instead of refusing the scene.
     #[arg(long)]
     approximate: bool,
+    /// Set the scene's parameter `$NAME` to VALUE, as `mitsuba -D` does
+    /// (overrides its `<default>`; repeatable).
+    #[arg(short = 'D', long = "define", value_name = "NAME=VALUE", value_parser = vlf::mitsuba::parse_define)]
+    defines: Vec<(String, String)>,
 }
 
 /// Runs `vlf reference`.
@@ -56,11 +60,17 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
     }
     let options = LoadOptions {
         approximate: args.approximate,
+        defines: args.defines.clone(),
     };
     let loaded = load_file(&args.scene, &options)
         .with_context(|| format!("loading the scene {}", args.scene.display()))?;
     for warning in &loaded.warnings {
         eprintln!("warning: {warning}");
+    }
+    if let Some(depth) = loaded.max_depth {
+        eprintln!(
+            "warning: the integrator's max_depth = {depth} is not honoured here: the reference path tracer has no depth limit (vlf build honours it)"
+        );
     }
     let scene = loaded.scene;
     let mut view = pick_view(&scene, args.view.as_deref())

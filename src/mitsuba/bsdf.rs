@@ -3,8 +3,9 @@
 //!
 //! Only materials: geometry and sensors are handled in the parent module.
 
-use super::parse::{Props, Src, Value};
-use super::{Loader, MitsubaError, Named};
+use super::parse::{Params, Props, Src, Value};
+use super::spectrum::{Role, Spectrum};
+use super::{Loader, MitsubaError, Named, Place};
 use crate::scene::Material;
 use glam::Vec3;
 use roxmltree::Node;
@@ -66,8 +67,8 @@ impl Loader<'_> {
                         return Err(src.invalid(*n, "give either 'eta'/'k' or 'material', not both"))
                     }
                     (_, true) => {
-                        let eta = self.color(src, &props, "eta", 0.0)?;
-                        let k = self.color(src, &props, "k", 1.0)?;
+                        let eta = self.color(src, &props, "eta", 0.0, Role::Unbounded)?;
+                        let k = self.color(src, &props, "k", 1.0, Role::Unbounded)?;
                         let f0 = ((eta - 1.0) * (eta - 1.0) + k * k)
                             / ((eta + 1.0) * (eta + 1.0) + k * k);
                         if (f0 - Vec3::ONE).abs().max_element() > 1e-6 {
@@ -431,7 +432,7 @@ impl Loader<'_> {
         name: &str,
         default: f32,
     ) -> Result<Vec3, MitsubaError> {
-        let c = self.color(src, props, name, default)?;
+        let c = self.color(src, props, name, default, Role::Reflectance)?;
         if c.max_element() > 1.0 {
             let node = props.get(name).map(|p| p.node).unwrap_or(props.node);
             return Err(src.invalid(
@@ -445,13 +446,16 @@ impl Loader<'_> {
         Ok(c)
     }
 
-    /// A non-negative colour parameter (rgb, uniform spectrum, float; textures only when approximating).
+    /// A non-negative colour parameter: rgb, float, spectrum (turned into
+    /// sRGB for its `role` as Mitsuba's RGB variants do), the spectrum
+    /// plugins; textures only when approximating.
     pub(super) fn color<'a, 'i>(
         &mut self,
         src: &Src<'a, 'i>,
         props: &Props<'a, 'i>,
         name: &str,
         default: f32,
+        role: Role,
     ) -> Result<Vec3, MitsubaError> {
         let Some(p) = props.get(name) else {
             return Ok(Vec3::splat(default));
@@ -461,14 +465,25 @@ impl Loader<'_> {
             Value::Color(c) => *c,
             Value::Float(f) => Vec3::splat(*f),
             Value::Integer(i) => Vec3::splat(*i as f32),
-            Value::SampledSpectrum(mean) => {
-                self.approximate(
+            Value::Spectrum(spectrum) => {
+                let spectrum = spectrum.clone();
+                self.spectrum_rgb(
                     &place,
                     &format!("<spectrum name=\"{name}\">"),
-                    "is a sampled spectrum (vlf is RGB)",
-                    &format!("its mean value {mean}"),
-                )?;
-                Vec3::splat(*mean)
+                    &spectrum,
+                    role,
+                )
+            }
+            Value::Texture(node) if is_spectrum_plugin(src, &self.params, *node)? => {
+                match self.spectrum_plugin(src, *node)? {
+                    SpectrumPlugin::Rgb(c) => c,
+                    SpectrumPlugin::Spectrum(spectrum) => {
+                        let ty = node.attribute("type").unwrap_or("?");
+                        let what =
+                            format!("<{} type=\"{ty}\" name=\"{name}\">", node.tag_name().name());
+                        self.spectrum_rgb(&place, &what, &spectrum, role)
+                    }
+                }
             }
             Value::Texture(node) => {
                 let (mean, how) = if self.options.approximate {
@@ -486,6 +501,15 @@ impl Loader<'_> {
                 mean
             }
             Value::Ref(id) => match self.named.get(id) {
+                Some(Named::Spectrum(plugin)) => match plugin.clone() {
+                    SpectrumPlugin::Rgb(c) => c,
+                    SpectrumPlugin::Spectrum(spectrum) => self.spectrum_rgb(
+                        &place,
+                        &format!("<ref name=\"{name}\" id=\"{id}\">"),
+                        &spectrum,
+                        role,
+                    ),
+                },
                 Some(Named::Texture { ty, mean, how }) => {
                     let (ty, mean, how) = (ty.clone(), *mean, how.clone());
                     self.approximate(
@@ -546,8 +570,9 @@ impl Loader<'_> {
             Value::Float(f) => Ok((*f, Some(p.node))),
             Value::Integer(i) => Ok((*i as f32, Some(p.node))),
             Value::Color(c) if c.x == c.y && c.y == c.z => Ok((c.x, Some(p.node))),
+            Value::Spectrum(Spectrum::Uniform(v)) => Ok((*v as f32, Some(p.node))),
             _ => {
-                let c = self.color(src, props, name, default)?;
+                let c = self.color(src, props, name, default, Role::Reflectance)?;
                 let m = (c.x + c.y + c.z) / 3.0;
                 if c.x != c.y || c.y != c.z {
                     self.approximate(
@@ -560,6 +585,105 @@ impl Loader<'_> {
                 Ok((m, Some(p.node)))
             }
         }
+    }
+
+    /// The sRGB of `spectrum` in `role`; a colour out of gamut is clamped
+    /// with a warning, as Mitsuba clamps it.
+    fn spectrum_rgb(&mut self, place: &Place, what: &str, spectrum: &Spectrum, role: Role) -> Vec3 {
+        let c = spectrum.to_srgb(role);
+        if let Some(raw) = c.clamped_from {
+            self.warnings.push(format!(
+                "{place}: {what} is outside the sRGB gamut ({raw}); clamped to {} as Mitsuba clamps it",
+                c.rgb
+            ));
+        }
+        c.rgb
+    }
+
+    /// Reads a spectrum plugin element (`<spectrum type=...>`, or a
+    /// `<texture>` of a spectrum plugin type): `uniform`, `srgb`, `d65`
+    /// (RGB in Mitsuba's RGB variants), `regular`, `irregular`, `blackbody`
+    /// (spectra, turned into sRGB by the parameter's role).
+    pub(super) fn spectrum_plugin<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<SpectrumPlugin, MitsubaError> {
+        let ty = super::parse::required_attr(src, &self.params, node, "type")?;
+        let props = Props::parse(src, &self.params, node)?;
+        let what = props.what.clone();
+        let number =
+            |props: &Props<'a, 'i>, key: &str, default: Option<f64>| -> Result<f64, MitsubaError> {
+                match props.float(src, key)? {
+                    Some((v, _)) => Ok(v as f64),
+                    None => default
+                        .ok_or_else(|| src.invalid(node, format!("{what} needs a float '{key}'"))),
+                }
+            };
+        let text = |props: &Props<'a, 'i>, key: &str| -> Result<String, MitsubaError> {
+            props
+                .string(src, key)?
+                .map(|(s, _)| s)
+                .ok_or_else(|| src.invalid(node, format!("{what} needs a string '{key}'")))
+        };
+        let bad = |m: String| src.invalid(node, format!("{what} {m}"));
+        let range = |props: &Props<'a, 'i>| -> Result<(f64, f64), MitsubaError> {
+            Ok((
+                number(props, "wavelength_min", Some(360.0))?,
+                number(props, "wavelength_max", Some(830.0))?,
+            ))
+        };
+        let out = match ty.as_str() {
+            "uniform" => {
+                let v = number(&props, "value", None)?;
+                props.ignore(&["wavelength_min", "wavelength_max"]);
+                SpectrumPlugin::Rgb(Vec3::splat(v as f32))
+            }
+            "srgb" => {
+                let c = self.color(src, &props, "color", 0.0, Role::Unbounded)?;
+                let unbounded = props.boolean(src, "unbounded", false)?;
+                if !unbounded && c.max_element() > 1.0 {
+                    return Err(bad(format!("color {c} must lie in [0, 1] (or set 'unbounded')")));
+                }
+                SpectrumPlugin::Rgb(c)
+            }
+            "d65" => {
+                let scale = number(&props, "scale", Some(1.0))? as f32;
+                if props.get("color").is_some() {
+                    SpectrumPlugin::Rgb(self.color(src, &props, "color", 0.0, Role::Unbounded)? * scale)
+                } else {
+                    SpectrumPlugin::Rgb(Vec3::splat(scale))
+                }
+            }
+            "regular" => {
+                let (min, max) = range(&props)?;
+                let values = text(&props, "values")?;
+                SpectrumPlugin::Spectrum(Spectrum::regular(&values, min, max).map_err(bad)?)
+            }
+            "irregular" => {
+                let wavelengths = text(&props, "wavelengths")?;
+                let values = text(&props, "values")?;
+                SpectrumPlugin::Spectrum(Spectrum::irregular(&wavelengths, &values).map_err(bad)?)
+            }
+            "blackbody" => {
+                let temperature = number(&props, "temperature", None)?;
+                let (min, max) = range(&props)?;
+                SpectrumPlugin::Spectrum(Spectrum::blackbody(temperature, min, max).map_err(bad)?)
+            }
+            other => {
+                return Err(bad(format!(
+                    "is an unknown spectrum plugin '{other}' (Mitsuba has uniform, srgb, d65, regular, irregular, blackbody)"
+                )))
+            }
+        };
+        if let Some(child) = props.children.first() {
+            return Err(src.invalid(
+                *child,
+                format!("<{}> is not allowed inside {what}", child.tag_name().name()),
+            ));
+        }
+        self.warn_unused(src, &props);
+        Ok(out)
     }
 
     /// The mean of a texture, and how it was found.
@@ -600,11 +724,43 @@ impl Loader<'_> {
                 }
             }
             "checkerboard" => {
-                let c0 = self.color(src, &props, "color0", 0.4)?;
-                let c1 = self.color(src, &props, "color1", 0.2)?;
+                let c0 = self.color(src, &props, "color0", 0.4, Role::Reflectance)?;
+                let c1 = self.color(src, &props, "color1", 0.2, Role::Reflectance)?;
                 (0.5 * (c0 + c1), "the mean of its two colours".into())
             }
             _ => (Vec3::splat(0.5), format!("0.5 grey (texture type '{ty}')")),
         })
     }
+}
+
+/// What a spectrum plugin stands for in Mitsuba's RGB variants.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum SpectrumPlugin {
+    /// An RGB value whatever the parameter (`uniform`, `srgb`, `d65`).
+    Rgb(Vec3),
+    /// A spectrum, turned into sRGB by the parameter's role.
+    Spectrum(Spectrum),
+}
+
+/// The spectrum plugins, whose values vlf reads exactly.
+pub(super) const SPECTRUM_PLUGINS: [&str; 6] = [
+    "uniform",
+    "srgb",
+    "d65",
+    "regular",
+    "irregular",
+    "blackbody",
+];
+
+/// Whether `node` (a `<spectrum type=...>` or a `<texture>`) is a spectrum plugin.
+pub(super) fn is_spectrum_plugin(
+    src: &Src,
+    params: &Params,
+    node: Node,
+) -> Result<bool, MitsubaError> {
+    if node.tag_name().name() == "spectrum" {
+        return Ok(true);
+    }
+    let ty = super::parse::attr(src, params, node, "type")?.unwrap_or_default();
+    Ok(SPECTRUM_PLUGINS.contains(&ty.as_str()))
 }

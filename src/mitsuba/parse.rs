@@ -3,11 +3,12 @@
 //!
 //! Knows nothing of shapes, BSDFs or sensors; those live in the parent module.
 
+use super::spectrum::Spectrum;
 use super::{MitsubaError, Place};
 use glam::{Mat3, Mat4, Vec3};
 use roxmltree::{Document, Node};
-use std::cell::Cell;
-use std::collections::HashMap;
+use std::cell::{Cell, RefCell};
+use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 /// One parsed XML source (the top file or an included one).
@@ -42,10 +43,29 @@ impl<'a, 'i> Src<'a, 'i> {
 /// The longest value `$name` substitution may make (64 KiB).
 pub(super) const MAX_SUBSTITUTED: usize = 1 << 16;
 
-/// `$name` parameters from `<default>` elements.
-pub(super) struct Params(pub HashMap<String, String>);
+/// `$name` parameters: set from the command line (`-D name=value`, which
+/// win) and by `<default>` elements.
+pub(super) struct Params {
+    /// Each parameter's value.
+    pub values: HashMap<String, String>,
+    /// The names a substitution has used so far.
+    used: RefCell<HashSet<String>>,
+}
 
 impl Params {
+    /// Parameters with the given values, none used yet.
+    pub fn new(values: HashMap<String, String>) -> Self {
+        Params {
+            values,
+            used: RefCell::new(HashSet::new()),
+        }
+    }
+
+    /// Whether a `$name` has been substituted.
+    pub fn was_used(&self, name: &str) -> bool {
+        self.used.borrow().contains(name)
+    }
+
     /// Replaces every `$name` in `text` by its value; an unknown name is an
     /// error, and so is a result longer than [`MAX_SUBSTITUTED`] bytes (and
     /// than `text`): defaults built from defaults double at each step.
@@ -68,18 +88,19 @@ impl Params {
                 continue;
             }
             let name = &after[..len];
-            match self.0.get(name) {
-                Some(v) if out.len() + v.len() > cap => {
-                    return Err(format!(
-                        "substituting '${name}' makes the value longer than {cap} bytes"
-                    ))
-                }
-                Some(v) => out.push_str(v),
-                None => {
-                    return Err(format!(
-                        "parameter '${name}' is not defined (add <default name=\"{name}\" value=\"...\"/>)"
-                    ))
-                }
+            let Some(v) = self.values.get(name) else {
+                return Err(format!(
+                    "parameter '${name}' is not defined (add <default name=\"{name}\" value=\"...\"/> or give -D {name}=...)"
+                ));
+            };
+            if out.len() + v.len() > cap {
+                return Err(format!(
+                    "substituting '${name}' makes the value longer than {cap} bytes"
+                ));
+            }
+            out.push_str(v);
+            if !self.was_used(name) {
+                self.used.borrow_mut().insert(name.to_string());
             }
             rest = &after[len..];
         }
@@ -308,10 +329,10 @@ pub(super) enum Value<'a, 'i> {
     Integer(i64),
     Bool(bool),
     Str(String),
-    /// An RGB triple from `rgb`, or a uniform `spectrum`.
+    /// An RGB triple from `rgb`.
     Color(Vec3),
-    /// A `spectrum` given as wavelength:value pairs (mean value kept).
-    SampledSpectrum(f32),
+    /// A `<spectrum>` given by `value` (uniform or wavelength:value pairs) or `filename`.
+    Spectrum(Spectrum),
     Point(Vec3),
     Transform(Xform),
     /// A nested `<texture name=...>` element.
@@ -327,7 +348,7 @@ impl Value<'_, '_> {
             Value::Integer(_) => "integer",
             Value::Bool(_) => "boolean",
             Value::Str(_) => "string",
-            Value::Color(_) | Value::SampledSpectrum(_) => "rgb/spectrum",
+            Value::Color(_) | Value::Spectrum(_) => "rgb/spectrum",
             Value::Point(_) => "point/vector",
             Value::Transform(_) => "transform",
             Value::Texture(_) => "texture",
@@ -495,32 +516,32 @@ impl<'a, 'i> Props<'a, 'i> {
                 Value::Color(c)
             }
             "spectrum" => {
-                if node.attribute("type").is_some() || node.attribute("filename").is_some() {
+                if node.attribute("type").is_some() {
                     return Ok(Value::Texture(node));
                 }
-                let v = required_attr(src, params, node, "value")?;
-                if let Ok(g) = v.trim().parse::<f32>() {
-                    if !g.is_finite() {
-                        return Err(bad(&v, "finite"));
+                let spectrum = match (
+                    attr(src, params, node, "value")?,
+                    attr(src, params, node, "filename")?,
+                ) {
+                    (Some(v), None) => Spectrum::parse(&v),
+                    (None, Some(file)) => {
+                        let path = src.dir.join(&file);
+                        std::fs::read_to_string(&path)
+                            .map_err(|e| {
+                                format!("cannot read spectrum file '{}': {e}", path.display())
+                            })
+                            .and_then(|text| {
+                                Spectrum::from_spd(&text)
+                                    .map_err(|m| format!("spectrum file '{}': {m}", path.display()))
+                            })
                     }
-                    Value::Color(Vec3::splat(g))
-                } else {
-                    let mut values = Vec::new();
-                    for pair in v.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-                        let (_, val) = pair
-                            .split_once(':')
-                            .ok_or_else(|| bad(&v, "wavelength:value pairs"))?;
-                        values.push(
-                            val.trim()
-                                .parse::<f32>()
-                                .map_err(|_| bad(&v, "wavelength:value pairs"))?,
-                        );
-                    }
-                    if values.is_empty() || values.iter().any(|x| !x.is_finite()) {
-                        return Err(bad(&v, "wavelength:value pairs"));
-                    }
-                    Value::SampledSpectrum(values.iter().sum::<f32>() / values.len() as f32)
-                }
+                    _ => Err("needs either a 'value' or a 'filename' attribute (not both)".into()),
+                };
+                Value::Spectrum(
+                    spectrum.map_err(|m| {
+                        src.invalid(node, format!("<spectrum name=\"{name}\"> {m}"))
+                    })?,
+                )
             }
             "point" | "vector" => {
                 if let Some(v) = attr(src, params, node, "value")? {

@@ -26,7 +26,8 @@
 //! | `film` `hdrfilm` (`width` = 768, `height` = 576) | [`View::width`], [`View::height`] |
 //! | `integrator` `path`, `volpath`, `prb`, ... (`max_depth`), `direct` | [`LoadedScene::max_depth`] (`direct`: 2) |
 //! | spectra (`<spectrum>` values, files, `regular`, `irregular`, `blackbody`, `uniform`, `srgb`, `d65`) | linear sRGB as Mitsuba's RGB variants make it (see `spectrum.rs`) |
-//! | `sampler`, `rfilter`, `near_clip`, `far_clip` | ignored (a non-box `rfilter` with a warning) |
+//! | `rfilter` | checked; vlf's pixels weigh their samples equally (`box`); other filters with a warning |
+//! | `sampler`, `near_clip`, `far_clip` | ignored |
 //!
 //! Anything the vlf model cannot represent is refused with an
 //! [`MitsubaError::Unsupported`] naming the element and its place, unless
@@ -1226,6 +1227,7 @@ impl<'o> Loader<'o> {
                 )?;
             }
         }
+        let mut filters = 0;
         for child in &props.children {
             if child.tag_name().name() != "rfilter" {
                 return Err(src.invalid(
@@ -1233,9 +1235,90 @@ impl<'o> Loader<'o> {
                     format!("<{}> is not allowed inside {what}", child.tag_name().name()),
                 ));
             }
+            filters += 1;
+            if filters > 1 {
+                return Err(src.invalid(*child, format!("{what} has more than one <rfilter>")));
+            }
+            self.rfilter(src, *child)?;
         }
         self.warn_unused(src, &props);
         Ok((size[0], size[1]))
+    }
+
+    /// Reads an `<rfilter>`. vlf's eye weighs the samples inside each pixel
+    /// equally and no others: Mitsuba's `box`. The others (and Mitsuba's
+    /// default, a Gaussian of standard deviation 0.5 px, when no `<rfilter>`
+    /// is given) also spread each sample over the pixels around it; they are
+    /// checked and read as a box, with a warning when written out.
+    fn rfilter<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<(), MitsubaError> {
+        let ty = required_attr(src, &self.params, node, "type")?;
+        let props = Props::parse(src, &self.params, node)?;
+        let positive = |key: &str, default: f32| -> Result<f32, MitsubaError> {
+            match props.float(src, key)? {
+                Some((v, n)) if !(v > 0.0 && v.is_finite()) => {
+                    Err(src.invalid(n, format!("rfilter '{ty}' {key} {v} must be positive")))
+                }
+                Some((v, _)) => Ok(v),
+                None => Ok(default),
+            }
+        };
+        let reach = match ty.as_str() {
+            "box" => None,
+            "gaussian" => {
+                let sd = positive("stddev", 0.5)?;
+                Some(format!(
+                    "a Gaussian of standard deviation {sd} px (to {} px)",
+                    4.0 * sd
+                ))
+            }
+            "tent" => Some(format!("a tent of radius {} px", positive("radius", 1.0)?)),
+            "mitchell" | "catmullrom" => {
+                props.ignore(&["B", "C"]);
+                Some(format!("a cubic of radius 2 px ('{ty}')"))
+            }
+            "lanczos" => {
+                let lobes = match props.integer(src, "lobes")? {
+                    Some((l, n)) if !(1..=64).contains(&l) => {
+                        return Err(src
+                            .invalid(n, format!("rfilter 'lanczos' lobes {l} must lie in 1..=64")))
+                    }
+                    Some((l, _)) => l,
+                    None => 3,
+                };
+                Some(format!("a Lanczos sinc of {lobes} lobes"))
+            }
+            other => {
+                return Err(src.invalid(
+                    node,
+                    format!(
+                        "unknown rfilter '{other}' (Mitsuba has box, tent, gaussian, \
+                         mitchell, catmullrom, lanczos)"
+                    ),
+                ))
+            }
+        };
+        if let Some(reach) = reach {
+            self.warnings.push(format!(
+                "{}: <rfilter type=\"{ty}\"> is {reach}; vlf weighs the samples inside each \
+                 pixel equally (a box), so edges are up to a pixel sharper than Mitsuba's",
+                src.place(node)
+            ));
+        }
+        if let Some(child) = props.children.first() {
+            return Err(src.invalid(
+                *child,
+                format!(
+                    "<{}> is not allowed inside <rfilter>",
+                    child.tag_name().name()
+                ),
+            ));
+        }
+        self.warn_unused(src, &props);
+        Ok(())
     }
 }
 

@@ -1072,3 +1072,57 @@ fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
         );
     }
 }
+
+#[test]
+fn film_size_and_reconstruction_filters() {
+    let with_filter = |filter: &str| {
+        scene(&format!(
+            "<shape type=\"sphere\"/>\n<sensor type=\"perspective\"><film type=\"hdrfilm\">\
+             <integer name=\"width\" value=\"120\"/><integer name=\"height\" value=\"80\"/>\n  {filter}</film></sensor>"
+        ))
+    };
+    // The film's size is the view's (what `vlf render --view` renders).
+    let l = load(&with_filter("<rfilter type=\"box\"/>")).unwrap();
+    assert_eq!((l.scene.views[0].width, l.scene.views[0].height), (120, 80));
+    assert!(l.warnings.is_empty(), "{:?}", l.warnings);
+    // Wider filters are read as vlf's box, with a warning that says so.
+    for (filter, word) in [
+        (
+            "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"0.25\"/></rfilter>",
+            "standard deviation 0.25",
+        ),
+        ("<rfilter type=\"tent\"/>", "tent of radius 1"),
+        ("<rfilter type=\"mitchell\"/>", "cubic"),
+        (
+            "<rfilter type=\"lanczos\"><integer name=\"lobes\" value=\"2\"/></rfilter>",
+            "2 lobes",
+        ),
+    ] {
+        let l = load(&with_filter(filter)).unwrap();
+        assert!(
+            l.warnings.len() == 1
+                && l.warnings[0].starts_with("test.xml:4:3:")
+                && l.warnings[0].contains(word)
+                && l.warnings[0].contains("box"),
+            "{filter}: {:?}",
+            l.warnings
+        );
+    }
+    for (filter, word) in [
+        (
+            "<rfilter type=\"gaussian\"><float name=\"stddev\" value=\"-1\"/></rfilter>",
+            "must be positive",
+        ),
+        ("<rfilter type=\"sinc\"/>", "unknown rfilter 'sinc'"),
+        (
+            "<rfilter type=\"box\"/><rfilter type=\"box\"/>",
+            "more than one <rfilter>",
+        ),
+    ] {
+        let e = err(&with_filter(filter));
+        assert!(
+            e.starts_with("test.xml:4:") && e.contains(word),
+            "{filter}: {e}"
+        );
+    }
+}

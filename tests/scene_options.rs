@@ -94,6 +94,8 @@ fn max_depth_limits_the_bounces() {
         "{log2}"
     );
     assert!(log1.contains("max_depth = 1"), "{log1}");
+    // `vlf render` without a size renders the film's.
+    assert_eq!((all.width, all.height), (64, 64));
 
     // The ceiling near the open front (the image's top rows) sees the light
     // only after a bounce off the floor or the walls.

@@ -158,6 +158,13 @@ fn spectrum_plugins_and_files_equal_their_sampled_forms() {
     assert_eq!(uniform, Vec3::splat(0.3));
     let srgb = refl("<texture type=\"srgb\" name=\"reflectance\"><rgb name=\"color\" value=\"0.1, 0.2, 0.3\"/></texture>");
     assert_eq!(srgb, Vec3::new(0.1, 0.2, 0.3));
+    let d65 = refl(
+        "<spectrum type=\"d65\" name=\"reflectance\"><rgb name=\"color\" value=\"0.2, 0.4, 0.1\"/>\
+         <float name=\"scale\" value=\"2\"/></spectrum>",
+    );
+    assert_eq!(d65, Vec3::new(0.4, 0.8, 0.2));
+    let raw = refl("<spectrum type=\"rawconstant\" name=\"reflectance\"><float name=\"value\" value=\"0.7\"/></spectrum>");
+    assert_eq!(raw, Vec3::splat(0.7));
     // A named black body, referred to from an emitter.
     let xml = "<scene version=\"3.0.0\"><spectrum type=\"blackbody\" id=\"bb\"><float name=\"temperature\" value=\"2700\"/></spectrum>\
                <shape type=\"sphere\"><emitter type=\"area\"><ref name=\"radiance\" id=\"bb\"/></emitter></shape></scene>";

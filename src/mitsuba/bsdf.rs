@@ -593,7 +593,8 @@ impl Loader<'_> {
         let c = spectrum.to_srgb(role);
         if let Some(raw) = c.clamped_from {
             self.warnings.push(format!(
-                "{place}: {what} is outside the sRGB gamut ({raw}); clamped to {} as Mitsuba clamps it",
+                "{place}: {what} is outside the sRGB gamut ({raw}); clamped to {} \
+                 as Mitsuba clamps it",
                 c.rgb
             ));
         }
@@ -601,8 +602,8 @@ impl Loader<'_> {
     }
 
     /// Reads a spectrum plugin element (`<spectrum type=...>`, or a
-    /// `<texture>` of a spectrum plugin type): `uniform`, `srgb`, `d65`
-    /// (RGB in Mitsuba's RGB variants), `regular`, `irregular`, `blackbody`
+    /// `<texture>` of a spectrum plugin type): `uniform`, `rawconstant`,
+    /// `srgb`, `d65` (RGB in Mitsuba's RGB variants), `regular`, `irregular`, `blackbody`
     /// (spectra, turned into sRGB by the parameter's role).
     pub(super) fn spectrum_plugin<'a, 'i>(
         &mut self,
@@ -639,18 +640,29 @@ impl Loader<'_> {
                 props.ignore(&["wavelength_min", "wavelength_max"]);
                 SpectrumPlugin::Rgb(Vec3::splat(v as f32))
             }
+            "rawconstant" => {
+                let v = match props.get("value").map(|p| &p.value) {
+                    Some(Value::Point(c)) | Some(Value::Color(c)) => *c,
+                    _ => Vec3::splat(number(&props, "value", None)? as f32),
+                };
+                SpectrumPlugin::Rgb(v)
+            }
             "srgb" => {
                 let c = self.color(src, &props, "color", 0.0, Role::Unbounded)?;
                 let unbounded = props.boolean(src, "unbounded", false)?;
                 if !unbounded && c.max_element() > 1.0 {
-                    return Err(bad(format!("color {c} must lie in [0, 1] (or set 'unbounded')")));
+                    return Err(bad(format!(
+                        "color {c} must lie in [0, 1] (or set 'unbounded')"
+                    )));
                 }
                 SpectrumPlugin::Rgb(c)
             }
             "d65" => {
                 let scale = number(&props, "scale", Some(1.0))? as f32;
                 if props.get("color").is_some() {
-                    SpectrumPlugin::Rgb(self.color(src, &props, "color", 0.0, Role::Unbounded)? * scale)
+                    SpectrumPlugin::Rgb(
+                        self.color(src, &props, "color", 0.0, Role::Unbounded)? * scale,
+                    )
                 } else {
                     SpectrumPlugin::Rgb(Vec3::splat(scale))
                 }
@@ -672,7 +684,8 @@ impl Loader<'_> {
             }
             other => {
                 return Err(bad(format!(
-                    "is an unknown spectrum plugin '{other}' (Mitsuba has uniform, srgb, d65, regular, irregular, blackbody)"
+                    "is an unknown spectrum plugin '{other}' (Mitsuba has uniform, \
+                     rawconstant, srgb, d65, regular, irregular, blackbody)"
                 )))
             }
         };

@@ -246,7 +246,7 @@ impl Spectrum {
                 if w < first || w > last {
                     return None;
                 }
-                // The last interval starting at or before w (the final node belongs to the last interval).
+                // The last interval starting at or before w (the final node ends the last one).
                 let i = wavelengths
                     .partition_point(|&x| x <= w)
                     .saturating_sub(1)

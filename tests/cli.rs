@@ -1,7 +1,13 @@
 //! The command line as a user meets it: help, bad input, clear errors,
-//! non-zero exits and no half-written files.
+//! non-zero exits and no half-written files; what a Mitsuba scene sets for
+//! the whole render through it (`-D name=value` parameters for `vlf build`
+//! and `vlf reference`, the integrator's `max_depth` as the build's bounce
+//! limit).
 
+use glam::Vec3;
+use std::path::Path;
 use std::process::Command;
+use vlf::image::Image;
 
 fn vlf(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_vlf"))
@@ -166,4 +172,187 @@ fn build_render_info_round_trip() {
     ]);
     assert_ne!(code, 0);
     assert!(err.contains("no view 'nope'"), "{err}");
+}
+
+// ------------------------------------------- scene parameters and max_depth
+
+/// An open box (the paper's, without its mirror and spheres) lit by a small
+/// rectangle just under the ceiling that emits downwards: the ceiling gets
+/// no direct light at all. The integrator's depth is `$depth`, the light's
+/// radiance `$power` (default 12).
+const BOX: &str = r#"<scene version="3.0.0">
+<default name="power" value="12"/>
+<integrator type="path"><integer name="max_depth" value="$depth"/></integrator>
+<shape type="rectangle"><transform name="to_world"><matrix value="1 0 0 0 0 0 1 -1 0 -1 0 0 0 0 0 1"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></shape>
+<shape type="rectangle"><transform name="to_world"><matrix value="1 0 0 0 0 0 -1 1 0 1 0 0 0 0 0 1"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></shape>
+<shape type="rectangle"><transform name="to_world"><matrix value="1 0 0 0 0 1 0 0 0 0 1 -1 0 0 0 1"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.7"/></bsdf></shape>
+<shape type="rectangle"><transform name="to_world"><matrix value="0 0 1 -1 0 1 0 0 -1 0 0 0 0 0 0 1"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.63,0.065,0.05"/></bsdf></shape>
+<shape type="rectangle"><transform name="to_world"><matrix value="0 0 -1 1 0 1 0 0 1 0 0 0 0 0 0 1"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.12,0.45,0.15"/></bsdf></shape>
+<shape type="rectangle"><transform name="to_world"><scale value="0.25"/><rotate x="1" angle="90"/><translate value="0, 0.9, -0.3"/></transform>
+  <bsdf type="diffuse"><rgb name="reflectance" value="0"/></bsdf><emitter type="area"><rgb name="radiance" value="$power"/></emitter></shape>
+<sensor type="perspective"><float name="fov" value="40"/><transform name="to_world"><lookat origin="0,0,3.4" target="0,0,-0.2" up="0,1,0"/></transform>
+  <film type="hdrfilm"><integer name="width" value="64"/><integer name="height" value="64"/><rfilter type="box"/></film></sensor>
+</scene>
+"#;
+
+/// Builds the box with `defines` and renders its view; returns the image and the build's stderr.
+fn build_and_render(dir: &Path, tag: &str, defines: &[&str]) -> (Image, String) {
+    let scene = dir.join("box.xml");
+    std::fs::write(&scene, BOX).unwrap();
+    let field = dir.join(format!("{tag}.vlf"));
+    let image = dir.join(format!("{tag}.exr"));
+    let mut args = vec![
+        "build",
+        scene.to_str().unwrap(),
+        "-o",
+        field.to_str().unwrap(),
+        "-n",
+        "48",
+        "-m",
+        "6",
+    ];
+    for d in defines {
+        args.extend(["-D", d]);
+    }
+    let (code, _, err) = vlf(&args);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, rerr) = vlf(&[
+        "render",
+        field.to_str().unwrap(),
+        "-o",
+        image.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{rerr}");
+    (Image::load(&image).unwrap(), err)
+}
+
+/// Mean of the pixels in rows `rows` and the middle half of the columns.
+fn band(img: &Image, rows: std::ops::Range<u32>) -> Vec3 {
+    let (x0, x1) = (img.width / 4, 3 * img.width / 4);
+    let mut sum = Vec3::ZERO;
+    let mut n = 0.0;
+    for y in rows {
+        for x in x0..x1 {
+            sum += img.get(x, y);
+            n += 1.0;
+        }
+    }
+    sum / n
+}
+
+#[test]
+fn max_depth_limits_the_bounces() {
+    let dir = tempfile::tempdir().unwrap();
+    let (all, _) = build_and_render(dir.path(), "all", &["depth=-1"]);
+    let (direct, log2) = build_and_render(dir.path(), "direct", &["depth=2"]);
+    let (emitters, log1) = build_and_render(dir.path(), "emitters", &["depth=1"]);
+    assert!(
+        log2.contains("max_depth = 2") && log2.contains("direct light"),
+        "{log2}"
+    );
+    assert!(log1.contains("max_depth = 1"), "{log1}");
+    // `vlf render` without a size renders the film's.
+    assert_eq!((all.width, all.height), (64, 64));
+
+    // The ceiling near the open front (the image's top rows) sees the light
+    // only after a bounce off the floor or the walls.
+    let ceiling = |img: &Image| band(img, 0..3);
+    assert!(ceiling(&all).min_element() > 0.01, "{}", ceiling(&all));
+    assert_eq!(ceiling(&direct), Vec3::ZERO);
+    // The floor (bottom rows) is lit directly: the same light at depth 2,
+    // and more with the bounces.
+    let floor = |img: &Image| band(img, 60..64);
+    assert!(floor(&direct).min_element() > 0.05, "{}", floor(&direct));
+    assert!((floor(&all) - floor(&direct)).min_element() > 0.0);
+
+    // Depth 1: only the emitter, with exactly the radiance it has in every
+    // other image; everything else is black.
+    let mut lit = 0;
+    for (i, p) in emitters.pixels.iter().enumerate() {
+        if *p == Vec3::ZERO {
+            continue;
+        }
+        lit += 1;
+        assert!(
+            (*p - Vec3::splat(12.0)).abs().max_element() < 1e-3,
+            "pixel {i} is {p} at depth 1"
+        );
+        assert_eq!(*p, all.pixels[i], "pixel {i}");
+    }
+    assert!(lit > 10, "the emitter is seen ({lit} pixels)");
+    assert_eq!(floor(&emitters), Vec3::ZERO);
+}
+
+#[test]
+fn defines_set_parameters_as_mitsuba_does() {
+    let dir = tempfile::tempdir().unwrap();
+    // -D overrides a <default>, and sets a parameter that has none ($depth).
+    let (bright, _) = build_and_render(dir.path(), "bright", &["depth=2", "power=24"]);
+    let (normal, _) = build_and_render(dir.path(), "normal", &["depth=2"]);
+    let floor = |img: &Image| band(img, 60..64);
+    let ratio = floor(&bright) / floor(&normal);
+    assert!(
+        (ratio - Vec3::splat(2.0)).abs().max_element() < 1e-3,
+        "{ratio}"
+    );
+
+    let scene = dir.path().join("box.xml");
+    let scene = scene.to_str().unwrap();
+    let out = dir.path().join("x.vlf");
+    let out = out.to_str().unwrap();
+    let small = ["-n", "24", "-m", "4"];
+    // Without -D depth, the scene's $depth is undefined: the error says where and how.
+    let (code, _, err) = vlf(&[&["build", scene, "-o", out][..], &small].concat());
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("box.xml:3:") && err.contains("$depth") && err.contains("-D depth="),
+        "{err}"
+    );
+    // A parameter the scene never uses is refused, as Mitsuba refuses it.
+    let (code, _, err) = vlf(&[
+        &["build", scene, "-o", out, "-D", "depth=2", "-D", "colour=3"][..],
+        &small,
+    ]
+    .concat());
+    assert_ne!(code, 0);
+    assert!(err.contains("-D colour=3 is not used"), "{err}");
+    // Bad syntax.
+    for bad in ["depth", "=2", "de pth=2"] {
+        let (code, _, err) = vlf(&["build", scene, "-o", out, "-D", bad]);
+        assert_ne!(code, 0, "{bad}");
+        assert!(
+            err.contains("--define <NAME=VALUE>")
+                && (err.contains("expected NAME=VALUE") || err.contains("not a parameter name")),
+            "{bad}: {err}"
+        );
+    }
+    assert!(!Path::new(out).exists(), "no field from a refused build");
+    // `vlf reference` takes -D too, and says it does not honour max_depth.
+    let png = dir.path().join("ref.png");
+    let (code, _, err) = vlf(&[
+        "reference",
+        scene,
+        "-D",
+        "depth=2",
+        "--spp",
+        "1",
+        "--width",
+        "8",
+        "--height",
+        "8",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("max_depth = 2 is not honoured"), "{err}");
+    let (code, _, err) = vlf(&[
+        "reference",
+        scene,
+        "--spp",
+        "1",
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert!(err.contains("$depth"), "{err}");
 }

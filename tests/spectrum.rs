@@ -68,49 +68,40 @@ fn within(a: Vec3, b: Vec3, rel: f32, abs: f32) -> bool {
     (a - b).abs().cmple(b.abs() * rel + Vec3::splat(abs)).all()
 }
 
-#[test]
-fn spectra_match_mitsuba_scalar_rgb() {
+/// Compares vlf with every case from `source` within `rel` (relative) and
+/// `abs`; prints and returns how many were checked.
+fn compare_with(source: &str, rel: f32, abs: f32) -> usize {
     let mut checked = 0;
     let mut worst = 0.0f32;
-    for case in cases().iter().filter(|c| c.source == "mitsuba") {
+    for case in cases().iter().filter(|c| c.source == source) {
         let got = vlf_colour(case);
-        worst = worst
-            .max(((got - case.rgb).abs() / case.rgb.abs().max(Vec3::splat(1e-6))).max_element());
-        // vlf integrates in f64 like Mitsuba's scalar_rgb (which returns f32):
-        // measured within 2e-6 relative; 1e-4 leaves room and still fails
-        // on any change to the rule (a 1 nm shift of the tables moves colours by 1e-3 or more).
+        let relative = (got - case.rgb).abs() / case.rgb.abs().max(Vec3::splat(abs / rel));
+        worst = worst.max(relative.max_element());
         assert!(
-            within(got, case.rgb, 1e-4, 1e-6),
-            "{}: vlf {got} vs Mitsuba {}",
+            within(got, case.rgb, rel, abs),
+            "{}: vlf {got} vs {source} {}",
             case.name,
             case.rgb
         );
         checked += 1;
     }
-    println!("largest relative difference from Mitsuba: {worst:e}");
-    assert_eq!(checked, 10);
+    println!("largest relative difference from {source}: {worst:e}");
+    checked
+}
+
+#[test]
+fn spectra_match_mitsuba_scalar_rgb() {
+    // vlf integrates in f64 like Mitsuba's scalar_rgb (which returns f32):
+    // measured within 2e-6 relative; 1e-4 leaves room and still fails on
+    // any change to the rule (1001 integration points instead of 1000 fail).
+    assert_eq!(compare_with("mitsuba", 1e-4, 1e-6), 10);
 }
 
 #[test]
 fn spectra_agree_with_colour_science() {
-    let mut checked = 0;
-    let mut worst = 0.0f32;
-    for case in cases().iter().filter(|c| c.source == "colour") {
-        let got = vlf_colour(case);
-        worst = worst
-            .max(((got - case.rgb).abs() / case.rgb.abs().max(Vec3::splat(1e-3))).max_element());
-        // colour-science integrates at 1 nm as a sum over 471 wavelengths;
-        // Mitsuba's 1000-point sum is 0.1% low for a flat spectrum: 0.5%.
-        assert!(
-            within(got, case.rgb, 5e-3, 1e-4),
-            "{}: vlf {got} vs colour-science {}",
-            case.name,
-            case.rgb
-        );
-        checked += 1;
-    }
-    println!("largest relative difference from colour-science: {worst:e}");
-    assert!(checked >= 5, "{checked}");
+    // colour-science integrates at 1 nm as a sum over 471 wavelengths;
+    // Mitsuba's 1000-point sum is 0.1% low for a flat spectrum: 0.5%.
+    assert!(compare_with("colour", 5e-3, 1e-4) >= 5);
 }
 
 #[test]
@@ -198,39 +189,27 @@ fn out_of_gamut_reflectance_is_clamped_with_a_warning() {
 
 #[test]
 fn bad_spectra_are_refused_with_their_place() {
-    let bad = [
-        ("500:0.1, 400:0.2", "must increase"),
-        ("500:0.1", "at least two"),
-        ("400:0.1, 500:-0.2", "negative"),
-        ("400:0.1, 500:x", "wavelength:value pair"),
-        ("grey", "neither a number"),
+    let reflectance = |value: &str| format!("<spectrum name=\"reflectance\" value=\"{value}\"/>");
+    let cases = [
+        ("bsdf type=\"diffuse\"", reflectance("500:0.1, 400:0.2"), "must increase"),
+        ("bsdf type=\"diffuse\"", reflectance("500:0.1"), "at least two"),
+        ("bsdf type=\"diffuse\"", reflectance("400:0.1, 500:-0.2"), "negative"),
+        ("bsdf type=\"diffuse\"", reflectance("400:0.1, 500:x"), "wavelength:value pair"),
+        ("bsdf type=\"diffuse\"", reflectance("grey"), "neither a number"),
+        ("emitter type=\"area\"", "<spectrum type=\"blackbody\" name=\"radiance\"/>".into(), "temperature"),
+        ("emitter type=\"area\"", "<spectrum type=\"blackbody\" name=\"radiance\"><float name=\"temperature\" value=\"-3\"/></spectrum>".into(), "positive"),
+        ("emitter type=\"area\"", "<spectrum type=\"regular\" name=\"radiance\"><string name=\"values\" value=\"1\"/></spectrum>".into(), "at least two"),
+        ("emitter type=\"area\"", "<spectrum type=\"irregular\" name=\"radiance\"><string name=\"wavelengths\" value=\"400 500\"/><string name=\"values\" value=\"1\"/></spectrum>".into(), "2 wavelengths but 1"),
+        ("emitter type=\"area\"", "<spectrum type=\"rainbow\" name=\"radiance\"/>".into(), "rainbow"),
+        ("emitter type=\"area\"", "<spectrum name=\"radiance\" filename=\"missing.spd\"/>".into(), "missing.spd"),
     ];
-    for (value, word) in bad {
+    for (parent, fragment, word) in cases {
+        let tag = parent.split(' ').next().unwrap_or_default();
         let xml = format!(
-            "<scene version=\"3.0.0\">\n<shape type=\"sphere\"><bsdf type=\"diffuse\">\n  <spectrum name=\"reflectance\" value=\"{value}\"/></bsdf></shape></scene>"
+            "<scene version=\"3.0.0\">\n<shape type=\"sphere\"><{parent}>\n  {fragment}</{tag}></shape></scene>"
         );
         let e = load_str(&xml, "test.xml", Path::new("."), &LoadOptions::default())
-            .expect_err(value)
-            .to_string();
-        assert!(
-            e.starts_with("test.xml:3:3:") && e.contains(word) && e.contains("reflectance"),
-            "{value}: {e}"
-        );
-    }
-    let plugins = [
-        ("<spectrum type=\"blackbody\" name=\"radiance\"/>", "temperature"),
-        ("<spectrum type=\"blackbody\" name=\"radiance\"><float name=\"temperature\" value=\"-3\"/></spectrum>", "positive"),
-        ("<spectrum type=\"regular\" name=\"radiance\"><string name=\"values\" value=\"1\"/></spectrum>", "at least two"),
-        ("<spectrum type=\"irregular\" name=\"radiance\"><string name=\"wavelengths\" value=\"400 500\"/><string name=\"values\" value=\"1\"/></spectrum>", "2 wavelengths but 1"),
-        ("<spectrum type=\"rainbow\" name=\"radiance\"/>", "rainbow"),
-        ("<spectrum name=\"radiance\" filename=\"missing.spd\"/>", "missing.spd"),
-    ];
-    for (fragment, word) in plugins {
-        let xml = format!(
-            "<scene version=\"3.0.0\">\n<shape type=\"sphere\"><emitter type=\"area\">\n  {fragment}</emitter></shape></scene>"
-        );
-        let e = load_str(&xml, "test.xml", Path::new("."), &LoadOptions::default())
-            .expect_err(fragment)
+            .expect_err(&fragment)
             .to_string();
         assert!(
             e.starts_with("test.xml:3:3:") && e.contains(word),

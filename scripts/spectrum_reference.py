@@ -25,6 +25,11 @@ independent value (its own integration of the CIE 1931 observer, D65 for the
 reflectance): written as `colour` rows, which the test compares more loosely
 (the two integrate differently, by about 1e-3).
 
+It also renders tests/data/spectrum/cbox_spectral.xml (a box whose walls
+and light are all sampled spectra, 48 x 48) with `scalar_rgb` at 4096
+samples per pixel and writes the image's mean (a `scene` row), which
+tests/spectrum.rs compares with vlf's reference path tracer on the same file.
+
 The file also gets Mitsuba's CIE 1931 and D65 tables at every 5 nm
 (`cie` rows), which the unit test in src/mitsuba/cie.rs checks vlf's table
 against.
@@ -170,6 +175,11 @@ def main():
                 print(f"  colour-science: {c}")
                 rows.append("\t".join(["colour", name, kind, fragment, " ".join(f"{x:.9g}" for x in c)]))
     mi.set_variant("scalar_rgb")
+    scene_file = os.path.join(HERE, "..", "tests", "data", "spectrum", "cbox_spectral.xml")
+    image = np.array(mi.render(mi.load_file(scene_file), spp=4096))[:, :, :3]
+    mean = image.reshape(-1, 3).mean(0)
+    print(f"cbox_spectral.xml: mean {list(map(float, mean))}")
+    rows.append("\t".join(["scene", "cbox_spectral.xml", " ".join(f"{c:.9g}" for c in mean)]))
     for i in range(95):
         w = 360.0 + 5.0 * i
         x, y, z = mi.cie1931_xyz(w)

@@ -1,7 +1,8 @@
 //! Mitsuba 3 XML scenes in, a validated vlf [`Scene`] out.
 //!
 //! This module owns reading scene files: XML parsing (with `$name`
-//! parameters from `<default>`, `<include>`, `id`/`ref`), transforms, mesh
+//! parameters from `<default>` and [`LoadOptions::defines`], `<include>`,
+//! `id`/`ref`), transforms, spectra (in sRGB as Mitsuba's RGB variants make them), mesh
 //! files (OBJ, PLY), the mapping of Mitsuba plugins onto the vlf scene model,
 //! and error messages that point at `FILE:LINE:COL`. It must not decide what
 //! a valid scene is: that is [`Scene::new`], whose complaints are mapped back
@@ -25,7 +26,7 @@
 //! | `sensor` `perspective`, `thinlens` (`fov`, `fov_axis`, `focal_length`, `to_world`, `aperture_radius`, `focus_distance`) | [`View`] named by its `id`, else `view0`, `view1`, ... |
 //! | `film` `hdrfilm` (`width` = 768, `height` = 576) | [`View::width`], [`View::height`] |
 //! | `integrator` `path`, `volpath`, `prb`, ... (`max_depth`), `direct` | [`LoadedScene::max_depth`] (`direct`: 2) |
-//! | spectra (`<spectrum>` values, files, `regular`, `irregular`, `blackbody`, `uniform`, `srgb`, `d65`) | linear sRGB as Mitsuba's RGB variants make it (see `spectrum.rs`) |
+//! | spectra (`<spectrum>` values, files, `regular`, `irregular`, `blackbody`, `uniform`, `rawconstant`, `srgb`, `d65`) | linear sRGB as Mitsuba's RGB variants make it (see `spectrum.rs`) |
 //! | `rfilter` | checked; vlf's pixels weigh their samples equally (`box`); other filters with a warning |
 //! | `sampler`, `near_clip`, `far_clip` | ignored |
 //!
@@ -47,6 +48,9 @@
 //! | an emitting two-sided rectangle or mesh (Mitsuba emits from the front only) | emits from both sides |
 //! | a camera `to_world` with scale, shear or mirroring | its orthonormalised rotation |
 //! | degenerate triangles in a mesh file | dropped |
+//! | `max_depth` 0, `hide_emitters`, integrators of other quantities (`aov`, `depth`, ...) | depth 1; emitters shown; radiance without a depth limit |
+//!
+//! `docs/scenes.md` has the whole of Mitsuba 3's plugin list against this.
 //!
 //! Meshes keep their winding under a mirroring `to_world`, as in Mitsuba
 //! (the geometric normal follows the transformed winding); the analytic

@@ -217,3 +217,37 @@ fn bad_spectra_are_refused_with_their_place() {
         );
     }
 }
+
+/// A box whose walls and light are all sampled spectra (Mitsuba's Cornell
+/// box reflectances), rendered by vlf's reference path tracer: its mean
+/// colour against Mitsuba's `scalar_rgb` render of the same file (4096
+/// samples per pixel).
+#[test]
+fn a_spectral_box_renders_as_in_mitsuba() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/spectrum");
+    let text = std::fs::read_to_string(dir.join("reference.tsv")).unwrap();
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("scene\tcbox_spectral.xml\t"))
+        .expect("the reference has the box's mean");
+    let v: Vec<f32> = row
+        .split('\t')
+        .nth(2)
+        .unwrap()
+        .split(' ')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    let mitsuba = Vec3::from_slice(&v);
+    let loaded = vlf::mitsuba::load_file(&dir.join("cbox_spectral.xml"), &LoadOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let view = &loaded.scene.views[0];
+    let image = vlf::reference::render(&loaded.scene, view, 256, None);
+    let mean = image.pixels.iter().copied().sum::<Vec3>() / image.pixels.len() as f32;
+    // Measured 0.6% apart (both images are noisy). Reading the white wall
+    // without Mitsuba's D65 weighting would make it (0.885, 0.699, 0.666)
+    // instead of (0.735, 0.736, 0.736): 20% more red, 10% less blue.
+    assert!(
+        within(mean, mitsuba, 0.02, 0.0),
+        "vlf {mean} vs Mitsuba {mitsuba}"
+    );
+}

@@ -335,7 +335,7 @@ pub(super) enum Value<'a, 'i> {
     Spectrum(Spectrum),
     Point(Vec3),
     Transform(Xform),
-    /// A nested `<texture name=...>` element.
+    /// A nested `<texture name=...>` element, or a `<spectrum type=...>` plugin.
     Texture(Node<'a, 'i>),
     /// `<ref name=... id=.../>`.
     Ref(String),

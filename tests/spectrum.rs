@@ -198,9 +198,11 @@ fn bad_spectra_are_refused_with_their_place() {
         ("bsdf type=\"diffuse\"", reflectance("grey"), "neither a number"),
         ("emitter type=\"area\"", "<spectrum type=\"blackbody\" name=\"radiance\"/>".into(), "temperature"),
         ("emitter type=\"area\"", "<spectrum type=\"blackbody\" name=\"radiance\"><float name=\"temperature\" value=\"-3\"/></spectrum>".into(), "positive"),
-        ("emitter type=\"area\"", "<spectrum type=\"regular\" name=\"radiance\"><string name=\"values\" value=\"1\"/></spectrum>".into(), "at least two"),
+        ("emitter type=\"area\"", "<spectrum type=\"regular\" name=\"radiance\"><float name=\"wavelength_min\" value=\"400\"/><float name=\"wavelength_max\" value=\"700\"/><string name=\"values\" value=\"1\"/></spectrum>".into(), "at least two"),
         ("emitter type=\"area\"", "<spectrum type=\"irregular\" name=\"radiance\"><string name=\"wavelengths\" value=\"400 500\"/><string name=\"values\" value=\"1\"/></spectrum>".into(), "2 wavelengths but 1"),
         ("emitter type=\"area\"", "<spectrum type=\"rainbow\" name=\"radiance\"/>".into(), "rainbow"),
+        ("emitter type=\"area\"", "<spectrum type=\"regular\" name=\"radiance\"><float name=\"wavelength_min\" value=\"400\"/><string name=\"values\" value=\"1 2\"/></spectrum>".into(), "wavelength_max"),
+        ("emitter type=\"area\"", "<spectrum type=\"srgb\" name=\"radiance\"/>".into(), "needs a 'color'"),
         ("emitter type=\"area\"", "<spectrum name=\"radiance\" filename=\"missing.spd\"/>".into(), "missing.spd"),
     ];
     for (parent, fragment, word) in cases {

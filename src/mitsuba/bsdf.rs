@@ -648,6 +648,9 @@ impl Loader<'_> {
                 SpectrumPlugin::Rgb(v)
             }
             "srgb" => {
+                if props.get("color").is_none() {
+                    return Err(bad("needs a 'color'".into()));
+                }
                 let c = self.color(src, &props, "color", 0.0, Role::Unbounded)?;
                 let unbounded = props.boolean(src, "unbounded", false)?;
                 if !unbounded && c.max_element() > 1.0 {
@@ -668,7 +671,9 @@ impl Loader<'_> {
                 }
             }
             "regular" => {
-                let (min, max) = range(&props)?;
+                // Unlike a black body's, Mitsuba's regular spectrum has no default range.
+                let min = number(&props, "wavelength_min", None)?;
+                let max = number(&props, "wavelength_max", None)?;
                 let values = text(&props, "values")?;
                 SpectrumPlugin::Spectrum(Spectrum::regular(&values, min, max).map_err(bad)?)
             }

@@ -53,7 +53,15 @@ fn ply_seeds() -> &'static [Vec<u8>] {
 fn xml_seeds() -> &'static [Vec<u8>] {
     static S: OnceLock<Vec<Vec<u8>>> = OnceLock::new();
     S.get_or_init(|| {
-        let mut s = seeds(&["scenes", "tests/data/mitsuba", "fuzz/meshes"], "xml");
+        let mut s = seeds(
+            &[
+                "scenes",
+                "tests/data/mitsuba",
+                "tests/data/spectrum",
+                "fuzz/meshes",
+            ],
+            "xml",
+        );
         s.push(mitsuba::DEMO_XML.as_bytes().to_vec());
         s
     })
@@ -128,6 +136,15 @@ fn token() -> impl Strategy<Value = Vec<u8>> {
             "to_world",
             "<include filename=\"include_part.xml\"/>",
             "<default name=\"reflect\" value=\"0.5\"/>",
+            ":",
+            "400:0.5, ",
+            "830:1e30",
+            "<spectrum name=\"reflectance\" value=\"",
+            "<spectrum type=\"blackbody\" name=\"radiance\"><float name=\"temperature\" value=\"",
+            "<spectrum type=\"regular\" name=\"radiance\">",
+            "<string name=\"values\" value=\"",
+            "<rfilter type=\"gaussian\"/>",
+            "<integer name=\"max_depth\" value=\"",
         ])
         .prop_map(|s| s.as_bytes().to_vec()),
     ]

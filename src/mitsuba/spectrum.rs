@@ -445,6 +445,37 @@ mod tests {
         assert!(Spectrum::from_spd("400 0.1 # a\n\n500 0.2\n").is_ok());
     }
 
+    proptest::proptest! {
+        /// Any text parses to a spectrum or a message, and any spectrum
+        /// converts without panicking, in every role.
+        #[test]
+        fn any_text_parses_or_says_why(text in "[0-9:., e+-]{0,40}|\\PC{0,20}") {
+            match Spectrum::parse(&text) {
+                Ok(s) => {
+                    for role in [Role::Reflectance, Role::Unbounded, Role::Emission] {
+                        let _ = s.to_srgb(role);
+                    }
+                }
+                Err(m) => proptest::prop_assert!(!m.is_empty()),
+            }
+        }
+
+        #[test]
+        fn any_pairs_convert_or_are_refused(
+            pairs in proptest::collection::vec((-1e3f64..2e3, -1.0f64..1e30), 0..8),
+            temperature in -10.0f64..1e9,
+        ) {
+            let (w, v): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
+            if let Ok(s) = Spectrum::sampled(w, v) {
+                let c = s.to_srgb(Role::Emission).rgb;
+                proptest::prop_assert!(c.min_element() >= 0.0 || c.is_nan());
+            }
+            if let Ok(b) = Spectrum::blackbody(temperature, 360.0, 830.0) {
+                let _ = b.to_srgb(Role::Emission);
+            }
+        }
+    }
+
     #[test]
     fn out_of_gamut_is_clamped_and_reported() {
         // A narrow green line lies outside sRGB: red goes negative.

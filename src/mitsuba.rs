@@ -421,6 +421,11 @@ impl<'o> Loader<'o> {
             let value = required_attr(&src, &self.params, d, "value")?;
             self.params.values.entry(name).or_insert(value);
         }
+        for node in root.descendants() {
+            for a in node.attributes() {
+                self.params.mark_mentions(a.value());
+            }
+        }
         for child in root.children().filter(|n| n.is_element()) {
             self.scene_child(&src, child)?;
         }
@@ -1356,10 +1361,15 @@ mod tests {
     fn substitution() {
         let p = Params::new([("a".to_string(), "1".to_string())].into_iter().collect());
         assert!(!p.was_used("a"));
+        p.mark_mentions("no parameter, $b, $ and $_x");
+        assert!(!p.was_used("a"));
         assert_eq!(p.substitute("x$a y $a").unwrap(), "x1 y 1");
         assert!(p.was_used("a"));
         assert!(p.substitute("$b").is_err());
         assert_eq!(p.substitute("cost $").unwrap(), "cost $");
+        let q = Params::new([("n".to_string(), "4".to_string())].into_iter().collect());
+        q.mark_mentions("value $n, $nn");
+        assert!(q.was_used("n"));
     }
 
     #[test]

@@ -961,6 +961,12 @@ fn command_line_parameters_override_defaults() {
     assert!(
         matches!(s.objects[0].shape, Shape::Sphere { radius, center } if radius == 0.5 && center.x == 2.0)
     );
+    // A parameter used where vlf reads nothing (a sampler's count) is used.
+    let sampled = scene(
+        "<shape type=\"sphere\"/>\n<sensor type=\"perspective\"><sampler type=\"independent\">\
+         <integer name=\"sample_count\" value=\"$spp\"/></sampler></sensor>",
+    );
+    assert!(load_defined(&sampled, &[("spp", "16")]).is_ok());
     // The last of a name wins, as the command line reads.
     let s = load_defined(&xml, &[("x", "2"), ("x", "3")]).unwrap().scene;
     assert!(matches!(s.objects[0].shape, Shape::Sphere { center, .. } if center.x == 3.0));

@@ -66,6 +66,24 @@ impl Params {
         self.used.borrow().contains(name)
     }
 
+    /// Marks every parameter that `text` mentions as `$name` as used, as
+    /// Mitsuba substitutes every attribute of a file, including those of
+    /// elements vlf does not read (a `<sampler>`'s sample count).
+    pub fn mark_mentions(&self, text: &str) {
+        let mut rest = text;
+        while let Some(i) = rest.find('$') {
+            let after = &rest[i + 1..];
+            let len = after
+                .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+                .unwrap_or(after.len());
+            let name = &after[..len];
+            if self.values.contains_key(name) && !self.was_used(name) {
+                self.used.borrow_mut().insert(name.to_string());
+            }
+            rest = &after[len..];
+        }
+    }
+
     /// Replaces every `$name` in `text` by its value; an unknown name is an
     /// error, and so is a result longer than [`MAX_SUBSTITUTED`] bytes (and
     /// than `text`): defaults built from defaults double at each step.

@@ -389,11 +389,13 @@ def write_doc(r):
              "transport)%s. Nothing is tuned per scene: every scene is built and rendered with "
              "the same defaults.\n" % (TARGET, req[0], req[1], DEFAULT_MODE,
                                         "" if GOAL == TARGET else ", on the way to %.2f" % GOAL))
-    L.append("Where the dark outliers lie (closed rooms, the class scenes): on silhouettes against black, the "
-             "turned-away faces of boxes of shared vertices and the rims of mirrors, where the eye's one ray per "
-             "pixel (at the pixel's centre) is aliased against the reference's area-filtered pixels; a pixel "
-             "that is mostly wall but whose centre meets the black face counts. The coverage column shows how "
-             "few of them are a wrong surface.\n")
+    L.append("Where the dark outliers lay (closed rooms, the class scenes): on silhouettes against black, the "
+             "turned-away faces of boxes of shared vertices and the rims of mirrors, where one ray per pixel (at "
+             "the pixel's centre) is aliased against the reference's area-filtered pixels. The default frame "
+             "now averages each pixel on an edge (a neighbour sees another primitive and differs in luminance "
+             "by over 25%, or by over 50% on one primitive) over its centre ray and 4 more spread over the "
+             "pixel (`--edge-samples`, 0 for one ray per pixel). The coverage column (pixel centres against "
+             "exact ray casting) shows how few pixels see a wrong surface.\n")
     if r.get("noise_floor"):
         L.append("Noise floor (from `../shared/tools/README.md`): \"%s\"\n" % r["noise_floor"])
     if r.get("mitsuba_scale"):

@@ -102,6 +102,11 @@ struct LookOptions {
     /// pixels between meet the primitives those met.
     #[arg(long)]
     march_every_pixel: bool,
+    /// Extra rays spread over each pixel on an edge (a silhouette, a
+    /// shadow's or shading's terminator) of the default one-ray-per-pixel
+    /// frame, averaged with the centre ray; 0 keeps one ray per pixel.
+    #[arg(long, default_value_t = 4)]
+    edge_samples: u32,
 }
 
 #[derive(Args, Debug)]
@@ -407,6 +412,7 @@ fn settings_of(look: &LookOptions) -> RenderSettings {
         samples: look.spp,
         specular_depth: look.specular_depth,
         march_every_pixel: look.march_every_pixel,
+        edge_samples: look.edge_samples,
         ..RenderSettings::default()
     }
 }

@@ -66,6 +66,10 @@ pub struct RenderSettings {
     /// rather than only every fourth pixel's and meeting the primitives
     /// those met for the pixels between (one ray per pixel, interpolated).
     pub march_every_pixel: bool,
+    /// More rays spread over each pixel on an edge (a silhouette against
+    /// what lies behind) of the default frame, averaged with its centre
+    /// ray's; 0 takes the centre ray alone, as the paper's eye does.
+    pub edge_samples: u32,
 }
 
 impl Default for RenderSettings {
@@ -77,6 +81,7 @@ impl Default for RenderSettings {
             glossy_samples: 8,
             paper_lens_cells: 1.0,
             march_every_pixel: false,
+            edge_samples: 4,
         }
     }
 }
@@ -259,6 +264,25 @@ fn render_pixels(
             }
             tally.flush(0, 0);
         });
+    if samples == 1 && settings.reconstruction == Reconstruction::Interpolated {
+        // Every pixel marched: its edges are smoothed as the default frame's
+        // are (the centre rays marched again to find them).
+        let t_min = surface_epsilon(&field.geometry);
+        let seen: Vec<Option<SurfaceHit>> = (0..h)
+            .into_par_iter()
+            .flat_map_iter(|y| {
+                let row: Vec<_> = (0..w)
+                    .map(|x| {
+                        let (o, d) = camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO);
+                        march(&field.geometry, o, d, t_min)
+                    })
+                    .collect();
+                tally.flush(0, 0);
+                row
+            })
+            .collect();
+        smooth_edges(field, view, settings, &seen, &mut img, tally);
+    }
     img
 }
 
@@ -328,14 +352,12 @@ fn render_anchored(
         .zip(0..h)
         .map(|(row, y)| {
             let (mut met_pixels, mut among_tests) = (0, 0);
-            let mut seen = Vec::with_capacity(if record { w as usize } else { 0 });
+            let mut seen = Vec::with_capacity(w as usize);
             for (px, x) in row.iter_mut().zip(0..w) {
                 let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
                 if x % 2 == 0 && y % 2 == 0 {
                     *px = anchor(x, y).radiance;
-                    if record {
-                        seen.push(anchor(x, y).hit);
-                    }
+                    seen.push(anchor(x, y).hit);
                     continue;
                 }
                 let (o, d) = ray(x, y);
@@ -369,15 +391,97 @@ fn render_anchored(
                     None => Bounce::March,
                 };
                 *px = shaded(x, y, d, hit, k, bounce);
-                if record {
-                    seen.push(hit);
-                }
+                seen.push(hit);
             }
             tally.flush(met_pixels, among_tests);
             seen
         })
         .collect();
-    (img, rows.concat())
+    let seen = rows.concat();
+    smooth_edges(field, view, settings, &seen, &mut img, tally);
+    (img, if record { seen } else { Vec::new() })
+}
+
+/// How much the luminances of two neighbouring pixels that see different
+/// primitives must differ, relative to the brighter, for both to be
+/// averaged over several rays across the pixel ([`smooth_edges`]).
+const EDGE_CONTRAST: f32 = 0.25;
+
+/// How much the luminances of two neighbouring pixels must differ,
+/// relative to the brighter, for both to be averaged over several rays
+/// even where they see one primitive (a shadow's or a shading normal's
+/// terminator within a triangle).
+const SHADOW_CONTRAST: f32 = 0.5;
+
+/// Averages each pixel on an edge (a neighbour, left, right, above or
+/// below, sees another primitive or none, and their luminances differ by
+/// more than [`EDGE_CONTRAST`]) over its centre ray and
+/// `settings.edge_samples` more spread over the pixel (stratified), as a
+/// path tracer's pixel filter does: one ray at the centre aliases a
+/// silhouette against what lies behind into a staircase of wrong pixels.
+fn smooth_edges(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    seen: &[Option<SurfaceHit>],
+    img: &mut Image,
+    tally: &Tally,
+) {
+    let geo = &field.geometry;
+    let t_min = surface_epsilon(geo);
+    let (w, h) = (view.width as usize, view.height as usize);
+    let camera = view.rays();
+    let luminance = |v: Vec3| v.dot(Vec3::new(0.2126, 0.7152, 0.0722));
+    let centre = img.pixels.clone();
+    let prim = |i: usize| seen[i].map(|hit| hit.prim);
+    let edge = |x: usize, y: usize| {
+        let i = y * w + x;
+        let here = luminance(centre[i]);
+        let neighbours = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < w).then(|| i + 1),
+            (y > 0).then(|| i - w),
+            (y + 1 < h).then(|| i + w),
+        ];
+        neighbours.into_iter().flatten().any(|j| {
+            let there = luminance(centre[j]);
+            let contrast = (here - there).abs();
+            (prim(j) != prim(i) && contrast > EDGE_CONTRAST * here.max(there))
+                || contrast > SHADOW_CONTRAST * here.max(there)
+        })
+    };
+    let samples = settings.edge_samples;
+    if samples == 0 {
+        return;
+    }
+    img.pixels
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate().filter(|&(x, _)| edge(x, y)) {
+                let seed = hash((y * w + x) as u32);
+                let mut sum = *px;
+                for s in 0..samples {
+                    let (u, v) = sample_2d(s, samples, seed);
+                    let (o, d) = camera.ray(x as f32 + u, y as f32 + v, Vec2::ZERO);
+                    let (hit, k) = march_in(geo, o, d, t_min, NO_PRIM);
+                    if let Some(hit) = hit {
+                        sum += shade(
+                            field,
+                            d,
+                            &hit,
+                            k,
+                            0,
+                            settings,
+                            hash(seed ^ s),
+                            Bounce::March,
+                        );
+                    }
+                }
+                *px = sum / (samples + 1) as f32;
+            }
+            tally.flush(0, 0);
+        });
 }
 
 /// What an anchor pixel's march found.

@@ -216,11 +216,15 @@ fn build_and_render(dir: &Path, tag: &str, defines: &[&str]) -> (Image, String) 
     }
     let (code, _, err) = vlf(&args);
     assert_eq!(code, 0, "{err}");
+    // One ray per pixel: an edge pixel averaged over several would mix
+    // the emitter with what lies beside it.
     let (code, _, rerr) = vlf(&[
         "render",
         field.to_str().unwrap(),
         "-o",
         image.to_str().unwrap(),
+        "--edge-samples",
+        "0",
     ]);
     assert_eq!(code, 0, "{rerr}");
     (Image::load(&image).unwrap(), err)

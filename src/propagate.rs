@@ -685,9 +685,23 @@ fn arriving_source(
         return None;
     }
     Some(match sub.partner(t, &range) {
-        Some(p) if faces_back(sub, t, p) => Some((k, p)),
+        Some(p) if faces_back(sub, t, p) && sends_along_ray(geo, k, (i, j), p) => Some((k, p)),
         _ => None,
     })
+}
+
+/// Whether T-intersection `t` of ray `cell` in subfield `k` sends light the
+/// way it leaves along that ray: as in Mitsuba, a smooth mesh's triangle
+/// sends nothing towards directions below its shading normal's hemisphere,
+/// though they lie above its face (a box of shared vertices near its edges).
+#[inline]
+fn sends_along_ray(geo: &FieldGeometry, k: usize, cell: (i32, i32), t: usize) -> bool {
+    let prim = &geo.primitives[(geo.subfields[k].prim(t) & !SAME) as usize];
+    if !matches!(prim.kind, crate::primitive::PrimKind::Triangle { .. }) {
+        return true;
+    }
+    let x = geo.tint_point(k, cell.0, cell.1, t);
+    prim.shading_normal(x).dot(geo.leaving(k, t)) > 0.0
 }
 
 /// Depth tolerance for finding a surface's T-intersection near a point when
@@ -800,6 +814,13 @@ fn gather_smooth(
     let receives: Vec<bool> = (0..count)
         .map(|e| geo.material_of(elements.prim[e]).kd != Vec3::ZERO)
         .collect();
+    // Each element's face normal, where its shading normal differs.
+    let faces: Vec<Option<Vec3>> = (0..count)
+        .map(|e| {
+            let face = geo.normal_at(elements.prim[e], elements.position[e]);
+            (face != elements.normal[e]).then_some(face)
+        })
+        .collect();
     // The emission's first reflection in flat mirrors is an image of each
     // emitter behind the mirror: small facets show it through a few
     // direction cells each, a lattice of bright patches on the receivers
@@ -844,7 +865,14 @@ fn gather_smooth(
                             continue;
                         }
                         let weight = cos.abs() * dir.weight;
-                        // Light arrives from the side the normal faces.
+                        // Light arrives from the side the normal faces; as in
+                        // Mitsuba, none from below the face, though the shading
+                        // normal's hemisphere takes in that direction (a smooth
+                        // mesh's face would have to let it through).
+                        if faces[e].is_some_and(|face| face.dot(dir.w) * cos <= 0.0) {
+                            found[e] += weight;
+                            continue;
+                        }
                         let o = Oriented {
                             index: k as u32,
                             flipped: cos < 0.0,

@@ -120,3 +120,100 @@ fn a_smooth_box_is_black_where_its_shading_normal_turns_from_the_eye() {
         dark_expected + lit_expected
     );
 }
+
+/// A square of two triangles at y = 0 over x, z in [0, 1] x [-0.5, 0.5]
+/// whose given vertex normals all lean `lean_deg` degrees from its face
+/// towards +x.
+fn leaning_square(lean_deg: f32) -> Mesh {
+    let (s, c) = lean_deg.to_radians().sin_cos();
+    let n = Vec3::new(s, c, 0.0);
+    Mesh {
+        positions: vec![
+            Vec3::new(0.0, 0.0, -0.5),
+            Vec3::new(1.0, 0.0, -0.5),
+            Vec3::new(1.0, 0.0, 0.5),
+            Vec3::new(0.0, 0.0, 0.5),
+        ],
+        normals: Some(vec![n; 4]),
+        // Facing +y.
+        triangles: vec![[0, 3, 2], [0, 2, 1]],
+    }
+}
+
+/// Irradiance at the middle of a wall beside a lit square whose shading
+/// normals lean away from the wall: the directions from the square to the
+/// wall lie above its face but below its shading normals, and (as in
+/// Mitsuba) it sends the wall nothing, so the wall gets what it gets with
+/// a black square. Leaning 0 degrees, the square's light reaches it.
+#[test]
+fn a_smooth_mesh_sends_no_light_below_its_shading_normal() {
+    let wall_irradiance = |square: Material, lean: f32| {
+        let objects = vec![
+            Object {
+                name: "square".into(),
+                shape: Shape::Mesh(leaning_square(lean)),
+                material: square,
+                two_sided: false,
+            },
+            // Facing +x, beside the square's -x edge.
+            Object {
+                name: "wall".into(),
+                shape: Shape::Rectangle {
+                    origin: Vec3::new(-0.05, 0.0, -0.5),
+                    edge_u: Vec3::new(0.0, 0.4, 0.0),
+                    edge_v: Vec3::new(0.0, 0.0, 1.0),
+                },
+                material: Material::diffuse(Vec3::splat(0.5)),
+                two_sided: false,
+            },
+            // Low on the +x side, facing -x: it lights the square from
+            // directions both its face and its shading normals take in.
+            Object {
+                name: "light".into(),
+                shape: Shape::Rectangle {
+                    origin: Vec3::new(1.6, 0.05, -0.5),
+                    edge_u: Vec3::new(0.0, 0.0, 1.0),
+                    edge_v: Vec3::new(0.0, 0.5, 0.0),
+                },
+                material: Material {
+                    emission: Vec3::splat(5.0),
+                    ..Material::black()
+                },
+                two_sided: false,
+            },
+        ];
+        let views = vlf::mitsuba::demo_scene().views.clone();
+        let scene = Scene::new(objects, views).expect("valid");
+        let field = build_field_quietly(
+            &scene,
+            "test",
+            FieldParams { n: 80, m: 8 },
+            &PropagationParams::default(),
+        );
+        let wall = field
+            .geometry
+            .primitives
+            .iter()
+            .position(|p| p.object == 1)
+            .expect("the wall") as u32;
+        vlf::render::interpolated_irradiance(&field, Vec3::new(-0.05, 0.15, 0.0), wall)
+    };
+    let white = Material::diffuse(Vec3::splat(0.9));
+    let black = Material::diffuse(Vec3::ZERO);
+    let direct = wall_irradiance(black, 80.0).x;
+    let leaning = wall_irradiance(white, 80.0).x;
+    let upright = wall_irradiance(white, 0.0).x;
+    eprintln!(
+        "wall irradiance: direct {direct}, beside a leaning square {leaning}, upright {upright}"
+    );
+    assert!(direct > 0.0, "the light reaches the wall");
+    assert!(
+        upright > 1.05 * direct,
+        "an upright square's light reaches the wall ({upright} against {direct})"
+    );
+    assert!(
+        (leaning - direct).abs() <= 0.01 * direct,
+        "the leaning square sends the wall light below its shading normals \
+         ({leaning} against {direct} without it)"
+    );
+}

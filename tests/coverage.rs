@@ -154,42 +154,6 @@ fn both_frames(field: &LightField, view: &vlf::scene::View) -> [vlf::coverage::C
     })
 }
 
-/// A box made of 12 triangles over 8 shared corners, turned so that the
-/// eye sees two of its faces meet at an edge.
-fn box_mesh(center: Vec3, half: f32, turn: f32) -> Mesh {
-    let rotate = glam::Mat3::from_rotation_y(turn) * glam::Mat3::from_rotation_x(0.3);
-    let positions = (0..8)
-        .map(|i| {
-            let corner = Vec3::new(
-                if i & 1 == 0 { -half } else { half },
-                if i & 2 == 0 { -half } else { half },
-                if i & 4 == 0 { -half } else { half },
-            );
-            center + rotate * corner
-        })
-        .collect();
-    // Outward winding, two triangles per face.
-    let faces = [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ];
-    let triangles = faces
-        .iter()
-        .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
-        .collect();
-    let mut mesh = Mesh {
-        positions,
-        normals: None,
-        triangles,
-    };
-    mesh.compute_smooth_normals();
-    mesh
-}
-
 /// Where a surface begins or ends within a cell of where the eye's ray
 /// crosses it (a sphere's silhouette close to the eye, a box mesh's edges,
 /// the near edges of the room), the column of the crossing may hold no
@@ -215,7 +179,12 @@ fn no_pixel_sees_through_an_edge_or_silhouette() {
     });
     objects.push(Object {
         name: "crate".into(),
-        shape: Shape::Mesh(box_mesh(Vec3::new(-0.3, -0.55, 0.1), 0.3, 0.6)),
+        shape: Shape::Mesh(common::meshes::shared_vertex_box(
+            Vec3::new(-0.3, -0.55, 0.1),
+            0.3,
+            0.6,
+            0.3,
+        )),
         material: Material::diffuse(Vec3::new(0.5, 0.4, 0.3)),
         two_sided: false,
     });

@@ -10,42 +10,8 @@ use vlf::propagate::PropagationParams;
 use vlf::render::{render, RenderSettings};
 use vlf::scene::{Material, Mesh, Object, Scene, Shape};
 
-/// A box of 8 shared vertices (no normals given, so smooth normals are
-/// computed across its sharp edges, as Mitsuba does for such an OBJ),
-/// turned about y so that two faces and the top face the demo's eye.
-fn shared_vertex_box(center: Vec3, half: f32, turn: f32) -> Mesh {
-    let (s, c) = turn.sin_cos();
-    let positions: Vec<Vec3> = (0..8)
-        .map(|i| {
-            let p = Vec3::new(
-                if i & 1 != 0 { half } else { -half },
-                if i & 2 != 0 { half } else { -half },
-                if i & 4 != 0 { half } else { -half },
-            );
-            center + Vec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z)
-        })
-        .collect();
-    // Outward winding, two triangles a face.
-    let faces = [
-        [0, 2, 3, 1], // -z
-        [4, 5, 7, 6], // +z
-        [0, 1, 5, 4], // -y
-        [2, 6, 7, 3], // +y
-        [0, 4, 6, 2], // -x
-        [1, 3, 7, 5], // +x
-    ];
-    let triangles = faces
-        .iter()
-        .flat_map(|&[a, b, c, d]| [[a, b, c], [a, c, d]])
-        .collect();
-    let mut mesh = Mesh {
-        positions,
-        normals: None,
-        triangles,
-    };
-    mesh.compute_smooth_normals();
-    mesh
-}
+#[path = "common/meshes.rs"]
+mod meshes;
 
 #[test]
 fn a_smooth_box_is_black_where_its_shading_normal_turns_from_the_eye() {
@@ -53,7 +19,12 @@ fn a_smooth_box_is_black_where_its_shading_normal_turns_from_the_eye() {
     let mut objects = demo.objects.clone();
     objects.push(Object {
         name: "crate".into(),
-        shape: Shape::Mesh(shared_vertex_box(Vec3::new(0.0, -0.55, 0.1), 0.35, 0.785)),
+        shape: Shape::Mesh(meshes::shared_vertex_box(
+            Vec3::new(0.0, -0.55, 0.1),
+            0.35,
+            0.785,
+            0.0,
+        )),
         material: Material::diffuse(Vec3::new(0.7, 0.6, 0.45)),
         two_sided: false,
     });

@@ -5,6 +5,8 @@
 //! without having checked anything. `VLF_SHARED=DIR` reads them from `DIR`
 //! instead (and so shows what a test does when they are missing).
 
+pub mod meshes;
+
 use std::path::{Path, PathBuf};
 
 /// `RELATIVE` under the shared directory (`../shared`, or `VLF_SHARED`),

@@ -11,7 +11,9 @@ use crate::field::{
 };
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
 pub use crate::memory::{available_memory, current_resident_bytes, peak_resident_bytes};
-use crate::propagate::{propagation_bytes, CycleReport, Propagation, PropagationParams, SceneRays};
+use crate::propagate::{
+    propagation_bytes, Alone, CycleReport, Propagation, PropagationParams, SceneRays, Share,
+};
 use crate::scene::Scene;
 use glam::Vec3;
 use std::time::Instant;
@@ -144,6 +146,27 @@ pub fn build_field_resumable(
     resumed: Option<Resumed>,
     checkpoint: Option<&Checkpoint>,
 ) -> Result<LightField, CheckpointError> {
+    build_field_shared(
+        scene, scene_name, params, prop, hooks, resumed, checkpoint, &Alone,
+    )
+}
+
+/// [`build_field_resumable`] as one of the processes of `share` (MPI ranks),
+/// all of which call it together: the propagation's work is split between
+/// them (see [`crate::propagate::share`]) and every process returns the
+/// field one process would build, bit for bit. Only process 0 should save
+/// it, or a checkpoint.
+#[allow(clippy::too_many_arguments)]
+pub fn build_field_shared(
+    scene: &Scene,
+    scene_name: &str,
+    params: FieldParams,
+    prop: &PropagationParams,
+    hooks: &mut BuildHooks,
+    resumed: Option<Resumed>,
+    checkpoint: Option<&Checkpoint>,
+    share: &dyn Share,
+) -> Result<LightField, CheckpointError> {
     let (geometry, rasterise_seconds, state) = match resumed {
         Some(Resumed {
             geometry: (geometry, seconds),
@@ -169,7 +192,7 @@ pub fn build_field_resumable(
     let steps = crate::propagate::cycle_steps(&geometry);
     while !state.finished() {
         (hooks.phase)(&format!("cycle {}", state.reports().len() + 1), steps);
-        state.step(&geometry, prop, &rays, hooks.tick, hooks.cycle);
+        state.step_shared(&geometry, prop, &rays, hooks.tick, hooks.cycle, share);
         if let Some(c) = checkpoint {
             let seconds = seconds_before + start.elapsed().as_secs_f64();
             c.save_state(&state, rasterise_seconds, seconds)?;

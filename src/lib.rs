@@ -16,6 +16,8 @@ pub mod checkpoint;
 pub mod codec;
 pub mod coverage;
 pub mod directions;
+#[cfg(feature = "mpi")]
+pub mod distributed;
 pub mod field;
 pub mod fieldfile;
 pub mod image;

@@ -33,8 +33,10 @@ use std::f32::consts::PI;
 
 mod caustics;
 mod driver;
+pub mod share;
 
 pub use driver::{propagate, Propagation};
+pub use share::{Alone, Share};
 
 /// Marks a T-intersection without specular storage.
 pub const NO_SLOT: u32 = u32::MAX;
@@ -766,6 +768,7 @@ pub fn glossy_direction(
     (r.dot(n) > 0.0).then_some(r)
 }
 
+#[allow(clippy::too_many_arguments)] // the cycle's inputs and the processes sharing it
 fn gather_smooth(
     geo: &FieldGeometry,
     params: &PropagationParams,
@@ -774,6 +777,7 @@ fn gather_smooth(
     rays: &dyn SceneRays,
     next: NextCycle,
     progress: &(dyn Fn(u64) + Sync),
+    share: &dyn Share,
 ) -> Unshot {
     let cycle = next.number;
     let elements = &geo.elements;
@@ -825,9 +829,24 @@ fn gather_smooth(
     let k_count = geo.directions.len();
     let chunk_len = k_count.div_ceil(CHUNKS);
     let mut irradiance = if gather_field {
+        // Each chunk is gathered by one process, all of it, so its sums are
+        // the one-process sums; the directions it reads are its work.
+        let chunk_reads: Vec<u64> = (0..CHUNKS)
+            .map(|c| {
+                ((c * chunk_len)..((c + 1) * chunk_len).min(k_count))
+                    .filter(|k| k % stride == phase)
+                    .count() as u64
+            })
+            .collect();
+        let chunk_owner = share::split_by_weight(&chunk_reads, share.ranks());
+        let rank = share.rank();
         let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
             .into_par_iter()
             .map(|c| {
+                if chunk_owner[c] != rank {
+                    progress(1);
+                    return (Vec::new(), Vec::new());
+                }
                 let mut e_sum = vec![Vec3::ZERO; count];
                 let mut found = vec![0.0f32; count];
                 for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
@@ -869,6 +888,7 @@ fn gather_smooth(
                 (e_sum, found)
             })
             .collect();
+        let partial = complete_chunks(share, partial, count, &chunk_owner);
         let mut e_sum = vec![Vec3::ZERO; count];
         let mut found = vec![0.0f32; count];
         for (es, fs) in &partial {
@@ -894,7 +914,7 @@ fn gather_smooth(
         vec![Vec3::ZERO; count]
     };
     if sampled {
-        let direct = sampled_direct(geo, params.direct_samples, rays);
+        let direct = sampled_direct_shared(geo, params.direct_samples, rays, share);
         for (e, d) in irradiance.iter_mut().zip(direct) {
             *e += d;
         }
@@ -919,6 +939,7 @@ fn gather_smooth(
         sampled.then_some(rays),
         next.spare,
         progress,
+        share,
     );
     Unshot {
         irradiance,
@@ -931,6 +952,7 @@ fn gather_smooth(
 
 /// Specular (and glossy) pull: every specular T-intersection copies `ks`
 /// times the radiance arriving from its mirrored direction(s).
+#[allow(clippy::too_many_arguments)] // the cycle's inputs and the processes sharing it
 fn specular_pull(
     geo: &FieldGeometry,
     params: &PropagationParams,
@@ -939,8 +961,28 @@ fn specular_pull(
     sampled_emission: Option<&dyn SceneRays>,
     mut out_all: Vec<Vec<Half3>>,
     progress: &(dyn Fn(u64) + Sync),
+    share: &dyn Share,
 ) -> Vec<Vec<Half3>> {
     out_all.resize_with(geo.subfields.len(), Vec::new);
+    // Each subfield's pull is one process's, its work about its slots
+    // (a glossy slot reads a lobe of directions).
+    let lens: Vec<usize> = unshot.specular.iter().map(Vec::len).collect();
+    let owner = if share.ranks() > 1 {
+        let work: Vec<u64> = (0..lens.len())
+            .map(|k| {
+                let per_slot = if unshot.statics.glossy_slots[k] {
+                    params.glossy_samples.max(1) as u64
+                } else {
+                    1
+                };
+                1 + lens[k] as u64 * per_slot
+            })
+            .collect();
+        share::split_by_weight(&work, share.ranks())
+    } else {
+        Vec::new()
+    };
+    let rank = share.rank();
     let h = geo.grid.h;
     // Bounding spheres of the emitters, to find the T-intersections whose
     // reflected beam can see one.
@@ -964,6 +1006,10 @@ fn specular_pull(
         // The unshot arrays have one entry per specular slot.
         let slot_count = unshot.specular[k].len();
         out.clear();
+        if owner.get(k).is_some_and(|&o| o != rank) {
+            progress(1);
+            return;
+        }
         out.resize(slot_count, Half3::default());
         let cone = (dir.weight / PI).sqrt();
         progress(1);
@@ -1042,7 +1088,65 @@ fn specular_pull(
             out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
         }
     });
+    share::complete(share, &mut out_all, &lens, &owner);
     out_all
+}
+
+/// The gather's per-chunk sums, each computed by its owner, completed on
+/// every process (one process: as they are).
+fn complete_chunks(
+    share: &dyn Share,
+    partial: Vec<(Vec<Vec3>, Vec<f32>)>,
+    count: usize,
+    owner: &[usize],
+) -> Vec<(Vec<Vec3>, Vec<f32>)> {
+    if share.ranks() <= 1 {
+        return partial;
+    }
+    let (mut sums, mut found): (Vec<Vec<[f32; 3]>>, Vec<Vec<f32>>) = partial
+        .into_iter()
+        .map(|(s, f)| (s.into_iter().map(<[f32; 3]>::from).collect(), f))
+        .unzip();
+    let lens = vec![count; owner.len()];
+    share::complete(share, &mut sums, &lens, owner);
+    share::complete(share, &mut found, &lens, owner);
+    sums.into_iter()
+        .zip(found)
+        .map(|(s, f)| (s.into_iter().map(Vec3::from_array).collect(), f))
+        .collect()
+}
+
+/// [`sampled_direct`] with the elements split between the processes of
+/// `share` (each element's value is independent of the others).
+fn sampled_direct_shared(
+    geo: &FieldGeometry,
+    samples: u32,
+    rays: &dyn SceneRays,
+    share: &dyn Share,
+) -> Vec<Vec3> {
+    let count = geo.elements.len();
+    let ranks = share.ranks();
+    if ranks <= 1 {
+        return sampled_direct(geo, samples, rays);
+    }
+    let mut parts: Vec<Vec<[f32; 3]>> = (0..ranks)
+        .map(|r| {
+            if r == share.rank() {
+                sampled_direct_in(geo, samples, rays, share::range_of(count, r, ranks))
+                    .into_iter()
+                    .map(<[f32; 3]>::from)
+                    .collect()
+            } else {
+                Vec::new()
+            }
+        })
+        .collect();
+    let lens: Vec<usize> = (0..ranks)
+        .map(|r| share::range_of(count, r, ranks).len())
+        .collect();
+    let owner: Vec<usize> = (0..ranks).collect();
+    share::complete(share, &mut parts, &lens, &owner);
+    parts.into_iter().flatten().map(Vec3::from_array).collect()
 }
 
 /// The paper's push, one cycle: sequential so that scattered deposits are
@@ -1215,12 +1319,22 @@ fn paper_deposits(
 /// Irradiance at every element straight from the emitters, by sampling them
 /// (spheres by the cone they subtend, planar emitters by area) with shadow rays.
 pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -> Vec<Vec3> {
+    sampled_direct_in(geo, samples, rays, 0..geo.elements.len())
+}
+
+/// [`sampled_direct`] for the elements of `range` only.
+fn sampled_direct_in(
+    geo: &FieldGeometry,
+    samples: u32,
+    rays: &dyn SceneRays,
+    range: std::ops::Range<usize>,
+) -> Vec<Vec3> {
     let emitters: Vec<usize> = (0..geo.primitives.len())
         .filter(|&p| geo.material_of(p as u32).is_emitter())
         .collect();
     let elements = &geo.elements;
     let samples = samples.max(1);
-    (0..elements.len())
+    range
         .into_par_iter()
         .with_min_len(256)
         .map(|e| {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 use vlf::build::{
-    available_memory, build_field_resumable, estimate_build_parts, peak_resident_bytes, BuildHooks,
+    available_memory, build_field_shared, estimate_build_parts, peak_resident_bytes, BuildHooks,
 };
 use vlf::checkpoint::{Checkpoint, Resumed};
 use vlf::field::FieldParams;
@@ -19,7 +19,65 @@ use vlf::propagate::{CycleReport, DirectLighting, PropagationParams, Transport};
 use vlf::scene::Scene;
 
 /// Runs `vlf build`.
+#[cfg(not(feature = "mpi"))]
 pub fn run(args: &BuildArgs) -> Result<()> {
+    run_as(args, &Ranks::alone())
+}
+
+/// Runs `vlf build` as one rank of an MPI job (`mpirun -np K vlf build
+/// ...`; started alone, a job of one): a rank that fails stops them all.
+#[cfg(feature = "mpi")]
+pub fn run(args: &BuildArgs) -> Result<()> {
+    use vlf::propagate::Share;
+    let mpi = vlf::distributed::Mpi::init().map_err(|e| anyhow!("{e}"))?;
+    let received = || mpi.received_bytes();
+    let result = run_as(
+        args,
+        &Ranks {
+            share: &mpi,
+            received: &received,
+        },
+    );
+    if mpi.ranks() > 1 {
+        match &result {
+            Err(e) => {
+                eprintln!(
+                    "error: rank {} of {}: {e:#}; stopping every rank",
+                    mpi.rank(),
+                    mpi.ranks()
+                );
+                mpi.abort(1);
+            }
+            // Rank 0 may still be writing the field: the job ends with it.
+            Ok(()) => mpi.barrier(),
+        }
+    }
+    result
+}
+
+/// The processes a build runs on, and the bytes this one received from the others.
+pub struct Ranks<'a> {
+    /// How the work is split (one process: [`Alone`](vlf::propagate::Alone)).
+    pub share: &'a dyn vlf::propagate::Share,
+    /// Bytes received from the other processes so far.
+    pub received: &'a dyn Fn() -> u64,
+}
+
+impl Ranks<'static> {
+    /// One process.
+    pub fn alone() -> Self {
+        Ranks {
+            share: &vlf::propagate::Alone,
+            received: &|| 0,
+        }
+    }
+}
+
+fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
+    let (rank, count) = (ranks.share.rank(), ranks.share.ranks());
+    if count > 1 && (args.checkpoint.is_some() || args.resume.is_some()) {
+        bail!("--checkpoint and --resume are not supported with more than one MPI rank ({count})");
+    }
     super::set_threads(args.field.threads)?;
     let loaded = mitsuba::load_file(
         &args.scene,
@@ -46,15 +104,29 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         (None, Some(dir)) => Some((dir.as_path(), true)),
         (None, None) => None,
     };
-    let (mut field, checkpoint) = build_with_progress(
+    let (mut field, checkpoint) = build_with_progress_as(
         &loaded.scene,
         &args.scene.display().to_string(),
         &field_options,
         field_options.max_memory,
         checkpoint,
+        ranks,
     )?;
     if args.reproducible {
         field.build.clear_timings();
+    }
+    if count > 1 && args.field.stats {
+        eprintln!(
+            "rank {rank} of {count}: peak resident {}, received {} from the other ranks ({} elements, {} specular values)",
+            human_bytes(peak_resident_bytes()),
+            human_bytes((ranks.received)()),
+            field.geometry.elements.len(),
+            field.radiance.slots.iter().map(|s| s.len()).sum::<usize>()
+        );
+    }
+    if rank != 0 {
+        // Every rank holds the same field: rank 0 writes it.
+        return Ok(());
     }
     save_field(&field, &args.output, args.field.stats)?;
     if let Some(c) = checkpoint {
@@ -197,6 +269,22 @@ pub fn build_with_progress(
     max_memory: Option<u64>,
     checkpoint: Option<(&Path, bool)>,
 ) -> Result<(LightField, Option<Checkpoint>)> {
+    build_with_progress_as(scene, name, opts, max_memory, checkpoint, &Ranks::alone())
+}
+
+/// [`build_with_progress`] as one of `ranks` (only rank 0 shows progress
+/// and the books; with `--stats` each rank prints the bytes it received
+/// per cycle).
+pub fn build_with_progress_as(
+    scene: &Scene,
+    name: &str,
+    opts: &FieldOptions,
+    max_memory: Option<u64>,
+    checkpoint: Option<(&Path, bool)>,
+    ranks: &Ranks,
+) -> Result<(LightField, Option<Checkpoint>)> {
+    let (rank, count) = (ranks.share.rank(), ranks.share.ranks());
+    let shown = rank == 0;
     let params = FieldParams {
         n: opts.n,
         m: opts.m,
@@ -206,7 +294,8 @@ pub fn build_with_progress(
     let parts = estimate_build_parts(scene, params, vlf::build::current_resident_bytes());
     let need = parts.total();
     let k = vlf::directions::DirectionSet::hemicube(params.m).len();
-    eprintln!(
+    if shown {
+        eprintln!(
         "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {} (holding {} now)",
         params.n,
         params.m,
@@ -214,6 +303,7 @@ pub fn build_with_progress(
         human_bytes(need),
         human_bytes(vlf::build::current_resident_bytes())
     );
+    }
     if let Some(limit) = max_memory {
         if need > limit {
             bail!(
@@ -252,12 +342,29 @@ pub fn build_with_progress(
         if let Some(old) = slot.take() {
             old.finish_and_clear();
         }
-        let b = ProgressBar::new(len)
-            .with_style(style.clone())
-            .with_prefix(name.to_string());
+        let b = if shown {
+            ProgressBar::new(len)
+        } else {
+            ProgressBar::hidden()
+        }
+        .with_style(style.clone())
+        .with_prefix(name.to_string());
         *slot = Some(b);
     };
+    let mut received_before = 0u64;
     let mut on_cycle = |r: &CycleReport| {
+        if count > 1 && opts.stats {
+            let now = (ranks.received)();
+            eprintln!(
+                "rank {rank} of {count}: cycle {} received {} bytes",
+                r.cycle,
+                now - received_before
+            );
+            received_before = now;
+        }
+        if !shown {
+            return;
+        }
         let line = format!(
             "cycle {:>2}: shot {} | absorbed {} | escaped {} | unshot {} | residual {} | {:.2} s",
             r.cycle,
@@ -280,7 +387,7 @@ pub fn build_with_progress(
         }
         None => (None, None),
     };
-    let field = build_field_resumable(
+    let field = build_field_shared(
         scene,
         name,
         params,
@@ -292,12 +399,16 @@ pub fn build_with_progress(
         },
         resumed,
         checkpoint.as_ref(),
+        ranks.share,
     )?;
     if let Some(b) = current.lock().expect("progress lock").take() {
         b.finish_and_clear();
     }
     let total = start.elapsed().as_secs_f64();
     let geo = &field.geometry;
+    if !shown {
+        return Ok((field, checkpoint));
+    }
     eprintln!(
         "built in {:.2} s: rasterise + link {:.2} s, propagate {:.2} s ({} cycles); {} T-intersections, {} elements",
         total,

@@ -3,8 +3,8 @@
 //! of what was shot), and the state's exact encoding for checkpoints.
 
 use super::{
-    add_half3, gather_smooth, push_paper, statics_of, sum_half3, CycleReport, Half3, NextCycle,
-    PropagationParams, Radiance, SceneRays, Slots, Transport, Unshot,
+    add_half3, gather_smooth, push_paper, statics_of, sum_half3, Alone, CycleReport, Half3,
+    NextCycle, PropagationParams, Radiance, SceneRays, Share, Slots, Transport, Unshot,
 };
 use crate::field::FieldGeometry;
 use glam::Vec3;
@@ -100,6 +100,21 @@ impl Propagation {
         progress: &(dyn Fn(u64) + Sync),
         on_cycle: &mut dyn FnMut(&CycleReport),
     ) {
+        self.step_shared(geo, params, rays, progress, on_cycle, &Alone);
+    }
+
+    /// [`step`](Self::step) as one of the processes of `share`, all of which
+    /// step together: each computes its share of the cycle and all end it
+    /// with the same state, the state one process would hold.
+    pub fn step_shared(
+        &mut self,
+        geo: &FieldGeometry,
+        params: &PropagationParams,
+        rays: &dyn SceneRays,
+        progress: &(dyn Fn(u64) + Sync),
+        on_cycle: &mut dyn FnMut(&CycleReport),
+        share: &dyn Share,
+    ) {
         if self.finished {
             return;
         }
@@ -133,6 +148,7 @@ impl Propagation {
                 rays,
                 next,
                 progress,
+                share,
             ),
             Transport::Paper => push_paper(
                 geo,

@@ -25,26 +25,26 @@ CHUNKS = 4  # the gather's fixed chunks (src/propagate.rs)
 
 
 def build(k, n, m, out):
-    cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(k), VLF,
-           "build", SCENE, "-n", str(n), "-m", str(m), "--threads", "1",
+    logs = out + ".logs"
+    cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "--output-filename", logs,
+           "-np", str(k), VLF, "build", SCENE, "-n", str(n), "-m", str(m), "--threads", "1",
            "--reproducible", "--stats", "-o", out]
     start = time.time()
-    p = subprocess.run(cmd, capture_output=True, text=True)
+    p = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
     wall = time.time() - start
+    # Each rank's output in its own file (mpirun's merged copy can split lines).
+    ranks = [open(os.path.join(logs, "1", f"rank.{r}", "stderr")).read() for r in range(k)]
     if p.returncode != 0:
-        sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr}")
-    err = p.stderr
+        sys.exit(f"failed: {' '.join(cmd)}\n{ranks[0]}")
     received = {}
-    for r, c, b in re.findall(r"rank (\d+) of \d+: cycle (\d+) received (\d+) bytes", err):
-        received.setdefault(int(c), {})[int(r)] = int(b)
+    for text in ranks:
+        for r, c, b in re.findall(r"rank (\d+) of \d+: cycle (\d+) received (\d+) bytes", text):
+            received.setdefault(int(c), {})[int(r)] = int(b)
+    err = "".join(ranks)
     m_el = re.search(r"T-intersections, (\d+) elements", err)
     m_t = re.search(r"; (\d+) T-intersections", err)
     return wall, received, int(m_t.group(1)), int(m_el.group(1)), err
-
-
-def slots_of(err):
-    m = re.search(r"specular ([0-9.]+) (KiB|MiB|GiB|B)", err)
-    return m
 
 
 def main():
@@ -64,7 +64,9 @@ def main():
         base = None
         per_cycle = {}
         for k in ranks:
-            wall, rec, tints, elems, _ = build(k, a.n, a.m, os.path.join(d, f"s{k}.vlf"))
+            wall, rec, tints, elems, err = build(k, a.n, a.m, os.path.join(d, f"s{k}.vlf"))
+            if k == 1:
+                alone = err
             base = base or wall
             total = sum(sum(v.values()) for v in rec.values())
             mean = total / k if k > 1 else 0
@@ -91,20 +93,60 @@ def main():
                     meas = sum(rec[c].values()) / k
                     model = model_bytes(c, elems, slots, k)
                     print(f"| {n} | {m} | {k} | {elems} | {slots} | {c} | {meas:.0f} | {model:.0f} |")
+                if (n, m, k) == (a.n, a.m, 2):
+                    measured = (n, m, elems, slots)
+        extrapolate(*measured, alone)
+
+
+def directions_and_tints(n, m):
+    """The directions and estimated T-intersections `vlf build` states
+    before refusing to start (--max-memory 1)."""
+    p = subprocess.run([VLF, "build", SCENE, "-n", str(n), "-m", str(m), "--max-memory", "1",
+                        "-o", "/dev/null/never"], capture_output=True, text=True)
+    g = re.search(r"\((\d+) directions\), about (\d+) T-intersections", p.stderr)
+    return int(g.group(1)), int(g.group(2))
+
+
+def extrapolate(n0, m0, e0, s0, err):
+    """The model at n = 2000, m = 32 on 16 and 64 nodes (docs/scale.md)."""
+    d0, _ = directions_and_tints(n0, m0)
+    d1, t1 = directions_and_tints(2000, 32)
+    # One process's propagation seconds per exchanging cycle at (n0, m0), one thread
+    # (`err` is that build's output).
+    cycles = [float(x) for x in re.findall(r"cycle +\d+:.*\| ([0-9.]+) s", err)]
+    work = sum(cycles[:-1]) / max(1, len(cycles) - 1)
+    grow = (2000 / n0) ** 2 * d1 / d0
+    e1 = e0 * (2000 / n0) ** 2
+    s1 = s0 * grow
+    bandwidth, latency, cores = 12.5e9, 2e-6, 32
+    print(f"\n## Extrapolation to n = 2000, m = 32 ({d1} directions, about {t1:.3g} T-intersections)\n")
+    print(f"From n = {n0}, m = {m0}: E = {e0} -> {e1:.3g} elements (n^2), S = {s0} -> {s1:.3g} "
+          f"specular values (n^2 x directions); {work:.3f} s of propagation per cycle there on one "
+          f"thread -> {work * grow:.0f} thread-seconds per cycle at n = 2000, m = 32.")
+    print(f"Assumed: {bandwidth * 8 / 1e9:.0f} Gb/s per node, {latency * 1e6:.0f} us latency, "
+          f"ring all-gather, {cores} cores per node, the gather split in {CHUNKS} chunks (at most "
+          f"{CHUNKS} nodes share it), the specular pull over all nodes.\n")
+    print("| nodes | received per node per cycle | exchange s per cycle | compute s per cycle, all nodes sharing it | compute s, only 4 sharing the gather |")
+    print("|---|---|---|---|---|")
+    for k in [16, 64]:
+        b = model_bytes(1, e1, s1, k)
+        # Six collectives a cycle (three arrays, each after its lengths), ring algorithm.
+        t_x = b / bandwidth + 6 * (k - 1) * latency
+        ideal = work * grow / (k * cores)
+        bound = work * grow / (min(k, CHUNKS) * cores)
+        print(f"| {k} | {b / 2**30:.2f} GiB | {t_x:.2f} | {ideal:.1f} | {bound:.1f} |")
 
 
 def model_bytes(cycle, elements, slots, k):
-    """Mean bytes a rank receives in `cycle` (see docs/scale.md)."""
-    owned_chunks = [0] * k
-    for c in range(CHUNKS):
-        owned_chunks[min(c * k // CHUNKS, k - 1)] += 1
-    length_words = 8 * (k - 1)
-    spec = 6 * slots * (k - 1) / k + length_words
+    """Mean bytes a rank receives in `cycle` of a smooth, sampled build
+    (docs/scale.md): every piece is computed by one rank and all-gathered,
+    so a rank receives (1 - 1/K) of each exchanged array on average."""
+    share = (k - 1) / k
     if cycle == 0:
-        # sampled direct light (12 B per element) and the specular pull
-        return 12 * elements * (k - 1) / k + length_words + spec
-    gather = 16 * elements * (CHUNKS - CHUNKS / k) + 2 * length_words
-    return gather + spec
+        # the sampled direct light (12 B per element) and the specular pull (6 B per value)
+        return share * (12 * elements + 6 * slots)
+    # the gather's chunk sums (12 + 4 B per element per chunk) and the specular pull
+    return share * (16 * CHUNKS * elements + 6 * slots)
 
 
 if __name__ == "__main__":

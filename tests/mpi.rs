@@ -7,7 +7,7 @@
 #![cfg(feature = "mpi")]
 
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, ExitStatus, Stdio};
 
 const VLF: &str = env!("CARGO_BIN_EXE_vlf");
 
@@ -16,14 +16,23 @@ fn scene() -> String {
 }
 
 /// `vlf build` of the demo scene at n = 64, m = 6 into `out`, on `ranks`
-/// MPI ranks (None: started alone, without `mpirun`).
-fn build(ranks: Option<usize>, out: &Path, extra: &[&str]) -> std::process::Output {
+/// MPI ranks (None: started alone, without `mpirun`): its exit status and
+/// each rank's standard error (mpirun's merged copy can split lines, so
+/// each rank's is read from its own file).
+fn build(ranks: Option<usize>, out: &Path, extra: &[&str]) -> (ExitStatus, Vec<String>) {
+    let logs = tempfile::tempdir().unwrap();
     let mut cmd = match ranks {
         Some(k) => {
             let mut c = Command::new("mpirun");
-            c.args(["--allow-run-as-root", "--oversubscribe", "-np"])
-                .arg(k.to_string())
-                .arg(VLF);
+            c.args([
+                "--allow-run-as-root",
+                "--oversubscribe",
+                "--output-filename",
+            ])
+            .arg(logs.path())
+            .arg("-np")
+            .arg(k.to_string())
+            .arg(VLF);
             c
         }
         None => Command::new(VLF),
@@ -34,38 +43,51 @@ fn build(ranks: Option<usize>, out: &Path, extra: &[&str]) -> std::process::Outp
         .arg("-o")
         .arg(out)
         .args(extra)
-        .env("OMPI_MCA_rmaps_base_oversubscribe", "1");
-    cmd.output()
-        .expect("run vlf build (is OpenMPI's mpirun installed?)")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null());
+    if ranks.is_none() {
+        let out = cmd.output().expect("run vlf build");
+        return (
+            out.status,
+            vec![String::from_utf8_lossy(&out.stderr).into()],
+        );
+    }
+    cmd.stderr(Stdio::null());
+    let status = cmd
+        .status()
+        .expect("run mpirun (is OpenMPI installed? .ci/run installs it)");
+    let stderr = (0..ranks.unwrap_or(1))
+        .map(|r| {
+            let path = logs.path().join(format!("1/rank.{r}/stderr"));
+            std::fs::read_to_string(&path).unwrap_or_else(|e| format!("{}: {e}", path.display()))
+        })
+        .collect();
+    (status, stderr)
 }
 
 #[test]
 fn ranks_build_the_bytes_of_one_process() {
     let dir = tempfile::tempdir().unwrap();
     let alone = dir.path().join("alone.vlf");
-    let out = build(None, &alone, &[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (status, stderr) = build(None, &alone, &[]);
+    assert!(status.success(), "{stderr:?}");
     let expected = std::fs::read(&alone).unwrap();
     for k in [1, 2, 3] {
         let path = dir.path().join(format!("ranks{k}.vlf"));
-        let out = build(Some(k), &path, &["--stats"]);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(out.status.success(), "{k} ranks: {stderr}");
+        let (status, stderr) = build(Some(k), &path, &["--stats"]);
+        assert!(status.success(), "{k} ranks: {stderr:?}");
         let got = std::fs::read(&path).unwrap();
         assert_eq!(got.len(), expected.len(), "{k} ranks: file size");
         let first = got.iter().zip(&expected).position(|(a, b)| a != b);
         assert_eq!(first, None, "{k} ranks: bytes differ from one process's");
         if k > 1 {
-            // Every rank took part: each reports what it received.
-            for r in 0..k {
-                assert!(
-                    stderr.contains(&format!("rank {r} of {k}: peak resident")),
-                    "{k} ranks: rank {r} did not report: {stderr}"
-                );
+            // Every rank took part and received the others' pieces.
+            for (r, text) in stderr.iter().enumerate() {
+                let line = text
+                    .lines()
+                    .find(|l| l.starts_with(&format!("rank {r} of {k}: peak resident")))
+                    .unwrap_or_else(|| panic!("{k} ranks: rank {r} did not report: {text}"));
+                assert!(!line.contains("received 0 B"), "{line}");
             }
         }
     }
@@ -76,12 +98,11 @@ fn a_failing_rank_stops_the_job_without_a_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("missing").join("field.vlf");
     let start = std::time::Instant::now();
-    let out = build(Some(2), &path, &[]);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success(), "{stderr}");
+    let (status, stderr) = build(Some(2), &path, &[]);
+    assert!(!status.success(), "{stderr:?}");
     assert!(
-        stderr.contains("error: rank 0 of 2:") && stderr.contains("stopping every rank"),
-        "{stderr}"
+        stderr[0].contains("error: rank 0 of 2:") && stderr[0].contains("stopping every rank"),
+        "{stderr:?}"
     );
     assert!(start.elapsed().as_secs() < 60, "the job hung");
     assert!(!path.exists());

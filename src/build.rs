@@ -128,7 +128,7 @@ pub fn build_field(
     prop: &PropagationParams,
     hooks: &mut BuildHooks,
 ) -> LightField {
-    build_field_resumable(scene, scene_name, params, prop, hooks, None, None)
+    build_field_resumable(scene, scene_name, params, prop, hooks, None, None, &Alone)
         .expect("a build without checkpoints does no file input or output")
 }
 
@@ -137,27 +137,14 @@ pub fn build_field(
 /// rasterisation and the propagation state after every cycle. The field is
 /// the same, bit for bit, however often the build was stopped and resumed
 /// (the build record's timings add up the sessions).
-pub fn build_field_resumable(
-    scene: &Scene,
-    scene_name: &str,
-    params: FieldParams,
-    prop: &PropagationParams,
-    hooks: &mut BuildHooks,
-    resumed: Option<Resumed>,
-    checkpoint: Option<&Checkpoint>,
-) -> Result<LightField, CheckpointError> {
-    build_field_shared(
-        scene, scene_name, params, prop, hooks, resumed, checkpoint, &Alone,
-    )
-}
-
-/// [`build_field_resumable`] as one of the processes of `share` (MPI ranks),
-/// all of which call it together: the propagation's work is split between
-/// them (see [`crate::propagate::share`]) and every process returns the
-/// field one process would build, bit for bit. Only process 0 should save
-/// it, or a checkpoint.
+///
+/// All the processes of `share` (MPI ranks; one process: [`Alone`]) call it
+/// together: the propagation's work is split between them (see
+/// [`crate::propagate::share`]) and every process returns the field one
+/// process would build, bit for bit. Only process 0 should save it, or a
+/// checkpoint.
 #[allow(clippy::too_many_arguments)]
-pub fn build_field_shared(
+pub fn build_field_resumable(
     scene: &Scene,
     scene_name: &str,
     params: FieldParams,
@@ -192,7 +179,7 @@ pub fn build_field_shared(
     let steps = crate::propagate::cycle_steps(&geometry);
     while !state.finished() {
         (hooks.phase)(&format!("cycle {}", state.reports().len() + 1), steps);
-        state.step_shared(&geometry, prop, &rays, hooks.tick, hooks.cycle, share);
+        state.step(&geometry, prop, &rays, hooks.tick, hooks.cycle, share);
         if let Some(c) = checkpoint {
             let seconds = seconds_before + start.elapsed().as_secs_f64();
             c.save_state(&state, rasterise_seconds, seconds)?;

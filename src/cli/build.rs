@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 use vlf::build::{
-    available_memory, build_field_shared, estimate_build_parts, peak_resident_bytes, BuildHooks,
+    available_memory, build_field_resumable, estimate_build_parts, peak_resident_bytes, BuildHooks,
 };
 use vlf::checkpoint::{Checkpoint, Resumed};
 use vlf::field::FieldParams;
@@ -387,7 +387,7 @@ pub fn build_with_progress_as(
         }
         None => (None, None),
     };
-    let field = build_field_shared(
+    let field = build_field_resumable(
         scene,
         name,
         params,

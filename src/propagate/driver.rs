@@ -24,7 +24,7 @@ pub fn propagate(
 ) -> (Radiance, Vec<CycleReport>) {
     let mut state = Propagation::start(geo);
     while !state.finished() {
-        state.step(geo, params, rays, progress, on_cycle);
+        state.step(geo, params, rays, progress, on_cycle, &Alone);
     }
     state.into_result()
 }
@@ -91,22 +91,11 @@ impl Propagation {
 
     /// Shoots the unshot light once: computes what the receivers take in,
     /// closes this cycle's books (reported through `on_cycle`, one report,
-    /// or two when the next cycle has too little left to shoot).
+    /// or two when the next cycle has too little left to shoot). All the
+    /// processes of `share` (one process: [`Alone`]) step together: each
+    /// computes its share of the cycle and all end it with the same state,
+    /// the state one process would hold.
     pub fn step(
-        &mut self,
-        geo: &FieldGeometry,
-        params: &PropagationParams,
-        rays: &dyn SceneRays,
-        progress: &(dyn Fn(u64) + Sync),
-        on_cycle: &mut dyn FnMut(&CycleReport),
-    ) {
-        self.step_shared(geo, params, rays, progress, on_cycle, &Alone);
-    }
-
-    /// [`step`](Self::step) as one of the processes of `share`, all of which
-    /// step together: each computes its share of the cycle and all end it
-    /// with the same state, the state one process would hold.
-    pub fn step_shared(
         &mut self,
         geo: &FieldGeometry,
         params: &PropagationParams,

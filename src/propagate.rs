@@ -1158,6 +1158,7 @@ fn push_paper(
     unshot: &Unshot,
     cycle: u32,
     progress: &(dyn Fn(u64) + Sync),
+    share: &dyn Share,
 ) -> Unshot {
     let elements = &geo.elements;
     let mut accumulator: Vec<(Vec3, u32)> = vec![(Vec3::ZERO, u32::MAX); elements.len()];
@@ -1182,15 +1183,25 @@ fn push_paper(
     // that order, so the sums are the same whatever the thread count.
     progress(CHUNKS as u64);
     let subfields: Vec<usize> = (0..geo.subfields.len()).collect();
+    // Between processes, the subfields of each batch are dealt out in turn
+    // and every process adds every batch's deposits in the same order.
+    let (rank, ranks) = (share.rank(), share.ranks());
     for batch in subfields.chunks(PAPER_BATCH) {
-        let deposits: Vec<Vec<PaperDeposit>> = batch
+        let mut deposits: Vec<Vec<PaperDeposit>> = batch
             .par_iter()
             .map(|&k| {
+                if k % ranks != rank {
+                    progress(1);
+                    return Vec::new();
+                }
                 let list = paper_deposits(geo, params, slots, unshot, k, &element_cos);
                 progress(1);
                 list
             })
             .collect();
+        if ranks > 1 {
+            complete_deposits(share, batch, &mut deposits);
+        }
         for deposit in deposits.into_iter().flatten() {
             match deposit {
                 PaperDeposit::Diffuse { element, power } => {
@@ -1221,6 +1232,80 @@ fn push_paper(
         emission: false,
         mirrored_emission: false,
         statics: unshot.statics.clone(),
+    }
+}
+
+/// Fills the deposit lists of `batch`'s subfields that other processes of
+/// `share` found (subfield `k` is process `k % ranks`'s).
+fn complete_deposits(share: &dyn Share, batch: &[usize], deposits: &mut [Vec<PaperDeposit>]) {
+    let (rank, ranks) = (share.rank(), share.ranks());
+    // Per list: its length, then 6 words per deposit (kind, index, slot, RGB).
+    let mut mine: Vec<u32> = Vec::new();
+    for (&k, list) in batch.iter().zip(deposits.iter()) {
+        if k % ranks != rank {
+            continue;
+        }
+        mine.push(list.len() as u32);
+        for d in list {
+            let (kind, index, slot, v) = match *d {
+                PaperDeposit::Diffuse { element, power } => (0, element, 0, power),
+                PaperDeposit::Specular {
+                    subfield,
+                    slot,
+                    radiance,
+                } => (1, subfield, slot, radiance),
+            };
+            mine.extend([
+                kind,
+                index,
+                slot,
+                v.x.to_bits(),
+                v.y.to_bits(),
+                v.z.to_bits(),
+            ]);
+        }
+    }
+    let words: Vec<Vec<u32>> = share
+        .all_gather(bytemuck::cast_slice(&mine))
+        .iter()
+        .map(|bytes| {
+            bytes
+                .chunks_exact(4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect()
+        })
+        .collect();
+    let mut at = vec![0usize; ranks];
+    for (&k, list) in batch.iter().zip(deposits.iter_mut()) {
+        let o = k % ranks;
+        if o == rank || o >= words.len() {
+            continue;
+        }
+        let words = &words[o];
+        let count = words.get(at[o]).copied().unwrap_or(0) as usize;
+        at[o] += 1;
+        let records = words.get(at[o]..at[o] + 6 * count).unwrap_or(&[]);
+        at[o] += 6 * count;
+        list.clear();
+        list.extend(records.chunks_exact(6).map(|w| {
+            let v = Vec3::new(
+                f32::from_bits(w[3]),
+                f32::from_bits(w[4]),
+                f32::from_bits(w[5]),
+            );
+            if w[0] == 0 {
+                PaperDeposit::Diffuse {
+                    element: w[1],
+                    power: v,
+                }
+            } else {
+                PaperDeposit::Specular {
+                    subfield: w[1],
+                    slot: w[2],
+                    radiance: v,
+                }
+            }
+        }));
     }
 }
 

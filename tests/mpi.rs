@@ -67,14 +67,25 @@ fn build(ranks: Option<usize>, out: &Path, extra: &[&str]) -> (ExitStatus, Vec<S
 
 #[test]
 fn ranks_build_the_bytes_of_one_process() {
+    same_bytes_on_ranks(&[]);
+}
+
+#[test]
+fn ranks_push_the_papers_deposits_to_the_bytes_of_one_process() {
+    same_bytes_on_ranks(&["--transport", "paper", "--direct", "field"]);
+}
+
+/// Builds with `options` alone and on 1, 2 and 3 ranks, and compares.
+fn same_bytes_on_ranks(options: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let alone = dir.path().join("alone.vlf");
-    let (status, stderr) = build(None, &alone, &[]);
+    let (status, stderr) = build(None, &alone, options);
     assert!(status.success(), "{stderr:?}");
     let expected = std::fs::read(&alone).unwrap();
     for k in [1, 2, 3] {
         let path = dir.path().join(format!("ranks{k}.vlf"));
-        let (status, stderr) = build(Some(k), &path, &["--stats"]);
+        let with_stats: Vec<&str> = options.iter().copied().chain(["--stats"]).collect();
+        let (status, stderr) = build(Some(k), &path, &with_stats);
         assert!(status.success(), "{k} ranks: {stderr:?}");
         let got = std::fs::read(&path).unwrap();
         assert_eq!(got.len(), expected.len(), "{k} ranks: file size");

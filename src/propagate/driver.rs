@@ -146,6 +146,7 @@ impl Propagation {
                 &self.unshot,
                 cycle + 1,
                 progress,
+                share,
             ),
         };
         let (next_shot, next_escaped) = shot_and_escaped(geo, &next);

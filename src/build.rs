@@ -11,7 +11,9 @@ use crate::field::{
 };
 use crate::fieldfile::{BuildInfo, CycleBooks, LightField};
 pub use crate::memory::{available_memory, current_resident_bytes, peak_resident_bytes};
-use crate::propagate::{propagation_bytes, CycleReport, Propagation, PropagationParams, SceneRays};
+use crate::propagate::{
+    propagation_bytes, Alone, CycleReport, Propagation, PropagationParams, SceneRays, Share,
+};
 use crate::scene::Scene;
 use glam::Vec3;
 use std::time::Instant;
@@ -126,7 +128,7 @@ pub fn build_field(
     prop: &PropagationParams,
     hooks: &mut BuildHooks,
 ) -> LightField {
-    build_field_resumable(scene, scene_name, params, prop, hooks, None, None)
+    build_field_resumable(scene, scene_name, params, prop, hooks, None, None, &Alone)
         .expect("a build without checkpoints does no file input or output")
 }
 
@@ -135,6 +137,13 @@ pub fn build_field(
 /// rasterisation and the propagation state after every cycle. The field is
 /// the same, bit for bit, however often the build was stopped and resumed
 /// (the build record's timings add up the sessions).
+///
+/// All the processes of `share` (MPI ranks; one process: [`Alone`]) call it
+/// together: the propagation's work is split between them (see
+/// [`crate::propagate::share`]) and every process returns the field one
+/// process would build, bit for bit. Only process 0 should save it, or a
+/// checkpoint.
+#[allow(clippy::too_many_arguments)]
 pub fn build_field_resumable(
     scene: &Scene,
     scene_name: &str,
@@ -143,6 +152,7 @@ pub fn build_field_resumable(
     hooks: &mut BuildHooks,
     resumed: Option<Resumed>,
     checkpoint: Option<&Checkpoint>,
+    share: &dyn Share,
 ) -> Result<LightField, CheckpointError> {
     let (geometry, rasterise_seconds, state) = match resumed {
         Some(Resumed {
@@ -169,7 +179,7 @@ pub fn build_field_resumable(
     let steps = crate::propagate::cycle_steps(&geometry);
     while !state.finished() {
         (hooks.phase)(&format!("cycle {}", state.reports().len() + 1), steps);
-        state.step(&geometry, prop, &rays, hooks.tick, hooks.cycle);
+        state.step(&geometry, prop, &rays, hooks.tick, hooks.cycle, share);
         if let Some(c) = checkpoint {
             let seconds = seconds_before + start.elapsed().as_secs_f64();
             c.save_state(&state, rasterise_seconds, seconds)?;

@@ -33,8 +33,10 @@ use std::f32::consts::PI;
 
 mod caustics;
 mod driver;
+pub mod share;
 
 pub use driver::{propagate, Propagation};
+pub use share::{Alone, Share};
 
 /// Marks a T-intersection without specular storage.
 pub const NO_SLOT: u32 = u32::MAX;
@@ -780,6 +782,7 @@ pub fn glossy_direction(
     (r.dot(n) > 0.0).then_some(r)
 }
 
+#[allow(clippy::too_many_arguments)] // the cycle's inputs and the processes sharing it
 fn gather_smooth(
     geo: &FieldGeometry,
     params: &PropagationParams,
@@ -788,6 +791,7 @@ fn gather_smooth(
     rays: &dyn SceneRays,
     next: NextCycle,
     progress: &(dyn Fn(u64) + Sync),
+    share: &dyn Share,
 ) -> Unshot {
     let cycle = next.number;
     let elements = &geo.elements;
@@ -846,9 +850,24 @@ fn gather_smooth(
     let k_count = geo.directions.len();
     let chunk_len = k_count.div_ceil(CHUNKS);
     let mut irradiance = if gather_field {
+        // Each chunk is gathered by one process, all of it, so its sums are
+        // the one-process sums; the directions it reads are its work.
+        let chunk_reads: Vec<u64> = (0..CHUNKS)
+            .map(|c| {
+                ((c * chunk_len)..((c + 1) * chunk_len).min(k_count))
+                    .filter(|k| k % stride == phase)
+                    .count() as u64
+            })
+            .collect();
+        let chunk_owner = share::split_by_weight(&chunk_reads, share.ranks());
+        let rank = share.rank();
         let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
             .into_par_iter()
             .map(|c| {
+                if chunk_owner[c] != rank {
+                    progress(1);
+                    return (Vec::new(), Vec::new());
+                }
                 let mut e_sum = vec![Vec3::ZERO; count];
                 let mut found = vec![0.0f32; count];
                 for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
@@ -897,6 +916,7 @@ fn gather_smooth(
                 (e_sum, found)
             })
             .collect();
+        let partial = complete_chunks(share, partial, count, &chunk_owner);
         let mut e_sum = vec![Vec3::ZERO; count];
         let mut found = vec![0.0f32; count];
         for (es, fs) in &partial {
@@ -922,7 +942,7 @@ fn gather_smooth(
         vec![Vec3::ZERO; count]
     };
     if sampled {
-        let direct = sampled_direct(geo, params.direct_samples, rays);
+        let direct = sampled_direct_shared(geo, params.direct_samples, rays, share);
         for (e, d) in irradiance.iter_mut().zip(direct) {
             *e += d;
         }
@@ -947,6 +967,7 @@ fn gather_smooth(
         sampled.then_some(rays),
         next.spare,
         progress,
+        share,
     );
     Unshot {
         irradiance,
@@ -959,6 +980,7 @@ fn gather_smooth(
 
 /// Specular (and glossy) pull: every specular T-intersection copies `ks`
 /// times the radiance arriving from its mirrored direction(s).
+#[allow(clippy::too_many_arguments)] // the cycle's inputs and the processes sharing it
 fn specular_pull(
     geo: &FieldGeometry,
     params: &PropagationParams,
@@ -967,8 +989,28 @@ fn specular_pull(
     sampled_emission: Option<&dyn SceneRays>,
     mut out_all: Vec<Vec<Half3>>,
     progress: &(dyn Fn(u64) + Sync),
+    share: &dyn Share,
 ) -> Vec<Vec<Half3>> {
     out_all.resize_with(geo.subfields.len(), Vec::new);
+    // Each subfield's pull is one process's, its work about its slots
+    // (a glossy slot reads a lobe of directions).
+    let lens: Vec<usize> = unshot.specular.iter().map(Vec::len).collect();
+    let owner = if share.ranks() > 1 {
+        let work: Vec<u64> = (0..lens.len())
+            .map(|k| {
+                let per_slot = if unshot.statics.glossy_slots[k] {
+                    params.glossy_samples.max(1) as u64
+                } else {
+                    1
+                };
+                1 + lens[k] as u64 * per_slot
+            })
+            .collect();
+        share::split_by_weight(&work, share.ranks())
+    } else {
+        Vec::new()
+    };
+    let rank = share.rank();
     let h = geo.grid.h;
     // Bounding spheres of the emitters, to find the T-intersections whose
     // reflected beam can see one.
@@ -992,6 +1034,10 @@ fn specular_pull(
         // The unshot arrays have one entry per specular slot.
         let slot_count = unshot.specular[k].len();
         out.clear();
+        if owner.get(k).is_some_and(|&o| o != rank) {
+            progress(1);
+            return;
+        }
         out.resize(slot_count, Half3::default());
         let cone = (dir.weight / PI).sqrt();
         progress(1);
@@ -1070,7 +1116,65 @@ fn specular_pull(
             out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
         }
     });
+    share::complete(share, &mut out_all, &lens, &owner);
     out_all
+}
+
+/// The gather's per-chunk sums, each computed by its owner, completed on
+/// every process (one process: as they are).
+fn complete_chunks(
+    share: &dyn Share,
+    partial: Vec<(Vec<Vec3>, Vec<f32>)>,
+    count: usize,
+    owner: &[usize],
+) -> Vec<(Vec<Vec3>, Vec<f32>)> {
+    if share.ranks() <= 1 {
+        return partial;
+    }
+    let (mut sums, mut found): (Vec<Vec<[f32; 3]>>, Vec<Vec<f32>>) = partial
+        .into_iter()
+        .map(|(s, f)| (s.into_iter().map(<[f32; 3]>::from).collect(), f))
+        .unzip();
+    let lens = vec![count; owner.len()];
+    share::complete(share, &mut sums, &lens, owner);
+    share::complete(share, &mut found, &lens, owner);
+    sums.into_iter()
+        .zip(found)
+        .map(|(s, f)| (s.into_iter().map(Vec3::from_array).collect(), f))
+        .collect()
+}
+
+/// [`sampled_direct`] with the elements split between the processes of
+/// `share` (each element's value is independent of the others).
+fn sampled_direct_shared(
+    geo: &FieldGeometry,
+    samples: u32,
+    rays: &dyn SceneRays,
+    share: &dyn Share,
+) -> Vec<Vec3> {
+    let count = geo.elements.len();
+    let ranks = share.ranks();
+    if ranks <= 1 {
+        return sampled_direct(geo, samples, rays);
+    }
+    let mut parts: Vec<Vec<[f32; 3]>> = (0..ranks)
+        .map(|r| {
+            if r == share.rank() {
+                sampled_direct_in(geo, samples, rays, share::range_of(count, r, ranks))
+                    .into_iter()
+                    .map(<[f32; 3]>::from)
+                    .collect()
+            } else {
+                Vec::new()
+            }
+        })
+        .collect();
+    let lens: Vec<usize> = (0..ranks)
+        .map(|r| share::range_of(count, r, ranks).len())
+        .collect();
+    let owner: Vec<usize> = (0..ranks).collect();
+    share::complete(share, &mut parts, &lens, &owner);
+    parts.into_iter().flatten().map(Vec3::from_array).collect()
 }
 
 /// The paper's push, one cycle: sequential so that scattered deposits are
@@ -1082,6 +1186,7 @@ fn push_paper(
     unshot: &Unshot,
     cycle: u32,
     progress: &(dyn Fn(u64) + Sync),
+    share: &dyn Share,
 ) -> Unshot {
     let elements = &geo.elements;
     let mut accumulator: Vec<(Vec3, u32)> = vec![(Vec3::ZERO, u32::MAX); elements.len()];
@@ -1106,15 +1211,25 @@ fn push_paper(
     // that order, so the sums are the same whatever the thread count.
     progress(CHUNKS as u64);
     let subfields: Vec<usize> = (0..geo.subfields.len()).collect();
+    // Between processes, the subfields of each batch are dealt out in turn
+    // and every process adds every batch's deposits in the same order.
+    let (rank, ranks) = (share.rank(), share.ranks());
     for batch in subfields.chunks(PAPER_BATCH) {
-        let deposits: Vec<Vec<PaperDeposit>> = batch
+        let mut deposits: Vec<Vec<PaperDeposit>> = batch
             .par_iter()
             .map(|&k| {
+                if k % ranks != rank {
+                    progress(1);
+                    return Vec::new();
+                }
                 let list = paper_deposits(geo, params, slots, unshot, k, &element_cos);
                 progress(1);
                 list
             })
             .collect();
+        if ranks > 1 {
+            complete_deposits(share, batch, &mut deposits);
+        }
         for deposit in deposits.into_iter().flatten() {
             match deposit {
                 PaperDeposit::Diffuse { element, power } => {
@@ -1145,6 +1260,80 @@ fn push_paper(
         emission: false,
         mirrored_emission: false,
         statics: unshot.statics.clone(),
+    }
+}
+
+/// Fills the deposit lists of `batch`'s subfields that other processes of
+/// `share` found (subfield `k` is process `k % ranks`'s).
+fn complete_deposits(share: &dyn Share, batch: &[usize], deposits: &mut [Vec<PaperDeposit>]) {
+    let (rank, ranks) = (share.rank(), share.ranks());
+    // Per list: its length, then 6 words per deposit (kind, index, slot, RGB).
+    let mut mine: Vec<u32> = Vec::new();
+    for (&k, list) in batch.iter().zip(deposits.iter()) {
+        if k % ranks != rank {
+            continue;
+        }
+        mine.push(list.len() as u32);
+        for d in list {
+            let (kind, index, slot, v) = match *d {
+                PaperDeposit::Diffuse { element, power } => (0, element, 0, power),
+                PaperDeposit::Specular {
+                    subfield,
+                    slot,
+                    radiance,
+                } => (1, subfield, slot, radiance),
+            };
+            mine.extend([
+                kind,
+                index,
+                slot,
+                v.x.to_bits(),
+                v.y.to_bits(),
+                v.z.to_bits(),
+            ]);
+        }
+    }
+    let words: Vec<Vec<u32>> = share
+        .all_gather(bytemuck::cast_slice(&mine))
+        .iter()
+        .map(|bytes| {
+            bytes
+                .chunks_exact(4)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect()
+        })
+        .collect();
+    let mut at = vec![0usize; ranks];
+    for (&k, list) in batch.iter().zip(deposits.iter_mut()) {
+        let o = k % ranks;
+        if o == rank || o >= words.len() {
+            continue;
+        }
+        let words = &words[o];
+        let count = words.get(at[o]).copied().unwrap_or(0) as usize;
+        at[o] += 1;
+        let records = words.get(at[o]..at[o] + 6 * count).unwrap_or(&[]);
+        at[o] += 6 * count;
+        list.clear();
+        list.extend(records.chunks_exact(6).map(|w| {
+            let v = Vec3::new(
+                f32::from_bits(w[3]),
+                f32::from_bits(w[4]),
+                f32::from_bits(w[5]),
+            );
+            if w[0] == 0 {
+                PaperDeposit::Diffuse {
+                    element: w[1],
+                    power: v,
+                }
+            } else {
+                PaperDeposit::Specular {
+                    subfield: w[1],
+                    slot: w[2],
+                    radiance: v,
+                }
+            }
+        }));
     }
 }
 
@@ -1243,12 +1432,22 @@ fn paper_deposits(
 /// Irradiance at every element straight from the emitters, by sampling them
 /// (spheres by the cone they subtend, planar emitters by area) with shadow rays.
 pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -> Vec<Vec3> {
+    sampled_direct_in(geo, samples, rays, 0..geo.elements.len())
+}
+
+/// [`sampled_direct`] for the elements of `range` only.
+fn sampled_direct_in(
+    geo: &FieldGeometry,
+    samples: u32,
+    rays: &dyn SceneRays,
+    range: std::ops::Range<usize>,
+) -> Vec<Vec3> {
     let emitters: Vec<usize> = (0..geo.primitives.len())
         .filter(|&p| geo.material_of(p as u32).is_emitter())
         .collect();
     let elements = &geo.elements;
     let samples = samples.max(1);
-    (0..elements.len())
+    range
         .into_par_iter()
         .with_min_len(256)
         .map(|e| {

@@ -3,8 +3,8 @@
 //! of what was shot), and the state's exact encoding for checkpoints.
 
 use super::{
-    add_half3, gather_smooth, push_paper, statics_of, sum_half3, CycleReport, Half3, NextCycle,
-    PropagationParams, Radiance, SceneRays, Slots, Transport, Unshot,
+    add_half3, gather_smooth, push_paper, statics_of, sum_half3, Alone, CycleReport, Half3,
+    NextCycle, PropagationParams, Radiance, SceneRays, Share, Slots, Transport, Unshot,
 };
 use crate::field::FieldGeometry;
 use glam::Vec3;
@@ -24,7 +24,7 @@ pub fn propagate(
 ) -> (Radiance, Vec<CycleReport>) {
     let mut state = Propagation::start(geo);
     while !state.finished() {
-        state.step(geo, params, rays, progress, on_cycle);
+        state.step(geo, params, rays, progress, on_cycle, &Alone);
     }
     state.into_result()
 }
@@ -91,7 +91,10 @@ impl Propagation {
 
     /// Shoots the unshot light once: computes what the receivers take in,
     /// closes this cycle's books (reported through `on_cycle`, one report,
-    /// or two when the next cycle has too little left to shoot).
+    /// or two when the next cycle has too little left to shoot). All the
+    /// processes of `share` (one process: [`Alone`]) step together: each
+    /// computes its share of the cycle and all end it with the same state,
+    /// the state one process would hold.
     pub fn step(
         &mut self,
         geo: &FieldGeometry,
@@ -99,6 +102,7 @@ impl Propagation {
         rays: &dyn SceneRays,
         progress: &(dyn Fn(u64) + Sync),
         on_cycle: &mut dyn FnMut(&CycleReport),
+        share: &dyn Share,
     ) {
         if self.finished {
             return;
@@ -133,6 +137,7 @@ impl Propagation {
                 rays,
                 next,
                 progress,
+                share,
             ),
             Transport::Paper => push_paper(
                 geo,
@@ -141,6 +146,7 @@ impl Propagation {
                 &self.unshot,
                 cycle + 1,
                 progress,
+                share,
             ),
         };
         let (next_shot, next_escaped) = shot_and_escaped(geo, &next);

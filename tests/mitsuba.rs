@@ -683,8 +683,38 @@ fn scene_validation_maps_to_element() {
 
 // ---------------------------------------------------------------- silhouettes against the references
 
-/// First hit along a ray: (object index, distance).
-fn first_hit(scene: &Scene, o: Vec3, d: Vec3) -> Option<usize> {
+/// Triangles per bounding box in [`run_boxes`].
+const MESH_RUN: usize = 64;
+
+/// Per object, the bounding boxes of its mesh's runs of [`MESH_RUN`]
+/// consecutive triangles (neighbours in a mesh file); empty for others.
+fn run_boxes(scene: &Scene) -> Vec<Vec<(Vec3, Vec3)>> {
+    let boxes = |m: &vlf::scene::Mesh| {
+        (0..m.triangles.len())
+            .step_by(MESH_RUN)
+            .map(|start| {
+                (start..(start + MESH_RUN).min(m.triangles.len()))
+                    .flat_map(|t| m.corners(t))
+                    .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| {
+                        (lo.min(p), hi.max(p))
+                    })
+            })
+            .collect()
+    };
+    scene
+        .objects
+        .iter()
+        .map(|obj| match &obj.shape {
+            Shape::Mesh(m) => boxes(m),
+            _ => Vec::new(),
+        })
+        .collect()
+}
+
+/// First hit along a ray: the object index. A mesh's triangles are met by
+/// brute force, but for the runs whose box (`boxes`, from [`run_boxes`])
+/// the ray misses.
+fn first_hit(scene: &Scene, boxes: &[Vec<(Vec3, Vec3)>], o: Vec3, d: Vec3) -> Option<usize> {
     let mut best: Option<(usize, f32)> = None;
     let mut consider = |i: usize, t: f32| {
         if t > 1e-4 && best.is_none_or(|(_, b)| t < b) {
@@ -738,10 +768,19 @@ fn first_hit(scene: &Scene, o: Vec3, d: Vec3) -> Option<usize> {
                 }
             }
             Shape::Mesh(m) => {
-                for t in 0..m.triangles.len() {
-                    let [a, b, c] = m.corners(t);
-                    if let Some(dist) = triangle(a, b, c) {
-                        consider(i, dist);
+                for (run, &(lo, hi)) in boxes[i].iter().enumerate() {
+                    // (A slab test, a little widened for rounding.)
+                    let (t0, t1) = ((lo - 1e-4 - o) / d, (hi + 1e-4 - o) / d);
+                    let (near, far) = (t0.min(t1).max_element(), t0.max(t1).min_element());
+                    if near > far || far < 0.0 {
+                        continue;
+                    }
+                    let start = run * MESH_RUN;
+                    for t in start..(start + MESH_RUN).min(m.triangles.len()) {
+                        let [a, b, c] = m.corners(t);
+                        if let Some(dist) = triangle(a, b, c) {
+                            consider(i, dist);
+                        }
                     }
                 }
             }
@@ -780,6 +819,7 @@ fn silhouettes_match_references() {
             "{stem}"
         );
         let lens = view.aperture_radius > 0.0;
+        let boxes = run_boxes(&scene);
         // (agree, total) for: escapes to the background; hits an emitter; red wall redder than green and vice versa.
         let (mut bg_agree, mut em_agree, mut em_pixels, mut em_hits) =
             (0usize, 0usize, 0usize, 0usize);
@@ -790,7 +830,7 @@ fn silhouettes_match_references() {
         for y in 0..view.height {
             for x in 0..view.width {
                 let (o, d) = view.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO);
-                let hit = first_hit(&scene, o, d);
+                let hit = first_hit(&scene, &boxes, o, d);
                 let px = reference.get(x, y);
                 let escaped = hit.is_none();
                 bg_agree += usize::from(escaped == (px == Vec3::ZERO));

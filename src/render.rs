@@ -264,7 +264,10 @@ fn render_pixels(
             }
             tally.flush(0, 0);
         });
-    if samples == 1 && settings.reconstruction == Reconstruction::Interpolated {
+    if samples == 1
+        && settings.reconstruction == Reconstruction::Interpolated
+        && settings.edge_samples > 0
+    {
         // Every pixel marched: its edges are smoothed as the default frame's
         // are (the centre rays marched again to find them).
         let t_min = surface_epsilon(&field.geometry);

@@ -34,6 +34,9 @@ use crate::propagate::{glossy_direction, hash, sample_2d, sample_emitter};
 use crate::scene::View;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
+use walk::walk_to_crossing;
+
+mod walk;
 
 /// How an image is formed from the field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -284,7 +287,7 @@ fn render_pixels(
                 row
             })
             .collect();
-        smooth_edges(field, view, settings, &seen, &mut img, tally);
+        smooth_edges(field, view, settings, &seen, None, &mut img, tally);
     }
     img
 }
@@ -401,7 +404,15 @@ fn render_anchored(
         })
         .collect();
     let seen = rows.concat();
-    smooth_edges(field, view, settings, &seen, &mut img, tally);
+    smooth_edges(
+        field,
+        view,
+        settings,
+        &seen,
+        Some(&anchors),
+        &mut img,
+        tally,
+    );
     (img, if record { seen } else { Vec::new() })
 }
 
@@ -422,11 +433,15 @@ const SHADOW_CONTRAST: f32 = 0.5;
 /// `settings.edge_samples` more spread over the pixel (stratified), as a
 /// path tracer's pixel filter does: one ray at the centre aliases a
 /// silhouette against what lies behind into a staircase of wrong pixels.
+/// With `anchors` (the default frame), each such ray meets what the four
+/// anchors around it met, as a pixel between anchors does, and is marched
+/// only where that tells nothing (on the demo none are; on `knot_box`, 43%).
 fn smooth_edges(
     field: &LightField,
     view: &View,
     settings: &RenderSettings,
     seen: &[Option<SurfaceHit>],
+    anchors: Option<&[Vec<Anchor>]>,
     img: &mut Image,
     tally: &Tally,
 ) {
@@ -466,8 +481,17 @@ fn smooth_edges(
                 let mut sum = *px;
                 for s in 0..samples {
                     let (u, v) = sample_2d(s, samples, seed);
-                    let (o, d) = camera.ray(x as f32 + u, y as f32 + v, Vec2::ZERO);
-                    let (hit, k) = march_in(geo, o, d, t_min, NO_PRIM);
+                    let (px, py) = (x as f32 + u, y as f32 + v);
+                    let (o, d) = camera.ray(px, py, Vec2::ZERO);
+                    // As a pixel between anchors: among what the anchors
+                    // around the ray met, else marched.
+                    let among = anchors
+                        .and_then(|anchors| anchors_met_around(anchors, px, py))
+                        .and_then(|met| nearest_among(geo, &met, o, d, t_min, NO_PRIM));
+                    let (hit, k) = match among {
+                        Some(hit) => (hit, UNKNOWN_SUBFIELD),
+                        None => march_in(geo, o, d, t_min, NO_PRIM),
+                    };
                     if let Some(hit) = hit {
                         sum += shade(
                             field,
@@ -618,6 +642,30 @@ fn nearest_among(
         None if !met.hit => Some(None),
         None => None,
     }
+}
+
+/// What the four anchors around image point `(px, py)` (in pixels) met
+/// together (`None` where that is too much to hold): at an image's border,
+/// the nearest anchors.
+fn anchors_met_around(anchors: &[Vec<Anchor>], px: f32, py: f32) -> Option<Met> {
+    // Anchor (a, b) is pixel (2a, 2b), its ray through that pixel's centre.
+    let bracket = |p: f32, n: usize| {
+        let a = ((p - 0.5) / 2.0).floor();
+        let last = n.saturating_sub(1) as f32;
+        (
+            a.clamp(0.0, last) as usize,
+            (a + 1.0).clamp(0.0, last) as usize,
+        )
+    };
+    let (b0, b1) = bracket(py, anchors.len());
+    let (a0, a1) = bracket(px, anchors.first().map_or(0, Vec::len));
+    let (row0, row1) = (anchors.get(b0)?, anchors.get(b1)?);
+    Met::union([
+        &row0.get(a0)?.met,
+        &row0.get(a1)?.met,
+        &row1.get(a0)?.met,
+        &row1.get(a1)?.met,
+    ])
 }
 
 /// The anchors around pixel `(x, y)` (left-right, above-below or the four
@@ -1302,7 +1350,7 @@ const EDGE_CELLS: f32 = 4.0;
 
 /// How far beyond its edges, in cells, a triangle's plane still counts as
 /// the triangle in a march.
-const TRIANGLE_MARGIN: f32 = 0.05;
+pub(crate) const TRIANGLE_MARGIN: f32 = 0.05;
 
 /// The longest stretch of ray, in cells, beyond a cell over which its
 /// samples are tested against the ray.
@@ -1382,59 +1430,6 @@ fn front_normal(geo: &FieldGeometry, prim: u32, p: Vec3) -> Vec3 {
     } else {
         geo.primitives[prim as usize].geometric_normal(p)
     }
-}
-
-/// The most triangles a walk over a mesh visits (with triangles a tenth of
-/// a cell across, a walk spans about three cells).
-const WALK_STEPS: usize = 32;
-
-/// The triangle of `start`'s mesh that ray `(o, d)` crosses near `start`,
-/// and where: from `start`, step across the edge beyond which the ray meets
-/// the current triangle's plane (the one it lies furthest beyond, by
-/// barycentric weight) until the ray meets a triangle inside its edges, or
-/// within [`TRIANGLE_MARGIN`] cells of them where the walk can go no
-/// further. `None` where it ends elsewhere (the mesh's boundary, or a step
-/// straight back: the ray passes between two triangles' planes, beside a
-/// fold or silhouette), where the ray runs parallel to a plane, or after
-/// [`WALK_STEPS`] triangles. The ray's parameter is not bounded: callers
-/// check it.
-fn walk_to_crossing(geo: &FieldGeometry, start: u32, o: Vec3, d: Vec3) -> Option<(u32, f32)> {
-    let (mut current, mut previous) = (start, crate::primitive::NO_NEIGHBOUR);
-    for _ in 0..WALK_STEPS {
-        let triangle = &geo.mesh[current as usize];
-        let [a, b, c] = triangle.corners;
-        // The plane through the corners, its normal unnormalised.
-        let nn = (b - a).cross(c - a);
-        let along = nn.dot(d);
-        if along * along <= 1e-12 * nn.length_squared() {
-            return None;
-        }
-        let t = nn.dot(a - o) / along;
-        let p = o + d * t;
-        // Barycentric weights of the edges' opposite corners, unnormalised
-        // (by twice the area squared): negative beyond the edge.
-        let inside = [
-            (b - a).cross(p - a).dot(nn),
-            (c - b).cross(p - b).dot(nn),
-            (a - c).cross(p - c).dot(nn),
-        ];
-        let (edge, least) = (0..3)
-            .map(|e| (e, inside[e]))
-            .fold((0, f32::INFINITY), |m, x| if x.1 < m.1 { x } else { m });
-        if least >= 0.0 {
-            return Some((current, t));
-        }
-        let next = triangle.neighbours[edge];
-        if next == crate::primitive::NO_NEIGHBOUR || next == previous {
-            // Nowhere further: the ray passes beside the mesh's boundary or
-            // between two triangles' planes (beside a fold, a silhouette),
-            // or within `TRIANGLE_MARGIN` cells of this triangle.
-            let margin = TRIANGLE_MARGIN * geo.grid.h;
-            return crate::primitive::triangle_holds(a, b, c, p, margin).then_some((current, t));
-        }
-        (previous, current) = (current, next);
-    }
-    None
 }
 
 /// Where along ray `(o, d)` it meets the plane of planar primitive `prim`

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::Path;
+use std::sync::OnceLock;
 use thiserror::Error;
 
 /// File magic.
@@ -186,34 +187,27 @@ pub struct LightField {
     pub views: Vec<View>,
     /// How it was built.
     pub build: BuildInfo,
-    /// Derived from `geometry` and `radiance` by [`LightField::new`].
-    maps: IrradianceMaps,
+    /// Derived from `geometry` and `radiance` by the eye on first use
+    /// ([`crate::render::irradiance_maps`]).
+    pub(crate) maps: OnceLock<IrradianceMaps>,
 }
 
 impl LightField {
-    /// A field of `geometry` carrying `radiance`, with the look-up tables
-    /// the eye derives from them.
+    /// A field of `geometry` carrying `radiance` (the look-up tables the
+    /// eye derives from them are made on first use).
     pub fn new(
         geometry: FieldGeometry,
         radiance: Radiance,
         views: Vec<View>,
         build: BuildInfo,
     ) -> Self {
-        let mut field = LightField {
+        LightField {
             geometry,
             radiance,
             views,
             build,
-            maps: IrradianceMaps::default(),
-        };
-        field.maps = IrradianceMaps::new(&field);
-        field
-    }
-
-    /// The irradiance maps of the field's flat surfaces and spheres.
-    #[inline]
-    pub fn irradiance_maps(&self) -> &IrradianceMaps {
-        &self.maps
+            maps: OnceLock::new(),
+        }
     }
 
     /// Total outgoing radiance of T-intersection `t` of subfield `k`.
@@ -270,7 +264,10 @@ impl LightField {
             ("specular slots", slots),
             ("specular radiance", spec),
             ("elements", elements),
-            ("irradiance maps", self.maps.bytes()),
+            (
+                "irradiance maps",
+                self.maps.get().map_or(0, IrradianceMaps::bytes),
+            ),
         ]
     }
 

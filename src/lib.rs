@@ -8,6 +8,7 @@
 //! [`reference`] is an independent path tracer over the same scene model and
 //! [`metrics`] compares images.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod atomic_write;
 pub mod build;

@@ -17,7 +17,6 @@
 //! element, and is read bilinearly.
 
 use crate::field::FieldGeometry;
-use crate::fieldfile::LightField;
 use crate::primitive::PrimKind;
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
@@ -122,16 +121,20 @@ struct FlatMap {
 }
 
 impl IrradianceMaps {
-    /// Maps of every flat surface and diffuse sphere of `field`, from the
-    /// irradiance its elements carry.
+    /// Maps of every flat surface and diffuse sphere of `geo`, from the
+    /// `irradiance` its elements carry, a sphere's texels from `search`ing
+    /// the field at a point of a primitive (the eye's search).
     ///
     /// A surface (object side) gets a map when all its primitives are planar,
     /// lie in one plane and so share one element subfield; a surface folded
     /// over several planes (a closed mesh) is read through the field, where
     /// a look-up near a fold may meet the surface's other plane.
-    pub fn new(field: &LightField) -> Self {
-        let geo = &field.geometry;
-        let mut maps = Self::flat_maps(geo, &field.radiance.irradiance);
+    pub fn new(
+        geo: &FieldGeometry,
+        irradiance: &[Vec3],
+        search: impl Fn(u32, Vec3) -> Vec3 + Sync,
+    ) -> Self {
+        let mut maps = Self::flat_maps(geo, irradiance);
         let spheres: Vec<(u32, Vec3, f32)> = geo
             .primitives
             .iter()
@@ -157,7 +160,7 @@ impl IrradianceMaps {
                             * (2.0 / side as f32)
                             - 1.0;
                         let p = center + from_octahedral(e) * radius;
-                        crate::render::searched_irradiance(field, p, id)
+                        search(id, p)
                     })
                     .collect();
                 (side, texels)

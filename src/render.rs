@@ -1493,11 +1493,21 @@ pub fn searched_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
     irradiance_in(field, p, prim, k)
 }
 
+/// The irradiance maps of `field`'s flat surfaces and spheres, made on
+/// first use (from the field's own search, [`searched_irradiance`]).
+pub fn irradiance_maps(field: &LightField) -> &crate::maps::IrradianceMaps {
+    field.maps.get_or_init(|| {
+        crate::maps::IrradianceMaps::new(&field.geometry, &field.radiance.irradiance, |id, p| {
+            searched_irradiance(field, p, id)
+        })
+    })
+}
+
 /// [`irradiance_in`] through subfield `k()`, from the surface's irradiance
 /// map where it has one (then `k` is not asked).
 #[inline]
 fn irradiance_from(field: &LightField, p: Vec3, prim: u32, k: impl FnOnce() -> usize) -> Vec3 {
-    match field.irradiance_maps().irradiance(prim, p) {
+    match irradiance_maps(field).irradiance(prim, p) {
         Some(e) => e,
         None => irradiance_in(field, p, prim, k()),
     }

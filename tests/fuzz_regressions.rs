@@ -193,7 +193,7 @@ fn field_sphere_huge_radius() {
     use vlf::fieldfile::LightField;
     let name = "field_sphere_huge_radius.vlf";
     let field = LightField::from_bytes(&bytes(name), name).expect("the field loads");
-    let bytes = field.irradiance_maps().bytes();
+    let bytes = vlf::render::irradiance_maps(&field).bytes();
     assert!(bytes >= 512 * 512 * 4, "irradiance maps of {bytes} bytes");
     render_views(name, 20);
 }

@@ -1,0 +1,82 @@
+//! `vlf info`: a field file's parameters, sizes, energy books and views.
+
+use super::units::{fmt_rgb, human_bytes};
+use anyhow::Result;
+use clap::Args;
+use glam::Vec3;
+use std::path::{Path, PathBuf};
+use vlf::fieldfile::LightField;
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    /// Field file.
+    pub field: PathBuf,
+}
+
+/// Prints what field file `path` holds.
+pub fn run(path: &Path) -> Result<()> {
+    let field = LightField::load(path)?;
+    let g = &field.geometry;
+    let b = &field.build;
+    println!("field file: {}", path.display());
+    println!("scene: {}", b.scene);
+    println!(
+        "resolution: n = {}, m = {} ({} directions), cell {:.5}, bounding sphere centre {} radius {:.4}",
+        g.params.n,
+        g.params.m,
+        g.directions.len(),
+        g.grid.h,
+        g.grid.center,
+        g.grid.radius
+    );
+    println!(
+        "primitives {}, rays {}, T-intersections {}, elements {}",
+        g.primitives.len(),
+        g.ray_count(),
+        g.tint_count(),
+        g.elements.len()
+    );
+    println!(
+        "memory {} ({:.1} bytes per T-intersection)",
+        human_bytes(field.memory_bytes()),
+        field.memory_bytes() as f64 / g.tint_count().max(1) as f64
+    );
+    println!("{}", super::build::memory_parts_line(&field));
+    println!(
+        "propagation: transport {}, direct {}, threshold {}, max cycles {}",
+        b.transport, b.direct, b.threshold, b.max_cycles
+    );
+    println!(
+        "build time: rasterise + link {:.2} s, propagate {:.2} s, peak memory {}",
+        b.rasterise_seconds,
+        b.propagate_seconds,
+        human_bytes(b.peak_bytes)
+    );
+    println!("cycle        shot (W, RGB)               absorbed                      escaped                       unshot            time");
+    for c in &b.cycles {
+        println!(
+            "{:>5}  {}  {}  {}  {}  {:.2} s",
+            c.cycle,
+            fmt_rgb(Vec3::from_array(c.shot)),
+            fmt_rgb(Vec3::from_array(c.absorbed)),
+            fmt_rgb(Vec3::from_array(c.escaped)),
+            fmt_rgb(Vec3::from_array(c.unshot)),
+            c.seconds
+        );
+    }
+    println!("views:");
+    for (i, v) in field.views.iter().enumerate() {
+        println!(
+            "  {i}: {} at {} looking {} fov {} {}x{} aperture {} focus {}",
+            v.name,
+            v.origin,
+            v.forward,
+            v.fov_deg,
+            v.width,
+            v.height,
+            v.aperture_radius,
+            v.focus_distance
+        );
+    }
+    Ok(())
+}

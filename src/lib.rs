@@ -30,5 +30,6 @@ pub mod primitive;
 pub mod propagate;
 pub mod reference;
 pub mod render;
+pub mod sampling;
 pub mod scene;
 pub mod viewer;

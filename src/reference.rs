@@ -30,6 +30,7 @@
 
 use crate::bvh::{Bvh, Hit};
 use crate::image::Image;
+use crate::sampling::concentric_disk;
 use crate::scene::{Material, Scene, Shape, View};
 use glam::{DVec3, Vec2, Vec3};
 use rayon::prelude::*;
@@ -577,23 +578,6 @@ fn beckmann_d(cos: f32, alpha: f32) -> f32 {
 
 fn mean(v: Vec3) -> f32 {
     (v.x + v.y + v.z) / 3.0
-}
-
-/// Shirley's concentric map of the unit square onto the unit disk.
-fn concentric_disk(u: f32, v: f32) -> Vec2 {
-    let (a, b) = (2.0 * u - 1.0, 2.0 * v - 1.0);
-    if a == 0.0 && b == 0.0 {
-        return Vec2::ZERO;
-    }
-    let (r, phi) = if a.abs() > b.abs() {
-        (a, std::f32::consts::FRAC_PI_4 * (b / a))
-    } else {
-        (
-            b,
-            std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (a / b),
-        )
-    };
-    Vec2::new(r * phi.cos(), r * phi.sin())
 }
 
 /// PCG32 (O'Neill's `pcg32_random_r`): small, fast and fully reproducible.

@@ -28,7 +28,8 @@
 use crate::field::{bilinear_footprint, FieldGeometry, SurfaceHit, NO_ELEMENT, SAME};
 use crate::fieldfile::LightField;
 use crate::image::Image;
-use crate::propagate::{glossy_direction, hash, sample_2d, sample_emitter};
+use crate::propagate::sample_emitter;
+use crate::sampling::{concentric_disk, glossy_direction, hash, sample_2d};
 use crate::scene::View;
 use glam::{Vec2, Vec3};
 use march::march_counting;
@@ -687,24 +688,6 @@ fn anchors_around<'a>(
             anchor(x1, y1),
         ]
     })
-}
-
-/// Shirley-Chiu mapping of the unit square onto the unit disk.
-fn concentric_disk(u: f32, v: f32) -> Vec2 {
-    let a = 2.0 * u - 1.0;
-    let b = 2.0 * v - 1.0;
-    if a == 0.0 && b == 0.0 {
-        return Vec2::ZERO;
-    }
-    let (r, phi) = if a.abs() > b.abs() {
-        (a, std::f32::consts::FRAC_PI_4 * (b / a))
-    } else {
-        (
-            b,
-            std::f32::consts::FRAC_PI_2 - std::f32::consts::FRAC_PI_4 * (a / b),
-        )
-    };
-    Vec2::new(r * phi.cos(), r * phi.sin())
 }
 
 /// The paper's look-up: nearest direction, nearest ray through the eye, and

@@ -39,7 +39,7 @@ fn exact_hit(geo: &vlf::field::FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> f
 
 /// A deterministic sequence in [0, 1).
 fn uniform(i: u32) -> f32 {
-    (vlf::propagate::hash(i) >> 8) as f32 / (1u32 << 24) as f32
+    (vlf::sampling::hash(i) >> 8) as f32 / (1u32 << 24) as f32
 }
 
 #[test]

@@ -11,8 +11,9 @@
 //! mirror sends it, and a kernel a few cells wide turns the photons into
 //! smooth irradiance.
 
-use super::{hash, sample_2d, SceneRays};
+use super::SceneRays;
 use crate::field::FieldGeometry;
+use crate::sampling::{hash, sample_2d};
 use glam::Vec3;
 use rayon::prelude::*;
 use std::collections::HashMap;

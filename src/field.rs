@@ -623,6 +623,19 @@ impl Subfield {
         self.prims.get(t)
     }
 
+    /// Primitive of T-intersection `t` (its [`SAME`] bit cleared).
+    #[inline(always)]
+    pub fn primitive(&self, t: usize) -> u32 {
+        self.prim(t) & !SAME
+    }
+
+    /// Whether light leaving the surface at T-intersection `t` travels
+    /// along `+w` (its [`SAME`] bit).
+    #[inline(always)]
+    pub fn along_w(&self, t: usize) -> bool {
+        self.prim(t) & SAME != 0
+    }
+
     /// Element T-intersection `t` reads its irradiance from ([`NO_ELEMENT`] if none).
     #[inline(always)]
     pub fn element(&self, t: usize) -> u32 {
@@ -846,7 +859,7 @@ impl Subfield {
     /// the light leaves the scene.
     #[inline]
     pub fn partner(&self, t: usize, range: &Range<usize>) -> Option<usize> {
-        if self.prim(t) & SAME != 0 {
+        if self.along_w(t) {
             (t + 1 < range.end).then_some(t + 1)
         } else {
             (t > range.start).then(|| t - 1)
@@ -1111,7 +1124,7 @@ impl FieldGeometry {
     #[inline]
     pub fn leaving(&self, k: usize, t: usize) -> Vec3 {
         let w = self.directions.get(k).w;
-        if self.subfields[k].prim(t) & SAME != 0 {
+        if self.subfields[k].along_w(t) {
             w
         } else {
             -w
@@ -1122,7 +1135,7 @@ impl FieldGeometry {
     #[inline]
     pub fn surface_at(&self, k: usize, i: i32, j: i32, t: usize) -> (Vec3, Vec3) {
         let x = self.tint_point(k, i, j, t);
-        let prim = &self.primitives[(self.subfields[k].prim(t) & !SAME) as usize];
+        let prim = &self.primitives[self.subfields[k].primitive(t) as usize];
         (x, prim.shading_normal(x))
     }
 
@@ -1156,7 +1169,7 @@ impl FieldGeometry {
                 let mut list = Vec::new();
                 for (i, j, range) in sub.rays() {
                     for t in range {
-                        let id = (sub.prim(t) & !SAME) as usize;
+                        let id = sub.primitive(t) as usize;
                         if !diffuse[id] {
                             continue;
                         }
@@ -1187,9 +1200,7 @@ impl FieldGeometry {
                 elements.tint.push(t);
                 elements.position.push(p);
                 elements.normal.push(n);
-                elements
-                    .prim
-                    .push(self.subfields[k].prim(t as usize) & !SAME);
+                elements.prim.push(self.subfields[k].primitive(t as usize));
             }
         }
         // A planar primitive's elements all lie in one subfield, one per cell:
@@ -1210,7 +1221,7 @@ impl FieldGeometry {
                             link[t] = own_ids[k][t];
                             continue;
                         }
-                        let id = sub.prim(t) & !SAME;
+                        let id = sub.primitive(t);
                         if !diffuse[id as usize] {
                             continue;
                         }
@@ -1281,7 +1292,7 @@ impl FieldGeometry {
         // later one wins a tie.
         for t in sub.window(range, z - tolerance, z + tolerance) {
             let dz = (sub.depth(t) - z).abs();
-            if dz <= best_dz && self.surfaces[(sub.prim(t) & !SAME) as usize] == surface {
+            if dz <= best_dz && self.surfaces[sub.primitive(t) as usize] == surface {
                 best_dz = dz;
                 best = Some(t);
             }
@@ -1420,7 +1431,7 @@ fn find_element(
             for t in range {
                 let id = own_ids[k][t];
                 if id != NO_ELEMENT
-                    && surface_of(&prims[(sub.prim(t) & !SAME) as usize]) == surface_of(prim)
+                    && surface_of(&prims[sub.primitive(t) as usize]) == surface_of(prim)
                 {
                     let d2 = (grid.point(dir, ci, cj, sub.depth(t)) - p).length_squared();
                     if d2 < best.1 {
@@ -1808,7 +1819,7 @@ mod tests {
                 }
                 hits.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let stored: Vec<(f32, u32)> =
-                    range.map(|t| (sub.depth(t), sub.prim(t) & !SAME)).collect();
+                    range.map(|t| (sub.depth(t), sub.primitive(t))).collect();
                 // A ray through a primitive's edge may differ by the tie
                 // rule (or the ray caster's tolerance); such rays must be rare.
                 if stored.len() != hits.len() {

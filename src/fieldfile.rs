@@ -905,10 +905,10 @@ fn check_elements(
         if prim as usize >= prim_count {
             return Err(fail(format!("primitive {prim} of {prim_count}")));
         }
-        if sub.prim(t) & !SAME != prim || sub.element(t) != i as u32 {
+        if sub.primitive(t) != prim || sub.element(t) != i as u32 {
             return Err(fail(format!(
                 "names primitive {prim}, its T-intersection {t} lies on {} and reads element {}",
-                sub.prim(t) & !SAME,
+                sub.primitive(t),
                 sub.element(t)
             )));
         }

@@ -424,7 +424,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                                 etendue[e as usize].1 += w;
                             }
                         }
-                        let le = shades[(sub.prim(t) & !SAME) as usize].emission;
+                        let le = shades[sub.primitive(t) as usize].emission;
                         emitted += le * w;
                         if gone {
                             escaped += le * w;
@@ -479,7 +479,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
             let mut specular = Vec::new();
             let mut glossy = false;
             for (i, j, t, slot) in slotted(sub, &slots[k]) {
-                let prim_id = sub.prim(t) & !SAME;
+                let prim_id = sub.primitive(t);
                 if geo.material_of(prim_id).is_glossy() {
                     elements.push(NO_SOURCE);
                     glossy = true;
@@ -495,7 +495,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                 let mut element = NO_SOURCE;
                 if let Some((k2, p)) = source {
                     let sub2 = &geo.subfields[k2];
-                    if shades[(sub2.prim(p) & !SAME) as usize].diffuse {
+                    if shades[sub2.primitive(p) as usize].diffuse {
                         element = sub2.element(p);
                     }
                     let slot2 = slots[k2].get(p);
@@ -609,7 +609,7 @@ fn unshot_out_but(
     no_specular: &[bool],
 ) -> Vec3 {
     let sub = &geo.subfields[k];
-    let shade = &unshot.statics.shades[(sub.prim(t) & !SAME) as usize];
+    let shade = &unshot.statics.shades[sub.primitive(t) as usize];
     let mut out = if unshot.emission {
         shade.emission
     } else {
@@ -623,7 +623,7 @@ fn unshot_out_but(
     }
     if shade.specular
         && !no_specular
-            .get((sub.prim(t) & !SAME) as usize)
+            .get(sub.primitive(t) as usize)
             .is_some_and(|&no| no)
     {
         out += unshot.specular[k][slots[k].get(t) as usize].get();
@@ -684,7 +684,7 @@ fn arriving_source(
     let range = sub.ray(i, j)?;
     let t = geo.tint_at_depth(sub, range.clone(), f.z, prim, tolerance)?;
     // The surface must send light towards the source, i.e. along `o`.
-    if (sub.prim(t) & SAME != 0) == o.flipped {
+    if sub.along_w(t) == o.flipped {
         return None;
     }
     Some(match sub.partner(t, &range) {
@@ -699,7 +699,7 @@ fn arriving_source(
 /// though they lie above its face (a box of shared vertices near its edges).
 #[inline]
 fn sends_along_ray(geo: &FieldGeometry, k: usize, cell: (i32, i32), t: usize) -> bool {
-    let prim = &geo.primitives[(geo.subfields[k].prim(t) & !SAME) as usize];
+    let prim = &geo.primitives[geo.subfields[k].primitive(t) as usize];
     if !matches!(prim.kind, crate::primitive::PrimKind::Triangle { .. }) {
         return true;
     }
@@ -990,7 +990,7 @@ fn specular_pull(
         }
         let mut spec_cursor = 0;
         for (i, j, t, slot) in slotted(sub, &slots[k]) {
-            let prim_id = sub.prim(t) & !SAME;
+            let prim_id = sub.primitive(t);
             let material = geo.material_of(prim_id);
             if !unshot.emission && !material.is_glossy() {
                 // Ideal mirror: its source was found once for all cycles.
@@ -1325,7 +1325,7 @@ fn paper_deposits(
             }
             // Specular: into the ray nearest the reflected direction (or a cone).
             if material.is_specular() {
-                let prim_id = sub.prim(r) & !SAME;
+                let prim_id = sub.primitive(r);
                 let (x, n) = geo.surface_at(k, i, j, r);
                 let back = -geo.leaving(k, s);
                 let mut deposit = |out_dir: Vec3, share: f32| {
@@ -1336,7 +1336,7 @@ fn paper_deposits(
                     if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
                         let sub2 = &geo.subfields[k2];
                         let along_plus = !o.flipped;
-                        if (sub2.prim(t2) & SAME != 0) == along_plus {
+                        if sub2.along_w(t2) == along_plus {
                             let dw2 = geo.directions.get(k2).weight;
                             // Power-preserving: L' dw' = ks L dw.
                             out.push(PaperDeposit::Specular {

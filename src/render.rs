@@ -25,7 +25,7 @@
 //! fixed subfield per planar primitive, so that neighbouring pixels share
 //! cache lines however many objects there are.
 
-use crate::field::{bilinear_footprint, FieldGeometry, SurfaceHit, NO_ELEMENT, SAME};
+use crate::field::{bilinear_footprint, FieldGeometry, SurfaceHit, NO_ELEMENT};
 use crate::fieldfile::LightField;
 use crate::image::Image;
 use crate::propagate::sample_emitter;
@@ -715,7 +715,7 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
     };
     match found {
         // It must send light back along the ray, towards the eye.
-        Some(t) if (sub.prim(t) & SAME != 0) == oriented.flipped => field.radiance_out(k, t),
+        Some(t) if sub.along_w(t) == oriented.flipped => field.radiance_out(k, t),
         _ => Vec3::ZERO,
     }
 }
@@ -964,7 +964,7 @@ pub fn stored_radiance(field: &LightField, p: Vec3, prim: u32, out: Vec3) -> Vec
                 continue;
             }
             if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
-                if (geo.subfields[k].prim(t) & SAME != 0) == want_same {
+                if geo.subfields[k].along_w(t) == want_same {
                     sum += field.radiance_out(k, t) * (wd * wr);
                     weight += wd * wr;
                 }
@@ -1286,7 +1286,7 @@ fn render_paper_lens(field: &LightField, view: &View, settings: &RenderSettings)
                                 range.clone().find(|&t| sub.depth(t) > zq)
                             };
                             let Some(t) = found else { continue };
-                            if (sub.prim(t) & SAME != 0) == flipped {
+                            if sub.along_w(t) == flipped {
                                 continue; // a back face faces the lens
                             }
                             let radiance = field.radiance_out(k, t);

@@ -49,7 +49,7 @@ fn rim_bits(sub: &Subfield, surfaces: &[u32]) -> Vec<u64> {
     let surface: Vec<u32> = (0..sub.len())
         .map(|t| {
             surfaces
-                .get((sub.prim(t) & !super::SAME) as usize)
+                .get(sub.primitive(t) as usize)
                 .copied()
                 .unwrap_or(u32::MAX)
         })

@@ -422,7 +422,7 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
             let sub = &geo.subfields[k];
             let mut total = Vec3::ZERO;
             for (slot, t) in slots[k].tints().enumerate() {
-                let material = geo.material_of(sub.prim(t) & !crate::field::SAME);
+                let material = geo.material_of(sub.primitive(t));
                 if material.kd != Vec3::ZERO {
                     continue;
                 }

@@ -12,7 +12,7 @@ use super::cells::CellWalk;
 use super::walk::walk_to_crossing;
 use super::{front_normal, meet, meet_surface, FrameCounts, Met, TRIANGLE_MARGIN};
 use crate::directions::Direction;
-use crate::field::{floor_i32, FieldGeometry, Grid, Subfield, SurfaceHit, SAME};
+use crate::field::{floor_i32, FieldGeometry, Grid, Subfield, SurfaceHit};
 use glam::{Vec2, Vec3};
 
 /// The first surface along ray `(o, d)` beyond `t_min` (never `leaving`)
@@ -347,7 +347,7 @@ impl<'a> March<'a> {
             t_enter
         };
         let outside = tz < t_enter - self.reach || tz > t_exit + self.reach;
-        let prim_id = self.sub.prim(sample.t) & !SAME;
+        let prim_id = self.sub.primitive(sample.t);
         if prim_id == self.leaving {
             return true;
         }
@@ -665,7 +665,7 @@ fn nearer_beside(
             continue;
         };
         for t in sub.window(range, f.z - tolerance, f.z + tolerance) {
-            let prim = sub.prim(t) & !SAME;
+            let prim = sub.primitive(t);
             if best.is_some_and(|b| b.prim == prim)
                 || prim == leaving
                 || (sub.depth(t) - f.z).abs() > tolerance

@@ -922,6 +922,9 @@ pub struct FieldGeometry {
     pub mesh: Vec<crate::primitive::MeshTriangle>,
     /// The primitives that emit light, in id order.
     pub emitters: Vec<u32>,
+    /// The textures, the uvs of textured primitives and the elements'
+    /// albedos (see [`crate::texture::surface`]).
+    pub textures: crate::texture::surface::FieldTextures,
 }
 
 impl FieldGeometry {
@@ -1073,8 +1076,11 @@ impl FieldGeometry {
             materials,
             subfields,
             elements: Elements::default(),
+            textures: Default::default(),
         };
         geometry.link_elements(progress);
+        let textures = crate::texture::surface::FieldTextures::of_scene(scene, &geometry.primitives);
+        geometry.attach_textures(textures);
         geometry
     }
 

@@ -24,8 +24,10 @@ use thiserror::Error;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"VLFFIELD";
-/// Current format version.
-pub const VERSION: u32 = 2;
+/// Current format version (3 added the textures section).
+pub const VERSION: u32 = 3;
+/// The oldest format version this vlf reads (a field without textures).
+pub const OLDEST_VERSION: u32 = 2;
 const TRAILER_MAGIC: &[u8; 4] = b"VEND";
 
 /// Errors reading or writing a field file.
@@ -46,7 +48,7 @@ pub enum FieldFileError {
         path: String,
     },
     /// A field file of another format version.
-    #[error("{path}: field file format version {found}, this vlf reads version {expected}")]
+    #[error("{path}: field file format version {found}, this vlf reads versions 2 to {expected}")]
     Version {
         /// File.
         path: String,
@@ -226,7 +228,9 @@ impl LightField {
         if m.kd != Vec3::ZERO {
             let e = sub.element(t);
             if e != NO_ELEMENT {
-                l += m.kd * std::f32::consts::FRAC_1_PI * self.radiance.irradiance[e as usize];
+                l += self.geometry.element_kd(e as usize)
+                    * std::f32::consts::FRAC_1_PI
+                    * self.radiance.irradiance[e as usize];
             }
         }
         if m.is_specular() {
@@ -271,7 +275,11 @@ impl LightField {
             ("specular radiance", spec),
             ("elements", elements),
             ("irradiance maps", self.maps.bytes()),
+            ("textures", g.textures.bytes()),
         ]
+        .into_iter()
+        .filter(|&(name, bytes)| name != "textures" || bytes > 0)
+        .collect()
     }
 
     /// Writes the field to `path` through a temporary file.
@@ -390,6 +398,9 @@ impl LightField {
             w.vec3(e.normal[i])?;
             w.vec3(radiance.irradiance[i])?;
         }
+        let textures = crate::texture::file::encode(&g.textures);
+        w.u32(textures.len() as u32)?;
+        w.bytes(&textures)?;
         Ok(())
     }
 
@@ -434,7 +445,7 @@ fn read_field<R: std::io::Read + std::io::Seek + Send>(
         return Err(FieldFileError::Foreign { path: name.into() });
     }
     let version = u32::from_le_bytes(head[8..12].try_into().expect("4 bytes"));
-    if version != VERSION {
+    if !(OLDEST_VERSION..=VERSION).contains(&version) {
         return Err(FieldFileError::Version {
             path: name.into(),
             found: version,
@@ -463,7 +474,7 @@ fn read_field<R: std::io::Read + std::io::Seek + Send>(
         crc: hasher,
         remaining: len - 16,
     };
-    let parsed = parse(&mut r);
+    let parsed = parse(&mut r, version);
     // The checksum decides first: a parse error in a damaged file is damage.
     let complete = r.remaining == 0;
     if parsed.is_err() || complete {
@@ -493,7 +504,7 @@ fn fov_axis_code(a: FovAxis) -> u32 {
 
 /// Parses the sections after the version and flags, checking every count,
 /// index, offset and view against the file's own sizes before it is used.
-fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, String> {
+fn parse<R: std::io::Read + Send>(r: &mut Reader<R>, version: u32) -> Result<LightField, String> {
     let header = read_header(r)?;
     let params = FieldParams {
         n: header.n,
@@ -506,6 +517,13 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
     let (subfields, specular, slots) =
         read_subfields(r, &header, &directions, &primitives, &materials)?;
     let (elements, irradiance) = read_elements(r)?;
+    let textures = if version >= 3 {
+        let len = r.u32()? as usize;
+        let bytes = r.take(len)?;
+        crate::texture::file::decode(&bytes, materials.len(), primitives.len())?
+    } else {
+        Default::default()
+    };
     let tints: u64 = subfields.iter().map(|s| s.len() as u64).sum();
     if header.tints != tints {
         return Err(format!(
@@ -534,7 +552,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
         &directions,
         primitives.len(),
     )?;
-    let geometry = FieldGeometry {
+    let mut geometry = FieldGeometry {
         params,
         grid,
         element_directions: crate::field::element_directions_of(&primitives, &directions),
@@ -549,7 +567,9 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>) -> Result<LightField, Strin
         materials,
         subfields,
         elements,
+        textures: Default::default(),
     };
+    geometry.attach_textures(textures);
     Ok(LightField::new(
         geometry,
         Radiance {

@@ -30,4 +30,5 @@ pub mod propagate;
 pub mod reference;
 pub mod render;
 pub mod scene;
+pub mod texture;
 pub mod viewer;

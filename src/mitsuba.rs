@@ -61,6 +61,7 @@ mod cie;
 mod mesh;
 mod parse;
 mod spectrum;
+mod texture;
 
 use crate::scene::{FovAxis, Material, Object, Scene, SceneError, Shape, View};
 use bsdf::BsdfInfo;
@@ -180,6 +181,16 @@ pub enum MitsubaError {
         /// What is wrong with it.
         message: String,
     },
+    /// A texture's image file is missing, unreadable or invalid.
+    #[error("{place}: texture file '{file}': {message} (--approximate uses 0.5 grey)")]
+    Texture {
+        /// The `<texture>` element that refers to the file.
+        place: Place,
+        /// The image file.
+        file: String,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A `-D` parameter that no `$name` in the scene uses (Mitsuba refuses these too).
     #[error("{file}: -D {name}={value} is not used: the scene has no '${name}' (Mitsuba refuses unused parameters too)")]
     UnusedDefine {
@@ -244,8 +255,9 @@ pub fn demo_scene() -> Scene {
 #[derive(Debug, Clone)]
 enum Named {
     Bsdf(BsdfInfo),
-    Shape(Vec<Object>),
-    Texture { ty: String, mean: Vec3, how: String },
+    /// Indices of the objects a shape added.
+    Shape(Vec<usize>),
+    Texture(texture::Found),
     Spectrum(bsdf::SpectrumPlugin),
     Other(String),
 }
@@ -255,7 +267,7 @@ impl Named {
         match self {
             Named::Bsdf(_) => "BSDF".into(),
             Named::Shape(_) => "shape".into(),
-            Named::Texture { .. } => "texture".into(),
+            Named::Texture(_) => "texture".into(),
             Named::Spectrum(_) => "spectrum".into(),
             Named::Other(tag) => tag.clone(),
         }
@@ -271,6 +283,10 @@ struct Loader<'o> {
     defined_at: HashMap<String, Place>,
     objects: Vec<Object>,
     object_places: Vec<Place>,
+    /// The textures read so far.
+    textures: Vec<crate::texture::Texture>,
+    /// Per object: its textured channels, and a mesh's vertex uvs.
+    object_textures: Vec<(Option<crate::texture::ObjectTextures>, Vec<glam::Vec2>)>,
     views: Vec<View>,
     view_places: Vec<Place>,
     include_stack: Vec<PathBuf>,
@@ -290,6 +306,8 @@ impl<'o> Loader<'o> {
             defined_at: HashMap::new(),
             objects: Vec::new(),
             object_places: Vec::new(),
+            textures: Vec::new(),
+            object_textures: Vec::new(),
             views: Vec::new(),
             view_places: Vec::new(),
             include_stack: Vec::new(),
@@ -321,7 +339,21 @@ impl<'o> Loader<'o> {
         }
         let objects = std::mem::take(&mut self.objects);
         let views = std::mem::take(&mut self.views);
-        let scene = Scene::new(objects, views).map_err(|source| {
+        let textured = self.object_textures.iter().any(|(t, _)| t.is_some());
+        let (maps, vertex_uvs) = std::mem::take(&mut self.object_textures).into_iter().unzip();
+        let textures = crate::texture::SceneTextures {
+            textures: std::mem::take(&mut self.textures),
+            objects: maps,
+            vertex_uvs,
+        };
+        let scene = Scene::new(objects, views).and_then(|scene| {
+            if textured {
+                scene.with_textures(textures)
+            } else {
+                Ok(scene)
+            }
+        });
+        let scene = scene.map_err(|source| {
             let place = match &source {
                 SceneError::InvalidObject { index, .. } => self.object_places.get(*index).cloned(),
                 SceneError::InvalidView { index, .. } => self.view_places.get(*index).cloned(),
@@ -467,14 +499,9 @@ impl<'o> Loader<'o> {
                 }
             }
             "texture" => {
-                let ty = required_attr(src, &self.params, node, "type")?;
-                let (mean, how) = if self.options.approximate {
-                    self.texture_mean(src, node)?
-                } else {
-                    (Vec3::splat(0.5), "its mean value".to_string())
-                };
+                let found = self.texture(src, node)?;
                 if let Some(id) = attr(src, &self.params, node, "id")? {
-                    self.define(src, node, id, Named::Texture { ty, mean, how })?;
+                    self.define(src, node, id, Named::Texture(found))?;
                 }
             }
             "emitter" => {
@@ -509,10 +536,10 @@ impl<'o> Loader<'o> {
             "ref" => {
                 let id = required_attr(src, &self.params, node, "id")?;
                 match self.named.get(&id) {
-                    Some(Named::Shape(objects)) => {
-                        let objects = objects.clone();
-                        for o in objects {
-                            self.objects.push(o);
+                    Some(Named::Shape(indices)) => {
+                        for i in indices.clone() {
+                            self.objects.push(self.objects[i].clone());
+                            self.object_textures.push(self.object_textures[i].clone());
                             self.object_places.push(src.place(node));
                         }
                     }
@@ -687,6 +714,7 @@ impl<'o> Loader<'o> {
             });
         }
         let flip = props.boolean(src, "flip_normals", false)?;
+        let mut vertex_uvs = Vec::new();
         let mut name = id
             .clone()
             .unwrap_or_else(|| format!("{ty}{}", self.objects.len()));
@@ -788,12 +816,13 @@ impl<'o> Loader<'o> {
                     file: path.display().to_string(),
                     message,
                 };
-                let mut m = if ty == "obj" {
+                let (mut m, uvs) = if ty == "obj" {
                     mesh::load_obj(&path)
                 } else {
                     mesh::load_ply(&path)
                 }
                 .map_err(mesh_err)?;
+                vertex_uvs = uvs;
                 let face_normals = props.boolean(src, "face_normals", false)?;
                 if face_normals {
                     m.normals = None;
@@ -845,6 +874,12 @@ impl<'o> Loader<'o> {
         };
         let material = self.shape_material(src, node, &props, &shape, &what)?;
         self.warn_unused(src, &props);
+        let textures = if material.maps.any() {
+            let (t, uvs) = Self::object_textures(material.maps, &ty, &xf, &shape, vertex_uvs);
+            (Some(t), uvs)
+        } else {
+            (None, Vec::new())
+        };
         let object = Object {
             name,
             shape,
@@ -852,9 +887,10 @@ impl<'o> Loader<'o> {
             two_sided: material.two_sided,
         };
         if let Some(id) = id {
-            self.define(src, node, id, Named::Shape(vec![object.clone()]))?;
+            self.define(src, node, id, Named::Shape(vec![self.objects.len()]))?;
         }
         self.objects.push(object.clone());
+        self.object_textures.push(textures);
         self.object_places.push(place);
         Ok(vec![object])
     }
@@ -953,6 +989,7 @@ impl<'o> Loader<'o> {
         let mut info = bsdf.unwrap_or(BsdfInfo {
             material: Material::default(),
             two_sided: false,
+            maps: texture::Maps::NONE,
         });
         if let Some(e) = emission {
             info.material.emission = e;

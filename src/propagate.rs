@@ -385,6 +385,9 @@ struct Statics {
     spec_bases: Vec<u32>,
     /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
     hemisphere: Vec<f32>,
+    /// Per element of a textured field: its albedo over pi (its footprint's
+    /// mean); empty without textures, when each primitive's shade has it.
+    element_kd_over_pi: Vec<Vec3>,
 }
 
 fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
@@ -522,6 +525,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         .collect();
     Statics {
         hemisphere,
+        element_kd_over_pi: geo.textures.element_kd.iter().map(|kd| *kd / PI).collect(),
         shades,
         element_etendue,
         slot_escapes,
@@ -551,7 +555,7 @@ fn mirror_arriving(
     let mut l = Vec3::ZERO;
     if element != NO_SOURCE {
         let shade = &st.shades[geo.elements.prim[element as usize] as usize];
-        l += shade.kd_over_pi * unshot.irradiance[element as usize];
+        l += st.kd_over_pi(shade, element as usize) * unshot.irradiance[element as usize];
     }
     let sources = &st.mirror_specular[k];
     while *cursor < sources.len() && (sources[*cursor].0 as usize) < slot {
@@ -582,6 +586,15 @@ fn slotted<'a>(
 const NO_SOURCE: u32 = u32::MAX;
 
 impl Statics {
+    /// `kd / pi` of element `e`, whose primitive's shade is `shade`.
+    #[inline(always)]
+    fn kd_over_pi(&self, shade: &Shade, e: usize) -> Vec3 {
+        match self.element_kd_over_pi.get(e) {
+            Some(k) => *k,
+            None => shade.kd_over_pi,
+        }
+    }
+
     /// Subfield and slot of global specular slot `g`.
     #[inline]
     fn locate(&self, g: u32) -> (usize, usize) {
@@ -617,7 +630,7 @@ fn unshot_out_but(
     if shade.diffuse {
         let e = sub.element(t);
         if e != NO_ELEMENT {
-            out += shade.kd_over_pi * unshot.irradiance[e as usize];
+            out += unshot.statics.kd_over_pi(shade, e as usize) * unshot.irradiance[e as usize];
         }
     }
     if shade.specular

@@ -1709,7 +1709,8 @@ fn shade(
     if n.dot(d) >= 0.0 {
         return Vec3::ZERO;
     }
-    let material = geo.materials[prim.object as usize];
+    // Textured channels are read at the hit itself, as sharp as Mitsuba's.
+    let material = geo.material_at(hit.prim, hit.point);
     let mut l = material.emission;
     if material.kd != Vec3::ZERO {
         // Diffuse light from the elements around the hit: a planar

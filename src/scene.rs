@@ -523,14 +523,45 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// The views, in file order (the first is the default).
     pub views: Vec<View>,
+    /// The textures and which objects read them (empty for none).
+    pub textures: crate::texture::SceneTextures,
 }
 
 impl Scene {
     /// Builds a scene and checks every object and view.
     pub fn new(objects: Vec<Object>, views: Vec<View>) -> Result<Self, SceneError> {
-        let scene = Scene { objects, views };
+        let scene = Scene {
+            objects,
+            views,
+            textures: Default::default(),
+        };
         scene.validate()?;
         Ok(scene)
+    }
+
+    /// The scene with `textures` on its objects, checked.
+    pub fn with_textures(
+        mut self,
+        textures: crate::texture::SceneTextures,
+    ) -> Result<Self, SceneError> {
+        textures
+            .check(self.objects.len())
+            .map_err(SceneError::Invalid)?;
+        for (index, (object, uvs)) in self.objects.iter().zip(&textures.vertex_uvs).enumerate() {
+            let vertices = match &object.shape {
+                Shape::Mesh(mesh) => mesh.positions.len(),
+                _ => 0,
+            };
+            if !uvs.is_empty() && uvs.len() != vertices {
+                return Err(SceneError::InvalidObject {
+                    index,
+                    name: object.name.clone(),
+                    problem: format!("{} vertex uvs for {vertices} vertices", uvs.len()),
+                });
+            }
+        }
+        self.textures = textures;
+        Ok(self)
     }
 
     /// Checks every object and view, naming the first that is invalid.

@@ -5,7 +5,9 @@
 
 use super::parse::{Params, Props, Src, Value};
 use super::spectrum::{Role, Spectrum};
+use super::texture::Maps;
 use super::{Loader, MitsubaError, Named, Place};
+use crate::texture::TexMap;
 use crate::scene::Material;
 use glam::Vec3;
 use roxmltree::Node;
@@ -15,6 +17,8 @@ use roxmltree::Node;
 pub(super) struct BsdfInfo {
     pub material: Material,
     pub two_sided: bool,
+    /// The channels that read a texture (their means are in `material`).
+    pub maps: Maps,
 }
 
 /// Normal-incidence reflectance of Mitsuba's named conductors (linear RGB, approximate).
@@ -52,14 +56,16 @@ impl Loader<'_> {
         let what = props.what.clone();
         let info = match ty.as_str() {
             "diffuse" => {
-                let kd = self.reflectance(src, &props, "reflectance", 0.5)?;
+                let (kd, map) = self.reflectance_map(src, &props, "reflectance", 0.5)?;
                 BsdfInfo {
                     material: Material::diffuse(kd),
                     two_sided: false,
+                    maps: Maps { kd: map, ks: None },
                 }
             }
             "conductor" | "roughconductor" => {
-                let spec = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
+                let (spec, spec_map) =
+                    self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
                 let material = props.string(src, "material")?;
                 let has_eta = props.get("eta").is_some() || props.get("k").is_some();
                 let f0 = match (&material, has_eta) {
@@ -111,6 +117,10 @@ impl Loader<'_> {
                         ..Material::black()
                     },
                     two_sided: false,
+                    maps: Maps {
+                        kd: None,
+                        ks: spec_map.map(|m| m.then(f0, Vec3::ZERO)),
+                    },
                 }
             }
             "blendbsdf" => {
@@ -164,6 +174,10 @@ impl Loader<'_> {
                         "a two-sided material",
                     )?;
                 }
+                let maps = Maps {
+                    kd: self.blend_maps(&place, &what, w, (a.maps.kd, a.material.kd), (b.maps.kd, b.material.kd))?,
+                    ks: self.blend_maps(&place, &what, w, (a.maps.ks, a.material.ks), (b.maps.ks, b.material.ks))?,
+                };
                 BsdfInfo {
                     material: Material {
                         kd: (1.0 - w) * a.material.kd + w * b.material.kd,
@@ -172,17 +186,18 @@ impl Loader<'_> {
                         emission: Vec3::ZERO,
                     },
                     two_sided: a.two_sided || b.two_sided,
+                    maps,
                 }
             }
             "twosided" => {
                 let inner = self.nested_bsdfs(src, &props)?;
                 match inner.as_slice() {
                     [one] => BsdfInfo {
-                        material: one.material,
                         two_sided: true,
+                        ..*one
                     },
                     [front, back] => {
-                        if front.material != back.material {
+                        if front.material != back.material || front.maps != back.maps {
                             self.approximate(
                                 &place,
                                 &what,
@@ -191,8 +206,8 @@ impl Loader<'_> {
                             )?;
                         }
                         BsdfInfo {
-                            material: front.material,
                             two_sided: true,
+                            ..*front
                         }
                     }
                     _ => {
@@ -216,8 +231,8 @@ impl Loader<'_> {
                     "is a plastic (diffuse under a dielectric coating)",
                     &format!("diffuse (1 - {f0:.3}) * diffuse_reflectance plus a specular {f0:.3} * specular_reflectance"),
                 )?;
-                let dr = self.reflectance(src, &props, "diffuse_reflectance", 0.5)?;
-                let sr = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
+                let (dr, dr_map) = self.reflectance_map(src, &props, "diffuse_reflectance", 0.5)?;
+                let (sr, sr_map) = self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
                 let glossiness = if ty == "roughplastic" {
                     self.alpha(src, &props, &place)?
                 } else {
@@ -232,6 +247,10 @@ impl Loader<'_> {
                         emission: Vec3::ZERO,
                     },
                     two_sided: false,
+                    maps: Maps {
+                        kd: dr_map.map(|m| m.then(Vec3::splat(1.0 - f0), Vec3::ZERO)),
+                        ks: sr_map.map(|m| m.then(Vec3::splat(f0), Vec3::ZERO)),
+                    },
                 }
             }
             "dielectric" | "thindielectric" | "roughdielectric" => {
@@ -258,6 +277,7 @@ impl Loader<'_> {
                         ..Material::black()
                     },
                     two_sided: true,
+                    maps: Maps::NONE,
                 }
             }
             "principled" => {
@@ -285,6 +305,7 @@ impl Loader<'_> {
                         emission: Vec3::ZERO,
                     },
                     two_sided: false,
+                    maps: Maps::NONE,
                 }
             }
             "mask" | "bumpmap" | "normalmap" => {
@@ -311,6 +332,7 @@ impl Loader<'_> {
                 BsdfInfo {
                     material: Material::black(),
                     two_sided: true,
+                    maps: Maps::NONE,
                 }
             }
             other => {
@@ -324,6 +346,7 @@ impl Loader<'_> {
                 BsdfInfo {
                     material: Material::default(),
                     two_sided: false,
+                    maps: Maps::NONE,
                 }
             }
         };
@@ -338,6 +361,33 @@ impl Loader<'_> {
             self.define(src, node, id, Named::Bsdf(info))?;
         }
         Ok(info)
+    }
+
+    /// The map of a channel `(1 - w) a + w b` blended from two BSDFs'
+    /// channels `(map, mean)`; two textures are approximated by the first
+    /// texture and the second's mean.
+    fn blend_maps(
+        &mut self,
+        place: &Place,
+        what: &str,
+        w: f32,
+        (a, a_mean): (Option<TexMap>, Vec3),
+        (b, b_mean): (Option<TexMap>, Vec3),
+    ) -> Result<Option<TexMap>, MitsubaError> {
+        Ok(match (a, b) {
+            (None, None) => None,
+            (Some(a), None) => Some(a.then(Vec3::splat(1.0 - w), w * b_mean)),
+            (None, Some(b)) => Some(b.then(Vec3::splat(w), (1.0 - w) * a_mean)),
+            (Some(a), Some(_)) => {
+                self.approximate(
+                    place,
+                    what,
+                    "blends two textures in one channel",
+                    "the first texture blended with the second's mean",
+                )?;
+                Some(a.then(Vec3::splat(1.0 - w), w * b_mean))
+            }
+        })
     }
 
     /// The BSDF registered under `id`.
@@ -510,12 +560,12 @@ impl Loader<'_> {
                         role,
                     ),
                 },
-                Some(Named::Texture { ty, mean, how }) => {
-                    let (ty, mean, how) = (ty.clone(), *mean, how.clone());
+                Some(Named::Texture(found)) => {
+                    let (mean, how) = (found.mean, found.how.clone());
                     self.approximate(
                         &place,
                         &format!("<ref name=\"{name}\" id=\"{id}\">"),
-                        &format!("refers to a {ty} texture (vlf materials are uniform)"),
+                        "refers to a texture where vlf reads one colour",
                         &format!("{how} {mean}"),
                     )?;
                     mean

@@ -4,17 +4,18 @@
 //! Placing meshes in the world (transforms, `flip_normals`) is the parent's job.
 
 use crate::scene::Mesh;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use std::io::Read;
 use std::path::Path;
 
 /// Segments around a tessellated disk or cylinder.
 pub(super) const SEGMENTS: u32 = 128;
 
-/// Reads an OBJ file; all its objects and groups become one mesh.
-pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
+/// Reads an OBJ file; all its objects and groups become one mesh. With it,
+/// its per-vertex uvs (empty if it has none).
+pub(super) fn load_obj(path: &Path) -> Result<(Mesh, Vec<Vec2>), String> {
     let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    read_obj(&mut file)
+    read_obj_uv(&mut file)
 }
 
 /// Reads an OBJ mesh from `reader` (the bytes of a file); all its objects and
@@ -22,6 +23,13 @@ pub(super) fn load_obj(path: &Path) -> Result<Mesh, String> {
 /// (materials come from the scene). The error says what is wrong, without
 /// the file's name.
 pub fn read_obj(reader: &mut impl Read) -> Result<Mesh, String> {
+    read_obj_uv(reader).map(|(mesh, _)| mesh)
+}
+
+/// [`read_obj`], with the per-vertex uvs of the `vt` lines (empty if there
+/// are none), `v` turned into `1 - v` as Mitsuba's OBJ reader turns it (an
+/// object without `vt` among others gets uv 0).
+pub fn read_obj_uv(reader: &mut impl Read) -> Result<(Mesh, Vec<Vec2>), String> {
     let options = tobj::LoadOptions {
         single_index: true,
         triangulate: true,
@@ -41,6 +49,8 @@ pub fn read_obj(reader: &mut impl Read) -> Result<Mesh, String> {
         normals: Some(Vec::new()),
         triangles: Vec::new(),
     };
+    let mut uvs = Vec::new();
+    let textured = models.iter().any(|m| !m.mesh.texcoords.is_empty());
     for model in &models {
         let m = &model.mesh;
         let base = mesh.positions.len() as u32;
@@ -56,6 +66,13 @@ pub fn read_obj(reader: &mut impl Read) -> Result<Mesh, String> {
                 .chunks_exact(3)
                 .map(|p| Vec3::new(p[0], p[1], p[2])),
         );
+        if textured {
+            if m.texcoords.len() == 2 * count {
+                uvs.extend(m.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], 1.0 - t[1])));
+            } else {
+                uvs.resize(uvs.len() + count, Vec2::ZERO);
+            }
+        }
         if m.normals.len() == m.positions.len() {
             if let Some(n) = mesh.normals.as_mut() {
                 n.extend(
@@ -80,7 +97,10 @@ pub fn read_obj(reader: &mut impl Read) -> Result<Mesh, String> {
         }
     }
     check(&mesh)?;
-    Ok(mesh)
+    if !uvs.iter().all(|uv| uv.is_finite()) {
+        return Err("a texture coordinate is not finite".into());
+    }
+    Ok((mesh, uvs))
 }
 
 /// Refuses the face indices whose arithmetic overflows in `tobj` (a panic in
@@ -130,15 +150,22 @@ fn check_face_indices(bytes: &[u8]) -> Result<(), String> {
 }
 
 /// Reads an ASCII or binary PLY file (`vertex` x/y/z[/nx/ny/nz], `face` vertex_indices).
-pub(super) fn load_ply(path: &Path) -> Result<Mesh, String> {
+pub(super) fn load_ply(path: &Path) -> Result<(Mesh, Vec<Vec2>), String> {
     let mut file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    read_ply(&mut file)
+    read_ply_uv(&mut file)
 }
 
 /// Reads an ASCII or binary PLY mesh from `reader` (the bytes of a file):
 /// `vertex` x/y/z[/nx/ny/nz] and `face` vertex_indices, in object space.
 /// The error says what is wrong, without the file's name.
 pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
+    read_ply_uv(reader).map(|(mesh, _)| mesh)
+}
+
+/// [`read_ply`], with the per-vertex uvs of the `u`, `v` (or `s`, `t`, or
+/// `texture_u`, `texture_v`) vertex properties, as Mitsuba reads them (no
+/// flip); empty if the vertices have none.
+pub fn read_ply_uv(reader: &mut impl Read) -> Result<(Mesh, Vec<Vec2>), String> {
     use ply_rs_bw::parser::{Parser, Reader};
     use ply_rs_bw::ply::{DefaultElement, Encoding, Property};
     let invalid = |e: ply_rs_bw::parser::ParseError| format!("not a valid PLY file: {e}");
@@ -176,7 +203,16 @@ pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
     let vertices = payload.get("vertex").ok_or("has no 'vertex' element")?;
     let mut positions = Vec::with_capacity(vertices.len());
     let mut normals = Some(Vec::with_capacity(vertices.len()));
+    let mut uvs = Some(Vec::with_capacity(vertices.len()));
     for (i, v) in vertices.iter().enumerate() {
+        let uv = [("u", "v"), ("s", "t"), ("texture_u", "texture_v")]
+            .iter()
+            .find_map(|(a, b)| Some(Vec2::new(scalar(v.get(*a))?, scalar(v.get(*b))?)));
+        match (uv, uvs.as_mut()) {
+            (Some(uv), Some(list)) if uv.is_finite() => list.push(uv),
+            (Some(_), Some(_)) => return Err(format!("vertex {i} has a non-finite uv")),
+            _ => uvs = None,
+        }
         let p = match (scalar(v.get("x")), scalar(v.get("y")), scalar(v.get("z"))) {
             (Some(x), Some(y), Some(z)) => Vec3::new(x, y, z),
             _ => return Err(format!("vertex {i} lacks numeric x, y, z")),
@@ -232,7 +268,7 @@ pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
         triangles,
     };
     check(&mesh)?;
-    Ok(mesh)
+    Ok((mesh, uvs.unwrap_or_default()))
 }
 
 /// Rejects empty meshes, non-finite data and out-of-range indices.
@@ -301,6 +337,27 @@ pub(super) fn cube() -> Mesh {
         normals: Some(normals),
         triangles,
     }
+}
+
+/// The uvs of [`cube`]'s vertices, as Mitsuba's `cube` has them: per face
+/// an affine map of the two coordinates across it (checked against
+/// Mitsuba 3's cube vertex by vertex).
+pub(super) fn cube_uvs() -> Vec<Vec2> {
+    let cube = cube();
+    let normals = cube.normals.as_ref().expect("the cube has normals");
+    let half = |c: f32| 0.5 * (c + 1.0);
+    cube.positions
+        .iter()
+        .zip(normals)
+        .map(|(p, n)| match (n.x as i32, n.y as i32, n.z as i32) {
+            (1, _, _) => Vec2::new(half(p.y), half(-p.z)),
+            (-1, _, _) => Vec2::new(half(p.y), half(p.z)),
+            (_, 1, _) => Vec2::new(half(-p.x), half(-p.z)),
+            (_, -1, _) => Vec2::new(half(p.z), half(p.x)),
+            (_, _, 1) => Vec2::new(half(p.y), half(p.x)),
+            _ => Vec2::new(half(-p.y), half(p.x)),
+        })
+        .collect()
 }
 
 /// Mitsuba's `disk`: the unit disk at z = 0 facing +z, as a fan of `SEGMENTS` triangles.

@@ -369,7 +369,7 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
     for (e, irradiance) in unshot.irradiance.iter().enumerate() {
         let shade = &st.shades[geo.elements.prim[e] as usize];
         if shade.diffuse {
-            let l = shade.kd_over_pi * *irradiance;
+            let l = st.kd_over_pi(shade, e) * *irradiance;
             shot += l * st.element_etendue[e].0;
             escaped += l * st.element_etendue[e].1;
         }
@@ -410,7 +410,8 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
         let hemisphere = st.hemisphere[e];
         if hemisphere > 0.0 {
             let area = st.element_etendue[e].0 / hemisphere;
-            absorbed += (Vec3::ONE - material.kd - material.ks).max(Vec3::ZERO) * irradiance * area;
+            let kd = geo.element_kd(e);
+            absorbed += (Vec3::ONE - kd - material.ks).max(Vec3::ZERO) * irradiance * area;
         }
     }
     let h2 = geo.grid.h * geo.grid.h;

@@ -1,0 +1,221 @@
+//! Mitsuba `<texture>`s read for real: `bitmap` and `checkerboard` loaded
+//! into the scene's texture list, the reflectances that read them, and the
+//! uv parametrisation of the shape they lie on.
+
+use super::parse::{Props, Src, Value, Xform};
+use super::{Loader, MitsubaError, Named};
+use crate::scene::Shape;
+use crate::texture::{
+    Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap,
+};
+use glam::{Affine3A, Mat4, Vec2, Vec3};
+use roxmltree::Node;
+
+/// A texture as the loader found it: its index in the scene's list (none
+/// when it was approximated away), its mean and how that was found.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Found {
+    pub index: Option<u32>,
+    pub mean: Vec3,
+    pub how: String,
+}
+
+/// Which of a BSDF's channels read a texture.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(super) struct Maps {
+    pub kd: Option<TexMap>,
+    pub ks: Option<TexMap>,
+}
+
+impl Maps {
+    /// No texture.
+    pub const NONE: Maps = Maps { kd: None, ks: None };
+
+    /// Whether any channel is textured.
+    pub fn any(&self) -> bool {
+        self.kd.is_some() || self.ks.is_some()
+    }
+}
+
+/// `to_uv` of a texture: the 2D affine part of Mitsuba's 4 x 4 transform.
+fn to_uv(xf: &Xform) -> [f32; 6] {
+    let m: Mat4 = xf.matrix;
+    [
+        m.x_axis.x, m.y_axis.x, m.w_axis.x, m.x_axis.y, m.y_axis.y, m.w_axis.y,
+    ]
+}
+
+/// A string property among `choices` (the first is the default).
+fn choice<'c>(
+    src: &Src,
+    props: &Props,
+    name: &str,
+    choices: &[&'c str],
+) -> Result<&'c str, MitsubaError> {
+    match props.string(src, name)? {
+        None => Ok(choices[0]),
+        Some((s, n)) => choices.iter().find(|c| **c == s).copied().ok_or_else(|| {
+            src.invalid(
+                n,
+                format!("'{name}' is '{s}'; Mitsuba has {}", choices.join(", ")),
+            )
+        }),
+    }
+}
+
+impl Loader<'_> {
+    /// Reads a `<texture>`: a `bitmap` or `checkerboard` joins the scene's
+    /// textures; any other plugin is approximated by 0.5 grey. An image
+    /// that cannot be read is an error naming the texture's place and the
+    /// file (0.5 grey, with a warning, when approximating).
+    pub(super) fn texture<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+    ) -> Result<Found, MitsubaError> {
+        let ty = super::parse::required_attr(src, &self.params, node, "type")?;
+        let props = Props::parse(src, &self.params, node)?;
+        let place = src.place(node);
+        let what = format!("<texture type=\"{ty}\">");
+        let grey = |how: String| Found {
+            index: None,
+            mean: Vec3::splat(0.5),
+            how,
+        };
+        let (xf, _) = props.transform(src, "to_uv")?;
+        let (kind, how) = match ty.as_str() {
+            "bitmap" => {
+                let (file, _) = props
+                    .string(src, "filename")?
+                    .ok_or_else(|| src.invalid(node, format!("{what} needs a 'filename'")))?;
+                let filter = match choice(src, &props, "filter_type", &["bilinear", "nearest"])? {
+                    "nearest" => Filter::Nearest,
+                    _ => Filter::Bilinear,
+                };
+                let wrap = match choice(src, &props, "wrap_mode", &["repeat", "mirror", "clamp"])? {
+                    "mirror" => Wrap::Mirror,
+                    "clamp" => Wrap::Clamp,
+                    _ => Wrap::Repeat,
+                };
+                let raw = props.boolean(src, "raw", false)?;
+                props.ignore(&["format", "accel"]);
+                let path = src.dir.join(&file);
+                match Bitmap::read(&path, raw) {
+                    Ok((width, height, texels)) => (
+                        TextureKind::Bitmap(Bitmap {
+                            width,
+                            height,
+                            texels,
+                            filter,
+                            wrap,
+                        }),
+                        format!("the mean of '{file}'"),
+                    ),
+                    Err(message) if !self.options.approximate => {
+                        return Err(MitsubaError::Texture {
+                            place,
+                            file: path.display().to_string(),
+                            message,
+                        })
+                    }
+                    Err(message) => {
+                        let problem = format!("reads '{}', which {message}", path.display());
+                        self.approximate(&place, &what, &problem, "0.5 grey")?;
+                        self.warn_unused(src, &props);
+                        return Ok(grey(format!("0.5 grey ('{file}' could not be read)")));
+                    }
+                }
+            }
+            "checkerboard" => (
+                TextureKind::Checkerboard {
+                    color0: self.reflectance(src, &props, "color0", 0.4)?,
+                    color1: self.reflectance(src, &props, "color1", 0.2)?,
+                },
+                "the mean of its two colours".to_string(),
+            ),
+            other => {
+                self.approximate(
+                    &place,
+                    &what,
+                    &format!("is a texture plugin '{other}' that vlf does not read"),
+                    "0.5 grey",
+                )?;
+                props.ignore_all();
+                return Ok(grey(format!("0.5 grey (texture type '{other}')")));
+            }
+        };
+        self.warn_unused(src, &props);
+        let mut texture = Texture {
+            kind,
+            to_uv: to_uv(&xf),
+        };
+        if let TextureKind::Bitmap(b) = &mut texture.kind {
+            // A reflectance: Mitsuba's RGB variants clamp it to [0, 1].
+            for t in &mut b.texels {
+                *t = t.clamp(Vec3::ZERO, Vec3::ONE);
+            }
+        }
+        let mean = texture.mean();
+        self.textures.push(texture);
+        Ok(Found {
+            index: Some(self.textures.len() as u32 - 1),
+            mean,
+            how,
+        })
+    }
+
+    /// A reflectance that may be a texture (`<texture>` inside, or a `<ref>`
+    /// to one): its mean, and the map that reads it.
+    pub(super) fn reflectance_map<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        name: &str,
+        default: f32,
+    ) -> Result<(Vec3, Option<TexMap>), MitsubaError> {
+        let found = match props.get(name).map(|p| &p.value) {
+            Some(Value::Texture(node))
+                if !super::bsdf::is_spectrum_plugin(src, &self.params, *node)? =>
+            {
+                self.texture(src, *node)?
+            }
+            Some(Value::Ref(id)) => match self.named.get(id) {
+                Some(Named::Texture(found)) => found.clone(),
+                _ => return Ok((self.reflectance(src, props, name, default)?, None)),
+            },
+            _ => return Ok((self.reflectance(src, props, name, default)?, None)),
+        };
+        Ok((found.mean, found.index.map(TexMap::of)))
+    }
+
+    /// The uv parametrisation of a Mitsuba shape `ty` placed by `xf` (a
+    /// sphere's `center` and `radius` folded in), and a mesh's vertex uvs.
+    pub(super) fn object_textures(
+        maps: Maps,
+        ty: &str,
+        xf: &Xform,
+        shape: &Shape,
+        vertex_uvs: Vec<Vec2>,
+    ) -> (ObjectTextures, Vec<Vec2>) {
+        let to_local = Affine3A::from_mat4(xf.matrix).inverse();
+        let (uv, vertex_uvs) = match (ty, shape) {
+            ("rectangle", _) => (UvMap::Rectangle(to_local), Vec::new()),
+            ("sphere", Shape::Sphere { center, .. }) => {
+                let l = xf.linear();
+                let to_local = Affine3A::from_mat3(l.inverse())
+                    * Affine3A::from_translation(-*center);
+                (UvMap::Sphere(to_local), Vec::new())
+            }
+            ("disk", _) => (UvMap::Disk(to_local), Vec::new()),
+            ("cylinder", _) => (UvMap::Cylinder(to_local), Vec::new()),
+            ("cube", _) => (UvMap::Triangles, super::mesh::cube_uvs()),
+            _ => (UvMap::Triangles, vertex_uvs),
+        };
+        let textures = ObjectTextures {
+            kd: maps.kd,
+            ks: maps.ks,
+            uv,
+        };
+        (textures, vertex_uvs)
+    }
+}

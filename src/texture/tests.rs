@@ -1,0 +1,1 @@
+//! Unit tests of textures and uv maps.

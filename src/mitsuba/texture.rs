@@ -219,3 +219,109 @@ impl Loader<'_> {
         (textures, vertex_uvs)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::{load_str, LoadOptions, MitsubaError};
+    use crate::texture::{TextureKind, UvMap};
+    use glam::{Vec2, Vec3};
+    use std::path::Path;
+
+    /// Mitsuba 3's `cube`: per vertex, position and uv (its faces in order
+    /// -y, +y, +x, +z, -x, -z, four vertices each), as `mi.load_dict` gives them.
+    const MITSUBA_CUBE: [([f32; 3], [f32; 2]); 24] = [
+        ([1., -1., -1.], [0., 1.]),
+        ([1., -1., 1.], [1., 1.]),
+        ([-1., -1., 1.], [1., 0.]),
+        ([-1., -1., -1.], [0., 0.]),
+        ([1., 1., -1.], [0., 1.]),
+        ([-1., 1., -1.], [1., 1.]),
+        ([-1., 1., 1.], [1., 0.]),
+        ([1., 1., 1.], [0., 0.]),
+        ([1., -1., -1.], [0., 1.]),
+        ([1., 1., -1.], [1., 1.]),
+        ([1., 1., 1.], [1., 0.]),
+        ([1., -1., 1.], [0., 0.]),
+        ([1., -1., 1.], [0., 1.]),
+        ([1., 1., 1.], [1., 1.]),
+        ([-1., 1., 1.], [1., 0.]),
+        ([-1., -1., 1.], [0., 0.]),
+        ([-1., -1., 1.], [0., 1.]),
+        ([-1., 1., 1.], [1., 1.]),
+        ([-1., 1., -1.], [1., 0.]),
+        ([-1., -1., -1.], [0., 0.]),
+        ([1., 1., -1.], [0., 1.]),
+        ([1., -1., -1.], [1., 1.]),
+        ([-1., -1., -1.], [1., 0.]),
+        ([-1., 1., -1.], [0., 0.]),
+    ];
+
+    #[test]
+    fn cube_uvs_are_mitsubas() {
+        let cube = super::super::mesh::cube();
+        let normals = cube.normals.clone().expect("normals");
+        let uvs = super::super::mesh::cube_uvs();
+        let faces = [-Vec3::Y, Vec3::Y, Vec3::X, Vec3::Z, -Vec3::X, -Vec3::Z];
+        for (i, (p, uv)) in MITSUBA_CUBE.iter().enumerate() {
+            let (p, n) = (Vec3::from_array(*p), faces[i / 4]);
+            let v = (0..24)
+                .find(|&v| cube.positions[v] == p && normals[v] == n)
+                .expect("vlf's cube has the vertex");
+            assert_eq!(uvs[v], Vec2::from_array(*uv), "vertex {p} of face {n}");
+        }
+    }
+
+    fn load(xml: &str, approximate: bool) -> Result<super::super::LoadedScene, MitsubaError> {
+        let options = LoadOptions {
+            approximate,
+            ..Default::default()
+        };
+        load_str(xml, "t.xml", Path::new("."), &options)
+    }
+
+    #[test]
+    fn a_missing_image_names_the_texture_and_the_file() {
+        let xml = r#"<scene version="3.0.0">
+<shape type="rectangle">
+  <bsdf type="diffuse">
+    <texture type="bitmap" name="reflectance"><string name="filename" value="no/such.png"/></texture>
+  </bsdf>
+</shape></scene>"#;
+        let err = load(xml, false).unwrap_err().to_string();
+        assert!(err.starts_with("t.xml:4:5: texture file '"), "{err}");
+        assert!(err.contains("no/such.png"), "{err}");
+        let loaded = load(xml, true).expect("approximated");
+        assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
+        assert!(loaded.warnings[0].starts_with("t.xml:4:5: <texture type=\"bitmap\">"));
+        assert!(loaded.warnings[0].ends_with("approximated by 0.5 grey"));
+        assert_eq!(loaded.scene.objects[0].material.kd, Vec3::splat(0.5));
+        assert!(loaded.scene.textures.is_empty());
+    }
+
+    #[test]
+    fn textures_reach_blends_mirrors_two_sided_and_refs() {
+        let xml = r#"<scene version="3.0.0">
+<texture type="checkerboard" id="c"><rgb name="color0" value="0.8"/><rgb name="color1" value="0.2"/></texture>
+<shape type="sphere"><bsdf type="twosided"><bsdf type="diffuse"><ref name="reflectance" id="c"/></bsdf></bsdf></shape>
+<shape type="rectangle"><bsdf type="blendbsdf"><float name="weight" value="0.25"/>
+  <bsdf type="diffuse"><rgb name="reflectance" value="0.4"/></bsdf>
+  <bsdf type="conductor"><string name="material" value="none"/><ref name="specular_reflectance" id="c"/></bsdf>
+</bsdf></shape>
+<shape type="disk"><bsdf type="diffuse"><rgb name="reflectance" value="0.3"/></bsdf></shape>
+</scene>"#;
+        let s = load(xml, false).expect("loads").scene;
+        let t = &s.textures;
+        assert_eq!(t.textures.len(), 1);
+        assert!(matches!(t.textures[0].kind, TextureKind::Checkerboard { .. }));
+        let sphere = t.objects[0].expect("sphere textured");
+        assert!(matches!(sphere.uv, UvMap::Sphere(_)));
+        assert_eq!(sphere.kd.expect("kd").texture, 0);
+        assert!(s.objects[0].two_sided);
+        assert_eq!(s.objects[0].material.kd, Vec3::splat(0.5));
+        let rect = t.objects[1].expect("rectangle textured");
+        assert!(rect.kd.is_none());
+        let ks = rect.ks.expect("ks");
+        assert_eq!((ks.scale, ks.offset), (Vec3::splat(0.25), Vec3::ZERO));
+        assert!(t.objects[2].is_none());
+    }
+}

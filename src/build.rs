@@ -39,12 +39,15 @@ pub struct MemoryEstimate {
     pub geometry: u64,
     /// The finished geometry with the propagation state.
     pub propagation: u64,
+    /// The field's copy of the textures, the textured triangles' uvs and
+    /// the elements' albedos (held through both phases).
+    pub textures: u64,
 }
 
 impl MemoryEstimate {
     /// The expected peak: the process, the primitives and the larger phase.
     pub fn total(&self) -> u64 {
-        self.process + self.primitives + self.geometry.max(self.propagation)
+        self.process + self.primitives + self.textures + self.geometry.max(self.propagation)
     }
 }
 
@@ -55,6 +58,27 @@ impl MemoryEstimate {
 const BYTES_PER_PRIMITIVE: u64 = 400;
 /// Thread stacks, the allocator's slack and the progress display.
 const RUNTIME_BYTES: u64 = 4 << 20;
+
+/// What a field of `scene` with about `elements` elements holds for its
+/// textures: a copy of the images (the scene keeps its own), 24 bytes per
+/// primitive when a textured object is a mesh (its corners' uvs), and per
+/// element its albedo twice (the field's and propagation's `kd / pi`).
+fn texture_bytes(scene: &Scene, elements: u64) -> u64 {
+    let t = &scene.textures;
+    if t.is_empty() {
+        return 0;
+    }
+    let images: u64 = t.textures.iter().map(crate::texture::Texture::bytes).sum();
+    let meshes = scene.objects.iter().zip(&t.objects).any(|(o, m)| {
+        m.is_some() && matches!(o.shape, crate::scene::Shape::Mesh(_))
+    });
+    let uvs = if meshes {
+        scene.primitive_count() as u64 * 24
+    } else {
+        0
+    };
+    images + uvs + elements * 24
+}
 
 /// The memory a build of `scene` at `params` is expected to need, in bytes
 /// (this process's resident memory now plus [`estimate_build_parts`]).
@@ -91,6 +115,7 @@ pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) ->
         _ => 3,
     };
     MemoryEstimate {
+        textures: texture_bytes(scene, elements),
         process: process + RUNTIME_BYTES,
         primitives: scene.primitive_count() as u64 * BYTES_PER_PRIMITIVE,
         geometry: tints * BUILD_BYTES_PER_TINT,

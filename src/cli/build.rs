@@ -431,9 +431,10 @@ pub fn build_with_progress_as(
         );
         eprintln!("{}", memory_parts_line(&field));
         eprintln!(
-            "memory estimate: process {}, primitives {}, rasterise + link {}, propagation {}",
+            "memory estimate: process {}, primitives {}, textures {}, rasterise + link {}, propagation {}",
             human_bytes(parts.process),
             human_bytes(parts.primitives),
+            human_bytes(parts.textures),
             human_bytes(parts.geometry),
             human_bytes(parts.propagation)
         );

@@ -1,0 +1,178 @@
+//! Textures end to end: the textured box (`tests/data/textures`, made by
+//! `scripts/texture_reference.py`) against its Mitsuba 3 reference, the
+//! elements' albedos, and the textures in the field file.
+
+use std::path::{Path, PathBuf};
+use vlf::build::build_field_quietly;
+use vlf::field::FieldParams;
+use vlf::fieldfile::LightField;
+use vlf::image::Image;
+use vlf::metrics::compare;
+use vlf::mitsuba::{load_file, LoadOptions};
+use vlf::propagate::PropagationParams;
+use vlf::render::{render, RenderSettings};
+use vlf::scene::Scene;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/textures")
+        .join(name)
+}
+
+fn textured_box() -> Scene {
+    load_file(&data("textured_box.xml"), &LoadOptions::default())
+        .expect("the textured box loads without --approximate")
+        .scene
+}
+
+fn build(scene: &Scene, n: u32, m: u32) -> LightField {
+    build_field_quietly(scene, "textured_box", FieldParams { n, m }, &PropagationParams::default())
+}
+
+#[test]
+fn textured_box_stays_close_to_mitsuba() {
+    let reference = Image::load(&data("reference.exr")).expect("reference");
+    let field = build(&textured_box(), 150, 10);
+    let image = render(&field, &field.views[0], &RenderSettings::default());
+    let m = compare(&reference, &image).expect("same size");
+    eprintln!("textured box, n = 150, m = 10: {m}");
+    // Measured 2026-12-16: FLIP 0.0402, relMSE 0.00254 (the reference is
+    // 4096 spp). With the textures replaced by their means (as before) FLIP
+    // is 0.090; with the eye reading only the elements' albedos, 0.061.
+    assert!(m.flip < 0.048, "{m}");
+    assert!(m.relmse < 0.004, "{m}");
+}
+
+#[test]
+fn elements_carry_the_checkerboard_and_its_mean() {
+    let scene = textured_box();
+    let field = build(&scene, 100, 8);
+    let geo = &field.geometry;
+    // The back wall (object 2): squares of 0.8 grey and (0.6, 0.25, 0.1).
+    let wall: Vec<usize> = (0..geo.elements.len())
+        .filter(|&e| geo.primitives[geo.elements.prim[e] as usize].object == 2)
+        .collect();
+    assert!(wall.len() > 1000, "{} elements", wall.len());
+    let kd: Vec<glam::Vec3> = wall.iter().map(|&e| geo.element_kd(e)).collect();
+    let light = kd.iter().filter(|k| (**k - glam::Vec3::splat(0.8)).length() < 1e-4);
+    let dark = kd.iter().filter(|k| (**k - glam::Vec3::new(0.6, 0.25, 0.1)).length() < 1e-4);
+    let (light, dark) = (light.count(), dark.count());
+    // Nine squares of each colour across (to_uv scales by 3), a cell about
+    // 1/50 of the wall: most elements lie inside one square, the rest
+    // straddle a line and mix the two.
+    let mixed = wall.len() - light - dark;
+    assert!(light > wall.len() / 3 && dark > wall.len() / 3, "{light} {dark} {mixed}");
+    assert!(mixed > 0 && mixed < wall.len() / 4, "{light} {dark} {mixed}");
+    let mean = kd.iter().copied().sum::<glam::Vec3>() / kd.len() as f32;
+    let want = glam::Vec3::new(0.7, 0.525, 0.45);
+    assert!((mean - want).abs().max_element() < 0.01, "{mean}");
+    // The material keeps the mean, for what reads one colour per object.
+    assert!((geo.materials[2].kd - want).abs().max_element() < 1e-6);
+}
+
+#[test]
+fn a_textured_field_round_trips_through_its_file() {
+    let field = build(&textured_box(), 48, 4);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("t.vlf");
+    field.save(&path).expect("saves");
+    let back = LightField::load(&path).expect("loads");
+    assert_eq!(back.geometry.textures, field.geometry.textures);
+    let settings = RenderSettings::default();
+    let (a, b) = (
+        render(&field, &field.views[0], &settings),
+        render(&back, &back.views[0], &settings),
+    );
+    assert_eq!(a.pixels, b.pixels);
+}
+
+/// The bytes of a saved field, its textures section's start and length.
+fn saved(field: &LightField) -> (Vec<u8>, usize, usize) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("f.vlf");
+    field.save(&path).expect("saves");
+    let bytes = std::fs::read(&path).expect("reads");
+    let len = vlf::texture::file::encode(&field.geometry.textures).len();
+    (bytes.clone(), bytes.len() - 16 - len - 4, len + 4)
+}
+
+/// Rewrites a field's trailer (length and CRC-32).
+fn restamp(mut b: Vec<u8>) -> Vec<u8> {
+    let n = b.len() - 16;
+    b[n..n + 8].copy_from_slice(&(n as u64).to_le_bytes());
+    let crc = crc32fast::hash(&b[..n]);
+    b[n + 8..n + 12].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
+#[test]
+fn version_2_files_still_load_and_others_are_refused() {
+    let field = build(&vlf::mitsuba::demo_scene(), 32, 4);
+    let (bytes, at, len) = saved(&field);
+    // Version 2 is version 3 without the textures section.
+    let mut old = bytes[..at].to_vec();
+    old.extend_from_slice(&bytes[at + len..]);
+    old[8..12].copy_from_slice(&2u32.to_le_bytes());
+    let old = LightField::from_bytes(&restamp(old), "old.vlf").expect("version 2 loads");
+    let settings = RenderSettings::default();
+    assert_eq!(
+        render(&old, &old.views[0], &settings).pixels,
+        render(&field, &field.views[0], &settings).pixels
+    );
+    let mut next = bytes.clone();
+    next[8..12].copy_from_slice(&4u32.to_le_bytes());
+    let err = LightField::from_bytes(&restamp(next), "new.vlf").err().expect("refused");
+    assert_eq!(
+        err.to_string(),
+        "new.vlf: field file format version 4, this vlf reads versions 2 to 3"
+    );
+}
+
+#[test]
+fn damaged_textures_are_an_error_not_a_panic() {
+    let field = build(&textured_box(), 32, 4);
+    let (bytes, at, len) = saved(&field);
+    // The first texture is the checkerboard the cube and mirror read; the
+    // bitmaps follow. Every 4-byte word of the section set to a huge value:
+    // refused or still valid, never a panic or a huge allocation.
+    let mut refused = 0;
+    for word in (at + 4..at + len).step_by(4).take(400) {
+        let mut b = bytes.clone();
+        b[word..word + 4].copy_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+        match LightField::from_bytes(&restamp(b), "t.vlf") {
+            Err(e) => {
+                let text = e.to_string();
+                assert!(text.starts_with("t.vlf: damaged field file: "), "{text}");
+                refused += 1;
+            }
+            Ok(f) => assert_eq!(f.geometry.textures.textures.len(), field.geometry.textures.textures.len()),
+        }
+    }
+    assert!(refused > 10, "{refused}");
+    let mut b = bytes.clone();
+    b[at..at + 4].copy_from_slice(&((len - 4) as u32 - 1).to_le_bytes());
+    let err = LightField::from_bytes(&restamp(b), "t.vlf").err().expect("refused");
+    assert!(err.to_string().contains("damaged field file"), "{err}");
+}
+
+#[test]
+fn a_missing_image_is_refused_with_its_place() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let xml = std::fs::read_to_string(data("textured_box.xml")).expect("scene");
+    let scene = dir.path().join("box.xml");
+    std::fs::write(&scene, xml).expect("writes");
+    std::fs::copy(data("floor.obj"), dir.path().join("floor.obj")).expect("copies");
+    std::fs::copy(data("floor.png"), dir.path().join("floor.png")).expect("copies");
+    // globe.png is missing.
+    let err = load_file(&scene, &LoadOptions::default()).unwrap_err().to_string();
+    let place = format!("{}:36:24: texture file '", scene.display());
+    assert!(err.starts_with(&place), "{err}");
+    assert!(err.contains("globe.png"), "{err}");
+    let options = LoadOptions {
+        approximate: true,
+        ..Default::default()
+    };
+    let loaded = load_file(&scene, &options).expect("approximated");
+    assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
+    assert!(loaded.warnings[0].ends_with("approximated by 0.5 grey"));
+}

@@ -203,7 +203,12 @@ impl<'a> Tracer<'a> {
                 break;
             };
             let object = &self.scene.objects[hit.object as usize];
-            let material = &object.material;
+            let material = &self.scene.textures.material_at(
+                &self.scene.objects,
+                hit.object,
+                hit.primitive,
+                hit.point,
+            );
             let wo = -dir;
             let front = wo.dot(hit.geometric_normal) > 0.0;
             if material.is_emitter() && (front || object.two_sided) {

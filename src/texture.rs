@@ -353,6 +353,16 @@ pub fn triangle_uv(corners: [Vec3; 3], uvs: [Vec2; 3], p: Vec3) -> Vec2 {
     uvs[0] * wa + uvs[1] * wb + uvs[2] * (1.0 - wa - wb)
 }
 
+/// The uvs of a mesh triangle's corners `triangle` from its mesh's vertex
+/// uvs; without any, Mitsuba's `(0, 0), (1, 0), (0, 1)` (uv = barycentrics).
+pub fn corner_uvs(vertex_uvs: &[Vec2], triangle: [u32; 3]) -> [Vec2; 3] {
+    if vertex_uvs.is_empty() {
+        [Vec2::ZERO, Vec2::X, Vec2::Y]
+    } else {
+        triangle.map(|v| vertex_uvs[v as usize])
+    }
+}
+
 /// A shape's textured channels and uv parametrisation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ObjectTextures {
@@ -362,6 +372,24 @@ pub struct ObjectTextures {
     pub ks: Option<TexMap>,
     /// How its points map to uv.
     pub uv: UvMap,
+}
+
+impl ObjectTextures {
+    /// `material` with its textured channels read at `uv`.
+    #[inline]
+    pub fn read(
+        &self,
+        textures: &[Texture],
+        material: crate::scene::Material,
+        uv: Vec2,
+    ) -> crate::scene::Material {
+        let channel = |m: &Option<TexMap>, base: Vec3| m.map_or(base, |m| m.value(textures, uv));
+        crate::scene::Material {
+            kd: channel(&self.kd, material.kd),
+            ks: channel(&self.ks, material.ks),
+            ..material
+        }
+    }
 }
 
 /// A scene's textures: the images and patterns, and per object what reads
@@ -380,6 +408,31 @@ impl SceneTextures {
     /// Whether no object is textured.
     pub fn is_empty(&self) -> bool {
         self.objects.iter().all(|o| o.is_none())
+    }
+
+    /// The material of `objects[object]` with its textures read at point
+    /// `p` of its triangle `triangle` (any for a shape that is no mesh):
+    /// what a path tracer over the scene reads at a hit.
+    pub fn material_at(
+        &self,
+        objects: &[crate::scene::Object],
+        object: u32,
+        triangle: u32,
+        p: Vec3,
+    ) -> crate::scene::Material {
+        let o = &objects[object as usize];
+        let Some(Some(t)) = self.objects.get(object as usize) else {
+            return o.material;
+        };
+        let uv = t.uv.analytic(p).unwrap_or_else(|| match &o.shape {
+            crate::scene::Shape::Mesh(mesh) => {
+                let uvs = &self.vertex_uvs[object as usize];
+                let corners = mesh.corners(triangle as usize);
+                triangle_uv(corners, corner_uvs(uvs, mesh.triangles[triangle as usize]), p)
+            }
+            _ => Vec2::ZERO,
+        });
+        t.read(&self.textures, o.material, uv)
     }
 
     /// Checks the textures and that every map names one; what is wrong, if anything.

@@ -36,11 +36,14 @@ fn textured_box_stays_close_to_mitsuba() {
     let image = render(&field, &field.views[0], &RenderSettings::default());
     let m = compare(&reference, &image).expect("same size");
     eprintln!("textured box, n = 150, m = 10: {m}");
-    // Measured 2026-12-16: FLIP 0.0402, relMSE 0.00254 (the reference is
-    // 4096 spp). With the textures replaced by their means (as before) FLIP
-    // is 0.090; with the eye reading only the elements' albedos, 0.061.
-    assert!(m.flip < 0.048, "{m}");
-    assert!(m.relmse < 0.004, "{m}");
+    // Measured 2026-12-16: FLIP 0.0345, relMSE 0.00202 (the reference is
+    // 4096 spp; vlf's image is deterministic). Each mechanism broken in turn
+    // (measured the same day): the eye reading the textures' means, as vlf
+    // did before, 0.180; propagation using the means for the elements'
+    // albedos (the mirror wall then shows a flat back wall), 0.046; the
+    // bitmap's v flipped, 0.166; the sphere's u and v axes swapped, 0.053.
+    assert!(m.flip < 0.040, "{m}");
+    assert!(m.relmse < 0.003, "{m}");
 }
 
 #[test]

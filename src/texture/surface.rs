@@ -49,12 +49,7 @@ impl FieldTextures {
                 prim_uvs.push(match &scene.objects[o].shape {
                     Shape::Mesh(mesh) if st.objects[o].is_some() => {
                         let t = (i - first[o]) % mesh.triangles.len();
-                        let uvs = &st.vertex_uvs[o];
-                        if uvs.is_empty() {
-                            [Vec2::ZERO, Vec2::X, Vec2::Y]
-                        } else {
-                            mesh.triangles[t].map(|v| uvs[v as usize])
-                        }
+                        super::corner_uvs(&st.vertex_uvs[o], mesh.triangles[t])
                     }
                     _ => [Vec2::ZERO; 3],
                 });
@@ -97,16 +92,7 @@ impl FieldTextures {
         let Some(o) = self.object(prim.object) else {
             return material;
         };
-        let uv = self.uv_at(&o.uv, id, prim, p);
-        let read = |m: &Option<TexMap>, base: Vec3| match m {
-            Some(m) => m.value(&self.textures, uv),
-            None => base,
-        };
-        Material {
-            kd: read(&o.kd, material.kd),
-            ks: read(&o.ks, material.ks),
-            ..material
-        }
+        o.read(&self.textures, material, self.uv_at(&o.uv, id, prim, p))
     }
 
     /// Bytes held in memory (textures, uvs, element albedos).

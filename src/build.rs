@@ -69,9 +69,11 @@ fn texture_bytes(scene: &Scene, elements: u64) -> u64 {
         return 0;
     }
     let images: u64 = t.textures.iter().map(crate::texture::Texture::bytes).sum();
-    let meshes = scene.objects.iter().zip(&t.objects).any(|(o, m)| {
-        m.is_some() && matches!(o.shape, crate::scene::Shape::Mesh(_))
-    });
+    let meshes = scene
+        .objects
+        .iter()
+        .zip(&t.objects)
+        .any(|(o, m)| m.is_some() && matches!(o.shape, crate::scene::Shape::Mesh(_)));
     let uvs = if meshes {
         scene.primitive_count() as u64 * 24
     } else {

@@ -1079,7 +1079,8 @@ impl FieldGeometry {
             textures: Default::default(),
         };
         geometry.link_elements(progress);
-        let textures = crate::texture::surface::FieldTextures::of_scene(scene, &geometry.primitives);
+        let textures =
+            crate::texture::surface::FieldTextures::of_scene(scene, &geometry.primitives);
         geometry.attach_textures(textures);
         geometry
     }

@@ -340,7 +340,9 @@ impl<'o> Loader<'o> {
         let objects = std::mem::take(&mut self.objects);
         let views = std::mem::take(&mut self.views);
         let textured = self.object_textures.iter().any(|(t, _)| t.is_some());
-        let (maps, vertex_uvs) = std::mem::take(&mut self.object_textures).into_iter().unzip();
+        let (maps, vertex_uvs) = std::mem::take(&mut self.object_textures)
+            .into_iter()
+            .unzip();
         let textures = crate::texture::SceneTextures {
             textures: std::mem::take(&mut self.textures),
             objects: maps,

@@ -228,7 +228,11 @@ impl Texture {
                         b.height
                     ));
                 }
-                if !b.texels.iter().all(|t| t.is_finite() && t.min_element() >= 0.0) {
+                if !b
+                    .texels
+                    .iter()
+                    .all(|t| t.is_finite() && t.min_element() >= 0.0)
+                {
                     return Err("bitmap has a negative or non-finite texel".into());
                 }
             }
@@ -428,7 +432,11 @@ impl SceneTextures {
             crate::scene::Shape::Mesh(mesh) => {
                 let uvs = &self.vertex_uvs[object as usize];
                 let corners = mesh.corners(triangle as usize);
-                triangle_uv(corners, corner_uvs(uvs, mesh.triangles[triangle as usize]), p)
+                triangle_uv(
+                    corners,
+                    corner_uvs(uvs, mesh.triangles[triangle as usize]),
+                    p,
+                )
             }
             _ => Vec2::ZERO,
         });
@@ -453,7 +461,10 @@ impl SceneTextures {
             let maps = o.iter().flat_map(|o| [o.kd, o.ks]).flatten();
             for m in maps {
                 if m.texture as usize >= self.textures.len() {
-                    return Err(format!("object {i} reads texture {}, which is not there", m.texture));
+                    return Err(format!(
+                        "object {i} reads texture {}, which is not there",
+                        m.texture
+                    ));
                 }
                 if !(m.scale.is_finite() && m.offset.is_finite()) {
                     return Err(format!("object {i}: a texture's factor is not finite"));

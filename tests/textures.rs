@@ -26,7 +26,12 @@ fn textured_box() -> Scene {
 }
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field_quietly(scene, "textured_box", FieldParams { n, m }, &PropagationParams::default())
+    build_field_quietly(
+        scene,
+        "textured_box",
+        FieldParams { n, m },
+        &PropagationParams::default(),
+    )
 }
 
 #[test]
@@ -57,15 +62,25 @@ fn elements_carry_the_checkerboard_and_its_mean() {
         .collect();
     assert!(wall.len() > 1000, "{} elements", wall.len());
     let kd: Vec<glam::Vec3> = wall.iter().map(|&e| geo.element_kd(e)).collect();
-    let light = kd.iter().filter(|k| (**k - glam::Vec3::splat(0.8)).length() < 1e-4);
-    let dark = kd.iter().filter(|k| (**k - glam::Vec3::new(0.6, 0.25, 0.1)).length() < 1e-4);
+    let light = kd
+        .iter()
+        .filter(|k| (**k - glam::Vec3::splat(0.8)).length() < 1e-4);
+    let dark = kd
+        .iter()
+        .filter(|k| (**k - glam::Vec3::new(0.6, 0.25, 0.1)).length() < 1e-4);
     let (light, dark) = (light.count(), dark.count());
     // Nine squares of each colour across (to_uv scales by 3), a cell about
     // 1/50 of the wall: most elements lie inside one square, the rest
     // straddle a line and mix the two.
     let mixed = wall.len() - light - dark;
-    assert!(light > wall.len() / 3 && dark > wall.len() / 3, "{light} {dark} {mixed}");
-    assert!(mixed > 0 && mixed < wall.len() / 4, "{light} {dark} {mixed}");
+    assert!(
+        light > wall.len() / 3 && dark > wall.len() / 3,
+        "{light} {dark} {mixed}"
+    );
+    assert!(
+        mixed > 0 && mixed < wall.len() / 4,
+        "{light} {dark} {mixed}"
+    );
     let mean = kd.iter().copied().sum::<glam::Vec3>() / kd.len() as f32;
     let want = glam::Vec3::new(0.7, 0.525, 0.45);
     assert!((mean - want).abs().max_element() < 0.01, "{mean}");
@@ -124,7 +139,9 @@ fn version_2_files_still_load_and_others_are_refused() {
     );
     let mut next = bytes.clone();
     next[8..12].copy_from_slice(&4u32.to_le_bytes());
-    let err = LightField::from_bytes(&restamp(next), "new.vlf").err().expect("refused");
+    let Err(err) = LightField::from_bytes(&restamp(next), "new.vlf") else {
+        panic!("version 4 loaded");
+    };
     assert_eq!(
         err.to_string(),
         "new.vlf: field file format version 4, this vlf reads versions 2 to 3"
@@ -148,13 +165,18 @@ fn damaged_textures_are_an_error_not_a_panic() {
                 assert!(text.starts_with("t.vlf: damaged field file: "), "{text}");
                 refused += 1;
             }
-            Ok(f) => assert_eq!(f.geometry.textures.textures.len(), field.geometry.textures.textures.len()),
+            Ok(f) => assert_eq!(
+                f.geometry.textures.textures.len(),
+                field.geometry.textures.textures.len()
+            ),
         }
     }
     assert!(refused > 10, "{refused}");
     let mut b = bytes.clone();
     b[at..at + 4].copy_from_slice(&((len - 4) as u32 - 1).to_le_bytes());
-    let err = LightField::from_bytes(&restamp(b), "t.vlf").err().expect("refused");
+    let Err(err) = LightField::from_bytes(&restamp(b), "t.vlf") else {
+        panic!("a short section loaded");
+    };
     assert!(err.to_string().contains("damaged field file"), "{err}");
 }
 
@@ -167,7 +189,9 @@ fn a_missing_image_is_refused_with_its_place() {
     std::fs::copy(data("floor.obj"), dir.path().join("floor.obj")).expect("copies");
     std::fs::copy(data("floor.png"), dir.path().join("floor.png")).expect("copies");
     // globe.png is missing.
-    let err = load_file(&scene, &LoadOptions::default()).unwrap_err().to_string();
+    let err = load_file(&scene, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
     let place = format!("{}:36:24: texture file '", scene.display());
     assert!(err.starts_with(&place), "{err}");
     assert!(err.contains("globe.png"), "{err}");

@@ -7,8 +7,8 @@ use super::parse::{Params, Props, Src, Value};
 use super::spectrum::{Role, Spectrum};
 use super::texture::Maps;
 use super::{Loader, MitsubaError, Named, Place};
-use crate::texture::TexMap;
 use crate::scene::Material;
+use crate::texture::TexMap;
 use glam::Vec3;
 use roxmltree::Node;
 
@@ -175,8 +175,20 @@ impl Loader<'_> {
                     )?;
                 }
                 let maps = Maps {
-                    kd: self.blend_maps(&place, &what, w, (a.maps.kd, a.material.kd), (b.maps.kd, b.material.kd))?,
-                    ks: self.blend_maps(&place, &what, w, (a.maps.ks, a.material.ks), (b.maps.ks, b.material.ks))?,
+                    kd: self.blend_maps(
+                        &place,
+                        &what,
+                        w,
+                        (a.maps.kd, a.material.kd),
+                        (b.maps.kd, b.material.kd),
+                    )?,
+                    ks: self.blend_maps(
+                        &place,
+                        &what,
+                        w,
+                        (a.maps.ks, a.material.ks),
+                        (b.maps.ks, b.material.ks),
+                    )?,
                 };
                 BsdfInfo {
                     material: Material {
@@ -232,7 +244,8 @@ impl Loader<'_> {
                     &format!("diffuse (1 - {f0:.3}) * diffuse_reflectance plus a specular {f0:.3} * specular_reflectance"),
                 )?;
                 let (dr, dr_map) = self.reflectance_map(src, &props, "diffuse_reflectance", 0.5)?;
-                let (sr, sr_map) = self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
+                let (sr, sr_map) =
+                    self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
                 let glossiness = if ty == "roughplastic" {
                     self.alpha(src, &props, &place)?
                 } else {
@@ -312,7 +325,7 @@ impl Loader<'_> {
                 self.approximate(
                     &place,
                     &what,
-                    "needs textures vlf does not have",
+                    "masks or perturbs the surface (vlf has no opacity, bump or normal maps)",
                     "the nested BSDF alone",
                 )?;
                 props.ignore_all();

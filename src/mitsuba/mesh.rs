@@ -68,7 +68,11 @@ pub fn read_obj_uv(reader: &mut impl Read) -> Result<(Mesh, Vec<Vec2>), String> 
         );
         if textured {
             if m.texcoords.len() == 2 * count {
-                uvs.extend(m.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0], 1.0 - t[1])));
+                uvs.extend(
+                    m.texcoords
+                        .chunks_exact(2)
+                        .map(|t| Vec2::new(t[0], 1.0 - t[1])),
+                );
             } else {
                 uvs.resize(uvs.len() + count, Vec2::ZERO);
             }

@@ -5,9 +5,7 @@
 use super::parse::{Props, Src, Value, Xform};
 use super::{Loader, MitsubaError, Named};
 use crate::scene::Shape;
-use crate::texture::{
-    Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap,
-};
+use crate::texture::{Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap};
 use glam::{Affine3A, Mat4, Vec2, Vec3};
 use roxmltree::Node;
 
@@ -202,8 +200,8 @@ impl Loader<'_> {
             ("rectangle", _) => (UvMap::Rectangle(to_local), Vec::new()),
             ("sphere", Shape::Sphere { center, .. }) => {
                 let l = xf.linear();
-                let to_local = Affine3A::from_mat3(l.inverse())
-                    * Affine3A::from_translation(-*center);
+                let to_local =
+                    Affine3A::from_mat3(l.inverse()) * Affine3A::from_translation(-*center);
                 (UvMap::Sphere(to_local), Vec::new())
             }
             ("disk", _) => (UvMap::Disk(to_local), Vec::new()),
@@ -312,7 +310,10 @@ mod tests {
         let s = load(xml, false).expect("loads").scene;
         let t = &s.textures;
         assert_eq!(t.textures.len(), 1);
-        assert!(matches!(t.textures[0].kind, TextureKind::Checkerboard { .. }));
+        assert!(matches!(
+            t.textures[0].kind,
+            TextureKind::Checkerboard { .. }
+        ));
         let sphere = t.objects[0].expect("sphere textured");
         assert!(matches!(sphere.uv, UvMap::Sphere(_)));
         assert_eq!(sphere.kd.expect("kd").texture, 0);

@@ -155,11 +155,17 @@ fn read_texture(r: &mut In, index: usize) -> Result<Texture, String> {
         k => return Err(format!("texture {index}: unknown kind {k}")),
     };
     let texture = Texture { kind, to_uv };
-    texture.check().map_err(|e| format!("texture {index}: {e}"))?;
+    texture
+        .check()
+        .map_err(|e| format!("texture {index}: {e}"))?;
     Ok(texture)
 }
 
-fn read_object(r: &mut In, index: usize, textures: usize) -> Result<Option<ObjectTextures>, String> {
+fn read_object(
+    r: &mut In,
+    index: usize,
+    textures: usize,
+) -> Result<Option<ObjectTextures>, String> {
     let flags = r.u32()?;
     if flags == 0 {
         return Ok(None);

@@ -45,16 +45,25 @@ fn nearest_reads_the_texel_the_uv_falls_in_top_row_first() {
 fn bilinear_interpolates_between_texel_centres_and_wraps() {
     let b = probe(Filter::Bilinear, Wrap::Repeat);
     assert!(close(b.eval(Vec2::new(1.0 / 6.0, 0.25)), RED));
-    assert!(close(b.eval(Vec2::new(1.0 / 3.0, 0.25)), Vec3::new(0.5, 0.5, 0.0)));
+    assert!(close(
+        b.eval(Vec2::new(1.0 / 3.0, 0.25)),
+        Vec3::new(0.5, 0.5, 0.0)
+    ));
     assert!(close(b.eval(Vec2::new(0.5, 0.5)), Vec3::new(0.0, 1.0, 0.5)));
     // At u = 0 the left neighbour is the last texel of the row (repeat).
-    assert!(close(b.eval(Vec2::new(0.0, 0.25)), Vec3::new(0.5, 0.0, 0.5)));
+    assert!(close(
+        b.eval(Vec2::new(0.0, 0.25)),
+        Vec3::new(0.5, 0.0, 0.5)
+    ));
 }
 
 #[test]
 fn wrap_modes_match_mitsuba() {
     let at = |wrap, u| probe(Filter::Bilinear, wrap).eval(Vec2::new(u, 0.25));
-    let repeat = [(1.1, Vec3::new(0.8, 0.0, 0.2)), (-0.1, Vec3::new(0.2, 0.0, 0.8))];
+    let repeat = [
+        (1.1, Vec3::new(0.8, 0.0, 0.2)),
+        (-0.1, Vec3::new(0.2, 0.0, 0.8)),
+    ];
     let mirror = [(1.1, BLUE), (-0.1, RED), (1.6, Vec3::new(0.3, 0.7, 0.0))];
     let clamp = [(1.1, BLUE), (-0.1, RED), (2.1, BLUE)];
     for (wrap, cases) in [
@@ -63,7 +72,11 @@ fn wrap_modes_match_mitsuba() {
         (Wrap::Clamp, &clamp[..]),
     ] {
         for &(u, want) in cases {
-            assert!(close(at(wrap, u), want), "{wrap:?} at u = {u}: {}", at(wrap, u));
+            assert!(
+                close(at(wrap, u), want),
+                "{wrap:?} at u = {u}: {}",
+                at(wrap, u)
+            );
         }
     }
     assert_eq!(Wrap::Mirror.index(5, 3), 0);
@@ -86,6 +99,13 @@ fn srgb_is_decoded_unless_raw() {
     let (_, _, raw) = Bitmap::read(&path, true).expect("reads");
     assert!((decoded[0].x - 0.21586).abs() < 1e-5, "{}", decoded[0]);
     assert!((raw[0].x - 128.0 / 255.0).abs() < 1e-6, "{}", raw[0]);
+    // JPEG: the same decode, within the codec's rounding of a flat grey.
+    let jpeg = dir.path().join("grey.jpg");
+    image::RgbImage::from_pixel(8, 8, image::Rgb([128, 128, 128]))
+        .save(&jpeg)
+        .expect("jpeg");
+    let (_, _, decoded) = Bitmap::read(&jpeg, false).expect("reads");
+    assert!((decoded[0].x - 0.21586).abs() < 0.01, "{}", decoded[0]);
     let err = Bitmap::read(&dir.path().join("missing.png"), false).unwrap_err();
     assert!(!err.is_empty());
 }
@@ -120,15 +140,51 @@ fn checkerboard_and_to_uv_match_mitsuba() {
 fn uv_of_each_analytic_shape_at_known_points() {
     let id = Affine3A::IDENTITY;
     let cases: [(UvMap, Vec3, Vec2); 11] = [
-        (UvMap::Rectangle(id), Vec3::new(0.5, 0.5, 0.0), Vec2::new(0.75, 0.75)),
-        (UvMap::Rectangle(id), Vec3::new(0.9, 0.1, 0.0), Vec2::new(0.95, 0.55)),
-        (UvMap::Disk(id), Vec3::new(0.5, 0.5, 0.0), Vec2::new(0.707107, 0.125)),
-        (UvMap::Disk(id), Vec3::new(0.5, -0.5, 0.0), Vec2::new(0.707107, 0.875)),
-        (UvMap::Sphere(id), Vec3::new(0.0, 1.0, 0.0), Vec2::new(0.25, 0.5)),
-        (UvMap::Sphere(id), Vec3::new(-1.0, 0.0, 0.0), Vec2::new(0.5, 0.5)),
-        (UvMap::Sphere(id), Vec3::new(0.3, 0.2, -0.932738), Vec2::new(0.0935835, 0.882587)),
-        (UvMap::Cylinder(id), Vec3::new(0.0, 1.0, 0.7), Vec2::new(0.25, 0.7)),
-        (UvMap::Cylinder(id), Vec3::new(-0.994987, 0.1, 0.5), Vec2::new(0.484058, 0.5)),
+        (
+            UvMap::Rectangle(id),
+            Vec3::new(0.5, 0.5, 0.0),
+            Vec2::new(0.75, 0.75),
+        ),
+        (
+            UvMap::Rectangle(id),
+            Vec3::new(0.9, 0.1, 0.0),
+            Vec2::new(0.95, 0.55),
+        ),
+        (
+            UvMap::Disk(id),
+            Vec3::new(0.5, 0.5, 0.0),
+            Vec2::new(std::f32::consts::FRAC_1_SQRT_2, 0.125),
+        ),
+        (
+            UvMap::Disk(id),
+            Vec3::new(0.5, -0.5, 0.0),
+            Vec2::new(std::f32::consts::FRAC_1_SQRT_2, 0.875),
+        ),
+        (
+            UvMap::Sphere(id),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec2::new(0.25, 0.5),
+        ),
+        (
+            UvMap::Sphere(id),
+            Vec3::new(-1.0, 0.0, 0.0),
+            Vec2::new(0.5, 0.5),
+        ),
+        (
+            UvMap::Sphere(id),
+            Vec3::new(0.3, 0.2, -0.932738),
+            Vec2::new(0.0935835, 0.882587),
+        ),
+        (
+            UvMap::Cylinder(id),
+            Vec3::new(0.0, 1.0, 0.7),
+            Vec2::new(0.25, 0.7),
+        ),
+        (
+            UvMap::Cylinder(id),
+            Vec3::new(-0.994987, 0.1, 0.5),
+            Vec2::new(0.484058, 0.5),
+        ),
         // Mitsuba: a sphere rotated 90 degrees about x, hit at this point.
         (
             UvMap::Sphere(Affine3A::from_quat(Quat::from_rotation_x(90f32.to_radians())).inverse()),
@@ -144,7 +200,10 @@ fn uv_of_each_analytic_shape_at_known_points() {
     ];
     for (map, p, want) in cases {
         let uv = map.analytic(p).expect("analytic");
-        assert!((uv - want).abs().max_element() < 1e-4, "{map:?} at {p}: {uv}");
+        assert!(
+            (uv - want).abs().max_element() < 1e-4,
+            "{map:?} at {p}: {uv}"
+        );
     }
     assert_eq!(UvMap::Triangles.analytic(Vec3::ZERO), None);
 }
@@ -152,7 +211,11 @@ fn uv_of_each_analytic_shape_at_known_points() {
 #[test]
 fn triangle_uv_is_barycentric() {
     let corners = [Vec3::ZERO, Vec3::X, Vec3::Y];
-    let uvs = [Vec2::new(0.1, 0.2), Vec2::new(0.9, 0.3), Vec2::new(0.4, 0.8)];
+    let uvs = [
+        Vec2::new(0.1, 0.2),
+        Vec2::new(0.9, 0.3),
+        Vec2::new(0.4, 0.8),
+    ];
     for (p, want) in corners.iter().zip(uvs) {
         assert!((triangle_uv(corners, uvs, *p) - want).length() < 1e-6);
     }
@@ -172,8 +235,14 @@ fn tex_map_folds_factors_and_clamps() {
         to_uv: IDENTITY_UV,
     }];
     let m = TexMap::of(0).then(Vec3::splat(0.5), Vec3::splat(0.1));
-    assert!(close(m.value(&textures, Vec2::splat(0.25)), Vec3::splat(0.5)));
-    assert!(close(m.value(&textures, Vec2::new(0.75, 0.25)), Vec3::splat(0.2)));
+    assert!(close(
+        m.value(&textures, Vec2::splat(0.25)),
+        Vec3::splat(0.5)
+    ));
+    assert!(close(
+        m.value(&textures, Vec2::new(0.75, 0.25)),
+        Vec3::splat(0.2)
+    ));
     let big = TexMap::of(0).then(Vec3::splat(4.0), Vec3::ZERO);
     assert_eq!(big.value(&textures, Vec2::splat(0.25)), Vec3::ONE);
 }
@@ -188,7 +257,9 @@ fn checker() -> (Vec<Texture>, TexMap, impl Fn(Vec3) -> Vec2) {
         to_uv: IDENTITY_UV,
     }];
     let map = UvMap::Rectangle(Affine3A::IDENTITY);
-    (textures, TexMap::of(0), move |p| map.analytic(p).expect("rect"))
+    (textures, TexMap::of(0), move |p| {
+        map.analytic(p).expect("rect")
+    })
 }
 
 #[test]
@@ -208,7 +279,15 @@ fn element_albedo_of_a_checkerboard_is_the_covered_fraction() {
     let want = p * q + (1.0 - p) * (1.0 - q);
     assert!((mean.x - want).abs() <= 2.0 * tolerance, "{mean} vs {want}");
     // Well inside one square: exactly its colour.
-    let inside = footprint_mean(&map, &textures, &uv_of, Vec3::new(-0.5, -0.5, 0.0), Vec3::Z, frame, h);
+    let inside = footprint_mean(
+        &map,
+        &textures,
+        &uv_of,
+        Vec3::new(-0.5, -0.5, 0.0),
+        Vec3::Z,
+        frame,
+        h,
+    );
     assert_eq!(inside, Vec3::ONE);
 }
 
@@ -257,7 +336,10 @@ fn the_file_section_round_trips_and_refuses_damage() {
     let bytes = file::encode(&t);
     assert_eq!(file::decode(&bytes, 2, 3).expect("decodes"), t);
     assert!(file::decode(&bytes, 3, 3).is_err(), "object count checked");
-    assert!(file::decode(&bytes, 2, 4).is_err(), "primitive count checked");
+    assert!(
+        file::decode(&bytes, 2, 4).is_err(),
+        "primitive count checked"
+    );
     for cut in 0..bytes.len() {
         assert!(file::decode(&bytes[..cut], 2, 3).is_err(), "cut at {cut}");
     }

@@ -71,6 +71,17 @@ pub struct Bitmap {
 }
 
 impl Bitmap {
+    /// A bitmap of `width * height` texels (row by row from the top).
+    pub fn new(width: u32, height: u32, texels: Vec<Vec3>, filter: Filter, wrap: Wrap) -> Self {
+        Bitmap {
+            width,
+            height,
+            texels,
+            filter,
+            wrap,
+        }
+    }
+
     /// Texel `(i, j)` after wrapping.
     #[inline]
     fn texel(&self, i: i64, j: i64) -> Vec3 {

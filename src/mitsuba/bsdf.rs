@@ -175,20 +175,10 @@ impl Loader<'_> {
                     )?;
                 }
                 let maps = Maps {
-                    kd: self.blend_maps(
-                        &place,
-                        &what,
-                        w,
-                        (a.maps.kd, a.material.kd),
-                        (b.maps.kd, b.material.kd),
-                    )?,
-                    ks: self.blend_maps(
-                        &place,
-                        &what,
-                        w,
-                        (a.maps.ks, a.material.ks),
-                        (b.maps.ks, b.material.ks),
-                    )?,
+                    kd: self
+                        .blend_maps(&place, &what, w, (&a, &b), |i| (i.maps.kd, i.material.kd))?,
+                    ks: self
+                        .blend_maps(&place, &what, w, (&a, &b), |i| (i.maps.ks, i.material.ks))?,
                 };
                 BsdfInfo {
                     material: Material {
@@ -376,17 +366,18 @@ impl Loader<'_> {
         Ok(info)
     }
 
-    /// The map of a channel `(1 - w) a + w b` blended from two BSDFs'
-    /// channels `(map, mean)`; two textures are approximated by the first
+    /// The map of a channel `(1 - w) a + w b` blended from two BSDFs (their
+    /// `channel`: map and mean); two textures are approximated by the first
     /// texture and the second's mean.
     fn blend_maps(
         &mut self,
         place: &Place,
         what: &str,
         w: f32,
-        (a, a_mean): (Option<TexMap>, Vec3),
-        (b, b_mean): (Option<TexMap>, Vec3),
+        (a, b): (&BsdfInfo, &BsdfInfo),
+        channel: impl Fn(&BsdfInfo) -> (Option<TexMap>, Vec3),
     ) -> Result<Option<TexMap>, MitsubaError> {
+        let ((a, a_mean), (b, b_mean)) = (channel(a), channel(b));
         Ok(match (a, b) {
             (None, None) => None,
             (Some(a), None) => Some(a.then(Vec3::splat(1.0 - w), w * b_mean)),

@@ -100,13 +100,7 @@ impl Loader<'_> {
                 let path = src.dir.join(&file);
                 match Bitmap::read(&path, raw) {
                     Ok((width, height, texels)) => (
-                        TextureKind::Bitmap(Bitmap {
-                            width,
-                            height,
-                            texels,
-                            filter,
-                            wrap,
-                        }),
+                        TextureKind::Bitmap(Bitmap::new(width, height, texels, filter, wrap)),
                         format!("the mean of '{file}'"),
                     ),
                     Err(message) if !self.options.approximate => {

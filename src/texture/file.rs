@@ -140,13 +140,7 @@ fn read_texture(r: &mut In, index: usize) -> Result<Texture, String> {
                 ));
             }
             let texels = (0..texels).map(|_| r.vec3()).collect::<Result<_, _>>()?;
-            TextureKind::Bitmap(Bitmap {
-                width,
-                height,
-                texels,
-                filter,
-                wrap,
-            })
+            TextureKind::Bitmap(Bitmap::new(width, height, texels, filter, wrap))
         }
         1 => TextureKind::Checkerboard {
             color0: r.vec3()?,

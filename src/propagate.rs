@@ -388,6 +388,10 @@ struct Statics {
     /// Per element of a textured field: its albedo over pi (its footprint's
     /// mean); empty without textures, when each primitive's shade has it.
     element_kd_over_pi: Vec<Vec3>,
+    /// Per subfield, per specular slot of a field with a textured specular
+    /// reflectance: `ks` read at the slot's point; empty otherwise, when
+    /// each primitive's material has it.
+    slot_ks: Vec<Vec<Half3>>,
 }
 
 fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
@@ -526,6 +530,7 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
     Statics {
         hemisphere,
         element_kd_over_pi: geo.textures.element_kd.iter().map(|kd| *kd / PI).collect(),
+        slot_ks: slot_ks_of(geo, slots),
         shades,
         element_etendue,
         slot_escapes,
@@ -585,7 +590,40 @@ fn slotted<'a>(
 /// Marks "no source" for a mirror slot.
 const NO_SOURCE: u32 = u32::MAX;
 
+/// Per subfield, per specular slot, `ks` read at the slot's point where a
+/// specular reflectance is textured (empty where none is).
+fn slot_ks_of(geo: &FieldGeometry, slots: &[Slots]) -> Vec<Vec<Half3>> {
+    let textured = |prim: u32| {
+        let object = geo.primitives[prim as usize].object;
+        geo.textures.object(object).is_some_and(|o| o.ks.is_some())
+    };
+    if !(0..geo.primitives.len() as u32).any(textured) {
+        return Vec::new();
+    }
+    (0..geo.subfields.len())
+        .into_par_iter()
+        .map(|k| {
+            let sub = &geo.subfields[k];
+            slotted(sub, &slots[k])
+                .map(|(i, j, t, _)| {
+                    let prim = sub.prim(t) & !SAME;
+                    Half3::new(geo.material_at(prim, geo.tint_point(k, i, j, t)).ks)
+                })
+                .collect()
+        })
+        .collect()
+}
+
 impl Statics {
+    /// `ks` of specular slot `slot` (T-intersection `t`) of subfield `k`.
+    #[inline(always)]
+    fn ks(&self, geo: &FieldGeometry, k: usize, slot: usize, t: usize) -> Vec3 {
+        match self.slot_ks.get(k) {
+            Some(ks) => ks[slot].get(),
+            None => geo.material_of(geo.subfields[k].prim(t)).ks,
+        }
+    }
+
     /// `kd / pi` of element `e`, whose primitive's shade is `shade`.
     #[inline(always)]
     fn kd_over_pi(&self, shade: &Shade, e: usize) -> Vec3 {
@@ -1063,7 +1101,7 @@ fn specular_pull(
             // all cycles, so walk the slots alone (no ray geometry needed).
             let mut cursor = 0;
             for (slot, t) in slots[k].tints().enumerate() {
-                let ks = geo.material_of(sub.prim(t)).ks;
+                let ks = st.ks(geo, k, slot, t);
                 out[slot] = Half3::new(ks * mirror_arriving(geo, unshot, k, slot, &mut cursor));
             }
             return;
@@ -1075,7 +1113,7 @@ fn specular_pull(
             if !unshot.emission && !material.is_glossy() {
                 // Ideal mirror: its source was found once for all cycles.
                 let l = mirror_arriving(geo, unshot, k, slot as usize, &mut spec_cursor);
-                out[slot as usize] = Half3::new(material.ks * l);
+                out[slot as usize] = Half3::new(st.ks(geo, k, slot as usize, t) * l);
                 continue;
             }
             let (x, n) = geo.surface_at(k, i, j, t);
@@ -1126,7 +1164,7 @@ fn specular_pull(
                 let r = 2.0 * leaving.dot(n) * n - leaving;
                 (lookup(r).unwrap_or(Vec3::ZERO), 1)
             };
-            out[slot as usize] = Half3::new(material.ks * sum / taken as f32);
+            out[slot as usize] = Half3::new(st.ks(geo, k, slot as usize, t) * sum / taken as f32);
         }
     });
     share::complete(share, &mut out_all, &lens, &owner);
@@ -1407,6 +1445,7 @@ fn paper_deposits(
             if material.is_specular() {
                 let prim_id = sub.prim(r) & !SAME;
                 let (x, n) = geo.surface_at(k, i, j, r);
+                let ks = geo.material_at(prim_id, x).ks;
                 let back = -geo.leaving(k, s);
                 let mut deposit = |out_dir: Vec3, share: f32| {
                     let o = geo.directions.nearest(out_dir);
@@ -1422,7 +1461,7 @@ fn paper_deposits(
                             out.push(PaperDeposit::Specular {
                                 subfield: k2 as u32,
                                 slot: slots[k2].get(t2),
-                                radiance: material.ks * l * (share * dir.weight / dw2),
+                                radiance: ks * l * (share * dir.weight / dw2),
                             });
                         }
                     }
@@ -1679,7 +1718,15 @@ pub fn sampled_mirrored(
                     continue; // behind the mirror
                 }
                 let mirror = &geo.primitives[f];
-                let ks = geo.material_of(f as u32).ks;
+                // A textured mirror's ks is read where each sample meets it.
+                let textured = geo
+                    .textures
+                    .object(mirror.object)
+                    .is_some_and(|o| o.ks.is_some());
+                let ks = match textured {
+                    true => Vec3::ONE,
+                    false => geo.material_of(f as u32).ks,
+                };
                 for &(p, c, r) in &emitters {
                     let height = nf.dot(c) - plane.w;
                     if height <= -r {
@@ -1696,7 +1743,7 @@ pub fn sampled_mirrored(
                     let virtual_emitter = mirrored_emitter(&geo.primitives[p], plane);
                     let le = geo.materials[geo.primitives[p].object as usize].emission;
                     let seed = hash(e as u32 ^ hash((f * 7919 + p) as u32 + 1));
-                    let mut sum = 0.0;
+                    let mut sum = Vec3::ZERO;
                     for i in 0..samples {
                         let (u, v) = sample_2d(i, samples, seed);
                         let Some((dir, dist, weight)) =
@@ -1721,7 +1768,11 @@ pub fn sampled_mirrored(
                         if !rays.occluded(origin, dir, to_mirror - eps)
                             && !rays.occluded(q + nf * eps, bounced, beyond * (1.0 - 1e-3) - eps)
                         {
-                            sum += cos * weight;
+                            let tint = match textured {
+                                true => geo.material_at(f as u32, q).ks,
+                                false => Vec3::ONE,
+                            };
+                            sum += tint * (cos * weight);
                         }
                     }
                     total += ks * le * (sum / samples as f32);

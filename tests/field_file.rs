@@ -325,8 +325,10 @@ fn crafted_files_restamped_still_load() {
     let sub = fullest(&layout);
     let again = craft::with_raw(bytes, sub, &craft::raw(bytes, sub));
     LightField::from_bytes(&again, "again.vlf").expect("re-compressed subfield loads");
+    // Elements, then the textures section (its length and, without
+    // textures, three zero counts), then the trailer.
     assert_eq!(
-        layout.elements + 4 + 48 * layout.element_count as usize + 16,
+        layout.elements + 4 + 48 * layout.element_count as usize + 4 + 12 + 16,
         bytes.len()
     );
 }

@@ -41,7 +41,7 @@ fn textured_box_stays_close_to_mitsuba() {
     let image = render(&field, &field.views[0], &RenderSettings::default());
     let m = compare(&reference, &image).expect("same size");
     eprintln!("textured box, n = 150, m = 10: {m}");
-    // Measured 2026-12-16: FLIP 0.0345, relMSE 0.00202 (the reference is
+    // Measured 2026-12-16: FLIP 0.0343, relMSE 0.00200 (the reference is
     // 4096 spp; vlf's image is deterministic). Each mechanism broken in turn
     // (measured the same day): the eye reading the textures' means, as vlf
     // did before, 0.180; propagation using the means for the elements'

@@ -238,7 +238,7 @@ fn trace(
     if rays.occluded(y + n_source * eps, w, dist - 2.0 * eps) {
         return None;
     }
-    let material = geo.material_of(m as u32);
+    let material = geo.material_at(m as u32, z);
     let le = geo.material_of(emitter as u32).emission;
     let power = le
         * material.ks

@@ -427,7 +427,7 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
                 if material.kd != Vec3::ZERO {
                     continue;
                 }
-                let ks = material.ks;
+                let ks = received.statics.ks(geo, k, slot, t);
                 let keep = Vec3::select(ks.cmpgt(Vec3::ZERO), (Vec3::ONE - ks) / ks, Vec3::ZERO);
                 total += keep * spec[slot].get();
             }

@@ -59,11 +59,13 @@ const BYTES_PER_PRIMITIVE: u64 = 400;
 /// Thread stacks, the allocator's slack and the progress display.
 const RUNTIME_BYTES: u64 = 4 << 20;
 
-/// What a field of `scene` with about `elements` elements holds for its
-/// textures: a copy of the images (the scene keeps its own), 24 bytes per
-/// primitive when a textured object is a mesh (its corners' uvs), and per
-/// element its albedo twice (the field's and propagation's `kd / pi`).
-fn texture_bytes(scene: &Scene, elements: u64) -> u64 {
+/// What a field of `scene` with about `elements` elements and `slots`
+/// specular slots holds for its textures: a copy of the images (the scene
+/// keeps its own), 24 bytes per primitive when a textured object is a mesh
+/// (its corners' uvs), per element its albedo twice (the field's and
+/// propagation's `kd / pi`) and, when a specular reflectance is textured,
+/// each slot's `ks` in half floats.
+fn texture_bytes(scene: &Scene, elements: u64, slots: u64) -> u64 {
     let t = &scene.textures;
     if t.is_empty() {
         return 0;
@@ -79,7 +81,8 @@ fn texture_bytes(scene: &Scene, elements: u64) -> u64 {
     } else {
         0
     };
-    images + uvs + elements * 24
+    let specular = t.objects.iter().flatten().any(|o| o.ks.is_some());
+    images + uvs + elements * 24 + if specular { slots * 6 } else { 0 }
 }
 
 /// The memory a build of `scene` at `params` is expected to need, in bytes
@@ -117,7 +120,7 @@ pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) ->
         _ => 3,
     };
     MemoryEstimate {
-        textures: texture_bytes(scene, elements),
+        textures: texture_bytes(scene, elements, (tints as f64 * share) as u64),
         process: process + RUNTIME_BYTES,
         primitives: scene.primitive_count() as u64 * BYTES_PER_PRIMITIVE,
         geometry: tints * BUILD_BYTES_PER_TINT,

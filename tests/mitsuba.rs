@@ -512,7 +512,10 @@ fn unrepresentable_is_refused_then_approximated() {
         ("<shape type=\"sphere\"><bsdf type=\"plastic\"><rgb name=\"diffuse_reflectance\" value=\"0.5\"/></bsdf></shape>", "plastic"),
         ("<shape type=\"sphere\"><bsdf type=\"dielectric\"/></shape>", "dielectric"),
         ("<shape type=\"sphere\"><bsdf type=\"conductor\"><string name=\"material\" value=\"Au\"/></bsdf></shape>", "Au"),
-        ("<shape type=\"sphere\"><bsdf type=\"diffuse\"><texture type=\"checkerboard\" name=\"reflectance\"/></bsdf></shape>", "texture"),
+        // bitmap and checkerboard reflectances are read (tests/textures.rs);
+        // other texture plugins, and textures where vlf reads one colour, are not.
+        ("<shape type=\"sphere\"><bsdf type=\"diffuse\"><texture type=\"mesh_attribute\" name=\"reflectance\"/></bsdf></shape>", "texture"),
+        ("<shape type=\"sphere\"><emitter type=\"area\"><texture type=\"checkerboard\" name=\"radiance\"/></emitter></shape>", "texture"),
         ("<shape type=\"sphere\"><bsdf type=\"weird\"/></shape>", "weird"),
         ("<shape type=\"sphere\"/>\n<emitter type=\"constant\"/>", "constant"),
         ("<shape type=\"sphere\"/>\n<sensor type=\"orthographic\"/>", "orthographic"),
@@ -548,7 +551,9 @@ fn unrepresentable_is_refused_then_approximated() {
     let ks = l.scene.objects[0].material.ks;
     assert!(ks.x > ks.z, "gold is yellow: {ks}");
     let l = load_with(&scene(cases[3].0), true).unwrap();
-    assert_close(l.scene.objects[0].material.kd, Vec3::splat(0.3));
+    assert_close(l.scene.objects[0].material.kd, Vec3::splat(0.5));
+    let l = load_with(&scene(cases[4].0), true).unwrap();
+    assert_close(l.scene.objects[0].material.emission, Vec3::splat(0.3));
 }
 
 // ---------------------------------------------------------------- errors

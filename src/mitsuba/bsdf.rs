@@ -8,7 +8,6 @@ use super::spectrum::{Role, Spectrum};
 use super::texture::Maps;
 use super::{Loader, MitsubaError, Named, Place};
 use crate::scene::Material;
-use crate::texture::TexMap;
 use glam::Vec3;
 use roxmltree::Node;
 
@@ -364,34 +363,6 @@ impl Loader<'_> {
             self.define(src, node, id, Named::Bsdf(info))?;
         }
         Ok(info)
-    }
-
-    /// The map of a channel `(1 - w) a + w b` blended from two BSDFs (their
-    /// `channel`: map and mean); two textures are approximated by the first
-    /// texture and the second's mean.
-    fn blend_maps(
-        &mut self,
-        place: &Place,
-        what: &str,
-        w: f32,
-        (a, b): (&BsdfInfo, &BsdfInfo),
-        channel: impl Fn(&BsdfInfo) -> (Option<TexMap>, Vec3),
-    ) -> Result<Option<TexMap>, MitsubaError> {
-        let ((a, a_mean), (b, b_mean)) = (channel(a), channel(b));
-        Ok(match (a, b) {
-            (None, None) => None,
-            (Some(a), None) => Some(a.then(Vec3::splat(1.0 - w), w * b_mean)),
-            (None, Some(b)) => Some(b.then(Vec3::splat(w), (1.0 - w) * a_mean)),
-            (Some(a), Some(_)) => {
-                self.approximate(
-                    place,
-                    what,
-                    "blends two textures in one channel",
-                    "the first texture blended with the second's mean",
-                )?;
-                Some(a.then(Vec3::splat(1.0 - w), w * b_mean))
-            }
-        })
     }
 
     /// The BSDF registered under `id`.
@@ -756,52 +727,6 @@ impl Loader<'_> {
         }
         self.warn_unused(src, &props);
         Ok(out)
-    }
-
-    /// The mean of a texture, and how it was found.
-    pub(super) fn texture_mean<'a, 'i>(
-        &mut self,
-        src: &Src<'a, 'i>,
-        node: Node<'a, 'i>,
-    ) -> Result<(Vec3, String), MitsubaError> {
-        let ty = super::parse::attr(src, &self.params, node, "type")?.unwrap_or_default();
-        let props = Props::parse(src, &self.params, node)?;
-        props.ignore_all();
-        Ok(match ty.as_str() {
-            "bitmap" => {
-                let Some((file, _)) = props.string(src, "filename")? else {
-                    return Ok((
-                        Vec3::splat(0.5),
-                        "0.5 grey (bitmap without filename)".into(),
-                    ));
-                };
-                let path = src.dir.join(&file);
-                match crate::image::Image::load(&path) {
-                    Ok(img) if !img.pixels.is_empty() => {
-                        let sum: Vec3 = img.pixels.iter().copied().sum();
-                        let mean = sum / img.pixels.len() as f32;
-                        if mean.is_finite() {
-                            (mean.max(Vec3::ZERO), format!("the mean of '{file}'"))
-                        } else {
-                            (
-                                Vec3::splat(0.5),
-                                format!("0.5 grey ('{file}' has non-finite pixels)"),
-                            )
-                        }
-                    }
-                    _ => (
-                        Vec3::splat(0.5),
-                        format!("0.5 grey ('{file}' could not be read)"),
-                    ),
-                }
-            }
-            "checkerboard" => {
-                let c0 = self.color(src, &props, "color0", 0.4, Role::Reflectance)?;
-                let c1 = self.color(src, &props, "color1", 0.2, Role::Reflectance)?;
-                (0.5 * (c0 + c1), "the mean of its two colours".into())
-            }
-            _ => (Vec3::splat(0.5), format!("0.5 grey (texture type '{ty}')")),
-        })
     }
 }
 

@@ -343,11 +343,12 @@ impl<'o> Loader<'o> {
         let (maps, vertex_uvs) = std::mem::take(&mut self.object_textures)
             .into_iter()
             .unzip();
-        let textures = crate::texture::SceneTextures {
+        let mut textures = crate::texture::SceneTextures {
             textures: std::mem::take(&mut self.textures),
             objects: maps,
             vertex_uvs,
         };
+        textures.drop_unread();
         let scene = Scene::new(objects, views).and_then(|scene| {
             if textured {
                 scene.with_textures(textures)

@@ -390,6 +390,11 @@ pub struct ObjectTextures {
 }
 
 impl ObjectTextures {
+    /// Its textured channels' maps.
+    pub fn maps_mut(&mut self) -> impl Iterator<Item = &mut TexMap> {
+        [self.kd.as_mut(), self.ks.as_mut()].into_iter().flatten()
+    }
+
     /// `material` with its textured channels read at `uv`.
     #[inline]
     pub fn read(
@@ -423,6 +428,37 @@ impl SceneTextures {
     /// Whether no object is textured.
     pub fn is_empty(&self) -> bool {
         self.objects.iter().all(|o| o.is_none())
+    }
+
+    /// Drops the textures no object reads (a top-level `<texture>` nobody
+    /// refers to), renumbering the maps of the rest.
+    pub fn drop_unread(&mut self) {
+        let mut read = vec![false; self.textures.len()];
+        for m in self
+            .objects
+            .iter_mut()
+            .flatten()
+            .flat_map(ObjectTextures::maps_mut)
+        {
+            read[m.texture as usize] = true;
+        }
+        let mut new_index = Vec::with_capacity(read.len());
+        let mut kept = 0u32;
+        for &r in &read {
+            new_index.push(kept);
+            kept += r as u32;
+        }
+        for m in self
+            .objects
+            .iter_mut()
+            .flatten()
+            .flat_map(ObjectTextures::maps_mut)
+        {
+            m.texture = new_index[m.texture as usize];
+        }
+        let mut r = read.iter();
+        self.textures
+            .retain(|_| *r.next().expect("one flag per texture"));
     }
 
     /// The material of `objects[object]` with its textures read at point

@@ -113,7 +113,10 @@ impl Loader<'_> {
                         })
                     }
                     Err(message) => {
-                        let problem = format!("reads '{}', which {message}", path.display());
+                        let problem = format!(
+                            "reads '{}', which cannot be read ({message})",
+                            path.display()
+                        );
                         self.approximate(&place, &what, &problem, "0.5 grey")?;
                         self.warn_unused(src, &props);
                         return Ok(grey(format!("0.5 grey ('{file}' could not be read)")));
@@ -394,5 +397,22 @@ mod tests {
         let ks = rect.ks.expect("ks");
         assert_eq!((ks.scale, ks.offset), (Vec3::splat(0.25), Vec3::ZERO));
         assert!(t.objects[2].is_none());
+    }
+
+    #[test]
+    fn textures_nobody_reads_are_dropped() {
+        let xml = r#"<scene version="3.0.0">
+<texture type="checkerboard" id="unused"/>
+<texture type="checkerboard" id="c"><rgb name="color0" value="0.9"/></texture>
+<shape type="rectangle"><bsdf type="diffuse"><ref name="reflectance" id="c"/></bsdf></shape>
+</scene>"#;
+        let t = load(xml, false).expect("loads").scene.textures;
+        assert_eq!(t.textures.len(), 1);
+        let kd = t.objects[0].expect("textured").kd.expect("kd");
+        assert_eq!(kd.texture, 0);
+        let TextureKind::Checkerboard { color0, .. } = t.textures[0].kind else {
+            panic!("a checkerboard");
+        };
+        assert_eq!(color0, Vec3::splat(0.9));
     }
 }

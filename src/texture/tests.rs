@@ -99,6 +99,22 @@ fn srgb_is_decoded_unless_raw() {
     let (_, _, raw) = Bitmap::read(&path, true).expect("reads");
     assert!((decoded[0].x - 0.21586).abs() < 1e-5, "{}", decoded[0]);
     assert!((raw[0].x - 128.0 / 255.0).abs() < 1e-6, "{}", raw[0]);
+    // 16 bits and an alpha channel (ignored), as Mitsuba reads them:
+    // 32768 / 65535 decodes to 0.213989 there, 128 with alpha 64 to 0.21586.
+    let deep = dir.path().join("deep.png");
+    image::ImageBuffer::<image::Rgb<u16>, _>::from_pixel(2, 2, image::Rgb([32768; 3]))
+        .save(&deep)
+        .expect("16-bit png");
+    let (_, _, decoded) = Bitmap::read(&deep, false).expect("reads");
+    // (vlf's exact sRGB curve gives 0.214048: Mitsuba's 16-bit decode lies
+    // 3e-4 relative below the curve; its 8-bit one is exact.)
+    assert!((decoded[0].x - 0.213989).abs() < 1e-4, "{}", decoded[0]);
+    let alpha = dir.path().join("alpha.png");
+    image::RgbaImage::from_pixel(2, 2, image::Rgba([128, 128, 128, 64]))
+        .save(&alpha)
+        .expect("rgba png");
+    let (_, _, decoded) = Bitmap::read(&alpha, false).expect("reads");
+    assert!((decoded[0].x - 0.21586).abs() < 1e-5, "{}", decoded[0]);
     // JPEG: the same decode, within the codec's rounding of a flat grey.
     let jpeg = dir.path().join("grey.jpg");
     image::RgbImage::from_pixel(8, 8, image::Rgb([128, 128, 128]))

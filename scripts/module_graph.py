@@ -31,7 +31,7 @@ def graph():
     edges = {}
     for root, _, files in os.walk(SRC):
         for f in files:
-            if not f.endswith(".rs"):
+            if not f.endswith(".rs") or f == "tests.rs":
                 continue
             path = os.path.join(root, f)
             module = module_of(path)

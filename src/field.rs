@@ -16,6 +16,7 @@ use rayon::prelude::*;
 use std::ops::Range;
 
 mod rims;
+pub mod textures;
 pub use rims::Rims;
 
 /// `floor` as an integer without a libm call (the hot look-ups use it),
@@ -935,6 +936,9 @@ pub struct FieldGeometry {
     pub mesh: Vec<crate::primitive::MeshTriangle>,
     /// The primitives that emit light, in id order.
     pub emitters: Vec<u32>,
+    /// The textures, the uvs of textured primitives and the elements'
+    /// albedos (see [`textures`]).
+    pub textures: textures::FieldTextures,
 }
 
 impl FieldGeometry {
@@ -1086,8 +1090,11 @@ impl FieldGeometry {
             materials,
             subfields,
             elements: Elements::default(),
+            textures: Default::default(),
         };
         geometry.link_elements(progress);
+        let textures = textures::FieldTextures::of_scene(scene, &geometry.primitives);
+        geometry.attach_textures(textures);
         geometry
     }
 

@@ -32,4 +32,5 @@ pub mod reference;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod texture;
 pub mod viewer;

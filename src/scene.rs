@@ -523,14 +523,74 @@ pub struct Scene {
     pub objects: Vec<Object>,
     /// The views, in file order (the first is the default).
     pub views: Vec<View>,
+    /// The textures and which objects read them (empty for none).
+    pub textures: crate::texture::SceneTextures,
 }
 
 impl Scene {
+    /// The material of object `object` with its textures read at point `p`
+    /// of its triangle `triangle` (any for a shape that is no mesh): what a
+    /// path tracer over the scene reads at a hit.
+    pub fn material_at(&self, object: u32, triangle: u32, p: Vec3) -> Material {
+        let o = &self.objects[object as usize];
+        let textures = &self.textures;
+        let Some(Some(t)) = textures.objects.get(object as usize) else {
+            return o.material;
+        };
+        let uv = t.uv.analytic(p).unwrap_or_else(|| match &o.shape {
+            Shape::Mesh(mesh) => {
+                let uvs = &textures.vertex_uvs[object as usize];
+                let corners = mesh.corners(triangle as usize);
+                crate::texture::triangle_uv(
+                    corners,
+                    crate::texture::corner_uvs(uvs, mesh.triangles[triangle as usize]),
+                    p,
+                )
+            }
+            _ => glam::Vec2::ZERO,
+        });
+        let (kd, ks) = t.read(&textures.textures, (o.material.kd, o.material.ks), uv);
+        Material {
+            kd,
+            ks,
+            ..o.material
+        }
+    }
+
     /// Builds a scene and checks every object and view.
     pub fn new(objects: Vec<Object>, views: Vec<View>) -> Result<Self, SceneError> {
-        let scene = Scene { objects, views };
+        let scene = Scene {
+            objects,
+            views,
+            textures: Default::default(),
+        };
         scene.validate()?;
         Ok(scene)
+    }
+
+    /// The scene with `textures` on its objects, checked.
+    pub fn with_textures(
+        mut self,
+        textures: crate::texture::SceneTextures,
+    ) -> Result<Self, SceneError> {
+        textures
+            .check(self.objects.len())
+            .map_err(SceneError::Invalid)?;
+        for (index, (object, uvs)) in self.objects.iter().zip(&textures.vertex_uvs).enumerate() {
+            let vertices = match &object.shape {
+                Shape::Mesh(mesh) => mesh.positions.len(),
+                _ => 0,
+            };
+            if !uvs.is_empty() && uvs.len() != vertices {
+                return Err(SceneError::InvalidObject {
+                    index,
+                    name: object.name.clone(),
+                    problem: format!("{} vertex uvs for {vertices} vertices", uvs.len()),
+                });
+            }
+        }
+        self.textures = textures;
+        Ok(self)
     }
 
     /// Checks every object and view, naming the first that is invalid.

@@ -26,7 +26,8 @@ fn module_of(src: &Path, file: &Path) -> Option<String> {
 }
 
 /// The top-level modules `code` names as `crate::NAME`, leaving out
-/// comments and the unit tests at the end of a file.
+/// comments and the unit tests at the end of a file (files of unit tests,
+/// `tests.rs`, are left out whole).
 fn uses(code: &str) -> BTreeSet<String> {
     let code = code.split("#[cfg(test)]\nmod tests").next().unwrap_or("");
     let mut found = BTreeSet::new();
@@ -95,7 +96,8 @@ fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
     sources(&src, &mut files);
     let mut graph: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for file in files {
-        let Some(module) = module_of(&src, &file) else {
+        // (A `tests.rs` is a module of unit tests, compiled only for them.)
+        let Some(module) = module_of(&src, &file).filter(|_| !file.ends_with("tests.rs")) else {
             continue;
         };
         let code = std::fs::read_to_string(&file).expect("reading a source file");

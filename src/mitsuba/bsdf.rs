@@ -5,6 +5,7 @@
 
 use super::parse::{Params, Props, Src, Value};
 use super::spectrum::{Role, Spectrum};
+use super::texture::Maps;
 use super::{Loader, MitsubaError, Named, Place};
 use crate::scene::Material;
 use glam::Vec3;
@@ -15,6 +16,8 @@ use roxmltree::Node;
 pub(super) struct BsdfInfo {
     pub material: Material,
     pub two_sided: bool,
+    /// The channels that read a texture (their means are in `material`).
+    pub maps: Maps,
 }
 
 /// Normal-incidence reflectance of Mitsuba's named conductors (linear RGB, approximate).
@@ -52,14 +55,16 @@ impl Loader<'_> {
         let what = props.what.clone();
         let info = match ty.as_str() {
             "diffuse" => {
-                let kd = self.reflectance(src, &props, "reflectance", 0.5)?;
+                let (kd, map) = self.reflectance_map(src, &props, "reflectance", 0.5)?;
                 BsdfInfo {
                     material: Material::diffuse(kd),
                     two_sided: false,
+                    maps: Maps { kd: map, ks: None },
                 }
             }
             "conductor" | "roughconductor" => {
-                let spec = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
+                let (spec, spec_map) =
+                    self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
                 let material = props.string(src, "material")?;
                 let has_eta = props.get("eta").is_some() || props.get("k").is_some();
                 let f0 = match (&material, has_eta) {
@@ -111,6 +116,10 @@ impl Loader<'_> {
                         ..Material::black()
                     },
                     two_sided: false,
+                    maps: Maps {
+                        kd: None,
+                        ks: spec_map.map(|m| m.then(f0, Vec3::ZERO)),
+                    },
                 }
             }
             "blendbsdf" => {
@@ -164,6 +173,12 @@ impl Loader<'_> {
                         "a two-sided material",
                     )?;
                 }
+                let maps = Maps {
+                    kd: self
+                        .blend_maps(&place, &what, w, (&a, &b), |i| (i.maps.kd, i.material.kd))?,
+                    ks: self
+                        .blend_maps(&place, &what, w, (&a, &b), |i| (i.maps.ks, i.material.ks))?,
+                };
                 BsdfInfo {
                     material: Material {
                         kd: (1.0 - w) * a.material.kd + w * b.material.kd,
@@ -172,17 +187,18 @@ impl Loader<'_> {
                         emission: Vec3::ZERO,
                     },
                     two_sided: a.two_sided || b.two_sided,
+                    maps,
                 }
             }
             "twosided" => {
                 let inner = self.nested_bsdfs(src, &props)?;
                 match inner.as_slice() {
                     [one] => BsdfInfo {
-                        material: one.material,
                         two_sided: true,
+                        ..*one
                     },
                     [front, back] => {
-                        if front.material != back.material {
+                        if front.material != back.material || front.maps != back.maps {
                             self.approximate(
                                 &place,
                                 &what,
@@ -191,8 +207,8 @@ impl Loader<'_> {
                             )?;
                         }
                         BsdfInfo {
-                            material: front.material,
                             two_sided: true,
+                            ..*front
                         }
                     }
                     _ => {
@@ -216,8 +232,9 @@ impl Loader<'_> {
                     "is a plastic (diffuse under a dielectric coating)",
                     &format!("diffuse (1 - {f0:.3}) * diffuse_reflectance plus a specular {f0:.3} * specular_reflectance"),
                 )?;
-                let dr = self.reflectance(src, &props, "diffuse_reflectance", 0.5)?;
-                let sr = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
+                let (dr, dr_map) = self.reflectance_map(src, &props, "diffuse_reflectance", 0.5)?;
+                let (sr, sr_map) =
+                    self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
                 let glossiness = if ty == "roughplastic" {
                     self.alpha(src, &props, &place)?
                 } else {
@@ -232,6 +249,10 @@ impl Loader<'_> {
                         emission: Vec3::ZERO,
                     },
                     two_sided: false,
+                    maps: Maps {
+                        kd: dr_map.map(|m| m.then(Vec3::splat(1.0 - f0), Vec3::ZERO)),
+                        ks: sr_map.map(|m| m.then(Vec3::splat(f0), Vec3::ZERO)),
+                    },
                 }
             }
             "dielectric" | "thindielectric" | "roughdielectric" => {
@@ -258,6 +279,7 @@ impl Loader<'_> {
                         ..Material::black()
                     },
                     two_sided: true,
+                    maps: Maps::NONE,
                 }
             }
             "principled" => {
@@ -285,13 +307,14 @@ impl Loader<'_> {
                         emission: Vec3::ZERO,
                     },
                     two_sided: false,
+                    maps: Maps::NONE,
                 }
             }
             "mask" | "bumpmap" | "normalmap" => {
                 self.approximate(
                     &place,
                     &what,
-                    "needs textures vlf does not have",
+                    "masks or perturbs the surface (vlf has no opacity, bump or normal maps)",
                     "the nested BSDF alone",
                 )?;
                 props.ignore_all();
@@ -311,6 +334,7 @@ impl Loader<'_> {
                 BsdfInfo {
                     material: Material::black(),
                     two_sided: true,
+                    maps: Maps::NONE,
                 }
             }
             other => {
@@ -324,6 +348,7 @@ impl Loader<'_> {
                 BsdfInfo {
                     material: Material::default(),
                     two_sided: false,
+                    maps: Maps::NONE,
                 }
             }
         };
@@ -510,12 +535,12 @@ impl Loader<'_> {
                         role,
                     ),
                 },
-                Some(Named::Texture { ty, mean, how }) => {
-                    let (ty, mean, how) = (ty.clone(), *mean, how.clone());
+                Some(Named::Texture(found)) => {
+                    let (mean, how) = (found.mean, found.how.clone());
                     self.approximate(
                         &place,
                         &format!("<ref name=\"{name}\" id=\"{id}\">"),
-                        &format!("refers to a {ty} texture (vlf materials are uniform)"),
+                        "refers to a texture where vlf reads one colour",
                         &format!("{how} {mean}"),
                     )?;
                     mean
@@ -702,52 +727,6 @@ impl Loader<'_> {
         }
         self.warn_unused(src, &props);
         Ok(out)
-    }
-
-    /// The mean of a texture, and how it was found.
-    pub(super) fn texture_mean<'a, 'i>(
-        &mut self,
-        src: &Src<'a, 'i>,
-        node: Node<'a, 'i>,
-    ) -> Result<(Vec3, String), MitsubaError> {
-        let ty = super::parse::attr(src, &self.params, node, "type")?.unwrap_or_default();
-        let props = Props::parse(src, &self.params, node)?;
-        props.ignore_all();
-        Ok(match ty.as_str() {
-            "bitmap" => {
-                let Some((file, _)) = props.string(src, "filename")? else {
-                    return Ok((
-                        Vec3::splat(0.5),
-                        "0.5 grey (bitmap without filename)".into(),
-                    ));
-                };
-                let path = src.dir.join(&file);
-                match crate::image::Image::load(&path) {
-                    Ok(img) if !img.pixels.is_empty() => {
-                        let sum: Vec3 = img.pixels.iter().copied().sum();
-                        let mean = sum / img.pixels.len() as f32;
-                        if mean.is_finite() {
-                            (mean.max(Vec3::ZERO), format!("the mean of '{file}'"))
-                        } else {
-                            (
-                                Vec3::splat(0.5),
-                                format!("0.5 grey ('{file}' has non-finite pixels)"),
-                            )
-                        }
-                    }
-                    _ => (
-                        Vec3::splat(0.5),
-                        format!("0.5 grey ('{file}' could not be read)"),
-                    ),
-                }
-            }
-            "checkerboard" => {
-                let c0 = self.color(src, &props, "color0", 0.4, Role::Reflectance)?;
-                let c1 = self.color(src, &props, "color1", 0.2, Role::Reflectance)?;
-                (0.5 * (c0 + c1), "the mean of its two colours".into())
-            }
-            _ => (Vec3::splat(0.5), format!("0.5 grey (texture type '{ty}')")),
-        })
     }
 }
 

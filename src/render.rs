@@ -312,100 +312,30 @@ fn render_anchored(
     tally: &Tally,
     record: bool,
 ) -> (Image, Vec<Option<SurfaceHit>>) {
-    let geo = &field.geometry;
-    let t_min = surface_epsilon(geo);
-    let (w, h) = (view.width, view.height);
-    let camera = view.rays();
-    let ray = |x: u32, y: u32| camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO);
-    let seed = |x: u32, y: u32| hash(y * w + x);
-    let shaded = |x: u32, y: u32, d: Vec3, hit: Option<SurfaceHit>, k: usize, bounce: Bounce| {
-        hit.map_or(Vec3::ZERO, |hit| {
-            shade(field, d, &hit, k, 0, settings, seed(x, y), bounce)
-        })
+    let frame = Frame {
+        field,
+        settings,
+        camera: view.rays(),
+        t_min: surface_epsilon(&field.geometry),
+        w: view.width,
+        h: view.height,
+        tally,
     };
-    // Pass 1: the anchors, at even x and even y.
-    let (aw, ah) = (w.div_ceil(2), h.div_ceil(2));
-    let anchors: Vec<Vec<Anchor>> = (0..ah)
+    let (w, h) = (view.width, view.height);
+    let anchors: Vec<Vec<Anchor>> = (0..h.div_ceil(2))
         .into_par_iter()
-        .map(|b| {
-            let row = (0..aw)
-                .map(|a| {
-                    let (x, y) = (2 * a, 2 * b);
-                    let (o, d) = ray(x, y);
-                    let (hit, k, met) = march_met(geo, o, d, t_min, NO_PRIM);
-                    // Unknown (so pixels between march theirs) unless a
-                    // mirror bounce records what it met.
-                    let mut bounce = Met {
-                        overflow: true,
-                        ..Met::default()
-                    };
-                    let radiance = shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
-                    Anchor {
-                        met,
-                        hit,
-                        bounce,
-                        radiance,
-                    }
-                })
-                .collect();
-            tally.flush(0, 0);
-            row
-        })
+        .map(|b| frame.anchor_row(b))
         .collect();
-    // Pass 2: every other pixel, from what its anchors met.
+    let rows: Vec<PixelRow> = (0..h)
+        .into_par_iter()
+        .map(|y| frame.pixel_row(y, &anchors, 0))
+        .collect();
     let mut img = Image::new(w, h);
-    let rows: Vec<Vec<Option<SurfaceHit>>> = img
-        .pixels
-        .par_chunks_mut(w as usize)
-        .zip(0..h)
-        .map(|(row, y)| {
-            let (mut met_pixels, mut among_tests) = (0, 0);
-            let mut seen = Vec::with_capacity(w as usize);
-            for (px, x) in row.iter_mut().zip(0..w) {
-                let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
-                if x % 2 == 0 && y % 2 == 0 {
-                    *px = anchor(x, y).radiance;
-                    seen.push(anchor(x, y).hit);
-                    continue;
-                }
-                let (o, d) = ray(x, y);
-                let around = anchors_around(&anchor, (x, y), (w, h));
-                let found = around
-                    .as_ref()
-                    .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
-                    .and_then(|met| {
-                        among_tests += met.len as u64;
-                        nearest_among(geo, &met, o, d, t_min, NO_PRIM)
-                    });
-                let (hit, k) = match found {
-                    Some(hit) => {
-                        met_pixels += 1;
-                        (hit, UNKNOWN_SUBFIELD)
-                    }
-                    None => march_in(geo, o, d, t_min, NO_PRIM),
-                };
-                // A mirror bounce between bounces off the same primitive
-                // meets what theirs met.
-                let bounce = around
-                    .as_ref()
-                    .filter(|a| {
-                        hit.is_some()
-                            && a.iter()
-                                .all(|a| a.hit.map(|h| h.prim) == hit.map(|h| h.prim))
-                    })
-                    .and_then(|a| Met::union(a.iter().map(|a| &a.bounce)));
-                let bounce = match &bounce {
-                    Some(met) => Bounce::Among(met),
-                    None => Bounce::March,
-                };
-                *px = shaded(x, y, d, hit, k, bounce);
-                seen.push(hit);
-            }
-            tally.flush(met_pixels, among_tests);
-            seen
-        })
-        .collect();
-    let seen = rows.concat();
+    let mut seen = Vec::with_capacity((w * h) as usize);
+    for (row, pixels) in rows.iter().zip(img.pixels.chunks_mut(w as usize)) {
+        pixels.copy_from_slice(&row.radiance);
+        seen.extend_from_slice(&row.seen);
+    }
     smooth_edges(
         field,
         view,
@@ -416,6 +346,133 @@ fn render_anchored(
         tally,
     );
     (img, if record { seen } else { Vec::new() })
+}
+
+/// What the default frame's passes share: the field, the settings, the
+/// camera's rays and the work's tally.
+struct Frame<'a> {
+    field: &'a LightField,
+    settings: &'a RenderSettings,
+    camera: crate::scene::CameraRays<'a>,
+    t_min: f32,
+    w: u32,
+    h: u32,
+    tally: &'a Tally,
+}
+
+impl Frame<'_> {
+    fn geo(&self) -> &FieldGeometry {
+        &self.field.geometry
+    }
+
+    /// The ray through pixel `(x, y)`'s centre.
+    #[inline]
+    fn ray(&self, x: u32, y: u32) -> (Vec3, Vec3) {
+        self.camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO)
+    }
+
+    /// The radiance pixel `(x, y)` sees along `d` at `hit` (found in
+    /// subfield `k`).
+    #[inline]
+    fn shaded(
+        &self,
+        x: u32,
+        y: u32,
+        d: Vec3,
+        hit: Option<SurfaceHit>,
+        k: usize,
+        bounce: Bounce,
+    ) -> Vec3 {
+        let seed = hash(y * self.w + x);
+        hit.map_or(Vec3::ZERO, |hit| {
+            shade(self.field, d, &hit, k, 0, self.settings, seed, bounce)
+        })
+    }
+
+    /// Row `b` of anchors: pixels `(2a, 2b)`, marched.
+    fn anchor_row(&self, b: u32) -> Vec<Anchor> {
+        let row = (0..self.w.div_ceil(2))
+            .map(|a| {
+                let (x, y) = (2 * a, 2 * b);
+                let (o, d) = self.ray(x, y);
+                let (hit, k, met) = march_met(self.geo(), o, d, self.t_min, NO_PRIM);
+                // Unknown (so pixels between march theirs) unless a
+                // mirror bounce records what it met.
+                let mut bounce = Met {
+                    overflow: true,
+                    ..Met::default()
+                };
+                let radiance = self.shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
+                Anchor {
+                    met,
+                    hit,
+                    bounce,
+                    radiance,
+                }
+            })
+            .collect();
+        self.tally.flush(0, 0);
+        row
+    }
+
+    /// Row `y` of pixels: the anchors' as they are, every other one from
+    /// what its anchors met (`anchors` holds the anchor rows from `first`).
+    fn pixel_row(&self, y: u32, anchors: &[Vec<Anchor>], first: u32) -> PixelRow {
+        let (geo, w, h) = (self.geo(), self.w, self.h);
+        let anchor = |x: u32, y: u32| &anchors[(y / 2 - first) as usize][(x / 2) as usize];
+        let (mut met_pixels, mut among_tests) = (0, 0);
+        let mut row = PixelRow {
+            radiance: Vec::with_capacity(w as usize),
+            seen: Vec::with_capacity(w as usize),
+        };
+        for x in 0..w {
+            if x.is_multiple_of(2) && y.is_multiple_of(2) {
+                row.radiance.push(anchor(x, y).radiance);
+                row.seen.push(anchor(x, y).hit);
+                continue;
+            }
+            let (o, d) = self.ray(x, y);
+            let around = anchors_around(&anchor, (x, y), (w, h));
+            let found = around
+                .as_ref()
+                .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
+                .and_then(|met| {
+                    among_tests += met.len as u64;
+                    nearest_among(geo, &met, o, d, self.t_min, NO_PRIM)
+                });
+            let (hit, k) = match found {
+                Some(hit) => {
+                    met_pixels += 1;
+                    (hit, UNKNOWN_SUBFIELD)
+                }
+                None => march_in(geo, o, d, self.t_min, NO_PRIM),
+            };
+            // A mirror bounce between bounces off the same primitive
+            // meets what theirs met.
+            let bounce = around
+                .as_ref()
+                .filter(|a| {
+                    hit.is_some()
+                        && a.iter()
+                            .all(|a| a.hit.map(|h| h.prim) == hit.map(|h| h.prim))
+                })
+                .and_then(|a| Met::union(a.iter().map(|a| &a.bounce)));
+            let bounce = match &bounce {
+                Some(met) => Bounce::Among(met),
+                None => Bounce::March,
+            };
+            row.radiance.push(self.shaded(x, y, d, hit, k, bounce));
+            row.seen.push(hit);
+        }
+        self.tally.flush(met_pixels, among_tests);
+        row
+    }
+}
+
+/// One row of the default frame's pixels.
+struct PixelRow {
+    radiance: Vec<Vec3>,
+    seen: Vec<Option<SurfaceHit>>,
 }
 
 /// How much the luminances of two neighbouring pixels that see different

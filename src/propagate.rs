@@ -25,7 +25,7 @@
 //! gather then leaves out of what it reads off those mirrors.
 
 use crate::directions::Oriented;
-use crate::field::{FieldGeometry, NO_ELEMENT, SAME};
+use crate::field::{depth_tolerance, FieldGeometry, NO_ELEMENT, SAME};
 use crate::primitive::PrimKind;
 use crate::sampling::{frame, glossy_directions, hash, sample_2d};
 use glam::Vec3;
@@ -607,7 +607,7 @@ fn slot_ks_of(geo: &FieldGeometry, slots: &[Slots]) -> Vec<Vec<Half3>> {
             let sub = &geo.subfields[k];
             slotted(sub, &slots[k])
                 .map(|(i, j, t, _)| {
-                    let prim = sub.prim(t) & !SAME;
+                    let prim = sub.primitive(t);
                     Half3::new(geo.material_at(prim, geo.tint_point(k, i, j, t)).ks)
                 })
                 .collect()
@@ -756,14 +756,6 @@ fn sends_along_ray(geo: &FieldGeometry, k: usize, cell: (i32, i32), t: usize) ->
     }
     let x = geo.tint_point(k, cell.0, cell.1, t);
     prim.shading_normal(x).dot(geo.leaving(k, t)) > 0.0
-}
-
-/// Depth tolerance for finding a surface's T-intersection near a point when
-/// the ray meets the surface at `cos` to its normal.
-#[inline]
-fn depth_tolerance(h: f32, cos: f32) -> f32 {
-    let c = cos.abs().max(0.05);
-    h * (1.0 + (1.0 - c * c).sqrt() / c)
 }
 
 #[allow(clippy::too_many_arguments)] // the cycle's inputs and the processes sharing it

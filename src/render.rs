@@ -328,7 +328,7 @@ fn render_anchored(
         .collect();
     let rows: Vec<PixelRow> = (0..h)
         .into_par_iter()
-        .map(|y| frame.pixel_row(y, &anchors, 0))
+        .map(|y| frame.pixel_row(y, &anchors))
         .collect();
     let mut img = Image::new(w, h);
     let mut seen = Vec::with_capacity((w * h) as usize);
@@ -416,10 +416,10 @@ impl Frame<'_> {
     }
 
     /// Row `y` of pixels: the anchors' as they are, every other one from
-    /// what its anchors met (`anchors` holds the anchor rows from `first`).
-    fn pixel_row(&self, y: u32, anchors: &[Vec<Anchor>], first: u32) -> PixelRow {
+    /// what its anchors met.
+    fn pixel_row(&self, y: u32, anchors: &[Vec<Anchor>]) -> PixelRow {
         let (geo, w, h) = (self.geo(), self.w, self.h);
-        let anchor = |x: u32, y: u32| &anchors[(y / 2 - first) as usize][(x / 2) as usize];
+        let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
         let (mut met_pixels, mut among_tests) = (0, 0);
         let mut row = PixelRow {
             radiance: Vec::with_capacity(w as usize),

@@ -950,6 +950,9 @@ pub struct FieldGeometry {
     /// The textures, the uvs of textured primitives and the elements'
     /// albedos (see [`textures`]).
     pub textures: textures::FieldTextures,
+    /// The lights that are no surface (point, spot, directional, the
+    /// environment).
+    pub lights: crate::lights::Lights,
 }
 
 impl FieldGeometry {
@@ -1102,6 +1105,7 @@ impl FieldGeometry {
             subfields,
             elements: Elements::default(),
             textures: Default::default(),
+            lights: scene.lights.clone(),
         };
         geometry.link_elements(progress);
         let textures = textures::FieldTextures::of_scene(scene, &geometry.primitives);

@@ -22,13 +22,15 @@ use std::io::Write;
 use std::path::Path;
 use std::sync::OnceLock;
 
+mod block;
+pub mod lights;
 pub mod textures;
 use thiserror::Error;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"VLFFIELD";
-/// Current format version (3 added the textures section).
-pub const VERSION: u32 = 3;
+/// Current format version (3 added the textures section, 4 the lights section).
+pub const VERSION: u32 = 4;
 /// The oldest format version this vlf reads (a field without textures).
 pub const OLDEST_VERSION: u32 = 2;
 const TRAILER_MAGIC: &[u8; 4] = b"VEND";
@@ -400,6 +402,9 @@ impl LightField {
         let textures = textures::encode(&g.textures);
         w.u32(textures.len() as u32)?;
         w.bytes(&textures)?;
+        let lights = lights::encode(&g.lights);
+        w.u32(lights.len() as u32)?;
+        w.bytes(&lights)?;
         Ok(())
     }
 
@@ -523,6 +528,12 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>, version: u32) -> Result<Lig
     } else {
         Default::default()
     };
+    let lights = if version >= 4 {
+        let len = r.u32()? as usize;
+        lights::decode(&r.take(len)?)?
+    } else {
+        Default::default()
+    };
     let tints: u64 = subfields.iter().map(|s| s.len() as u64).sum();
     if header.tints != tints {
         return Err(format!(
@@ -567,6 +578,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>, version: u32) -> Result<Lig
         subfields,
         elements,
         textures: Default::default(),
+        lights,
     };
     geometry.attach_textures(textures);
     Ok(LightField::new(

@@ -22,6 +22,7 @@ pub mod distributed;
 pub mod field;
 pub mod fieldfile;
 pub mod image;
+pub mod lights;
 pub mod maps;
 pub mod memory;
 pub mod metrics;

@@ -23,6 +23,7 @@
 //! | `bsdf` `twosided` | the nested BSDF with [`Object::two_sided`] set |
 //! | no `bsdf` | diffuse 0.5 |
 //! | `emitter` `area` inside a shape (`radiance` = 1) | `emission = radiance` |
+//! | `emitter` `point`, `spot`, `directional`, `constant`, `envmap` | [`crate::lights::Lights`] of the scene (see `emitter.rs`) |
 //! | `sensor` `perspective`, `thinlens` (`fov`, `fov_axis`, `focal_length`, `to_world`, `aperture_radius`, `focus_distance`) | [`View`] named by its `id`, else `view0`, `view1`, ... |
 //! | `film` `hdrfilm` (`width` = 768, `height` = 576) | [`View::width`], [`View::height`] |
 //! | `integrator` `path`, `volpath`, `prb`, ... (`max_depth`), `direct` | [`LoadedScene::max_depth`] (`direct`: 2) |
@@ -44,7 +45,7 @@
 //! | `principled` | diffuse base colour plus a specular lobe of roughness `roughness^2` |
 //! | `mask`, `bumpmap`, `normalmap` | the nested BSDF |
 //! | other BSDF plugins | diffuse 0.5 |
-//! | non-area emitters (`point`, `constant`, `envmap`, ...), other sensors, `shapegroup`, `instance`, `serialized`, media | dropped |
+//! | other emitters (`projector`, `sunsky`, ...), other sensors, `shapegroup`, `instance`, `serialized`, media | dropped |
 //! | an emitting two-sided rectangle or mesh (Mitsuba emits from the front only) | emits from both sides |
 //! | a camera `to_world` with scale, shear or mirroring | its orthonormalised rotation |
 //! | degenerate triangles in a mesh file | dropped |
@@ -58,6 +59,7 @@
 
 mod bsdf;
 mod cie;
+mod emitter;
 mod mesh;
 mod parse;
 mod spectrum;
@@ -292,6 +294,10 @@ struct Loader<'o> {
     include_stack: Vec<PathBuf>,
     /// The `<integrator>` met so far and its bounce limit.
     integrator: Option<(Place, Option<u32>)>,
+    /// The lights that are no surface, read so far.
+    lights: crate::lights::Lights,
+    /// Where the environment emitter was read, if one was.
+    environment_at: Option<Place>,
 }
 
 const MAX_INCLUDE_DEPTH: usize = 32;
@@ -312,6 +318,8 @@ impl<'o> Loader<'o> {
             view_places: Vec::new(),
             include_stack: Vec::new(),
             integrator: None,
+            lights: Default::default(),
+            environment_at: None,
         }
     }
 
@@ -349,13 +357,16 @@ impl<'o> Loader<'o> {
             vertex_uvs,
         };
         textures.drop_unread();
-        let scene = Scene::new(objects, views).and_then(|scene| {
-            if textured {
-                scene.with_textures(textures)
-            } else {
-                Ok(scene)
-            }
-        });
+        let lights = std::mem::take(&mut self.lights);
+        let scene = Scene::new(objects, views)
+            .and_then(|scene| {
+                if textured {
+                    scene.with_textures(textures)
+                } else {
+                    Ok(scene)
+                }
+            })
+            .and_then(|scene| scene.with_lights(lights));
         let scene = scene.map_err(|source| {
             let place = match &source {
                 SceneError::InvalidObject { index, .. } => self.object_places.get(*index).cloned(),
@@ -514,15 +525,7 @@ impl<'o> Loader<'o> {
                         src.invalid(node, "an area emitter must be placed inside a <shape>")
                     );
                 }
-                let problem = format!(
-                    "is a '{ty}' emitter; vlf lights the scene only with emitting surfaces"
-                );
-                self.approximate(
-                    &src.place(node),
-                    &format!("<emitter type=\"{ty}\">"),
-                    &problem,
-                    "nothing (it is dropped)",
-                )?;
+                self.emitter(src, node, &ty)?;
             }
             "medium" | "phase" | "volume" => {
                 let ty = attr(src, &self.params, node, "type")?.unwrap_or_default();

@@ -277,6 +277,10 @@ struct Unshot {
     /// diffuse receivers by way of flat mirrors from [`sampled_mirrored`]
     /// instead of the field.
     mirrored_emission: bool,
+    /// The power the lights that are no surface (point, spot, directional,
+    /// the environment) brought straight to the elements in the cycle
+    /// that made this (zero after the first): what they shot, for the books.
+    delivered: Vec3,
     statics: std::sync::Arc<Statics>,
 }
 
@@ -918,11 +922,22 @@ fn gather_smooth(
         vec![Vec3::ZERO; count]
     };
     if sampled {
-        let direct = sampled_direct_shared(geo, params.direct_samples, rays, share);
+        let bounce = FirstBounce {
+            surfaces: true,
+            lights: false,
+        };
+        let direct = sampled_direct_shared(geo, params.direct_samples, rays, share, bounce);
         for (e, d) in irradiance.iter_mut().zip(direct) {
             *e += d;
         }
     }
+    // The lights that are no surface reach the receivers only by sampling,
+    // whatever the first bounce of the emitting surfaces.
+    let delivered = if first {
+        lights_direct(geo, params, rays, share, &unshot.statics, &mut irradiance)
+    } else {
+        Vec3::ZERO
+    };
     if flat_mirrors.iter().any(|&m| m) {
         let mirrored = sampled_mirrored(geo, mirror_samples(params), rays, &flat_mirrors);
         for (e, d) in irradiance.iter_mut().zip(mirrored) {
@@ -950,6 +965,7 @@ fn gather_smooth(
         specular,
         emission: false,
         mirrored_emission: sampled,
+        delivered,
         statics: unshot.statics.clone(),
     }
 }
@@ -1127,16 +1143,20 @@ fn sampled_direct_shared(
     samples: u32,
     rays: &dyn SceneRays,
     share: &dyn Share,
+    bounce: FirstBounce,
 ) -> Vec<Vec3> {
     let count = geo.elements.len();
+    if !bounce.surfaces && !bounce.lights {
+        return vec![Vec3::ZERO; count];
+    }
     let ranks = share.ranks();
     if ranks <= 1 {
-        return sampled_direct(geo, samples, rays);
+        return sampled_direct_in(geo, samples, rays, 0..count, bounce);
     }
     let mut parts: Vec<Vec<[f32; 3]>> = (0..ranks)
         .map(|r| {
             if r == share.rank() {
-                sampled_direct_in(geo, samples, rays, share::range_of(count, r, ranks))
+                sampled_direct_in(geo, samples, rays, share::range_of(count, r, ranks), bounce)
                     .into_iter()
                     .map(<[f32; 3]>::from)
                     .collect()
@@ -1155,11 +1175,13 @@ fn sampled_direct_shared(
 
 /// The paper's push, one cycle: sequential so that scattered deposits are
 /// deterministic.
+#[allow(clippy::too_many_arguments)] // the cycle's inputs and the processes sharing it
 fn push_paper(
     geo: &FieldGeometry,
     params: &PropagationParams,
     slots: &[Slots],
     unshot: &Unshot,
+    rays: &dyn SceneRays,
     cycle: u32,
     progress: &(dyn Fn(u64) + Sync),
     share: &dyn Share,
@@ -1223,10 +1245,17 @@ fn push_paper(
             }
         }
     }
-    let irradiance = accumulator
+    let mut irradiance: Vec<Vec3> = accumulator
         .into_iter()
         .map(|(e, c)| if c == cycle { e } else { Vec3::ZERO })
         .collect();
+    // The paper has only emitting surfaces; lights that are no surface are
+    // sampled for the first bounce as in the smooth transport.
+    let delivered = if unshot.emission {
+        lights_direct(geo, params, rays, share, &unshot.statics, &mut irradiance)
+    } else {
+        Vec3::ZERO
+    };
     Unshot {
         irradiance,
         specular: specular
@@ -1235,6 +1264,7 @@ fn push_paper(
             .collect(),
         emission: false,
         mirrored_emission: false,
+        delivered,
         statics: unshot.statics.clone(),
     }
 }
@@ -1406,24 +1436,93 @@ fn paper_deposits(
     out
 }
 
-/// Irradiance at every element straight from the emitters, by sampling them
-/// (spheres by the cone they subtend, planar emitters by area) with shadow rays.
-pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -> Vec<Vec3> {
-    sampled_direct_in(geo, samples, rays, 0..geo.elements.len())
+/// Which lights a sampled first bounce takes.
+#[derive(Debug, Clone, Copy)]
+struct FirstBounce {
+    /// The emitting surfaces.
+    surfaces: bool,
+    /// The lights that are no surface ([`FieldGeometry::lights`]).
+    lights: bool,
 }
 
-/// [`sampled_direct`] for the elements of `range` only.
+/// The power the irradiance `direct` (per element) brings to the
+/// elements: each one's irradiance times its area as the field carries its
+/// light (its étendue over its hemisphere), as the books count what the
+/// receivers absorb.
+fn delivered_power(statics: &Statics, direct: &[Vec3]) -> Vec3 {
+    direct
+        .iter()
+        .enumerate()
+        .filter(|&(e, _)| statics.hemisphere[e] > 0.0)
+        .map(|(e, &d)| d * (statics.element_etendue[e].0 / statics.hemisphere[e]))
+        .sum()
+}
+
+/// Adds to `irradiance` (per element) what the lights that are no surface
+/// bring straight to each element; the power they brought.
+fn lights_direct(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    rays: &dyn SceneRays,
+    share: &dyn Share,
+    statics: &Statics,
+    irradiance: &mut [Vec3],
+) -> Vec3 {
+    if geo.lights.is_empty() {
+        return Vec3::ZERO;
+    }
+    let bounce = FirstBounce {
+        surfaces: false,
+        lights: true,
+    };
+    let direct = sampled_direct_shared(geo, params.direct_samples, rays, share, bounce);
+    for (e, d) in irradiance.iter_mut().zip(&direct) {
+        *e += *d;
+    }
+    delivered_power(statics, &direct)
+}
+
+/// Irradiance at every element straight from the emitters and the lights
+/// that are no surface, by sampling them (spheres by the cone they
+/// subtend, planar emitters by area, the environment by the cosine and its
+/// brightness) with shadow rays.
+pub fn sampled_direct(geo: &FieldGeometry, samples: u32, rays: &dyn SceneRays) -> Vec<Vec3> {
+    let bounce = FirstBounce {
+        surfaces: true,
+        lights: true,
+    };
+    sampled_direct_in(geo, samples, rays, 0..geo.elements.len(), bounce)
+}
+
+/// [`sampled_direct`] of the lights `bounce` names, for the elements of
+/// `range` only.
 fn sampled_direct_in(
     geo: &FieldGeometry,
     samples: u32,
     rays: &dyn SceneRays,
     range: std::ops::Range<usize>,
+    bounce: FirstBounce,
 ) -> Vec<Vec3> {
-    let emitters: Vec<usize> = (0..geo.primitives.len())
-        .filter(|&p| geo.material_of(p as u32).is_emitter())
-        .collect();
+    let emitters: Vec<usize> = if bounce.surfaces {
+        (0..geo.primitives.len())
+            .filter(|&p| geo.material_of(p as u32).is_emitter())
+            .collect()
+    } else {
+        Vec::new()
+    };
     let elements = &geo.elements;
     let samples = samples.max(1);
+    let margin = 1e-4 * geo.grid.radius;
+    // A shadow ray stops short of a light at a finite distance by a margin
+    // larger than rounding.
+    let occluded = |origin: Vec3, dir: Vec3, dist: f32| {
+        let t = if dist.is_finite() {
+            dist * (1.0 - 1e-3) - margin
+        } else {
+            f32::MAX
+        };
+        rays.occluded(origin, dir, t)
+    };
     range
         .into_par_iter()
         .with_min_len(256)
@@ -1436,7 +1535,7 @@ fn sampled_direct_in(
             // Light must reach the front of the geometric surface too: a
             // smooth shading normal may lean towards an emitter behind it.
             let ng = geo.normal_at(elements.prim[e], x);
-            let origin = x + ng * (1e-4 * geo.grid.radius);
+            let origin = x + ng * margin;
             let mut total = Vec3::ZERO;
             for &p in &emitters {
                 if p as u32 == elements.prim[e] {
@@ -1452,19 +1551,18 @@ fn sampled_direct_in(
                     // short of the emitter itself by a margin larger than rounding.
                     if let Some((dir, dist, weight)) = sample_emitter(prim, origin, u, v) {
                         let cos = n.dot(dir);
-                        if cos > 0.0
-                            && ng.dot(dir) > 0.0
-                            && !rays.occluded(
-                                origin,
-                                dir,
-                                dist * (1.0 - 1e-3) - 1e-4 * geo.grid.radius,
-                            )
-                        {
+                        if cos > 0.0 && ng.dot(dir) > 0.0 && !occluded(origin, dir, dist) {
                             sum += cos * weight;
                         }
                     }
                 }
                 total += le * (sum / samples as f32);
+            }
+            if bounce.lights {
+                let seed = hash(e as u32 ^ 0x6c8e_9cf5);
+                total += geo
+                    .lights
+                    .irradiance_at(origin, (n, ng), samples, seed, occluded);
             }
             total
         })

@@ -384,9 +384,10 @@ impl Frame<'_> {
         bounce: Bounce,
     ) -> Vec3 {
         let seed = hash(y * self.w + x);
-        hit.map_or(Vec3::ZERO, |hit| {
-            shade(self.field, d, &hit, k, 0, self.settings, seed, bounce)
-        })
+        match hit {
+            Some(hit) => shade(self.field, d, &hit, k, 0, self.settings, seed, bounce),
+            None => self.geo().lights.escaped(d),
+        }
     }
 
     /// Row `b` of anchors: pixels `(2a, 2b)`, marched.
@@ -551,8 +552,8 @@ fn smooth_edges(
                         Some(hit) => (hit, UNKNOWN_SUBFIELD),
                         None => march_in(geo, o, d, t_min, NO_PRIM),
                     };
-                    if let Some(hit) = hit {
-                        sum += shade(
+                    sum += match hit {
+                        Some(hit) => shade(
                             field,
                             d,
                             &hit,
@@ -561,8 +562,9 @@ fn smooth_edges(
                             settings,
                             hash(seed ^ s),
                             Bounce::March,
-                        );
-                    }
+                        ),
+                        None => geo.lights.escaped(d),
+                    };
                 }
                 *px = sum / (samples + 1) as f32;
             }
@@ -761,7 +763,7 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
     let (i, j) = geo.nearest_cell(k, cross);
     let sub = &geo.subfields[k];
     let Some(range) = sub.ray(i, j) else {
-        return Vec3::ZERO;
+        return geo.lights.escaped(d);
     };
     // Depths ascend along the ray: a bisection, so that deep rays (many
     // objects) cost only a few reads more.
@@ -773,7 +775,8 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
     match found {
         // It must send light back along the ray, towards the eye.
         Some(t) if sub.along_w(t) == oriented.flipped => field.radiance_out(k, t),
-        _ => Vec3::ZERO,
+        Some(_) => Vec3::ZERO,
+        None => geo.lights.escaped(d),
     }
 }
 
@@ -1065,7 +1068,7 @@ fn radiance_along(
             shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
             geo.material_of(hit.prim).emission,
         ),
-        (None, _) => (Vec3::ZERO, Vec3::ZERO),
+        (None, _) => (geo.lights.escaped(d), Vec3::ZERO),
     }
 }
 
@@ -1123,6 +1126,26 @@ fn glossy_emitters(
             }
         }
         total += le * (sum / count as f32);
+    }
+    total
+}
+
+/// What a glossy lobe (Beckmann roughness `alpha`, shading normal `n`,
+/// towards `view`) at `origin` reflects of the point, spot and directional
+/// lights, per unit `ks`: each light's irradiance at normal incidence times
+/// the lobe's density towards it, where a march towards it meets nothing
+/// before it.
+fn glossy_delta_lights(geo: &FieldGeometry, origin: Vec3, n: Vec3, view: Vec3, alpha: f32) -> Vec3 {
+    let t_min = surface_epsilon(geo);
+    let mut total = Vec3::ZERO;
+    for light in &geo.lights.delta {
+        let Some((wi, dist, e)) = light.towards(origin) else {
+            continue;
+        };
+        let density = glossy_density(n, view, alpha, wi);
+        if density > 0.0 && march(geo, origin, wi, t_min).is_none_or(|h| h.t >= dist) {
+            total += e * density;
+        }
     }
     total
 }
@@ -1220,6 +1243,10 @@ fn shade(
                 l += material.ks
                     * glossy_emitters(geo, origin, n, view, material.glossiness, count, seed);
             }
+            // A light at a point or at infinity in one direction is met by
+            // no lobe sample: its highlight is found directly, at every
+            // bounce.
+            l += material.ks * glossy_delta_lights(geo, origin, n, view, material.glossiness);
         } else {
             let r = 2.0 * view.dot(n) * n - view;
             let t_min = surface_epsilon(geo);
@@ -1235,10 +1262,11 @@ fn shade(
                     None => march_in(geo, origin, r, t_min, leaving),
                 },
             };
-            if let Some(hit) = hit {
-                let next = shade(field, r, &hit, k, depth + 1, settings, seed, Bounce::March);
-                l += material.ks * next;
-            }
+            l += material.ks
+                * match hit {
+                    Some(hit) => shade(field, r, &hit, k, depth + 1, settings, seed, Bounce::March),
+                    None => geo.lights.escaped(r),
+                };
         }
     }
     l

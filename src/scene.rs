@@ -525,6 +525,9 @@ pub struct Scene {
     pub views: Vec<View>,
     /// The textures and which objects read them (empty for none).
     pub textures: crate::texture::SceneTextures,
+    /// The lights that are no surface: point, spot and directional lights
+    /// and the environment (empty for none).
+    pub lights: crate::lights::Lights,
 }
 
 impl Scene {
@@ -563,6 +566,7 @@ impl Scene {
             objects,
             views,
             textures: Default::default(),
+            lights: Default::default(),
         };
         scene.validate()?;
         Ok(scene)
@@ -590,6 +594,13 @@ impl Scene {
             }
         }
         self.textures = textures;
+        Ok(self)
+    }
+
+    /// The scene lit also by `lights`, checked.
+    pub fn with_lights(mut self, lights: crate::lights::Lights) -> Result<Self, SceneError> {
+        lights.check().map_err(SceneError::Invalid)?;
+        self.lights = lights;
         Ok(self)
     }
 

@@ -104,8 +104,9 @@ impl Bitmap {
     }
 
     /// Reads an image file: PNG or JPEG (8 or 16 bits; decoded from sRGB
-    /// to linear unless `raw`, as Mitsuba does) or OpenEXR (linear, `raw`
-    /// has no effect). The error says what is wrong, without the path.
+    /// to linear unless `raw`, as Mitsuba does), OpenEXR or Radiance HDR
+    /// (linear, `raw` has no effect). The error says what is wrong, without
+    /// the path.
     pub fn read(path: &Path, raw: bool) -> Result<(u32, u32, Vec<Vec3>), String> {
         let ext = path
             .extension()
@@ -121,7 +122,8 @@ impl Bitmap {
         } else {
             let img = image::open(path).map_err(|e| e.to_string())?.to_rgb32f();
             let (w, h) = img.dimensions();
-            let decode = |c: f32| if raw { c } else { srgb_decode(c) };
+            let linear = raw || ext == "hdr";
+            let decode = |c: f32| if linear { c } else { srgb_decode(c) };
             let texels = img
                 .pixels()
                 .map(|p| Vec3::new(decode(p[0]), decode(p[1]), decode(p[2])))

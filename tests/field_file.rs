@@ -1,6 +1,8 @@
 //! The field file: round trip, determinism across thread counts, and damaged,
 //! truncated or foreign files reported as such.
 
+mod common;
+
 use vlf::build::{build_field, BuildHooks};
 use vlf::field::FieldParams;
 use vlf::fieldfile::{FieldFileError, LightField};
@@ -222,14 +224,7 @@ mod craft {
         }
     }
 
-    /// Rewrites the trailer (length and CRC-32) of a field's bytes.
-    pub fn restamp(mut b: Vec<u8>) -> Vec<u8> {
-        let n = b.len() - 16;
-        b[n..n + 8].copy_from_slice(&(n as u64).to_le_bytes());
-        let crc = crc32fast::hash(&b[..n]);
-        b[n + 8..n + 12].copy_from_slice(&crc.to_le_bytes());
-        b
-    }
+    pub use crate::common::field_bytes::restamp;
 
     /// The bytes with `range` replaced by `with`, restamped.
     pub fn splice(b: &[u8], range: Range<usize>, with: &[u8]) -> Vec<u8> {
@@ -326,9 +321,11 @@ fn crafted_files_restamped_still_load() {
     let again = craft::with_raw(bytes, sub, &craft::raw(bytes, sub));
     LightField::from_bytes(&again, "again.vlf").expect("re-compressed subfield loads");
     // Elements, then the textures section (its length and, without
-    // textures, three zero counts), then the trailer.
+    // textures, three zero counts), the lights section (its length and,
+    // without lights, a zero count and a zero environment kind), then the
+    // trailer.
     assert_eq!(
-        layout.elements + 4 + 48 * layout.element_count as usize + 4 + 12 + 16,
+        layout.elements + 4 + 48 * layout.element_count as usize + 4 + 12 + 4 + 8 + 16,
         bytes.len()
     );
 }

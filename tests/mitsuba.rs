@@ -517,7 +517,7 @@ fn unrepresentable_is_refused_then_approximated() {
         ("<shape type=\"sphere\"><bsdf type=\"diffuse\"><texture type=\"mesh_attribute\" name=\"reflectance\"/></bsdf></shape>", "texture"),
         ("<shape type=\"sphere\"><emitter type=\"area\"><texture type=\"checkerboard\" name=\"radiance\"/></emitter></shape>", "texture"),
         ("<shape type=\"sphere\"><bsdf type=\"weird\"/></shape>", "weird"),
-        ("<shape type=\"sphere\"/>\n<emitter type=\"constant\"/>", "constant"),
+        ("<shape type=\"sphere\"/>\n<emitter type=\"sunsky\"/>", "sunsky"),
         ("<shape type=\"sphere\"/>\n<sensor type=\"orthographic\"/>", "orthographic"),
         ("<shape type=\"shapegroup\"/>\n<shape type=\"sphere\"/>", "shapegroup"),
     ];
@@ -1098,7 +1098,7 @@ fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
     let xml = scene(
         "<shape type=\"sphere\"><bsdf type=\"plastic\"/></shape>\n\
          <shape type=\"sphere\"><bsdf type=\"dielectric\"/></shape>\n\
-         <emitter type=\"constant\"/>",
+         <emitter type=\"sunsky\"/>",
     );
     let e = err(&xml);
     assert!(
@@ -1115,7 +1115,7 @@ fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
     for (w, (place, what)) in approximations.iter().zip([
         ("test.xml:2:22:", "<bsdf type=\"plastic\">"),
         ("test.xml:3:22:", "<bsdf type=\"dielectric\">"),
-        ("test.xml:4:1:", "<emitter type=\"constant\">"),
+        ("test.xml:4:1:", "<emitter type=\"sunsky\">"),
     ]) {
         assert!(
             w.starts_with(place) && w.contains(what) && !w.contains('\n'),

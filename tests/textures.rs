@@ -2,6 +2,9 @@
 //! `scripts/texture_reference.py`) against its Mitsuba 3 reference, the
 //! elements' albedos, and the textures in the field file.
 
+mod common;
+
+use common::field_bytes::restamp;
 use std::path::{Path, PathBuf};
 use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
@@ -104,47 +107,47 @@ fn a_textured_field_round_trips_through_its_file() {
     assert_eq!(a.pixels, b.pixels);
 }
 
-/// The bytes of a saved field, its textures section's start and length.
+/// The bytes of a saved field, its textures section's start and length
+/// (the lights section follows it, then the trailer).
 fn saved(field: &LightField) -> (Vec<u8>, usize, usize) {
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("f.vlf");
     field.save(&path).expect("saves");
     let bytes = std::fs::read(&path).expect("reads");
     let len = vlf::fieldfile::textures::encode(&field.geometry.textures).len();
-    (bytes.clone(), bytes.len() - 16 - len - 4, len + 4)
-}
-
-/// Rewrites a field's trailer (length and CRC-32).
-fn restamp(mut b: Vec<u8>) -> Vec<u8> {
-    let n = b.len() - 16;
-    b[n..n + 8].copy_from_slice(&(n as u64).to_le_bytes());
-    let crc = crc32fast::hash(&b[..n]);
-    b[n + 8..n + 12].copy_from_slice(&crc.to_le_bytes());
-    b
+    let lights = vlf::fieldfile::lights::encode(&field.geometry.lights).len();
+    (
+        bytes.clone(),
+        bytes.len() - 16 - lights - 4 - len - 4,
+        len + 4,
+    )
 }
 
 #[test]
-fn version_2_files_still_load_and_others_are_refused() {
+fn versions_2_and_3_still_load_and_others_are_refused() {
     let field = build(&vlf::mitsuba::demo_scene(), 32, 4);
     let (bytes, at, len) = saved(&field);
-    // Version 2 is version 3 without the textures section.
-    let mut old = bytes[..at].to_vec();
-    old.extend_from_slice(&bytes[at + len..]);
-    old[8..12].copy_from_slice(&2u32.to_le_bytes());
-    let old = LightField::from_bytes(&restamp(old), "old.vlf").expect("version 2 loads");
+    let trailer = bytes.len() - 16;
     let settings = RenderSettings::default();
-    assert_eq!(
-        render(&old, &old.views[0], &settings).pixels,
-        render(&field, &field.views[0], &settings).pixels
-    );
+    let image = render(&field, &field.views[0], &settings).pixels;
+    // Version 3 is version 4 without the lights section, version 2 without
+    // the textures section too.
+    for (version, end) in [(3u32, at + len), (2, at)] {
+        let mut old = bytes[..end].to_vec();
+        old.extend_from_slice(&bytes[trailer..]);
+        old[8..12].copy_from_slice(&version.to_le_bytes());
+        let old = LightField::from_bytes(&restamp(old), "old.vlf")
+            .unwrap_or_else(|e| panic!("version {version} loads: {e}"));
+        assert_eq!(render(&old, &old.views[0], &settings).pixels, image);
+    }
     let mut next = bytes.clone();
-    next[8..12].copy_from_slice(&4u32.to_le_bytes());
+    next[8..12].copy_from_slice(&5u32.to_le_bytes());
     let Err(err) = LightField::from_bytes(&restamp(next), "new.vlf") else {
-        panic!("version 4 loaded");
+        panic!("version 5 loaded");
     };
     assert_eq!(
         err.to_string(),
-        "new.vlf: field file format version 4, this vlf reads versions 2 to 3"
+        "new.vlf: field file format version 5, this vlf reads versions 2 to 4"
     );
 }
 

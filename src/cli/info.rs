@@ -52,6 +52,7 @@ pub fn run(path: &Path) -> Result<()> {
         b.propagate_seconds,
         human_bytes(b.peak_bytes)
     );
+    println!("lights: {}", lights_line(&g.lights, g.emitters.len()));
     println!("cycle        shot (W, RGB)               absorbed                      escaped                       unshot            time");
     for c in &b.cycles {
         println!(
@@ -79,4 +80,33 @@ pub fn run(path: &Path) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// What lights the scene: the emitting primitives, the lights that are no
+/// surface by kind, the environment.
+fn lights_line(lights: &vlf::lights::Lights, emitting: usize) -> String {
+    use vlf::lights::{Light, Sky};
+    let count = |f: fn(&Light) -> bool| lights.delta.iter().filter(|l| f(l)).count();
+    let mut parts = vec![format!("{emitting} emitting primitives")];
+    for (n, what) in [
+        (count(|l| matches!(l, Light::Point { .. })), "point"),
+        (count(|l| matches!(l, Light::Spot(_))), "spot"),
+        (
+            count(|l| matches!(l, Light::Directional { .. })),
+            "directional",
+        ),
+    ] {
+        if n > 0 {
+            parts.push(format!("{n} {what}"));
+        }
+    }
+    match lights.environment.as_ref().map(|e| &e.sky) {
+        Some(Sky::Constant(l)) => parts.push(format!("a constant sky of radiance {l}")),
+        Some(Sky::Map { image, scale }) => parts.push(format!(
+            "an environment map of {} x {} texels (scale {scale})",
+            image.width, image.height
+        )),
+        None => {}
+    }
+    parts.join(", ")
 }

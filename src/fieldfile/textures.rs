@@ -2,23 +2,10 @@
 //! object's textured channels and uv map, and the triangles' corner uvs,
 //! encoded into one byte block and checked in full when read back.
 
+use super::block::{In, Out};
 use crate::field::textures::FieldTextures;
 use crate::texture::{Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap};
-use glam::{Affine3A, Mat3A, Vec2, Vec3, Vec3A};
-
-/// Appends little-endian values to a byte block.
-struct Out(Vec<u8>);
-
-impl Out {
-    fn u32(&mut self, v: u32) {
-        self.0.extend_from_slice(&v.to_le_bytes());
-    }
-    fn f32s(&mut self, v: &[f32]) {
-        for x in v {
-            self.0.extend_from_slice(&x.to_le_bytes());
-        }
-    }
-}
+use glam::{Affine3A, Mat3A, Vec2, Vec3A};
 
 /// Encodes the textures section (without the length the file puts before it).
 pub fn encode(t: &FieldTextures) -> Vec<u8> {
@@ -78,41 +65,6 @@ pub fn encode(t: &FieldTextures) -> Vec<u8> {
     o.0
 }
 
-/// Reads little-endian values from a byte block, never past its end.
-struct In<'a>(&'a [u8]);
-
-impl In<'_> {
-    fn u32(&mut self) -> Result<u32, String> {
-        let Some((head, rest)) = self.0.split_first_chunk::<4>() else {
-            return Err("textures section ends early".into());
-        };
-        self.0 = rest;
-        Ok(u32::from_le_bytes(*head))
-    }
-    fn f32(&mut self) -> Result<f32, String> {
-        let v = f32::from_bits(self.u32()?);
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err("textures section holds a non-finite number".into())
-        }
-    }
-    fn vec3(&mut self) -> Result<Vec3, String> {
-        Ok(Vec3::new(self.f32()?, self.f32()?, self.f32()?))
-    }
-    /// A count of items of at least `each` bytes, bounded by the bytes left.
-    fn count(&mut self, each: usize, what: &str) -> Result<usize, String> {
-        let n = self.u32()? as usize;
-        if n.saturating_mul(each) > self.0.len() {
-            return Err(format!(
-                "textures section states {n} {what}, more than its {} bytes hold",
-                self.0.len()
-            ));
-        }
-        Ok(n)
-    }
-}
-
 fn read_texture(r: &mut In, index: usize) -> Result<Texture, String> {
     let kind = r.u32()?;
     let mut to_uv = [0.0; 6];
@@ -134,7 +86,7 @@ fn read_texture(r: &mut In, index: usize) -> Result<Texture, String> {
                 w => return Err(format!("texture {index}: unknown wrap mode {w}")),
             };
             let texels = width as u64 * height as u64;
-            if texels == 0 || texels.saturating_mul(12) > r.0.len() as u64 {
+            if texels == 0 || texels.saturating_mul(12) > r.left() as u64 {
                 return Err(format!(
                     "texture {index}: a {width} x {height} bitmap does not fit the bytes left"
                 ));
@@ -214,7 +166,7 @@ fn read_object(
 /// Decodes a textures section for a field of `objects` materials and
 /// `primitives` primitives; every count, kind, index and number is checked.
 pub fn decode(bytes: &[u8], objects: usize, primitives: usize) -> Result<FieldTextures, String> {
-    let mut r = In(bytes);
+    let mut r = In::new(bytes, "textures");
     let count = r.count(28, "textures")?;
     let textures = (0..count)
         .map(|i| read_texture(&mut r, i))
@@ -242,12 +194,7 @@ pub fn decode(bytes: &[u8], objects: usize, primitives: usize) -> Result<FieldTe
         }
         prim_uvs.push(uvs);
     }
-    if !r.0.is_empty() {
-        return Err(format!(
-            "textures section has {} bytes after its end",
-            r.0.len()
-        ));
-    }
+    r.finish()?;
     Ok(FieldTextures {
         textures,
         objects: per_object,

@@ -58,6 +58,7 @@ impl Propagation {
             specular: radiance.specular.clone(),
             emission: true,
             mirrored_emission: false,
+            delivered: Vec3::ZERO,
             statics,
         };
         let (shot, escaped) = shot_and_escaped(geo, &unshot);
@@ -144,11 +145,17 @@ impl Propagation {
                 params,
                 &self.radiance.slots,
                 &self.unshot,
+                rays,
                 cycle + 1,
                 progress,
                 share,
             ),
         };
+        // What the lights that are no surface delivered is booked as shot
+        // (and emitted) this cycle: their light that escapes the scene
+        // without meeting it is in no book.
+        self.shot += next.delivered;
+        self.emitted += next.delivered;
         let (next_shot, next_escaped) = shot_and_escaped(geo, &next);
         let absorbed = absorbed_at_receivers(geo, &self.radiance.slots, &next);
         let report = CycleReport {

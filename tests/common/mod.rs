@@ -5,6 +5,7 @@
 //! without having checked anything. `VLF_SHARED=DIR` reads them from `DIR`
 //! instead (and so shows what a test does when they are missing).
 
+pub mod field_bytes;
 pub mod meshes;
 
 use std::path::{Path, PathBuf};
@@ -12,6 +13,7 @@ use std::path::{Path, PathBuf};
 /// `RELATIVE` under the shared directory (`../shared`, or `VLF_SHARED`),
 /// which must exist: the calling test fails with the missing path otherwise.
 #[track_caller]
+#[allow(dead_code)] // a test crate that only crafts field bytes reads no shared file
 pub fn shared(relative: &str) -> PathBuf {
     let dir = match std::env::var_os("VLF_SHARED") {
         Some(dir) => PathBuf::from(dir),

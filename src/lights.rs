@@ -270,12 +270,15 @@ impl Environment {
         }
     }
 
-    /// Samples a direction out of the scene by the map's brightness: the
-    /// direction and its density in solid angle; `None` for a constant sky
-    /// (sampled by the cosine instead) or a degenerate sample.
-    fn sample(&self, u: f32, v: f32) -> Option<(Vec3, f32)> {
+    /// Samples a direction out of the scene: a map by its brightness, a
+    /// constant sky uniformly over the sphere; the direction and its
+    /// density in solid angle (`None` for a degenerate sample).
+    pub fn sample(&self, u: f32, v: f32) -> Option<(Vec3, f32)> {
         let Sky::Map { image, .. } = &self.sky else {
-            return None;
+            let z = 1.0 - 2.0 * u;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = 2.0 * PI * v;
+            return Some((Vec3::new(r * phi.cos(), r * phi.sin(), z), 0.25 / PI));
         };
         let w = image.width as usize;
         let total = *self.sampler.last()?;
@@ -297,9 +300,9 @@ impl Environment {
     }
 
     /// The density in solid angle with which [`Self::sample`] picks `d`.
-    fn pdf(&self, d: Vec3) -> f32 {
+    pub fn pdf(&self, d: Vec3) -> f32 {
         let Sky::Map { image, .. } = &self.sky else {
-            return 0.0;
+            return 0.25 / PI;
         };
         let (w, h) = (image.width as usize, image.height as usize);
         let Some(&total) = self.sampler.last() else {

@@ -17,7 +17,10 @@
 //!
 //! Next-event estimation samples one emitter uniformly, then the visible cone
 //! of a sphere or the area of a rectangle or triangle (by area within a mesh),
-//! combined with BSDF sampling by the power heuristic. Paths end by Russian
+//! combined with BSDF sampling by the power heuristic; every point, spot and
+//! directional light is reached by its shadow ray, and the environment
+//! (seen along every ray that leaves the scene) by one sample of its own
+//! (a map by its brightness), weighted against the BSDF's the same way. Paths end by Russian
 //! roulette only (Mitsuba's `max_depth = -1`). Pixel samples are uniform over
 //! the pixel (box filter) and over the lens disk.
 //!
@@ -201,6 +204,13 @@ impl<'a> Tracer<'a> {
         let mut bsdf_pdf: Option<f32> = None;
         for depth in 0.. {
             let Some(hit) = self.bvh.intersect(origin, dir, f32::INFINITY) else {
+                if let Some(env) = &self.scene.lights.environment {
+                    let weight = match bsdf_pdf {
+                        None => 1.0,
+                        Some(pb) => power_heuristic(pb, env.pdf(dir)),
+                    };
+                    l += beta * env.radiance(dir) * weight;
+                }
                 break;
             };
             let object = &self.scene.objects[hit.object as usize];
@@ -246,6 +256,10 @@ impl<'a> Tracer<'a> {
                 }
             }
 
+            if bsdf.has_smooth_part() {
+                l += beta * self.other_lights(&bsdf, spawn, (ng, ns), rng);
+            }
+
             // Continue the path by sampling the BSDF.
             let Some(sample) = bsdf.sample(rng) else {
                 break;
@@ -267,6 +281,50 @@ impl<'a> Tracer<'a> {
             }
             if !beta.is_finite() || beta == Vec3::ZERO {
                 break;
+            }
+        }
+        l
+    }
+
+    /// Next-event estimation of the lights that are no surface at `spawn`
+    /// (geometric and shading normals `ng`, `ns`): every point, spot and
+    /// directional light by its one shadow ray, the environment by one
+    /// sample of its own, weighted against the BSDF's by the power heuristic.
+    fn other_lights(
+        &self,
+        bsdf: &Bsdf,
+        spawn: Vec3,
+        (ng, ns): (Vec3, Vec3),
+        rng: &mut Pcg32,
+    ) -> Vec3 {
+        let lights = &self.scene.lights;
+        let mut l = Vec3::ZERO;
+        for light in &lights.delta {
+            let Some((dir, dist, e)) = light.towards(spawn) else {
+                continue;
+            };
+            if dir.dot(ng) > 0.0 {
+                let f = bsdf.eval(dir);
+                let reach = if dist.is_finite() {
+                    dist * (1.0 - 1e-4)
+                } else {
+                    f32::MAX
+                };
+                if f != Vec3::ZERO && !self.bvh.occluded(spawn, dir, reach) {
+                    l += f * dir.dot(ns) * e;
+                }
+            }
+        }
+        if let Some(env) = &lights.environment {
+            let (u, v) = (rng.next_f32(), rng.next_f32());
+            if let Some((dir, pdf)) = env.sample(u, v) {
+                if dir.dot(ng) > 0.0 {
+                    let f = bsdf.eval(dir);
+                    if f != Vec3::ZERO && !self.bvh.occluded(spawn, dir, f32::MAX) {
+                        let weight = power_heuristic(pdf, bsdf.pdf(dir));
+                        l += f * dir.dot(ns) * env.radiance(dir) * (weight / pdf);
+                    }
+                }
             }
         }
         l

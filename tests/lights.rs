@@ -311,3 +311,18 @@ fn a_radiance_hdr_map_reads_as_the_same_map_in_exr() {
         );
     }
 }
+
+#[test]
+fn the_built_in_path_tracer_sees_the_lights_as_mitsuba_does() {
+    // Measured 2026-12-16 at 256 spp: FLIP 0.043, 0.014, 0.015 (its noise
+    // and the references'). The environment's samples not weighted against
+    // the BSDF's (both counted in full): sky FLIP 0.11.
+    for (scene, limit) in [("lamps_box", 0.05), ("sky", 0.02), ("sun", 0.02)] {
+        let reference = Image::load(&data(&format!("{scene}_reference.exr"))).expect("reference");
+        let loaded = load(&format!("{scene}.xml"));
+        let image = vlf::reference::render(&loaded, &loaded.views[0], 256, None);
+        let m = compare(&reference, &image).expect("same size");
+        eprintln!("{scene}, vlf reference at 256 spp: {m}");
+        assert!(m.flip < limit, "{scene}: {m}");
+    }
+}

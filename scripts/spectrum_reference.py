@@ -27,7 +27,8 @@ reflectance): written as `colour` rows, which the test compares more loosely
 
 It also renders tests/data/spectrum/cbox_spectral.xml (a box whose walls
 and light are all sampled spectra, 48 x 48) with `scalar_rgb` at 4096
-samples per pixel and writes the image's mean (a `scene` row), which
+samples per pixel, writes the image beside it (`cbox_spectral_reference.exr`,
+for scripts/gallery.py) and its mean (a `scene` row), which
 tests/spectrum.rs compares with vlf's reference path tracer on the same file.
 
 The file also gets Mitsuba's CIE 1931 and D65 tables at every 5 nm
@@ -176,7 +177,11 @@ def main():
                 rows.append("\t".join(["colour", name, kind, fragment, " ".join(f"{x:.9g}" for x in c)]))
     mi.set_variant("scalar_rgb")
     scene_file = os.path.join(HERE, "..", "tests", "data", "spectrum", "cbox_spectral.xml")
-    image = np.array(mi.render(mi.load_file(scene_file), spp=4096))[:, :, :3]
+    rendered = mi.render(mi.load_file(scene_file), spp=4096)
+    # The image itself, for scripts/gallery.py (half floats: far finer than the noise).
+    mi.Bitmap(rendered).convert(component_format=mi.Struct.Type.Float16).write(
+        scene_file[:-4] + "_reference.exr")
+    image = np.array(rendered)[:, :, :3]
     mean = image.reshape(-1, 3).mean(0)
     print(f"cbox_spectral.xml: mean {list(map(float, mean))}")
     rows.append("\t".join(["scene", "cbox_spectral.xml", " ".join(f"{c:.9g}" for c in mean)]))

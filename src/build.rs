@@ -231,6 +231,7 @@ pub fn build_field_resumable(
             propagate_seconds,
             peak_bytes: peak_resident_bytes(),
             cycles: reports.iter().map(CycleBooks::from).collect(),
+            hide_emitters: false,
         },
     ))
 }

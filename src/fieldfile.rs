@@ -93,6 +93,10 @@ pub struct BuildInfo {
     pub peak_bytes: u64,
     /// Per-cycle energy books.
     pub cycles: Vec<CycleBooks>,
+    /// The scene integrator's `hide_emitters`, which the eye honours (kept
+    /// only when set, so other fields' headers are as before).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub hide_emitters: bool,
 }
 
 /// One cycle's books in plain numbers (RGB, watts).

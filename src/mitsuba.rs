@@ -49,7 +49,7 @@
 //! | an emitting two-sided rectangle or mesh (Mitsuba emits from the front only) | emits from both sides |
 //! | a camera `to_world` with scale, shear or mirroring | its orthonormalised rotation |
 //! | degenerate triangles in a mesh file | dropped |
-//! | `max_depth` 0, `hide_emitters`, integrators of other quantities (`aov`, `depth`, ...) | depth 1; emitters shown; radiance without a depth limit |
+//! | `max_depth` 0, integrators of other quantities (`aov`, `depth`, ...) | depth 1; radiance without a depth limit |
 //!
 //! `docs/scenes.md` has the whole of Mitsuba 3's plugin list against this.
 //!
@@ -115,6 +115,10 @@ pub struct LoadedScene {
     /// only, 2: direct light, 3: one indirect bounce, ...); `None` for no
     /// limit (`-1`, the default, or no integrator).
     pub max_depth: Option<u32>,
+    /// The integrator's `hide_emitters`: the emitters (and the environment)
+    /// seen straight from the eye are black; they still light the scene and
+    /// show in reflections.
+    pub hide_emitters: bool,
 }
 
 /// A position in a scene file (1-based line and column).
@@ -298,6 +302,8 @@ struct Loader<'o> {
     lights: crate::lights::Lights,
     /// Where the environment emitter was read, if one was.
     environment_at: Option<Place>,
+    /// The integrator's `hide_emitters`.
+    hide_emitters: bool,
 }
 
 const MAX_INCLUDE_DEPTH: usize = 32;
@@ -320,6 +326,7 @@ impl<'o> Loader<'o> {
             integrator: None,
             lights: Default::default(),
             environment_at: None,
+            hide_emitters: false,
         }
     }
 
@@ -382,6 +389,7 @@ impl<'o> Loader<'o> {
             scene,
             warnings: self.warnings,
             max_depth: self.integrator.and_then(|(_, d)| d),
+            hide_emitters: self.hide_emitters,
         })
     }
 
@@ -630,14 +638,7 @@ impl<'o> Loader<'o> {
                 None
             }
         };
-        if props.boolean(src, "hide_emitters", false)? {
-            self.approximate(
-                &place,
-                &what,
-                "hides the emitters seen directly (hide_emitters)",
-                "the emitters shown",
-            )?;
-        }
+        self.hide_emitters = props.boolean(src, "hide_emitters", false)?;
         if let Some(child) = props.children.first() {
             self.approximate(
                 &src.place(*child),

@@ -75,6 +75,12 @@ pub struct RenderSettings {
     /// what lies behind) of the default frame, averaged with its centre
     /// ray's; 0 takes the centre ray alone, as the paper's eye does.
     pub edge_samples: u32,
+    /// Show the emitters and the environment seen straight from the eye
+    /// black, as Mitsuba's `hide_emitters` does (they still light the
+    /// scene and show in reflections); a field built from a scene that
+    /// asks for it ([`crate::fieldfile::BuildInfo::hide_emitters`]) is
+    /// rendered so whatever this says.
+    pub hide_emitters: bool,
 }
 
 impl Default for RenderSettings {
@@ -87,6 +93,7 @@ impl Default for RenderSettings {
             paper_lens_cells: 1.0,
             march_every_pixel: false,
             edge_samples: 4,
+            hide_emitters: false,
         }
     }
 }
@@ -175,6 +182,10 @@ pub fn render_counted(
     // Counts a caller's own marches left on this thread are not the frame's.
     MARCH_COUNTS.with(|m| m.take());
     let tally = Tally::default();
+    let settings = &RenderSettings {
+        hide_emitters: settings.hide_emitters || field.build.hide_emitters,
+        ..*settings
+    };
     let image = match settings.reconstruction {
         Reconstruction::Nearest | Reconstruction::Interpolated => {
             render_pixels(field, view, settings, &tally)
@@ -386,7 +397,7 @@ impl Frame<'_> {
         let seed = hash(y * self.w + x);
         match hit {
             Some(hit) => shade(self.field, d, &hit, k, 0, self.settings, seed, bounce),
-            None => self.geo().lights.escaped(d),
+            None => escaped_from_eye(self.geo(), self.settings, d),
         }
     }
 
@@ -563,7 +574,7 @@ fn smooth_edges(
                             hash(seed ^ s),
                             Bounce::March,
                         ),
-                        None => geo.lights.escaped(d),
+                        None => escaped_from_eye(geo, settings, d),
                     };
                 }
                 *px = sum / (samples + 1) as f32;
@@ -1068,7 +1079,18 @@ fn radiance_along(
             shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
             geo.material_of(hit.prim).emission,
         ),
+        (None, _) if depth == 0 => (escaped_from_eye(geo, settings, d), Vec3::ZERO),
         (None, _) => (geo.lights.escaped(d), Vec3::ZERO),
+    }
+}
+
+/// What a ray from the eye that leaves the scene along `d` shows: the
+/// environment, unless the emitters are hidden.
+fn escaped_from_eye(geo: &FieldGeometry, settings: &RenderSettings, d: Vec3) -> Vec3 {
+    if settings.hide_emitters {
+        Vec3::ZERO
+    } else {
+        geo.lights.escaped(d)
     }
 }
 
@@ -1181,7 +1203,11 @@ fn shade(
     }
     // Textured channels are read at the hit itself, as sharp as Mitsuba's.
     let material = geo.material_at(hit.prim, hit.point);
-    let mut l = material.emission;
+    let mut l = if depth == 0 && settings.hide_emitters {
+        Vec3::ZERO
+    } else {
+        material.emission
+    };
     if material.kd != Vec3::ZERO {
         // Diffuse light from the elements around the hit: a planar
         // primitive's lie in its one element subfield; a curved one's are

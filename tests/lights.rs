@@ -326,3 +326,49 @@ fn the_built_in_path_tracer_sees_the_lights_as_mitsuba_does() {
         assert!(m.flip < limit, "{scene}: {m}");
     }
 }
+
+#[test]
+fn hidden_emitters_are_black_to_the_eye_and_still_light_the_scene() {
+    let xml = std::fs::read_to_string(data("sky.xml"))
+        .expect("scene")
+        .replace(
+            r#"<integer name="max_depth" value="-1"/>"#,
+            r#"<integer name="max_depth" value="-1"/><boolean name="hide_emitters" value="true"/>"#,
+        );
+    let loaded = load_str(&xml, "sky.xml", &data(""), &LoadOptions::default()).expect("loads");
+    assert!(loaded.hide_emitters, "read without --approximate");
+    let mut field = build(&loaded.scene, 60, 6);
+    let view = &field.views[0];
+    let settings = RenderSettings::default();
+    let shown = render(&field, view, &settings);
+    // What the CLI's build does with the scene's flag.
+    field.build.hide_emitters = true;
+    let hidden = render(&field, view, &settings);
+    let (mut black, mut same, mut lit) = (0, 0, 0);
+    for (a, b) in shown.pixels.iter().zip(&hidden.pixels) {
+        if *b == Vec3::ZERO && *a != Vec3::ZERO {
+            black += 1; // the sky behind the scene
+        } else if a == b {
+            same += 1;
+        }
+        if *b != Vec3::ZERO {
+            lit += 1;
+        }
+    }
+    let n = shown.pixels.len();
+    // The top of the frame is sky; the floor and objects are lit by it and
+    // the mirror sphere still reflects it.
+    assert!(
+        black > n / 10 && lit > n / 2,
+        "{black} black, {lit} lit of {n}"
+    );
+    assert!(
+        black + same > n * 99 / 100,
+        "{black} black, {same} the same of {n}"
+    );
+    // The flag survives the file.
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("h.vlf");
+    field.save(&path).expect("saves");
+    assert!(LightField::load(&path).expect("loads").build.hide_emitters);
+}

@@ -1080,16 +1080,26 @@ fn integrator_max_depth_is_read() {
     assert!(e.contains("one <integrator>"), "{e}");
     // What vlf cannot do is refused, and approximated on request.
     for (integrator, word, approximated) in [
-        ("<integrator type=\"path\"><integer name=\"max_depth\" value=\"0\"/></integrator>", "max_depth 0", Some(1)),
-        ("<integrator type=\"aov\"><string name=\"aovs\" value=\"dd.y:depth\"/></integrator>", "'aov' integrator", None),
-        ("<integrator type=\"path\"><boolean name=\"hide_emitters\" value=\"true\"/></integrator>", "hide_emitters", None),
+        (
+            "<integrator type=\"path\"><integer name=\"max_depth\" value=\"0\"/></integrator>",
+            "max_depth 0",
+            Some(1),
+        ),
+        (
+            "<integrator type=\"aov\"><string name=\"aovs\" value=\"dd.y:depth\"/></integrator>",
+            "'aov' integrator",
+            None,
+        ),
     ] {
         let xml = scene(&format!("{integrator}\n<shape type=\"sphere\"/>"));
         let e = err(&xml);
         assert!(e.starts_with("test.xml:2:") && e.contains(word), "{e}");
         let l = load_with(&xml, true).unwrap();
         assert_eq!(l.max_depth, approximated, "{integrator}");
-        assert!(l.warnings.iter().any(|w| w.contains(word) && w.contains("approximated by")));
+        assert!(l
+            .warnings
+            .iter()
+            .any(|w| w.contains(word) && w.contains("approximated by")));
     }
 }
 

@@ -115,6 +115,7 @@ fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
     if args.reproducible {
         field.build.clear_timings();
     }
+    field.build.hide_emitters = loaded.hide_emitters;
     if count > 1 && args.field.stats {
         eprintln!(
             "rank {rank} of {count}: peak resident {}, received {} from the other ranks ({} elements, {} specular values)",

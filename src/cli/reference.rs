@@ -72,6 +72,11 @@ pub fn run(args: &ReferenceArgs) -> anyhow::Result<()> {
             "warning: the integrator's max_depth = {depth} is not honoured here: the reference path tracer has no depth limit (vlf build honours it)"
         );
     }
+    if loaded.hide_emitters {
+        eprintln!(
+            "warning: the integrator's hide_emitters is not honoured here: the reference path tracer shows the emitters (vlf render honours it)"
+        );
+    }
     let scene = loaded.scene;
     let mut view = pick_view(&scene, args.view.as_deref())
         .with_context(|| format!("choosing a view of {}", args.scene.display()))?;

@@ -67,6 +67,11 @@ pub struct LookOptions {
     /// frame, averaged with the centre ray; 0 keeps one ray per pixel.
     #[arg(long, default_value_t = 4)]
     pub edge_samples: u32,
+    /// Show the emitters and the environment seen straight from the eye
+    /// black, as Mitsuba's `hide_emitters` (a scene whose integrator sets
+    /// it is rendered so without this).
+    #[arg(long)]
+    pub hide_emitters: bool,
 }
 
 #[derive(Args, Debug)]
@@ -286,6 +291,7 @@ pub fn settings_of(look: &LookOptions) -> RenderSettings {
         specular_depth: look.specular_depth,
         march_every_pixel: look.march_every_pixel,
         edge_samples: look.edge_samples,
+        hide_emitters: look.hide_emitters,
         ..RenderSettings::default()
     }
 }

@@ -14,7 +14,7 @@ use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEM
 use crate::maps::IrradianceMaps;
 use crate::primitive::{PrimKind, Primitive};
 use crate::propagate::{CycleReport, Half3, Radiance, Slots};
-use crate::scene::{FovAxis, Material, View};
+use crate::scene::{Coat, FovAxis, Material, View};
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -27,8 +27,8 @@ use thiserror::Error;
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"VLFFIELD";
-/// Current format version (3 added the textures section).
-pub const VERSION: u32 = 3;
+/// Current format version (3 added the textures section, 4 each material's coat).
+pub const VERSION: u32 = 4;
 /// The oldest format version this vlf reads (a field without textures).
 pub const OLDEST_VERSION: u32 = 2;
 const TRAILER_MAGIC: &[u8; 4] = b"VEND";
@@ -320,6 +320,18 @@ impl LightField {
             w.vec3(m.ks)?;
             w.f32(m.glossiness)?;
             w.vec3(m.emission)?;
+            match m.coat {
+                Coat::None => w.u32(0)?,
+                Coat::Dielectric(d) => {
+                    w.u32(1)?;
+                    w.f32(d.eta())?;
+                }
+                Coat::Conductor { eta, k } => {
+                    w.u32(2)?;
+                    w.vec3(eta)?;
+                    w.vec3(k)?;
+                }
+            }
         }
         w.u32(g.primitives.len() as u32)?;
         for p in &g.primitives {
@@ -509,7 +521,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>, version: u32) -> Result<Lig
         n: header.n,
         m: header.m,
     };
-    let materials = read_materials(r)?;
+    let materials = read_materials(r, version)?;
     let primitives = read_primitives(r, materials.len())?;
     let views = read_views(r)?;
     let directions = DirectionSet::hemicube(params.m);
@@ -601,18 +613,37 @@ fn read_header<R: std::io::Read>(r: &mut Reader<R>) -> Result<Header, String> {
     Ok(header)
 }
 
-/// The materials, each checked as a scene's are.
-fn read_materials<R: std::io::Read>(r: &mut Reader<R>) -> Result<Vec<Material>, String> {
+/// The materials, each checked as a scene's are (from version 4 with its coat).
+fn read_materials<R: std::io::Read>(
+    r: &mut Reader<R>,
+    version: u32,
+) -> Result<Vec<Material>, String> {
     let count = r.u32()? as usize;
-    // (40 bytes each: the remaining bytes bound the allocation)
+    // (40 bytes each, at least: the remaining bytes bound the allocation)
     let mut materials = Vec::with_capacity(r.capacity(count, 40));
     for i in 0..count {
-        let m = Material {
+        let mut m = Material {
             kd: r.vec3()?,
             ks: r.vec3()?,
             glossiness: r.f32()?,
             emission: r.vec3()?,
+            coat: Coat::None,
         };
+        if version >= 4 {
+            m.coat = match r.u32()? {
+                0 => Coat::None,
+                1 => {
+                    let eta = r.f32()?;
+                    Coat::dielectric(eta)
+                        .ok_or_else(|| format!("material {i}: coat index eta {eta} is not > 0"))?
+                }
+                2 => Coat::Conductor {
+                    eta: r.vec3()?,
+                    k: r.vec3()?,
+                },
+                other => return Err(format!("material {i}: unknown coat kind {other}")),
+            };
+        }
         m.check().map_err(|e| format!("material {i}: {e}"))?;
         materials.push(m);
     }

@@ -14,6 +14,7 @@ pub mod atomic_write;
 pub mod build;
 pub mod bvh;
 pub mod checkpoint;
+pub mod coat;
 pub mod codec;
 pub mod coverage;
 pub mod directions;

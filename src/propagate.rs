@@ -28,6 +28,7 @@ use crate::directions::Oriented;
 use crate::field::{depth_tolerance, FieldGeometry, NO_ELEMENT, SAME};
 use crate::primitive::PrimKind;
 use crate::sampling::{frame, glossy_directions, hash, sample_2d};
+use crate::scene::Coat;
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -591,14 +592,17 @@ fn slotted<'a>(
 /// Marks "no source" for a mirror slot.
 const NO_SOURCE: u32 = u32::MAX;
 
-/// Per subfield, per specular slot, `ks` read at the slot's point where a
-/// specular reflectance is textured (empty where none is).
+/// Per subfield, per specular slot, the specular reflectance of the light
+/// the slot carries, where a specular reflectance is textured (`ks` read at
+/// the slot's point) or has a Fresnel coat (times its reflectance at the
+/// angle the slot's direction makes with the normal); empty where neither is.
 fn slot_ks_of(geo: &FieldGeometry, slots: &[Slots]) -> Vec<Vec<Half3>> {
-    let textured = |prim: u32| {
+    let varies = |prim: u32| {
         let object = geo.primitives[prim as usize].object;
         geo.textures.object(object).is_some_and(|o| o.ks.is_some())
+            || geo.materials[object as usize].coat != Coat::None
     };
-    if !(0..geo.primitives.len() as u32).any(textured) {
+    if !(0..geo.primitives.len() as u32).any(varies) {
         return Vec::new();
     }
     (0..geo.subfields.len())
@@ -608,7 +612,12 @@ fn slot_ks_of(geo: &FieldGeometry, slots: &[Slots]) -> Vec<Vec<Half3>> {
             slotted(sub, &slots[k])
                 .map(|(i, j, t, _)| {
                     let prim = sub.primitive(t);
-                    Half3::new(geo.material_at(prim, geo.tint_point(k, i, j, t)).ks)
+                    let material = geo.material_at(prim, geo.tint_point(k, i, j, t));
+                    if material.coat == Coat::None {
+                        return Half3::new(material.ks);
+                    }
+                    let (_, n) = geo.surface_at(k, i, j, t);
+                    Half3::new(material.specular_at(geo.leaving(k, t).dot(n)))
                 })
                 .collect()
         })
@@ -1370,8 +1379,10 @@ fn paper_deposits(
             if material.is_specular() {
                 let prim_id = sub.primitive(r);
                 let (x, n) = geo.surface_at(k, i, j, r);
-                let ks = geo.material_at(prim_id, x).ks;
                 let back = -geo.leaving(k, s);
+                // The coat's reflectance at the angle of arrival (the
+                // reflected direction makes the same angle).
+                let ks = geo.material_at(prim_id, x).specular_at(back.dot(n));
                 let mut deposit = |out_dir: Vec3, share: f32| {
                     let o = geo.directions.nearest(out_dir);
                     let k2 = o.index as usize;
@@ -1648,7 +1659,8 @@ pub fn sampled_mirrored(
                     .textures
                     .object(mirror.object)
                     .is_some_and(|o| o.ks.is_some());
-                let ks = match textured {
+                let coated = geo.material_of(f as u32).coat != Coat::None;
+                let ks = match textured || coated {
                     true => Vec3::ONE,
                     false => geo.material_of(f as u32).ks,
                 };
@@ -1693,8 +1705,8 @@ pub fn sampled_mirrored(
                         if !rays.occluded(origin, dir, to_mirror - eps)
                             && !rays.occluded(q + nf * eps, bounced, beyond * (1.0 - 1e-3) - eps)
                         {
-                            let tint = match textured {
-                                true => geo.material_at(f as u32, q).ks,
+                            let tint = match textured || coated {
+                                true => geo.material_at(f as u32, q).specular_at(towards),
                                 false => Vec3::ONE,
                             };
                             sum += tint * (cos * weight);

@@ -428,8 +428,15 @@ struct BsdfSample {
 
 /// The vlf material at one shading point, facing `wo`.
 struct Bsdf {
+    /// `kd` times the coat's outgoing factor at `wo`.
     kd: Vec3,
+    /// `ks` times the coat's Fresnel reflectance at `wo`.
     ks: Vec3,
+    /// The material's own `ks`.
+    ks_base: Vec3,
+    /// The coat (exact here: Fresnel at the half vector for a glossy lobe,
+    /// at the incoming angle for the diffuse base).
+    coat: crate::scene::Coat,
     alpha: f32,
     n: Vec3,
     wo: Vec3,
@@ -442,13 +449,16 @@ impl Bsdf {
     fn new(m: &Material, n: Vec3, wo: Vec3) -> Bsdf {
         let (wd, ws) = (mean(m.kd), mean(m.ks));
         let p_spec = if wd + ws > 0.0 { ws / (wd + ws) } else { 0.0 };
+        let cos_o = wo.dot(n);
         Bsdf {
-            kd: m.kd,
-            ks: m.ks,
+            kd: m.kd * m.diffuse_out(cos_o),
+            ks: m.specular_at(cos_o),
+            ks_base: m.ks,
+            coat: m.coat,
             alpha: m.glossiness,
             n,
             wo,
-            cos_o: wo.dot(n),
+            cos_o,
             p_spec,
         }
     }
@@ -473,12 +483,16 @@ impl Bsdf {
         if cos_i <= 0.0 || self.cos_o <= 0.0 {
             return Vec3::ZERO;
         }
-        let mut f = self.kd * FRAC_1_PI;
+        let mut f = self.kd * (FRAC_1_PI * self.coat.diffuse_out(cos_i));
         if self.glossy() {
             let h = (wi + self.wo).normalize();
             let d = beckmann_d(h.dot(self.n), self.alpha);
             let g = self.smith_g1(self.wo, h) * self.smith_g1(wi, h);
-            f += self.ks * (d * g / (4.0 * cos_i * self.cos_o));
+            let ks = match self.coat {
+                crate::scene::Coat::None => self.ks,
+                coat => self.ks_base * coat.specular(self.wo.dot(h)),
+            };
+            f += ks * (d * g / (4.0 * cos_i * self.cos_o));
         }
         f
     }

@@ -1159,6 +1159,7 @@ fn shade(
     // Textured channels are read at the hit itself, as sharp as Mitsuba's.
     let material = geo.material_at(hit.prim, hit.point);
     let mut l = material.emission;
+    let mut diffuse = Vec3::ZERO;
     if material.kd != Vec3::ZERO {
         // Diffuse light from the elements around the hit: a planar
         // primitive's lie in its one element subfield; a curved one's are
@@ -1171,16 +1172,24 @@ fn shade(
                 k => k as usize,
             }
         });
-        l += material.kd * std::f32::consts::FRAC_1_PI * irradiance;
+        diffuse = material.kd * std::f32::consts::FRAC_1_PI * irradiance;
+        // Under a dielectric coat the view-independent diffuse radiance
+        // leaves through the interface: less of it at grazing angles.
+        l += diffuse * material.diffuse_out(-d.dot(n));
     }
     if material.is_specular() {
         let view = -d;
         if depth >= settings.specular_depth {
             // Use what propagation stored for this surface's specular part:
-            // its total leaving radiance less the emitted and diffuse `l`.
+            // its total leaving radiance less the emitted and diffuse light
+            // it holds (view-independent).
             let total = stored_radiance(field, hit.point, hit.prim, view);
-            return (total - l).max(Vec3::ZERO) + l;
+            return (total - (material.emission + diffuse)).max(Vec3::ZERO) + l;
         }
+        // The coat's Fresnel reflectance at the view's angle (at the
+        // mirrored direction's too, which makes the same angle; for a glossy
+        // lobe the view's angle stands for each sample's half vector).
+        let ks = material.specular_at(view.dot(n));
         let origin = bounce_origin(geo, hit, ng);
         // A bounce off a convex surface cannot meet it again (near its
         // silhouette the field's tolerances would otherwise let it).
@@ -1215,10 +1224,9 @@ fn shade(
                     };
                 }
             }
-            l += material.ks * sum / count as f32;
+            l += ks * sum / count as f32;
             if lit {
-                l += material.ks
-                    * glossy_emitters(geo, origin, n, view, material.glossiness, count, seed);
+                l += ks * glossy_emitters(geo, origin, n, view, material.glossiness, count, seed);
             }
         } else {
             let r = 2.0 * view.dot(n) * n - view;
@@ -1237,7 +1245,7 @@ fn shade(
             };
             if let Some(hit) = hit {
                 let next = shade(field, r, &hit, k, depth + 1, settings, seed, Bounce::March);
-                l += material.ks * next;
+                l += ks * next;
             }
         }
     }

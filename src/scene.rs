@@ -4,6 +4,7 @@
 //! material, named views). It knows nothing of files (see `mitsuba`) nor of
 //! the light field (see `field`).
 
+pub use crate::coat::Coat;
 use glam::Vec3;
 use thiserror::Error;
 
@@ -40,8 +41,11 @@ pub enum SceneError {
 
 /// The vlf material: diffuse `kd` plus ideal (or glossy) specular `ks`, and emission.
 ///
-/// `kd + ks <= 1` per channel. `glossiness` is the Beckmann/GGX-style roughness
-/// `alpha` of the specular lobe: 0 is an ideal mirror.
+/// `kd + ks <= 1` per channel (`ks` weighted by its coat's mean Fresnel
+/// reflectance). `glossiness` is the Beckmann/GGX-style roughness `alpha` of
+/// the specular lobe: 0 is an ideal mirror. A [`Coat`] makes the specular
+/// reflectance `ks * F(cos)` and, under a dielectric, the diffuse radiance
+/// seen at `cos` vary as a plastic's do (see [`crate::coat`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
     /// Diffuse albedo per channel.
@@ -52,6 +56,8 @@ pub struct Material {
     pub glossiness: f32,
     /// Emitted radiance (W sr^-1 m^-2) from the front side.
     pub emission: Rgb,
+    /// The Fresnel coat of the reflection ([`Coat::None`]: constant).
+    pub coat: Coat,
 }
 
 impl Default for Material {
@@ -62,6 +68,7 @@ impl Default for Material {
             ks: Vec3::ZERO,
             glossiness: 0.0,
             emission: Vec3::ZERO,
+            coat: Coat::None,
         }
     }
 }
@@ -82,6 +89,7 @@ impl Material {
             ks: Vec3::ZERO,
             glossiness: 0.0,
             emission: Vec3::ZERO,
+            coat: Coat::None,
         }
     }
 
@@ -93,6 +101,23 @@ impl Material {
     /// Whether this material reflects anything specularly.
     pub fn is_specular(&self) -> bool {
         self.ks.max_element() > 0.0
+    }
+
+    /// The specular reflectance for light reflected at `cos` from the normal:
+    /// `ks` times the coat's Fresnel factor.
+    #[inline]
+    pub fn specular_at(&self, cos: f32) -> Rgb {
+        match self.coat {
+            Coat::None => self.ks,
+            coat => self.ks * coat.specular(cos),
+        }
+    }
+
+    /// The factor on the view-independent diffuse radiance leaving at `cos`
+    /// from the normal (1 unless a dielectric coat covers the base).
+    #[inline]
+    pub fn diffuse_out(&self, cos: f32) -> f32 {
+        self.coat.diffuse_out(cos)
     }
 
     /// Whether the specular lobe is glossy rather than ideal.
@@ -114,7 +139,11 @@ impl Material {
                 return Err(format!("{label} {v} is negative"));
             }
         }
-        let sum = self.kd + self.ks;
+        self.coat.check()?;
+        let sum = match self.coat {
+            Coat::None => self.kd + self.ks,
+            coat => self.kd + self.ks * coat.mean_specular(),
+        };
         if sum.max_element() > 1.0 + 1e-5 {
             return Err(format!(
                 "kd + ks = {sum} exceeds 1 in some channel (kd {}, ks {})",

@@ -509,9 +509,10 @@ fn anisotropic_roughness_is_averaged_with_warning() {
 #[test]
 fn unrepresentable_is_refused_then_approximated() {
     let cases = [
-        ("<shape type=\"sphere\"><bsdf type=\"plastic\"><rgb name=\"diffuse_reflectance\" value=\"0.5\"/></bsdf></shape>", "plastic"),
+        // A mask of textured opacity (a constant one is read: tests/materials.rs).
+        ("<shape type=\"sphere\"><bsdf type=\"mask\"><texture type=\"checkerboard\" name=\"opacity\"/><bsdf type=\"diffuse\"/></bsdf></shape>", "opacity"),
         ("<shape type=\"sphere\"><bsdf type=\"dielectric\"/></shape>", "dielectric"),
-        ("<shape type=\"sphere\"><bsdf type=\"conductor\"><string name=\"material\" value=\"Au\"/></bsdf></shape>", "Au"),
+        ("<shape type=\"sphere\"><bsdf type=\"bumpmap\"><bsdf type=\"diffuse\"><rgb name=\"reflectance\" value=\"0.3\"/></bsdf></bsdf></shape>", "bump"),
         // bitmap and checkerboard reflectances are read (tests/textures.rs);
         // other texture plugins, and textures where vlf reads one colour, are not.
         ("<shape type=\"sphere\"><bsdf type=\"diffuse\"><texture type=\"mesh_attribute\" name=\"reflectance\"/></bsdf></shape>", "texture"),
@@ -539,17 +540,12 @@ fn unrepresentable_is_refused_then_approximated() {
         assert_eq!(l.scene.objects.len(), 1);
     }
     let l = load_with(&scene(cases[0].0), true).unwrap();
-    let m = l.scene.objects[0].material;
-    assert!(
-        m.kd.x > 0.45 && m.kd.x < 0.5 && m.ks.x > 0.03 && m.ks.x < 0.05,
-        "{m:?}"
-    );
+    assert_close(l.scene.objects[0].material.kd, Vec3::splat(0.5));
     let l = load_with(&scene(cases[1].0), true).unwrap();
     assert_close(l.scene.objects[0].material.kd, Vec3::ZERO);
     assert!((l.scene.objects[0].material.ks.x - 0.04).abs() < 0.005);
     let l = load_with(&scene(cases[2].0), true).unwrap();
-    let ks = l.scene.objects[0].material.ks;
-    assert!(ks.x > ks.z, "gold is yellow: {ks}");
+    assert_close(l.scene.objects[0].material.kd, Vec3::splat(0.3));
     let l = load_with(&scene(cases[3].0), true).unwrap();
     assert_close(l.scene.objects[0].material.kd, Vec3::splat(0.5));
     let l = load_with(&scene(cases[4].0), true).unwrap();
@@ -1096,13 +1092,13 @@ fn integrator_max_depth_is_read() {
 #[test]
 fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
     let xml = scene(
-        "<shape type=\"sphere\"><bsdf type=\"plastic\"/></shape>\n\
+        "<shape type=\"sphere\"><bsdf type=\"null\"/></shape>\n\
          <shape type=\"sphere\"><bsdf type=\"dielectric\"/></shape>\n\
          <emitter type=\"constant\"/>",
     );
     let e = err(&xml);
     assert!(
-        e.starts_with("test.xml:2:22:") && e.contains("<bsdf type=\"plastic\">"),
+        e.starts_with("test.xml:2:22:") && e.contains("<bsdf type=\"null\">"),
         "{e}"
     );
     let l = load_with(&xml, true).unwrap();
@@ -1113,7 +1109,7 @@ fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
         .collect();
     assert_eq!(approximations.len(), 3, "{:?}", l.warnings);
     for (w, (place, what)) in approximations.iter().zip([
-        ("test.xml:2:22:", "<bsdf type=\"plastic\">"),
+        ("test.xml:2:22:", "<bsdf type=\"null\">"),
         ("test.xml:3:22:", "<bsdf type=\"dielectric\">"),
         ("test.xml:4:1:", "<emitter type=\"constant\">"),
     ]) {

@@ -79,6 +79,7 @@ fn furnace_converges_to_the_geometric_series() {
                 ks,
                 glossiness,
                 emission: Vec3::splat(le),
+                ..Material::black()
             },
         );
         o.two_sided = true;

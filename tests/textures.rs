@@ -123,28 +123,49 @@ fn restamp(mut b: Vec<u8>) -> Vec<u8> {
     b
 }
 
+/// A version 4 file's bytes as version 3 wrote them: each material without its coat word.
+fn as_version_3(bytes: &[u8]) -> Vec<u8> {
+    let word = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+    let json = word(16);
+    let count = word(20 + json);
+    let first = 24 + json;
+    let mut old = bytes[..first].to_vec();
+    for m in 0..count {
+        let at = first + 44 * m;
+        assert_eq!(word(at + 40), 0, "material {m} has a coat");
+        old.extend_from_slice(&bytes[at..at + 40]);
+    }
+    old.extend_from_slice(&bytes[first + 44 * count..]);
+    old[8..12].copy_from_slice(&3u32.to_le_bytes());
+    old
+}
+
 #[test]
-fn version_2_files_still_load_and_others_are_refused() {
+fn version_2_and_3_files_still_load_and_others_are_refused() {
     let field = build(&vlf::mitsuba::demo_scene(), 32, 4);
     let (bytes, at, len) = saved(&field);
+    let settings = RenderSettings::default();
+    let image = render(&field, &field.views[0], &settings).pixels;
+    // Version 3 is version 4 without the materials' coats.
+    let v3 = as_version_3(&bytes);
+    let shift = bytes.len() - v3.len();
+    let old = LightField::from_bytes(&restamp(v3.clone()), "v3.vlf").expect("version 3 loads");
+    assert_eq!(render(&old, &old.views[0], &settings).pixels, image);
     // Version 2 is version 3 without the textures section.
-    let mut old = bytes[..at].to_vec();
-    old.extend_from_slice(&bytes[at + len..]);
+    let (at, _) = (at - shift, len);
+    let mut old = v3[..at].to_vec();
+    old.extend_from_slice(&v3[at + len..]);
     old[8..12].copy_from_slice(&2u32.to_le_bytes());
     let old = LightField::from_bytes(&restamp(old), "old.vlf").expect("version 2 loads");
-    let settings = RenderSettings::default();
-    assert_eq!(
-        render(&old, &old.views[0], &settings).pixels,
-        render(&field, &field.views[0], &settings).pixels
-    );
+    assert_eq!(render(&old, &old.views[0], &settings).pixels, image);
     let mut next = bytes.clone();
-    next[8..12].copy_from_slice(&4u32.to_le_bytes());
+    next[8..12].copy_from_slice(&5u32.to_le_bytes());
     let Err(err) = LightField::from_bytes(&restamp(next), "new.vlf") else {
-        panic!("version 4 loaded");
+        panic!("version 5 loaded");
     };
     assert_eq!(
         err.to_string(),
-        "new.vlf: field file format version 4, this vlf reads versions 2 to 3"
+        "new.vlf: field file format version 5, this vlf reads versions 2 to 4"
     );
 }
 

@@ -1,7 +1,10 @@
 //! Mitsuba BSDFs, textures and colour parameters mapped onto the vlf
-//! [`Material`]; see the table in the parent module's documentation.
+//! [`Material`]; see the table in the parent module's documentation and,
+//! with each mapping's error against Mitsuba 3, in docs/scenes.md.
 //!
 //! Only materials: geometry and sensors are handled in the parent module.
+//! This module dispatches a `<bsdf>` by plugin and reads its parameters;
+//! [`plugins`] holds one mapping per plugin.
 
 use super::parse::{Params, Props, Src, Value};
 use super::spectrum::{Role, Spectrum};
@@ -11,6 +14,8 @@ use crate::scene::Material;
 use glam::Vec3;
 use roxmltree::Node;
 
+mod plugins;
+
 /// A mapped BSDF: the vlf material (no emission yet) and whether it is two-sided.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct BsdfInfo {
@@ -18,24 +23,6 @@ pub(super) struct BsdfInfo {
     pub two_sided: bool,
     /// The channels that read a texture (their means are in `material`).
     pub maps: Maps,
-}
-
-/// Normal-incidence reflectance of Mitsuba's named conductors (linear RGB, approximate).
-const METALS: [(&str, [f32; 3]); 8] = [
-    ("Ag", [0.972, 0.960, 0.915]),
-    ("Al", [0.913, 0.922, 0.924]),
-    ("Au", [1.000, 0.766, 0.336]),
-    ("Cu", [0.955, 0.638, 0.538]),
-    ("Cr", [0.549, 0.556, 0.554]),
-    ("Ni_palik", [0.660, 0.609, 0.526]),
-    ("Hg", [0.781, 0.779, 0.779]),
-    ("W", [0.504, 0.498, 0.478]),
-];
-
-/// Fresnel reflectance at normal incidence between media of index `n1` and `n2`.
-fn dielectric_f0(n1: f32, n2: f32) -> f32 {
-    let r = (n1 - n2) / (n1 + n2);
-    r * r
 }
 
 impl Loader<'_> {
@@ -53,268 +40,23 @@ impl Loader<'_> {
         let ty = super::parse::required_attr(src, &self.params, node, "type")?;
         let place = src.place(node);
         let what = props.what.clone();
+        let rough = ty.starts_with("rough");
         let info = match ty.as_str() {
-            "diffuse" => {
-                let (kd, map) = self.reflectance_map(src, &props, "reflectance", 0.5)?;
-                BsdfInfo {
-                    material: Material::diffuse(kd),
-                    two_sided: false,
-                    maps: Maps { kd: map, ks: None },
-                }
-            }
-            "conductor" | "roughconductor" => {
-                let (spec, spec_map) =
-                    self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
-                let material = props.string(src, "material")?;
-                let has_eta = props.get("eta").is_some() || props.get("k").is_some();
-                let f0 = match (&material, has_eta) {
-                    (Some((name, n)), true) if name != "none" => {
-                        return Err(src.invalid(*n, "give either 'eta'/'k' or 'material', not both"))
-                    }
-                    (_, true) => {
-                        let eta = self.color(src, &props, "eta", 0.0, Role::Unbounded)?;
-                        let k = self.color(src, &props, "k", 1.0, Role::Unbounded)?;
-                        let f0 = ((eta - 1.0) * (eta - 1.0) + k * k)
-                            / ((eta + 1.0) * (eta + 1.0) + k * k);
-                        if (f0 - Vec3::ONE).abs().max_element() > 1e-6 {
-                            self.approximate(
-                                &place,
-                                &what,
-                                "is a Fresnel conductor (eta, k), whose reflectance varies with angle",
-                                &format!("a mirror of its normal-incidence reflectance {f0}"),
-                            )?;
-                        }
-                        f0
-                    }
-                    (Some((name, n)), false) if name != "none" => {
-                        let f0 = METALS
-                            .iter()
-                            .find(|(m, _)| m == name)
-                            .map(|(_, c)| Vec3::from_array(*c))
-                            .unwrap_or(Vec3::splat(0.9));
-                        self.approximate(
-                            &src.place(*n),
-                            &what,
-                            &format!(
-                                "uses the measured metal '{name}' (vlf needs material=\"none\")"
-                            ),
-                            &format!("a mirror of reflectance {f0}"),
-                        )?;
-                        f0
-                    }
-                    _ => Vec3::ONE,
-                };
-                let glossiness = if ty == "roughconductor" {
-                    self.alpha(src, &props, &place)?
-                } else {
-                    0.0
-                };
-                BsdfInfo {
-                    material: Material {
-                        ks: (spec * f0).min(Vec3::ONE),
-                        glossiness,
-                        ..Material::black()
-                    },
-                    two_sided: false,
-                    maps: Maps {
-                        kd: None,
-                        ks: spec_map.map(|m| m.then(f0, Vec3::ZERO)),
-                    },
-                }
-            }
-            "blendbsdf" => {
-                let w = self.scalar(src, &props, "weight", 0.5)?;
-                if !(0.0..=1.0).contains(&w.0) {
-                    return Err(src.invalid(
-                        w.1.unwrap_or(node),
-                        format!("blendbsdf weight {} is outside [0, 1]", w.0),
-                    ));
-                }
-                let w = w.0;
-                let inner = self.nested_bsdfs(src, &props)?;
-                let [a, b] = inner.as_slice() else {
-                    return Err(src.invalid(
-                        node,
-                        format!(
-                            "blendbsdf needs exactly two nested BSDFs, found {}",
-                            inner.len()
-                        ),
-                    ));
-                };
-                let (a, b) = (*a, *b);
-                let ka = (1.0 - w) * a.material.ks.max_element();
-                let kb = w * b.material.ks.max_element();
-                let glossiness =
-                    if ka > 0.0 && kb > 0.0 && a.material.glossiness != b.material.glossiness {
-                        let g =
-                            (ka * a.material.glossiness + kb * b.material.glossiness) / (ka + kb);
-                        self.approximate(
-                            &place,
-                            &what,
-                            &format!(
-                                "blends two specular lobes of different roughness ({} and {})",
-                                a.material.glossiness, b.material.glossiness
-                            ),
-                            &format!("one lobe of roughness {g}"),
-                        )?;
-                        g
-                    } else if kb > 0.0 {
-                        b.material.glossiness
-                    } else if ka > 0.0 {
-                        a.material.glossiness
-                    } else {
-                        0.0
-                    };
-                if a.two_sided != b.two_sided {
-                    self.approximate(
-                        &place,
-                        &what,
-                        "blends a one-sided and a two-sided BSDF",
-                        "a two-sided material",
-                    )?;
-                }
-                let maps = Maps {
-                    kd: self
-                        .blend_maps(&place, &what, w, (&a, &b), |i| (i.maps.kd, i.material.kd))?,
-                    ks: self
-                        .blend_maps(&place, &what, w, (&a, &b), |i| (i.maps.ks, i.material.ks))?,
-                };
-                BsdfInfo {
-                    material: Material {
-                        kd: (1.0 - w) * a.material.kd + w * b.material.kd,
-                        ks: (1.0 - w) * a.material.ks + w * b.material.ks,
-                        glossiness,
-                        emission: Vec3::ZERO,
-                    },
-                    two_sided: a.two_sided || b.two_sided,
-                    maps,
-                }
-            }
-            "twosided" => {
-                let inner = self.nested_bsdfs(src, &props)?;
-                match inner.as_slice() {
-                    [one] => BsdfInfo {
-                        two_sided: true,
-                        ..*one
-                    },
-                    [front, back] => {
-                        if front.material != back.material || front.maps != back.maps {
-                            self.approximate(
-                                &place,
-                                &what,
-                                "has different front and back BSDFs",
-                                "the front BSDF on both sides",
-                            )?;
-                        }
-                        BsdfInfo {
-                            two_sided: true,
-                            ..*front
-                        }
-                    }
-                    _ => {
-                        return Err(src.invalid(
-                            node,
-                            format!(
-                                "twosided needs one or two nested BSDFs, found {}",
-                                inner.len()
-                            ),
-                        ))
-                    }
-                }
-            }
-            "plastic" | "roughplastic" => {
-                let ior =
-                    self.ior(&props, "int_ior", 1.49) / self.ior(&props, "ext_ior", 1.000_277);
-                let f0 = dielectric_f0(ior, 1.0);
-                self.approximate(
-                    &place,
-                    &what,
-                    "is a plastic (diffuse under a dielectric coating)",
-                    &format!("diffuse (1 - {f0:.3}) * diffuse_reflectance plus a specular {f0:.3} * specular_reflectance"),
-                )?;
-                let (dr, dr_map) = self.reflectance_map(src, &props, "diffuse_reflectance", 0.5)?;
-                let (sr, sr_map) =
-                    self.reflectance_map(src, &props, "specular_reflectance", 1.0)?;
-                let glossiness = if ty == "roughplastic" {
-                    self.alpha(src, &props, &place)?
-                } else {
-                    0.0
-                };
-                props.ignore_all();
-                BsdfInfo {
-                    material: Material {
-                        kd: dr * (1.0 - f0),
-                        ks: sr * f0,
-                        glossiness,
-                        emission: Vec3::ZERO,
-                    },
-                    two_sided: false,
-                    maps: Maps {
-                        kd: dr_map.map(|m| m.then(Vec3::splat(1.0 - f0), Vec3::ZERO)),
-                        ks: sr_map.map(|m| m.then(Vec3::splat(f0), Vec3::ZERO)),
-                    },
-                }
-            }
+            "diffuse" => self.diffuse_bsdf(src, &props)?,
+            "conductor" | "roughconductor" => self.conductor_bsdf(src, &props, rough, &place)?,
+            "plastic" | "roughplastic" => self.plastic_bsdf(src, &props, rough, &place)?,
+            "blendbsdf" => self.blend_bsdf(src, node, &props, &place)?,
+            "twosided" => self.twosided_bsdf(src, node, &props, &place)?,
+            "mask" => self.mask_bsdf(src, node, &props, &place)?,
+            "principled" => self.principled_bsdf(src, &props, &place)?,
             "dielectric" | "thindielectric" | "roughdielectric" => {
-                let ior =
-                    self.ior(&props, "int_ior", 1.5046) / self.ior(&props, "ext_ior", 1.000_277);
-                let f0 = dielectric_f0(ior, 1.0);
-                self.approximate(
-                    &place,
-                    &what,
-                    "is transparent (vlf has no refraction)",
-                    &format!("an opaque black mirror of reflectance {f0:.3}"),
-                )?;
-                let sr = self.reflectance(src, &props, "specular_reflectance", 1.0)?;
-                let glossiness = if ty == "roughdielectric" {
-                    self.alpha(src, &props, &place)?
-                } else {
-                    0.0
-                };
-                props.ignore_all();
-                BsdfInfo {
-                    material: Material {
-                        ks: sr * f0,
-                        glossiness,
-                        ..Material::black()
-                    },
-                    two_sided: true,
-                    maps: Maps::NONE,
-                }
+                self.dielectric_bsdf(src, &props, rough, &place)?
             }
-            "principled" => {
+            "bumpmap" | "normalmap" => {
                 self.approximate(
                     &place,
                     &what,
-                    "is a principled (Disney) BSDF",
-                    "diffuse base_color * (1 - metallic) plus a specular lobe",
-                )?;
-                let base = self.reflectance(src, &props, "base_color", 0.5)?;
-                let metallic = self.scalar(src, &props, "metallic", 0.0)?.0.clamp(0.0, 1.0);
-                let specular = self.scalar(src, &props, "specular", 0.5)?.0.clamp(0.0, 1.0);
-                let roughness = self
-                    .scalar(src, &props, "roughness", 0.5)?
-                    .0
-                    .clamp(0.0, 1.0);
-                props.ignore_all();
-                let dielectric = 0.08 * specular;
-                BsdfInfo {
-                    material: Material {
-                        kd: base * (1.0 - metallic) * (1.0 - dielectric),
-                        ks: (base * metallic + Vec3::splat(dielectric * (1.0 - metallic)))
-                            .min(Vec3::ONE),
-                        glossiness: roughness * roughness,
-                        emission: Vec3::ZERO,
-                    },
-                    two_sided: false,
-                    maps: Maps::NONE,
-                }
-            }
-            "mask" | "bumpmap" | "normalmap" => {
-                self.approximate(
-                    &place,
-                    &what,
-                    "masks or perturbs the surface (vlf has no opacity, bump or normal maps)",
+                    "perturbs the surface (vlf has no bump or normal maps)",
                     "the nested BSDF alone",
                 )?;
                 props.ignore_all();
@@ -440,13 +182,49 @@ impl Loader<'_> {
         Ok(alpha)
     }
 
-    /// An index of refraction given as a number; named media fall back to `default`.
-    fn ior(&self, props: &Props, name: &str, default: f32) -> f32 {
-        match props.get(name).map(|p| &p.value) {
-            Some(Value::Float(f)) if *f > 0.0 => *f,
-            Some(Value::Integer(i)) if *i > 0 => *i as f32,
-            _ => default,
+    /// An index of refraction: a number > 0 or one of Mitsuba's named media.
+    fn ior<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        name: &str,
+        default: f32,
+    ) -> Result<f32, MitsubaError> {
+        let Some(p) = props.get(name) else {
+            return Ok(default);
+        };
+        let v = match &p.value {
+            Value::Float(f) => *f,
+            Value::Integer(i) => *i as f32,
+            Value::Str(s) => match plugins::named_ior(s) {
+                Some(v) => v,
+                None => {
+                    return Err(src.invalid(
+                        p.node,
+                        format!("'{name}' of {}: unknown medium '{s}'", props.what),
+                    ))
+                }
+            },
+            other => {
+                return Err(src.invalid(
+                    p.node,
+                    format!(
+                        "'{name}' of {} must be a number or a medium's name, not a {other:?}",
+                        props.what
+                    ),
+                ))
+            }
+        };
+        if !v.is_finite() || v <= 0.0 {
+            return Err(src.invalid(
+                p.node,
+                format!(
+                    "'{name}' of {} is {v}; an index of refraction must be > 0",
+                    props.what
+                ),
+            ));
         }
+        Ok(v)
     }
 
     /// A reflectance-like colour: finite and in [0, 1] per channel.

@@ -242,7 +242,7 @@ fn trace(
     let material = geo.material_at(m as u32, z);
     let le = geo.material_of(emitter as u32).emission;
     let power = le
-        * material.ks
+        * material.specular_at(cos_mirror)
         * (cos_source * cos_mirror / dist2 * source.area() * mirrors.area()
             / PHOTONS_PER_PAIR as f32);
     let (object, point, normal) = rays.first_surface(z + n_mirror * eps, reflected)?;

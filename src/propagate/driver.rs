@@ -405,13 +405,23 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
 fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot) -> Vec3 {
     let st = &received.statics;
     let mut absorbed = Vec3::ZERO;
+    // Per object: a coat's `ks` reflects its mean Fresnel reflectance of uniform light.
+    let object_ks: Vec<Vec3> = geo
+        .materials
+        .iter()
+        .map(|m| match m.coat {
+            crate::scene::Coat::None => m.ks,
+            coat => m.ks * coat.mean_specular(),
+        })
+        .collect();
     for (e, &irradiance) in received.irradiance.iter().enumerate() {
-        let material = geo.material_of(geo.elements.prim[e]);
+        let object = geo.primitives[(geo.elements.prim[e] & !crate::field::SAME) as usize].object;
         let hemisphere = st.hemisphere[e];
         if hemisphere > 0.0 {
             let area = st.element_etendue[e].0 / hemisphere;
             let kd = geo.element_kd(e);
-            absorbed += (Vec3::ONE - kd - material.ks).max(Vec3::ZERO) * irradiance * area;
+            let ks = object_ks[object as usize];
+            absorbed += (Vec3::ONE - kd - ks).max(Vec3::ZERO) * irradiance * area;
         }
     }
     let h2 = geo.grid.h * geo.grid.h;

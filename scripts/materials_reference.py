@@ -9,7 +9,10 @@ the material under test in the middle. Then, into a work folder (default
 path tracer, SPP samples per pixel, 128 x 128), a vlf field
 (`vlf build SCENE -n 150 -m 10`, without --approximate) and its image
 (`vlf render`), scored by ../shared/tools/fidelity.py. Prints one Markdown
-table row per material (the table of docs/scenes.md).
+table row per material (the table of docs/scenes.md). The references of
+the scenes in TEST_REFERENCES are also written, in half floats, to
+tests/data/materials/<name>_ref.exr, which tests/materials.rs compares
+vlf's images with (the committed ones are 2048 spp).
 
     /tmp/fidelity-venv/bin/python scripts/materials_reference.py [SPP] [WORK] [NAME ...]
 
@@ -75,6 +78,9 @@ MATERIALS = {
     ),
 }
 
+# The references tests/materials.rs reads.
+TEST_REFERENCES = ["plastic", "conductor_cu", "roughconductor_au"]
+
 WALLS = """\
 <shape type="rectangle"><transform name="to_world"><matrix value="1 0 0 0 0 0 1 -1 0 -1 0 0 0 0 0 1"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.7,0.7,0.7"/></bsdf></shape>
 <shape type="rectangle"><transform name="to_world"><matrix value="1 0 0 0 0 0 -1 1 0 1 0 0 0 0 0 1"/></transform><bsdf type="diffuse"><rgb name="reflectance" value="0.7,0.7,0.7"/></bsdf></shape>
@@ -129,6 +135,10 @@ def main():
             image = mi.render(mi.load_file(xml), spp=spp)
             mi.Bitmap(image).write(ref)
             print(f"{name}: Mitsuba {spp} spp in {time.time() - t:.1f} s", file=sys.stderr)
+        if name in TEST_REFERENCES:
+            # Half floats: a small file, far finer than the noise.
+            half = mi.Bitmap(ref).convert(component_format=mi.Struct.Type.Float16)
+            half.write(os.path.join(DATA, name + "_ref.exr"))
         field = os.path.join(work, name + ".vlf")
         out = os.path.join(work, name + ".exr")
         t = time.time()

@@ -18,7 +18,11 @@
 //! | `shape` `cube`, `disk`, `cylinder` | [`Shape::Mesh`] (disk and cylinder with 128 segments) |
 //! | `bsdf` `diffuse` (`reflectance` = 0.5) | `kd = reflectance` |
 //! | `bsdf` `conductor` (`material="none"`, `specular_reflectance` = 1) | `ks = specular_reflectance`, `glossiness = 0` |
-//! | `bsdf` `roughconductor` (as above, `alpha` = 0.1) | `ks` as above, `glossiness = alpha` (`alpha_u`/`alpha_v` averaged, with a warning, when they differ) |
+//! | `bsdf` `conductor` with a named `material` or `eta`/`k` | as above, with a [`Coat::Conductor`](crate::coat::Coat) (Mitsuba's metals in RGB): `ks * F_conductor(cos)` |
+//! | `bsdf` `roughconductor` (as above, `alpha` = 0.1) | `ks` and coat as above, `glossiness = alpha` (`alpha_u`/`alpha_v` averaged, with a warning, when they differ) |
+//! | `bsdf` `plastic`, `roughplastic` (`int_ior`, `ext_ior`, numbers or Mitsuba's names) | `kd = (1 - Fdr_ext) diffuse_reflectance`, `ks = specular_reflectance`, a [`Coat::Dielectric`](crate::coat::Coat); rough: `glossiness = alpha` |
+//! | `bsdf` `mask` of constant `opacity` 1 | the nested BSDF |
+//! | `bsdf` `principled` | reduced, with a warning, to a coated diffuse (no metal) or a diffuse plus specular (metal), `glossiness = roughness^2` |
 //! | `bsdf` `blendbsdf` (`weight` w = 0.5) | `kd`, `ks` = `(1-w)*first + w*second`; glossiness from the specular part |
 //! | `bsdf` `twosided` | the nested BSDF with [`Object::two_sided`] set |
 //! | no `bsdf` | diffuse 0.5 |
@@ -38,11 +42,9 @@
 //! | refused by default | approximation |
 //! |---|---|
 //! | textures (`<texture>`, texture `ref`s) | their mean (bitmaps: the image mean, checkerboard: the mean colour, otherwise 0.5 grey) |
-//! | `plastic`, `roughplastic` | `kd = (1-F0)*diffuse_reflectance`, `ks = F0*specular_reflectance` (F0 from the IORs, about 0.04) |
 //! | `dielectric`, `thindielectric`, `roughdielectric` | black, two-sided, `ks = F0` (about 0.04) |
-//! | `conductor` with a named metal or `eta`/`k` | `ks` from a table of normal-incidence reflectances (unknown metals 0.9 grey) or from the Fresnel formula at normal incidence |
-//! | `principled` | diffuse base colour plus a specular lobe of roughness `roughness^2` |
-//! | `mask`, `bumpmap`, `normalmap` | the nested BSDF |
+//! | `mask` of opacity `a` < 1 | the nested BSDF scaled by `a` (a textured opacity: the nested BSDF) |
+//! | `bumpmap`, `normalmap` | the nested BSDF |
 //! | other BSDF plugins | diffuse 0.5 |
 //! | non-area emitters (`point`, `constant`, `envmap`, ...), other sensors, `shapegroup`, `instance`, `serialized`, media | dropped |
 //! | an emitting two-sided rectangle or mesh (Mitsuba emits from the front only) | emits from both sides |

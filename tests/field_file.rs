@@ -184,7 +184,11 @@ mod craft {
         let json_len = u32_at(b, 16) as usize;
         let json = 20..20 + json_len;
         let materials = json.end;
-        let mut at = materials + 4 + 40 * u32_at(b, materials) as usize;
+        // Per material 40 bytes, then its coat's kind and values (format 4).
+        let mut at = materials + 4;
+        for _ in 0..u32_at(b, materials) {
+            at += 44 + [0, 4, 24][u32_at(b, at + 40) as usize];
+        }
         let prims = at;
         let prim_count = u32_at(b, at);
         at += 4;
@@ -485,6 +489,25 @@ fn bad_materials_and_primitives() {
     let mut b = bytes.to_vec();
     craft::put_f32(&mut b, layout.materials + 4, 2.0); // kd.x of object 0
     assert_damaged(&craft::restamp(b), "material 0");
+    // Object 0's coat (format 4): an unknown kind, a dielectric of index
+    // <= 0, a conductor of negative extinction.
+    let coat = layout.materials + 4 + 40;
+    let mut b = bytes.to_vec();
+    craft::put_u32(&mut b, coat, 7);
+    assert_damaged(&craft::restamp(b), "material 0: unknown coat kind 7");
+    let words = |w: &[u32]| w.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>();
+    let b = craft::splice(bytes, coat..coat + 4, &words(&[1, (-1.5f32).to_bits()]));
+    assert_damaged(&b, "material 0: coat index eta -1.5");
+    let mut conductor = vec![2];
+    conductor.extend([0.2f32, 0.9, 1.1, 3.9, -2.0, 2.1].map(f32::to_bits));
+    let b = craft::splice(bytes, coat..coat + 4, &words(&conductor));
+    assert_damaged(&b, "material 0: conductor k");
+    let b = craft::splice(bytes, coat..coat + 4, &words(&[1, 1.5f32.to_bits()]));
+    let field = vlf::fieldfile::LightField::from_bytes(&b, "coated.vlf").expect("a valid coat");
+    assert!(matches!(
+        field.geometry.materials[0].coat,
+        vlf::scene::Coat::Dielectric(d) if d.eta() == 1.5
+    ));
     let mut b = bytes.to_vec();
     craft::put_f32(&mut b, layout.prims + 4 + 12, f32::NAN); // first coordinate
     assert_damaged(&craft::restamp(b), "primitive 0");

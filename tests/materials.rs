@@ -285,3 +285,52 @@ fn coats_survive_the_field_file_and_change_the_image() {
         image.pixels
     );
 }
+
+/// vlf's image of `scene` at n = 150, m = 10 (what scripts/materials_reference.py renders).
+fn image_of(scene: &vlf::scene::Scene) -> vlf::image::Image {
+    let field = build_field_quietly(
+        scene,
+        "sphere",
+        FieldParams { n: 150, m: 10 },
+        &PropagationParams::default(),
+    );
+    render(&field, &field.views[0], &RenderSettings::default())
+}
+
+#[test]
+fn test_spheres_stay_close_to_mitsuba_and_closer_than_without_coats() {
+    // Bounds over what was measured 2026-12-16 against the 2048-spp
+    // references (docs/scenes.md): FLIP plastic 0.0298, Cu 0.0354, Au
+    // 0.0411 (the diffuse sphere of the same box: 0.0277); without their
+    // coats, as --approximate mapped them before, 0.0360, 0.0359, 0.0417.
+    for (name, bound) in [
+        ("plastic", 0.034),
+        ("conductor_cu", 0.040),
+        ("roughconductor_au", 0.046),
+    ] {
+        let reference =
+            vlf::image::Image::load(&data(&format!("{name}_ref.exr"))).expect("reference");
+        let scene = mitsuba::load_file(&data(&format!("{name}.xml")), &LoadOptions::default())
+            .expect("loads")
+            .scene;
+        let m = vlf::metrics::compare(&reference, &image_of(&scene)).expect("same size");
+        eprintln!("{name}: {m}");
+        assert!(m.flip < bound && m.relmse < 0.0025, "{name}: {m}");
+        // The mapping these materials had before their coats (under
+        // --approximate): constant reflectances of normal incidence.
+        let mut flat = scene.clone();
+        let ball = &mut flat.objects.last_mut().expect("the sphere").material;
+        let f0 = ball.specular_at(1.0);
+        if let Coat::Dielectric(d) = ball.coat {
+            ball.kd = ball.kd / (1.0 - d.fdr_ext()) * (Vec3::ONE - f0);
+        }
+        ball.ks = f0;
+        ball.coat = Coat::None;
+        let before = vlf::metrics::compare(&reference, &image_of(&flat)).expect("same size");
+        eprintln!("{name} without its coat: {before}");
+        assert!(
+            m.flip < before.flip,
+            "{name}: {m} against {before} without the coat"
+        );
+    }
+}

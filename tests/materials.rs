@@ -205,6 +205,25 @@ fn principled_is_reduced_with_a_warning() {
     );
     assert_eq!(metal.kd, Vec3::ZERO);
     assert!((metal.ks - Vec3::new(0.9, 0.6, 0.2)).length() < 1e-6);
+    // A textured base colour (as Blender's exporter writes) is a textured
+    // diffuse reflectance, without --approximate.
+    let l = load_with(
+        "<shape type=\"sphere\"><bsdf type=\"principled\">\
+         <texture type=\"checkerboard\" name=\"base_color\"/></bsdf></shape>",
+        false,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let m = l.scene.objects[0].material;
+    let Coat::Dielectric(d) = m.coat else {
+        panic!("{m:?}");
+    };
+    // The checkerboard's mean (0.4 and 0.2), through the coat.
+    assert!(
+        (m.kd - Vec3::splat(0.3 * (1.0 - d.fdr_ext()))).length() < 1e-5,
+        "{m:?}"
+    );
+    let maps = l.scene.textures.objects[0].as_ref().expect("textured");
+    assert!(maps.kd.is_some() && maps.ks.is_none());
 }
 
 #[test]

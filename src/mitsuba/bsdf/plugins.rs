@@ -345,14 +345,15 @@ impl Loader<'_> {
     /// `2 / (1 - sqrt(0.08 specular)) - 1`) where it is no metal; with
     /// metal, no coat and a specular `metallic base_color` plus the
     /// dielectric's mean reflectance; roughness `alpha = roughness^2`; the
-    /// sheen, clearcoat, anisotropy and tints dropped.
+    /// sheen, clearcoat, anisotropy and tints dropped. A textured
+    /// `base_color` is read as a textured reflectance.
     pub(super) fn principled_bsdf<'a, 'i>(
         &mut self,
         src: &Src<'a, 'i>,
         props: &Props<'a, 'i>,
         place: &Place,
     ) -> Result<BsdfInfo, MitsubaError> {
-        let base = self.reflectance(src, props, "base_color", 0.5)?;
+        let (base, base_map) = self.reflectance_map(src, props, "base_color", 0.5)?;
         let unit = |me: &mut Self, name: &str, default: f32| -> Result<f32, MitsubaError> {
             let (v, n) = me.scalar(src, props, name, default)?;
             match (0.0..=1.0).contains(&v) {
@@ -390,8 +391,16 @@ impl Loader<'_> {
             })
             .collect();
         props.ignore_all();
-        let diffuse = base * ((1.0 - metallic) * (1.0 - spec_trans) * (1.0 - d.fdr_ext()));
+        let diffuse_scale = (1.0 - metallic) * (1.0 - spec_trans) * (1.0 - d.fdr_ext());
+        let diffuse = base * diffuse_scale;
         let glossiness = roughness * roughness;
+        // A textured base colour is read as a diffuse (and, with metal, a
+        // specular) reflectance is: at each hit, its footprint's mean in
+        // propagation.
+        let mut maps = Maps {
+            kd: base_map.map(|m| m.then(Vec3::splat(diffuse_scale), Vec3::ZERO)),
+            ks: None,
+        };
         let (material, how) = if metallic == 0.0 {
             (
                 Material {
@@ -404,8 +413,9 @@ impl Loader<'_> {
                 format!("diffuse {diffuse} under a dielectric coat of index {eta:.3}"),
             )
         } else {
-            let ks = (base * metallic + Vec3::splat((1.0 - metallic) * d.fdr_ext()))
-                .min(Vec3::ONE - diffuse);
+            let dielectric = Vec3::splat((1.0 - metallic) * d.fdr_ext());
+            let ks = (base * metallic + dielectric).min(Vec3::ONE - diffuse);
+            maps.ks = base_map.map(|m| m.then(Vec3::splat(metallic), dielectric));
             (
                 Material {
                     kd: diffuse,
@@ -427,7 +437,7 @@ impl Loader<'_> {
         Ok(BsdfInfo {
             material,
             two_sided: false,
-            maps: Maps::NONE,
+            maps,
         })
     }
 

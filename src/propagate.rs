@@ -617,7 +617,7 @@ fn slot_ks_of(geo: &FieldGeometry, slots: &[Slots]) -> Vec<Vec<Half3>> {
                         return Half3::new(material.ks);
                     }
                     let (_, n) = geo.surface_at(k, i, j, t);
-                    Half3::new(material.specular_at(geo.leaving(k, t).dot(n)))
+                    Half3::new(material.specular_at(geo.leaving(k, t).dot(n).abs()))
                 })
                 .collect()
         })
@@ -1382,7 +1382,7 @@ fn paper_deposits(
                 let back = -geo.leaving(k, s);
                 // The coat's reflectance at the angle of arrival (the
                 // reflected direction makes the same angle).
-                let ks = geo.material_at(prim_id, x).specular_at(back.dot(n));
+                let ks = geo.material_at(prim_id, x).specular_at(back.dot(n).abs());
                 let mut deposit = |out_dir: Vec3, share: f32| {
                     let o = geo.directions.nearest(out_dir);
                     let k2 = o.index as usize;

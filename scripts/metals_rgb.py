@@ -5,7 +5,7 @@ Mitsuba's RGB variants turn each tabulated spectral `eta` and `k` of
 `resources/data/ior/*.spd` into one linear sRGB triple when a `conductor`
 names a `material`; this script loads each named metal in `scalar_rgb` and
 prints the triples Mitsuba holds (its `eta.value` and `k.value`), as the
-Rust table `METALS` of src/mitsuba/bsdf.rs.  Also prints the named
+Rust table `METALS` of src/mitsuba/bsdf/plugins.rs.  Also prints the named
 dielectric indices (`int_ior`/`ext_ior` strings) that vlf's `IORS` table
 holds (a `dielectric`'s `eta` against `ext_ior` 1).
 
@@ -50,7 +50,7 @@ def main():
     for name in IORS:
         b = mi.load_dict({"type": "dielectric", "int_ior": name, "ext_ior": 1.0})
         n = mi.traverse(b)["eta"]
-        print(f'    ("{name}", {n:.6}),')
+        print(f'    ("{name}", {n:.7g}),')
     print("];")
 
 

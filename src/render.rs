@@ -1208,6 +1208,7 @@ fn shade(
     } else {
         material.emission
     };
+    let mut diffuse = Vec3::ZERO;
     if material.kd != Vec3::ZERO {
         // Diffuse light from the elements around the hit: a planar
         // primitive's lie in its one element subfield; a curved one's are
@@ -1220,16 +1221,24 @@ fn shade(
                 k => k as usize,
             }
         });
-        l += material.kd * std::f32::consts::FRAC_1_PI * irradiance;
+        diffuse = material.kd * std::f32::consts::FRAC_1_PI * irradiance;
+        // Under a dielectric coat the view-independent diffuse radiance
+        // leaves through the interface: less of it at grazing angles.
+        l += diffuse * material.diffuse_out(-d.dot(n));
     }
     if material.is_specular() {
         let view = -d;
         if depth >= settings.specular_depth {
             // Use what propagation stored for this surface's specular part:
-            // its total leaving radiance less the emitted and diffuse `l`.
+            // its total leaving radiance less the emitted and diffuse light
+            // it holds (view-independent).
             let total = stored_radiance(field, hit.point, hit.prim, view);
-            return (total - l).max(Vec3::ZERO) + l;
+            return (total - (material.emission + diffuse)).max(Vec3::ZERO) + l;
         }
+        // The coat's Fresnel reflectance at the view's angle (at the
+        // mirrored direction's too, which makes the same angle; for a glossy
+        // lobe the view's angle stands for each sample's half vector).
+        let ks = material.specular_at(view.dot(n));
         let origin = bounce_origin(geo, hit, ng);
         // A bounce off a convex surface cannot meet it again (near its
         // silhouette the field's tolerances would otherwise let it).
@@ -1264,15 +1273,14 @@ fn shade(
                     };
                 }
             }
-            l += material.ks * sum / count as f32;
+            l += ks * sum / count as f32;
             if lit {
-                l += material.ks
-                    * glossy_emitters(geo, origin, n, view, material.glossiness, count, seed);
+                l += ks * glossy_emitters(geo, origin, n, view, material.glossiness, count, seed);
             }
             // A light at a point or at infinity in one direction is met by
             // no lobe sample: its highlight is found directly, at every
             // bounce.
-            l += material.ks * glossy_delta_lights(geo, origin, n, view, material.glossiness);
+            l += ks * glossy_delta_lights(geo, origin, n, view, material.glossiness);
         } else {
             let r = 2.0 * view.dot(n) * n - view;
             let t_min = surface_epsilon(geo);
@@ -1288,7 +1296,7 @@ fn shade(
                     None => march_in(geo, origin, r, t_min, leaving),
                 },
             };
-            l += material.ks
+            l += ks
                 * match hit {
                     Some(hit) => shade(field, r, &hit, k, depth + 1, settings, seed, Bounce::March),
                     None => geo.lights.escaped(r),

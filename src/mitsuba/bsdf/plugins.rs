@@ -64,8 +64,8 @@ const METALS: [(&str, [f32; 3], [f32; 3]); 40] = [
 /// Mitsuba 3's named indices of refraction (for `int_ior` and `ext_ior`).
 const IORS: [(&str, f32); 23] = [
     ("vacuum", 1.0),
-    ("helium", 1.00004),
-    ("hydrogen", 1.00013),
+    ("helium", 1.000036),
+    ("hydrogen", 1.000132),
     ("air", 1.000277),
     ("carbon dioxide", 1.00045),
     ("water", 1.333),

@@ -59,10 +59,17 @@ def scenes():
 
 
 def describe(xml):
-    """The first comment of a scene file, on one line."""
+    """The first comment of a scene file, on one line; else the BSDF and
+    emitter plugins it uses."""
     text = open(xml).read()
     m = re.search(r"<!--(.*?)-->", text, re.S)
-    return " ".join(m.group(1).split()) if m else ""
+    if m:
+        return " ".join(m.group(1).split())
+    kinds = []
+    for tag, kind in re.findall(r"<(bsdf|emitter) type=\"([a-z_]+)\"", text):
+        if (tag, kind) not in kinds:
+            kinds.append((tag, kind))
+    return "uses " + ", ".join(f"`{k}` {t}" for t, k in kinds)
 
 
 def run(cmd):

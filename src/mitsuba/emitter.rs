@@ -21,69 +21,9 @@ impl Loader<'_> {
         let props = Props::parse(src, &self.params, node)?;
         let (xf, xf_node) = props.transform(src, "to_world")?;
         let light = match ty {
-            "point" => {
-                let position = match props.point(src, "position")? {
-                    Some((p, _)) if xf_node.is_some() => {
-                        return Err(src.invalid(
-                            node,
-                            format!("give either 'position' or 'to_world', not both ({p})"),
-                        ))
-                    }
-                    Some((p, _)) => p,
-                    None => xf.point(Vec3::ZERO),
-                };
-                Light::Point {
-                    position,
-                    intensity: self.color(src, &props, "intensity", 1.0, Role::Emission)?,
-                }
-            }
-            "spot" => {
-                let cutoff = self.scalar(src, &props, "cutoff_angle", 20.0)?.0;
-                let beam_width = self.scalar(src, &props, "beam_width", 0.75 * cutoff)?;
-                if !(cutoff > 0.0 && cutoff <= 180.0) {
-                    return Err(src.invalid(
-                        node,
-                        format!("cutoff_angle {cutoff} is outside (0, 180] degrees"),
-                    ));
-                }
-                if !(0.0..=cutoff).contains(&beam_width.0) {
-                    return Err(src.invalid(
-                        beam_width.1.unwrap_or(node),
-                        format!(
-                            "beam_width {} is outside [0, cutoff_angle = {cutoff}] degrees",
-                            beam_width.0
-                        ),
-                    ));
-                }
-                let to_local = invertible(src, node, &xf)?;
-                Light::Spot(Spot {
-                    position: xf.point(Vec3::ZERO),
-                    to_local,
-                    intensity: self.color(src, &props, "intensity", 1.0, Role::Emission)?,
-                    cutoff: cutoff.to_radians(),
-                    beam_width: beam_width.0.to_radians(),
-                })
-            }
-            "directional" => {
-                let direction = match props.point(src, "direction")? {
-                    Some((_, n)) if xf_node.is_some() => {
-                        return Err(
-                            src.invalid(n, "give either 'direction' or 'to_world', not both")
-                        )
-                    }
-                    Some((d, n)) => d
-                        .try_normalize()
-                        .ok_or_else(|| src.invalid(n, format!("direction {d} has no length")))?,
-                    None => xf.linear() * Vec3::Z,
-                };
-                let direction = direction
-                    .try_normalize()
-                    .ok_or_else(|| src.invalid(node, "to_world leaves the light no direction"))?;
-                Light::Directional {
-                    direction,
-                    irradiance: self.color(src, &props, "irradiance", 1.0, Role::Emission)?,
-                }
-            }
+            "point" => self.point_light(src, node, &props, (&xf, xf_node))?,
+            "spot" => self.spot_light(src, node, &props, &xf)?,
+            "directional" => self.directional_light(src, node, &props, (&xf, xf_node))?,
             "constant" | "envmap" => {
                 let sky = if ty == "constant" {
                     Sky::Constant(self.color(src, &props, "radiance", 1.0, Role::Emission)?)
@@ -117,6 +57,91 @@ impl Loader<'_> {
         self.warn_unused(src, &props);
         self.lights.delta.push(light);
         Ok(())
+    }
+
+    /// A `point` emitter (`intensity`, `position` or `to_world`).
+    fn point_light<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+        props: &Props<'a, 'i>,
+        (xf, xf_node): (&Xform, Option<Node<'a, 'i>>),
+    ) -> Result<Light, MitsubaError> {
+        let position = match props.point(src, "position")? {
+            Some((p, _)) if xf_node.is_some() => {
+                return Err(src.invalid(
+                    node,
+                    format!("give either 'position' or 'to_world', not both ({p})"),
+                ))
+            }
+            Some((p, _)) => p,
+            None => xf.point(Vec3::ZERO),
+        };
+        Ok(Light::Point {
+            position,
+            intensity: self.color(src, props, "intensity", 1.0, Role::Emission)?,
+        })
+    }
+
+    /// A `spot` emitter (`intensity`, `cutoff_angle`, `beam_width`, `to_world`).
+    fn spot_light<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+        props: &Props<'a, 'i>,
+        xf: &Xform,
+    ) -> Result<Light, MitsubaError> {
+        let cutoff = self.scalar(src, props, "cutoff_angle", 20.0)?.0;
+        let beam_width = self.scalar(src, props, "beam_width", 0.75 * cutoff)?;
+        if !(cutoff > 0.0 && cutoff <= 180.0) {
+            return Err(src.invalid(
+                node,
+                format!("cutoff_angle {cutoff} is outside (0, 180] degrees"),
+            ));
+        }
+        if !(0.0..=cutoff).contains(&beam_width.0) {
+            return Err(src.invalid(
+                beam_width.1.unwrap_or(node),
+                format!(
+                    "beam_width {} is outside [0, cutoff_angle = {cutoff}] degrees",
+                    beam_width.0
+                ),
+            ));
+        }
+        let to_local = invertible(src, node, xf)?;
+        Ok(Light::Spot(Spot {
+            position: xf.point(Vec3::ZERO),
+            to_local,
+            intensity: self.color(src, props, "intensity", 1.0, Role::Emission)?,
+            cutoff: cutoff.to_radians(),
+            beam_width: beam_width.0.to_radians(),
+        }))
+    }
+
+    /// A `directional` emitter (`irradiance`, `direction` or `to_world`).
+    fn directional_light<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+        props: &Props<'a, 'i>,
+        (xf, xf_node): (&Xform, Option<Node<'a, 'i>>),
+    ) -> Result<Light, MitsubaError> {
+        let direction = match props.point(src, "direction")? {
+            Some((_, n)) if xf_node.is_some() => {
+                return Err(src.invalid(n, "give either 'direction' or 'to_world', not both"))
+            }
+            Some((d, n)) => d
+                .try_normalize()
+                .ok_or_else(|| src.invalid(n, format!("direction {d} has no length")))?,
+            None => xf.linear() * Vec3::Z,
+        };
+        let direction = direction
+            .try_normalize()
+            .ok_or_else(|| src.invalid(node, "to_world leaves the light no direction"))?;
+        Ok(Light::Directional {
+            direction,
+            irradiance: self.color(src, props, "irradiance", 1.0, Role::Emission)?,
+        })
     }
 
     /// An `envmap`'s image (`filename`, `scale`).

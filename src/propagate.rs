@@ -785,7 +785,6 @@ fn gather_smooth(
     let cycle = next.number;
     let elements = &geo.elements;
     let count = elements.len();
-    let h = geo.grid.h;
     let first = unshot.emission;
     let sampled = first && params.direct == DirectLighting::Sampled;
     // In the sampled first bounce the only unshot light is the emission, which
@@ -836,129 +835,28 @@ fn gather_smooth(
         .zip(&curved_mirrors)
         .map(|(&f, &c)| f || c)
         .collect();
-    let k_count = geo.directions.len();
-    let chunk_len = k_count.div_ceil(CHUNKS);
     let mut irradiance = if gather_field {
-        // Each chunk is gathered by one process, all of it, so its sums are
-        // the one-process sums; the directions it reads are its work.
-        let chunk_reads: Vec<u64> = (0..CHUNKS)
-            .map(|c| {
-                ((c * chunk_len)..((c + 1) * chunk_len).min(k_count))
-                    .filter(|k| k % stride == phase)
-                    .count() as u64
-            })
-            .collect();
-        let chunk_owner = share::split_by_weight(&chunk_reads, share.ranks());
-        let rank = share.rank();
-        let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
-            .into_par_iter()
-            .map(|c| {
-                if chunk_owner[c] != rank {
-                    progress(1);
-                    return (Vec::new(), Vec::new());
-                }
-                let mut e_sum = vec![Vec3::ZERO; count];
-                let mut found = vec![0.0f32; count];
-                for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
-                    if k % stride != phase {
-                        continue;
-                    }
-                    let dir = geo.directions.get(k);
-                    for e in 0..count {
-                        if !receives[e] {
-                            continue;
-                        }
-                        let cos = elements.normal[e].dot(dir.w);
-                        if cos.abs() < 0.02 {
-                            continue;
-                        }
-                        let weight = cos.abs() * dir.weight;
-                        // Light arrives from the side the normal faces; as in
-                        // Mitsuba, none from below the face, though the shading
-                        // normal's hemisphere takes in that direction (a smooth
-                        // mesh's face would have to let it through).
-                        if faces[e].is_some_and(|face| face.dot(dir.w) * cos <= 0.0) {
-                            found[e] += weight;
-                            continue;
-                        }
-                        let o = Oriented {
-                            index: k as u32,
-                            flipped: cos < 0.0,
-                        };
-                        let tol = depth_tolerance(h, cos);
-                        if let Some(l) = arriving(
-                            geo,
-                            slots,
-                            unshot,
-                            o,
-                            elements.position[e],
-                            elements.prim[e],
-                            tol,
-                            &no_specular,
-                        ) {
-                            e_sum[e] += l * weight;
-                            found[e] += weight;
-                        }
-                    }
-                }
-                progress(1);
-                (e_sum, found)
-            })
-            .collect();
-        let partial = complete_chunks(share, partial, count, &chunk_owner);
-        let mut e_sum = vec![Vec3::ZERO; count];
-        let mut found = vec![0.0f32; count];
-        for (es, fs) in &partial {
-            for e in 0..count {
-                e_sum[e] += es[e];
-                found[e] += fs[e];
-            }
-        }
-        // Directions not read (the stride) or whose ray misses this surface
-        // near the point (edges, grazing) are filled with the mean of the others.
-        let hemisphere = &unshot.statics.hemisphere;
-        (0..count)
-            .map(|e| {
-                if found[e] > 0.0 {
-                    e_sum[e] * (hemisphere[e] / found[e])
-                } else {
-                    Vec3::ZERO
-                }
-            })
-            .collect()
+        let reads = GatherReads {
+            receives: &receives,
+            faces: &faces,
+            no_specular: &no_specular,
+            stride,
+            phase,
+        };
+        gather_through_field(geo, slots, unshot, reads, progress, share)
     } else {
         progress(CHUNKS as u64);
         vec![Vec3::ZERO; count]
     };
-    if sampled {
-        let bounce = FirstBounce {
-            surfaces: true,
-            lights: false,
-        };
-        let direct = sampled_direct_shared(geo, params.direct_samples, rays, share, bounce);
-        for (e, d) in irradiance.iter_mut().zip(direct) {
-            *e += d;
-        }
-    }
-    // The lights that are no surface reach the receivers only by sampling,
-    // whatever the first bounce of the emitting surfaces.
-    let delivered = if first {
-        lights_direct(geo, params, rays, share, &unshot.statics, &mut irradiance)
-    } else {
-        Vec3::ZERO
-    };
-    if flat_mirrors.iter().any(|&m| m) {
-        let mirrored = sampled_mirrored(geo, mirror_samples(params), rays, &flat_mirrors);
-        for (e, d) in irradiance.iter_mut().zip(mirrored) {
-            *e += d;
-        }
-    }
-    if curved_mirrors.iter().any(|&m| m) {
-        let caustic = caustics::caustic_irradiance(geo, rays, &curved_mirrors);
-        for (e, d) in irradiance.iter_mut().zip(caustic) {
-            *e += d;
-        }
-    }
+    let delivered = add_first_bounce(
+        geo,
+        params,
+        rays,
+        share,
+        unshot,
+        (&flat_mirrors, &curved_mirrors),
+        &mut irradiance,
+    );
     let specular = specular_pull(
         geo,
         params,
@@ -977,6 +875,189 @@ fn gather_smooth(
         delivered,
         statics: unshot.statics.clone(),
     }
+}
+
+/// Adds to `irradiance` (per element) what a gather takes by sampling
+/// rather than through the field: in the first bounce, the emitting
+/// surfaces' direct light (when sampled) and the lights that are no
+/// surface; after it, the emitters' images in the flat mirrors and the
+/// caustics of the curved ones (`mirrors`, by primitive, empty for none).
+/// The power the lights that are no surface delivered.
+#[allow(clippy::too_many_arguments)] // the cycle's inputs and the processes sharing it
+fn add_first_bounce(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    rays: &dyn SceneRays,
+    share: &dyn Share,
+    unshot: &Unshot,
+    (flat_mirrors, curved_mirrors): (&[bool], &[bool]),
+    irradiance: &mut [Vec3],
+) -> Vec3 {
+    let first = unshot.emission;
+    if first && params.direct == DirectLighting::Sampled {
+        let bounce = FirstBounce {
+            surfaces: true,
+            lights: false,
+        };
+        let direct = sampled_direct_shared(geo, params.direct_samples, rays, share, bounce);
+        for (e, d) in irradiance.iter_mut().zip(direct) {
+            *e += d;
+        }
+    }
+    // The lights that are no surface reach the receivers only by sampling,
+    // whatever the first bounce of the emitting surfaces.
+    let delivered = if first {
+        lights_direct(geo, params, rays, share, &unshot.statics, irradiance)
+    } else {
+        Vec3::ZERO
+    };
+    if flat_mirrors.iter().any(|&m| m) {
+        let mirrored = sampled_mirrored(geo, mirror_samples(params), rays, flat_mirrors);
+        for (e, d) in irradiance.iter_mut().zip(mirrored) {
+            *e += d;
+        }
+    }
+    if curved_mirrors.iter().any(|&m| m) {
+        let caustic = caustics::caustic_irradiance(geo, rays, curved_mirrors);
+        for (e, d) in irradiance.iter_mut().zip(caustic) {
+            *e += d;
+        }
+    }
+    delivered
+}
+
+/// What a cycle's gather through the field reads besides the field: per
+/// element whether it receives light and its face normal where its shading
+/// normal differs, the primitives whose specular light is left out (by
+/// primitive), and the directions read (every `stride`-th from `phase`).
+struct GatherReads<'a> {
+    receives: &'a [bool],
+    faces: &'a [Option<Vec3>],
+    no_specular: &'a [bool],
+    stride: usize,
+    phase: usize,
+}
+
+/// The irradiance each element gathers of the unshot light arriving along
+/// the field's rays of every direction `reads` names, its chunks of
+/// directions shared between the processes of `share`; directions not read
+/// (the stride) or whose ray misses the element's surface near it are
+/// filled with the mean of the others.
+fn gather_through_field(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    unshot: &Unshot,
+    reads: GatherReads,
+    progress: &(dyn Fn(u64) + Sync),
+    share: &dyn Share,
+) -> Vec<Vec3> {
+    let count = geo.elements.len();
+    let k_count = geo.directions.len();
+    let chunk_len = k_count.div_ceil(CHUNKS);
+    // Each chunk is gathered by one process, all of it, so its sums are
+    // the one-process sums; the directions it reads are its work.
+    let chunk_reads: Vec<u64> = (0..CHUNKS)
+        .map(|c| {
+            ((c * chunk_len)..((c + 1) * chunk_len).min(k_count))
+                .filter(|k| k % reads.stride == reads.phase)
+                .count() as u64
+        })
+        .collect();
+    let chunk_owner = share::split_by_weight(&chunk_reads, share.ranks());
+    let rank = share.rank();
+    let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
+        .into_par_iter()
+        .map(|c| {
+            if chunk_owner[c] != rank {
+                progress(1);
+                return (Vec::new(), Vec::new());
+            }
+            let directions = (c * chunk_len)..((c + 1) * chunk_len).min(k_count);
+            let sums = gather_chunk(geo, slots, unshot, &reads, directions);
+            progress(1);
+            sums
+        })
+        .collect();
+    let partial = complete_chunks(share, partial, count, &chunk_owner);
+    let mut e_sum = vec![Vec3::ZERO; count];
+    let mut found = vec![0.0f32; count];
+    for (es, fs) in &partial {
+        for e in 0..count {
+            e_sum[e] += es[e];
+            found[e] += fs[e];
+        }
+    }
+    // Directions not read (the stride) or whose ray misses this surface
+    // near the point (edges, grazing) are filled with the mean of the others.
+    let hemisphere = &unshot.statics.hemisphere;
+    (0..count)
+        .map(|e| {
+            if found[e] > 0.0 {
+                e_sum[e] * (hemisphere[e] / found[e])
+            } else {
+                Vec3::ZERO
+            }
+        })
+        .collect()
+}
+
+/// One chunk of [`gather_through_field`]: per element, the weighted sum of
+/// the light arriving along `directions` and the weight found.
+fn gather_chunk(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    unshot: &Unshot,
+    reads: &GatherReads,
+    directions: std::ops::Range<usize>,
+) -> (Vec<Vec3>, Vec<f32>) {
+    let elements = &geo.elements;
+    let count = elements.len();
+    let h = geo.grid.h;
+    let mut e_sum = vec![Vec3::ZERO; count];
+    let mut found = vec![0.0f32; count];
+    for k in directions {
+        if k % reads.stride != reads.phase {
+            continue;
+        }
+        let dir = geo.directions.get(k);
+        for e in 0..count {
+            if !reads.receives[e] {
+                continue;
+            }
+            let cos = elements.normal[e].dot(dir.w);
+            if cos.abs() < 0.02 {
+                continue;
+            }
+            let weight = cos.abs() * dir.weight;
+            // Light arrives from the side the normal faces; as in
+            // Mitsuba, none from below the face, though the shading
+            // normal's hemisphere takes in that direction (a smooth
+            // mesh's face would have to let it through).
+            if reads.faces[e].is_some_and(|face| face.dot(dir.w) * cos <= 0.0) {
+                found[e] += weight;
+                continue;
+            }
+            let o = Oriented {
+                index: k as u32,
+                flipped: cos < 0.0,
+            };
+            let tol = depth_tolerance(h, cos);
+            if let Some(l) = arriving(
+                geo,
+                slots,
+                unshot,
+                o,
+                elements.position[e],
+                elements.prim[e],
+                tol,
+                reads.no_specular,
+            ) {
+                e_sum[e] += l * weight;
+                found[e] += weight;
+            }
+        }
+    }
+    (e_sum, found)
 }
 
 /// Specular (and glossy) pull: every specular T-intersection copies `ks`

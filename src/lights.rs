@@ -153,9 +153,9 @@ pub struct Environment {
     pub sky: Sky,
     /// World to the map's frame (a rotation; identity for a constant sky).
     pub to_local: Mat3,
-    /// For a map: the cumulative distribution of its texels' weights
-    /// (luminance times the solid angle of their row), row by row, and per
-    /// row the sum up to it; empty for a constant sky. Derived, not stored.
+    /// For a map: the running sum of its cells' sampling weights
+    /// ([`cell_weight`] plus a floor), cell by cell, row by row (the last
+    /// entry the total); empty for a constant sky. Derived, not stored.
     sampler: Vec<f32>,
 }
 

@@ -19,6 +19,8 @@ impl Loader<'_> {
         ty: &str,
     ) -> Result<(), MitsubaError> {
         let props = Props::parse(src, &self.params, node)?;
+        // Mitsuba's share of the light samples: vlf samples every light.
+        props.ignore(&["sampling_weight"]);
         let (xf, xf_node) = props.transform(src, "to_world")?;
         let light = match ty {
             "point" => self.point_light(src, node, &props, (&xf, xf_node))?,
@@ -53,7 +55,6 @@ impl Loader<'_> {
                 return Ok(());
             }
         };
-        props.ignore(&["sampling_weight"]);
         self.warn_unused(src, &props);
         self.lights.delta.push(light);
         Ok(())

@@ -14,7 +14,8 @@ FLIP, relMSE) and writes:
   top of its XML), FLIP and relMSE, with the command that made it.
 
 The references come from scripts/texture_reference.py,
-scripts/lights_reference.py and scripts/materials_reference.py. Run under a
+scripts/lights_reference.py, scripts/materials_reference.py and
+scripts/glass_reference.py. Run under a
 Python with numpy, imageio, OpenEXR, flip-evaluator and Pillow (the venv of
 ../shared/tools/README.md), from the repository root:
 

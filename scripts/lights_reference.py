@@ -26,6 +26,9 @@ import sys
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from script_common import render_references  # noqa: E402
+
 DATA = os.path.join(HERE, "..", "tests", "data", "lights")
 
 
@@ -63,13 +66,7 @@ def main():
     mi.set_variant("scalar_rgb")
     spp = int(sys.argv[1]) if len(sys.argv) > 1 else 2048
     mi.Bitmap(sky_image()).write(os.path.join(DATA, "sky.exr"))
-    for scene in ["lamps_box", "sky", "sun"]:
-        loaded = mi.load_file(os.path.join(DATA, scene + ".xml"))
-        image = mi.render(loaded, spp=spp)
-        path = os.path.join(DATA, scene + "_reference.exr")
-        # Half floats: a small file, far finer than the noise at any spp.
-        mi.Bitmap(image).convert(component_format=mi.Struct.Type.Float16).write(path)
-        print(f"wrote {path} ({spp} spp)")
+    render_references(DATA, ["lamps_box", "sky", "sun"], spp)
 
 
 if __name__ == "__main__":

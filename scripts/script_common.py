@@ -11,3 +11,19 @@ def error_line(out, rc):
         if l.lower().startswith("error"):
             return l.strip()[:300]
     return (lines[-1] if lines else "rc %d" % rc)[:300]
+
+
+def render_references(data, scenes, spp):
+    """Renders each `data/SCENE.xml` with Mitsuba 3 (`scalar_rgb`, `spp` samples per pixel) into `data/SCENE_reference.exr`."""
+    import os
+
+    import mitsuba as mi
+
+    mi.set_variant("scalar_rgb")
+    for scene in scenes:
+        loaded = mi.load_file(os.path.join(data, scene + ".xml"))
+        image = mi.render(loaded, spp=spp)
+        path = os.path.join(data, scene + "_reference.exr")
+        # Half floats: a small file, far finer than the noise at any spp.
+        mi.Bitmap(image).convert(component_format=mi.Struct.Type.Float16).write(path)
+        print(f"wrote {path} ({spp} spp)")

@@ -249,6 +249,10 @@ impl SceneRays for BvhRays<'_> {
         self.bvh.occluded(origin, dir, t_max)
     }
 
+    fn transmittance(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Vec3 {
+        thin_glass_transmittance(self.bvh, self.scene, origin, dir, t_max)
+    }
+
     fn emission_seen(&self, origin: Vec3, dir: Vec3) -> Vec3 {
         match self.bvh.intersect(origin, dir, f32::INFINITY) {
             Some(hit) if hit.geometric_normal.dot(dir) < 0.0 => {
@@ -263,4 +267,40 @@ impl SceneRays for BvhRays<'_> {
             .intersect(origin, dir, f32::INFINITY)
             .map(|hit| (hit.object, hit.point, hit.geometric_normal))
     }
+}
+
+/// Panes passed before a shadow ray counts as blocked (a stack of glass).
+const MAX_PANES: u32 = 16;
+
+/// [`SceneRays::transmittance`] through the hierarchy: the product of the
+/// thin glass panes' `kt (1 - F)` at the angle the ray crosses each, 0 at
+/// the first other surface (or past [`MAX_PANES`] panes).
+pub fn thin_glass_transmittance(
+    bvh: &Bvh,
+    scene: &Scene,
+    origin: Vec3,
+    dir: Vec3,
+    t_max: f32,
+) -> Vec3 {
+    let mut passed = Vec3::ONE;
+    let (mut from, mut left) = (origin, t_max);
+    for _ in 0..MAX_PANES {
+        let Some(hit) = bvh.intersect(from, dir, left) else {
+            return passed;
+        };
+        let material = &scene.objects[hit.object as usize].material;
+        let Some(glass) = material.glass().filter(|g| g.thin) else {
+            return Vec3::ZERO;
+        };
+        let cos = hit.geometric_normal.dot(dir).abs();
+        passed *= glass.kt * (1.0 - glass.reflectance(cos, false));
+        // On past the pane, by a step larger than rounding.
+        let step = hit.t + 1e-5 * (1.0 + hit.t);
+        from += dir * step;
+        left -= step;
+        if left <= 0.0 {
+            return passed;
+        }
+    }
+    Vec3::ZERO
 }

@@ -30,6 +30,9 @@ pub enum Coat {
     None,
     /// A smooth dielectric interface over the diffuse base.
     Dielectric(Dielectric),
+    /// A transparent dielectric (glass): `ks * F(cos)` reflected and
+    /// `kt * (1 - F(cos))` refracted through it (see [`Glass`]).
+    Glass(Glass),
     /// A conductor: `ks * F_conductor(cos)` per channel, no diffuse part.
     Conductor {
         /// Real part of the relative index of refraction, per channel (>= 0;
@@ -69,6 +72,95 @@ impl Dielectric {
     }
 }
 
+/// A transparent dielectric interface: Mitsuba's `dielectric` (smooth
+/// glass: light refracts through it by Snell's law) or `thindielectric` (a
+/// thin pane: light passes straight through, reflected inside it any
+/// number of times).
+///
+/// The object's front side faces the exterior; `eta` is the interior's
+/// index over the exterior's. Light arriving from inside meets the relative
+/// index `1 / eta`. A smooth dielectric scales the radiance it transmits by
+/// `(eta_leaving / eta_arriving)^2` (radiance over `eta^2` is what a ray
+/// keeps across an interface, as in Mitsuba 3's radiance mode).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Glass {
+    eta: f32,
+    /// Transmittance per channel (Mitsuba's `specular_transmittance`).
+    pub kt: Rgb,
+    /// A thin pane rather than the boundary of a solid.
+    pub thin: bool,
+    fdr_ext: f32,
+}
+
+impl Glass {
+    /// Glass of relative index `eta` and transmittance `kt`; `None` unless
+    /// `eta` is finite and > 0.
+    pub fn new(eta: f32, kt: Rgb, thin: bool) -> Option<Self> {
+        (eta.is_finite() && eta > 0.0).then(|| Glass {
+            eta,
+            kt,
+            thin,
+            fdr_ext: diffuse_fresnel(eta),
+        })
+    }
+
+    /// The relative index of refraction (interior over exterior).
+    pub fn eta(&self) -> f32 {
+        self.eta
+    }
+
+    /// The relative index light meets arriving at the side whose normal is
+    /// the front's (`inside` false) or the back's (`inside` true).
+    #[inline]
+    pub fn eta_from(&self, inside: bool) -> f32 {
+        if inside {
+            1.0 / self.eta
+        } else {
+            self.eta
+        }
+    }
+
+    /// The reflectance of the interface for light arriving at `cos` from
+    /// the side `inside` says: the Fresnel reflectance (a thin pane's,
+    /// `2R / (1 + R)`, sums its inner reflections and is the same from
+    /// either side).
+    #[inline]
+    pub fn reflectance(&self, cos: f32, inside: bool) -> f32 {
+        if self.thin {
+            let r = fresnel_dielectric(cos, self.eta);
+            2.0 * r / (1.0 + r)
+        } else {
+            fresnel_dielectric(cos, self.eta_from(inside))
+        }
+    }
+
+    /// Where light leaving the interface along `leaving` (on the side of
+    /// normal `n`, which faces it) came through it from: the refracted
+    /// direction on the far side, pointing away from the surface (`-leaving`
+    /// for a thin pane), with the factor on the radiance it carried:
+    /// `kt (1 - F) (eta_leaving / eta_arriving)^2`. `None` under total
+    /// internal reflection. `inside` says which side `n` is.
+    pub fn transmitted(&self, leaving: Vec3, n: Vec3, inside: bool) -> Option<(Vec3, Rgb)> {
+        let cos_o = leaving.dot(n).clamp(0.0, 1.0);
+        if self.thin {
+            let f = self.reflectance(cos_o, inside);
+            return Some((-leaving, self.kt * (1.0 - f)));
+        }
+        // The light travelled from the far side (relative index eta_t over
+        // eta_o = 1 / eta_from(inside)) into this one.
+        let eta = self.eta_from(inside);
+        let sin2_t = (1.0 - cos_o * cos_o) / (eta * eta);
+        if sin2_t >= 1.0 {
+            return None;
+        }
+        let cos_t = (1.0 - sin2_t).sqrt();
+        // Snell: the far-side direction, pointing away from the surface.
+        let far = -(leaving / eta) + n * (cos_o / eta - cos_t);
+        let f = fresnel_dielectric(cos_o, eta);
+        Some((far.normalize(), self.kt * ((1.0 - f) / (eta * eta))))
+    }
+}
+
 impl Coat {
     /// A dielectric coat of relative index `eta`; `None` unless `eta` is finite and > 0.
     pub fn dielectric(eta: f32) -> Option<Self> {
@@ -82,6 +174,7 @@ impl Coat {
         match self {
             Coat::None => Vec3::ONE,
             Coat::Dielectric(d) => Vec3::splat(fresnel_dielectric(cos, d.eta)),
+            Coat::Glass(g) => Vec3::splat(g.reflectance(cos, false)),
             Coat::Conductor { eta, k } => Vec3::new(
                 fresnel_conductor(cos, eta.x, k.x),
                 fresnel_conductor(cos, eta.y, k.y),
@@ -96,7 +189,10 @@ impl Coat {
         match self {
             Coat::None => Vec3::ONE,
             Coat::Dielectric(d) => Vec3::splat(d.fdr_ext),
-            Coat::Conductor { .. } => hemispherical_mean(|c| self.specular(c).to_array()).into(),
+            Coat::Glass(g) if !g.thin => Vec3::splat(g.fdr_ext),
+            Coat::Glass(_) | Coat::Conductor { .. } => {
+                hemispherical_mean(|c| self.specular(c).to_array()).into()
+            }
         }
     }
 
@@ -119,6 +215,15 @@ impl Coat {
                 true => Ok(()),
                 false => Err(format!("coat index eta {} is not > 0", d.eta)),
             },
+            Coat::Glass(g) => {
+                if !(g.eta.is_finite() && g.eta > 0.0) {
+                    return Err(format!("glass index eta {} is not > 0", g.eta));
+                }
+                if !g.kt.is_finite() || g.kt.min_element() < 0.0 || g.kt.max_element() > 1.0 {
+                    return Err(format!("glass transmittance {} is outside [0, 1]", g.kt));
+                }
+                Ok(())
+            }
             Coat::Conductor { eta, k } => {
                 if !eta.is_finite() || eta.min_element() < 0.0 {
                     return Err(format!("conductor eta {eta} is not finite and >= 0"));

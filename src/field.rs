@@ -945,6 +945,10 @@ pub struct FieldGeometry {
     /// eye walk a dense mesh from a triangle the field sampled to the one a
     /// ray crosses.
     pub mesh: Vec<crate::primitive::MeshTriangle>,
+    /// Per primitive, the other side of its surface (see
+    /// [`crate::primitive::twins_of`]): where light refracted through glass
+    /// arrives from.
+    pub twins: Vec<u32>,
     /// The primitives that emit light, in id order.
     pub emitters: Vec<u32>,
     /// The textures, the uvs of textured primitives and the elements'
@@ -1099,6 +1103,7 @@ impl FieldGeometry {
             planes: planes_of(&primitives),
             spheres: spheres_of(&primitives),
             mesh: crate::primitive::mesh_triangles_of(&primitives),
+            twins: crate::primitive::twins_of(&primitives),
             emitters: crate::primitive::emitters_of(&primitives, &materials),
             primitives,
             materials,

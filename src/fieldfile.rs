@@ -338,6 +338,12 @@ impl LightField {
                     w.vec3(eta)?;
                     w.vec3(k)?;
                 }
+                Coat::Glass(g) => {
+                    w.u32(3)?;
+                    w.f32(g.eta())?;
+                    w.vec3(g.kt)?;
+                    w.u32(g.thin as u32)?;
+                }
             }
         }
         w.u32(g.primitives.len() as u32)?;
@@ -589,6 +595,7 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>, version: u32) -> Result<Lig
         planes: crate::field::planes_of(&primitives),
         spheres: crate::field::spheres_of(&primitives),
         mesh: crate::primitive::mesh_triangles_of(&primitives),
+        twins: crate::primitive::twins_of(&primitives),
         emitters: crate::primitive::emitters_of(&primitives, &materials),
         primitives,
         materials,
@@ -658,6 +665,23 @@ fn read_materials<R: std::io::Read>(
                     eta: r.vec3()?,
                     k: r.vec3()?,
                 },
+                3 => {
+                    let (eta, kt) = (r.f32()?, r.vec3()?);
+                    let thin = match r.u32()? {
+                        0 => false,
+                        1 => true,
+                        other => {
+                            return Err(format!(
+                                "material {i}: glass thin flag {other} is neither 0 nor 1"
+                            ))
+                        }
+                    };
+                    Coat::Glass(
+                        crate::coat::Glass::new(eta, kt, thin).ok_or_else(|| {
+                            format!("material {i}: glass index eta {eta} is not > 0")
+                        })?,
+                    )
+                }
                 other => return Err(format!("material {i}: unknown coat kind {other}")),
             };
         }

@@ -386,8 +386,9 @@ impl Lights {
 
     /// The irradiance these lights bring straight to a point `x` of a
     /// surface with shading normal `n` and geometric normal `ng` (both
-    /// facing the side lit), through shadow rays `occluded(origin, dir,
-    /// dist)` from `origin` (`x` lifted off the surface): each delta light
+    /// facing the side lit), through shadow rays from `origin` (`x` lifted
+    /// off the surface) that let `passed(origin, dir, dist)` of the light
+    /// through (per channel: 0 blocked, 1 open): each delta light
     /// by one ray, the environment by `samples` rays, half by the cosine
     /// and half by the map's brightness, weighted by their mixture's
     /// density (the balance heuristic).
@@ -397,7 +398,7 @@ impl Lights {
         (n, ng): (Vec3, Vec3),
         samples: u32,
         seed: u32,
-        occluded: impl Fn(Vec3, Vec3, f32) -> bool,
+        passed: impl Fn(Vec3, Vec3, f32) -> Vec3,
     ) -> Vec3 {
         let mut total = Vec3::ZERO;
         for light in &self.delta {
@@ -405,12 +406,12 @@ impl Lights {
                 continue;
             };
             let cos = n.dot(dir);
-            if cos > 0.0 && ng.dot(dir) > 0.0 && !occluded(origin, dir, dist) {
-                total += e * cos;
+            if cos > 0.0 && ng.dot(dir) > 0.0 {
+                total += e * passed(origin, dir, dist) * cos;
             }
         }
         if let Some(env) = &self.environment {
-            total += environment_irradiance(env, origin, (n, ng), samples.max(1), seed, &occluded);
+            total += environment_irradiance(env, origin, (n, ng), samples.max(1), seed, &passed);
         }
         total
     }
@@ -423,7 +424,7 @@ fn environment_irradiance(
     (n, ng): (Vec3, Vec3),
     samples: u32,
     seed: u32,
-    occluded: &impl Fn(Vec3, Vec3, f32) -> bool,
+    passed: &impl Fn(Vec3, Vec3, f32) -> Vec3,
 ) -> Vec3 {
     let (a, b) = frame(n);
     let mapped = matches!(env.sky, Sky::Map { .. });
@@ -451,10 +452,10 @@ fn environment_irradiance(
         } else {
             cos / PI
         };
-        if pdf <= 0.0 || occluded(origin, dir, f32::INFINITY) {
+        if pdf <= 0.0 {
             continue;
         }
-        sum += env.radiance(dir) * (cos / pdf);
+        sum += env.radiance(dir) * passed(origin, dir, f32::INFINITY) * (cos / pdf);
     }
     sum / samples as f32
 }
@@ -464,8 +465,8 @@ mod tests {
     use super::*;
     use crate::texture::{Filter, Wrap};
 
-    fn open(_: Vec3, _: Vec3, _: f32) -> bool {
-        false
+    fn open(_: Vec3, _: Vec3, _: f32) -> Vec3 {
+        Vec3::ONE
     }
 
     #[test]
@@ -482,7 +483,7 @@ mod tests {
         // d^2 = 8, cos = 2 / sqrt 8.
         let expected = 8.0 / 8.0 * (2.0 / 8f32.sqrt());
         assert!((e.x - expected).abs() < 1e-5, "{e} against {expected}");
-        let shadowed = lights.irradiance_at(x, (Vec3::Y, Vec3::Y), 1, 0, |_, _, _| true);
+        let shadowed = lights.irradiance_at(x, (Vec3::Y, Vec3::Y), 1, 0, |_, _, _| Vec3::ZERO);
         assert_eq!(shadowed, Vec3::ZERO);
         // From below the plane, nothing.
         let below = lights.irradiance_at(x, (-Vec3::Y, -Vec3::Y), 1, 0, open);
@@ -535,8 +536,9 @@ mod tests {
         let e = lights.irradiance_at(Vec3::ZERO, (Vec3::Z, Vec3::Z), 64, 7, open);
         assert!((e.x - PI * 0.5).abs() < 1e-4, "{e}");
         // Half the hemisphere blocked (everything towards +x): about half.
-        let half =
-            lights.irradiance_at(Vec3::ZERO, (Vec3::Z, Vec3::Z), 256, 7, |_, d, _| d.x > 0.0);
+        let half = lights.irradiance_at(Vec3::ZERO, (Vec3::Z, Vec3::Z), 256, 7, |_, d, _| {
+            Vec3::splat((d.x <= 0.0) as u8 as f32)
+        });
         assert!((half.x / (PI * 0.5) - 0.5).abs() < 0.05, "{half}");
     }
 

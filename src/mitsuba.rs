@@ -21,6 +21,7 @@
 //! | `bsdf` `conductor` with a named `material` or `eta`/`k` | as above, with a [`Coat::Conductor`](crate::coat::Coat) (Mitsuba's metals in RGB): `ks * F_conductor(cos)` |
 //! | `bsdf` `roughconductor` (as above, `alpha` = 0.1) | `ks` and coat as above, `glossiness = alpha` (`alpha_u`/`alpha_v` averaged, with a warning, when they differ) |
 //! | `bsdf` `plastic`, `roughplastic` (`int_ior`, `ext_ior`, numbers or Mitsuba's names) | `kd = (1 - Fdr_ext) diffuse_reflectance`, `ks = specular_reflectance`, a [`Coat::Dielectric`](crate::coat::Coat); rough: `glossiness = alpha` |
+//! | `bsdf` `dielectric`, `thindielectric` (`int_ior`, `ext_ior`, `specular_reflectance`, `specular_transmittance`) | two-sided, `ks = specular_reflectance`, a [`Coat::Glass`](crate::coat::Coat) of index `int_ior / ext_ior`: `ks * F` reflected, `kt * (1 - F)` refracted (a thin pane: passed straight through) |
 //! | `bsdf` `mask` of constant `opacity` 1 | the nested BSDF |
 //! | `bsdf` `principled` | reduced, with a warning, to a coated diffuse (no metal) or a diffuse plus specular (metal), `glossiness = roughness^2` |
 //! | `bsdf` `blendbsdf` (`weight` w = 0.5) | `kd`, `ks` = `(1-w)*first + w*second`; glossiness from the specular part |
@@ -43,7 +44,7 @@
 //! | refused by default | approximation |
 //! |---|---|
 //! | textures (`<texture>`, texture `ref`s) | their mean (bitmaps: the image mean, checkerboard: the mean colour, otherwise 0.5 grey) |
-//! | `dielectric`, `thindielectric`, `roughdielectric` | black, two-sided, `ks = F0` (about 0.04) |
+//! | `roughdielectric` | smooth glass of its index (`dielectric`) |
 //! | `mask` of opacity `a` < 1 | the nested BSDF scaled by `a` (a textured opacity: the nested BSDF) |
 //! | `bumpmap`, `normalmap` | the nested BSDF |
 //! | other BSDF plugins | diffuse 0.5 |

@@ -359,6 +359,40 @@ pub fn emitters_of(primitives: &[Primitive], materials: &[Material]) -> Vec<u32>
         .collect()
 }
 
+/// Marks a primitive without a twin in [`twins_of`].
+pub const NO_TWIN: u32 = u32::MAX;
+
+/// Per primitive, the other side of the same surface: the flipped copy of a
+/// two-sided object's primitive and back ([`NO_TWIN`] for one-sided ones).
+/// [`primitives_of`] lays out a two-sided object's primitives as all its
+/// front copies, then all its flipped copies in the same order.
+pub fn twins_of(primitives: &[Primitive]) -> Vec<u32> {
+    let mut twins = vec![NO_TWIN; primitives.len()];
+    let mut start = 0;
+    while start < primitives.len() {
+        let object = primitives[start].object;
+        let end = start
+            + primitives[start..]
+                .iter()
+                .take_while(|p| p.object == object)
+                .count();
+        let half = (end - start) / 2;
+        let paired = (end - start) % 2 == 0
+            && (0..half).all(|i| {
+                let (a, b) = (&primitives[start + i], &primitives[start + half + i]);
+                !a.flipped && b.flipped && a.kind == b.kind
+            });
+        if paired && half > 0 {
+            for i in 0..half {
+                twins[start + i] = (start + half + i) as u32;
+                twins[start + half + i] = (start + i) as u32;
+            }
+        }
+        start = end;
+    }
+    twins
+}
+
 /// The materials of the scene's objects, indexed by object id.
 pub fn materials_of(scene: &Scene) -> Vec<Material> {
     scene.objects.iter().map(|o| o.material).collect()

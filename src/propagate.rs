@@ -156,6 +156,18 @@ impl Radiance {
 pub trait SceneRays: Sync {
     /// Whether anything blocks the segment `origin + t dir`, `0 < t < t_max`.
     fn occluded(&self, origin: Vec3, dir: Vec3, t_max: f32) -> bool;
+    /// What of the light along the segment `origin + t dir`, `0 < t <
+    /// t_max`, passes it, per channel: 1 where nothing is in the way, 0 where
+    /// an opaque surface or solid glass (which bends the light away: its
+    /// caustics are traced as photons) is, and through thin glass panes the
+    /// product of their transmittances (light passes them unbent).
+    fn transmittance(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Vec3 {
+        if self.occluded(origin, dir, t_max) {
+            Vec3::ZERO
+        } else {
+            Vec3::ONE
+        }
+    }
     /// The emitted radiance of the first surface along the ray (zero if it
     /// does not emit towards the ray's origin or nothing is hit).
     fn emission_seen(&self, origin: Vec3, dir: Vec3) -> Vec3;
@@ -385,7 +397,8 @@ struct Statics {
     /// itself specular, with the source's global specular slot (few: only
     /// where one specular object sees another).
     mirror_specular: Vec<Vec<(u32, u32)>>,
-    /// Per subfield: whether any specular slot is glossy (else all are ideal mirrors).
+    /// Per subfield: whether any specular slot is glossy or glass (else
+    /// all are ideal mirrors, whose sources are resolved once).
     glossy_slots: Vec<bool>,
     /// Global index of each subfield's first specular slot.
     spec_bases: Vec<u32>,
@@ -492,7 +505,8 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
             let mut glossy = false;
             for (i, j, t, slot) in slotted(sub, &slots[k]) {
                 let prim_id = sub.primitive(t);
-                if geo.material_of(prim_id).is_glossy() {
+                let material = geo.material_of(prim_id);
+                if material.is_glossy() || material.glass().is_some() {
                     elements.push(NO_SOURCE);
                     glossy = true;
                     continue;
@@ -621,7 +635,8 @@ fn slot_ks_of(geo: &FieldGeometry, slots: &[Slots]) -> Vec<Vec<Half3>> {
                         return Half3::new(material.ks);
                     }
                     let (_, n) = geo.surface_at(k, i, j, t);
-                    Half3::new(material.specular_at(geo.leaving(k, t).dot(n).abs()))
+                    let flipped = geo.primitives[prim as usize].flipped;
+                    Half3::new(material.specular_on(geo.leaving(k, t).dot(n).abs(), flipped))
                 })
                 .collect()
         })
@@ -824,9 +839,10 @@ fn gather_smooth(
     };
     // Curved mirrors show an emitter through a few direction cells, which
     // the elements' one line per direction turns into a lattice of dots:
-    // their light is traced from the emitters instead (caustics).
+    // their light is traced from the emitters instead (caustics), as is
+    // the light glass passes (the field leaves the emission at glass out).
     let curved_mirrors: Vec<bool> = if unshot.mirrored_emission {
-        caustics::curved_mirrors(geo, |p| is_flat_mirror(geo, p))
+        caustics::casters(geo, |p| is_flat_mirror(geo, p))
     } else {
         Vec::new()
     };
@@ -1141,16 +1157,26 @@ fn specular_pull(
         for (i, j, t, slot) in slotted(sub, &slots[k]) {
             let prim_id = sub.primitive(t);
             let material = geo.material_of(prim_id);
-            if !unshot.emission && !material.is_glossy() {
+            if !unshot.emission && !material.is_glossy() && material.glass().is_none() {
                 // Ideal mirror: its source was found once for all cycles.
                 let l = mirror_arriving(geo, unshot, k, slot as usize, &mut spec_cursor);
                 out[slot as usize] = Half3::new(st.ks(geo, k, slot as usize, t) * l);
                 continue;
             }
+            if sampled_emission.is_some() && material.glass().is_some() {
+                // The emitters' light through glass alone reaches the
+                // diffuse surfaces by photons and shadow rays instead
+                // (caustics): the field leaves it out, or they would see
+                // it twice.
+                continue;
+            }
             let (x, n) = geo.surface_at(k, i, j, t);
             let leaving = geo.leaving(k, t);
-            let origin = x + n * (1e-4 * geo.grid.radius);
-            let lookup = |r: Vec3| {
+            // The light arriving at `x` from `r` on the side of normal `n`
+            // (of primitive side `prim_id`), as the field or the emitters
+            // give it: `None` where the field has no T-intersection there.
+            let look = |r: Vec3, n: Vec3, prim_id: u32| {
+                let origin = x + n * (1e-4 * geo.grid.radius);
                 if let Some(scene) = sampled_emission {
                     // First bounce of the emission: the reflected beam
                     // stands for the cone of its direction cell, so
@@ -1182,6 +1208,7 @@ fn specular_pull(
                 let tol = depth_tolerance(h, r.dot(n));
                 arriving(geo, slots, unshot, o, x, prim_id, tol, &[])
             };
+            let lookup = |r: Vec3| look(r, n, prim_id);
             // The mean over the lobe's samples (a sample below the surface
             // counts as dark), or the one mirrored direction.
             let (sum, taken) = if material.is_glossy() {
@@ -1195,7 +1222,19 @@ fn specular_pull(
                 let r = 2.0 * leaving.dot(n) * n - leaving;
                 (lookup(r).unwrap_or(Vec3::ZERO), 1)
             };
-            out[slot as usize] = Half3::new(st.ks(geo, k, slot as usize, t) * sum / taken as f32);
+            let mut l = st.ks(geo, k, slot as usize, t) * sum / taken as f32;
+            if let Some(glass) = material.glass() {
+                // Glass also passes the light arriving along the refracted
+                // direction at the other side of its surface (its twin).
+                let flipped = geo.primitives[prim_id as usize].flipped;
+                let twin = geo.twins[prim_id as usize];
+                if let Some((far, factor)) = glass.transmitted(leaving, n, flipped) {
+                    if twin != crate::primitive::NO_TWIN {
+                        l += factor * look(far, -n, twin).unwrap_or(Vec3::ZERO);
+                    }
+                }
+            }
+            out[slot as usize] = Half3::new(l);
         }
     });
     share::complete(share, &mut out_all, &lens, &owner);
@@ -1493,8 +1532,11 @@ fn paper_deposits(
                 let back = -geo.leaving(k, s);
                 // The coat's reflectance at the angle of arrival (the
                 // reflected direction makes the same angle).
-                let ks = geo.material_at(prim_id, x).specular_at(back.dot(n).abs());
-                let mut deposit = |out_dir: Vec3, share: f32| {
+                let flipped = geo.primitives[prim_id as usize].flipped;
+                let ks = geo
+                    .material_at(prim_id, x)
+                    .specular_on(back.dot(n).abs(), flipped);
+                let mut deposit = |out_dir: Vec3, share: Vec3, prim_id: u32| {
                     let o = geo.directions.nearest(out_dir);
                     let k2 = o.index as usize;
                     let (i2, j2) = geo.nearest_cell(k2, x);
@@ -1508,7 +1550,7 @@ fn paper_deposits(
                             out.push(PaperDeposit::Specular {
                                 subfield: k2 as u32,
                                 slot: slots[k2].get(t2),
-                                radiance: ks * l * (share * dir.weight / dw2),
+                                radiance: share * l * (dir.weight / dw2),
                             });
                         }
                     }
@@ -1517,10 +1559,23 @@ fn paper_deposits(
                     let count = params.glossy_samples.max(1);
                     let seed = hash(k as u32 ^ hash(r as u32));
                     for d in glossy_directions(n, back, material.glossiness, count, seed) {
-                        deposit(d, 1.0 / count as f32);
+                        deposit(d, ks / count as f32, prim_id);
                     }
                 } else {
-                    deposit(2.0 * back.dot(n) * n - back, 1.0);
+                    deposit(2.0 * back.dot(n) * n - back, ks, prim_id);
+                }
+                // Glass passes the rest on into the ray of its refracted
+                // direction at the other side of its surface (its twin);
+                // the radiance grows by the index ratio squared going in.
+                let twin = geo.twins[prim_id as usize];
+                if let (Some(glass), true) = (material.glass(), twin != crate::primitive::NO_TWIN) {
+                    if let Some((far, factor)) = glass.transmitted(back, n, flipped) {
+                        let eta2 = match glass.thin {
+                            true => 1.0,
+                            false => glass.eta_from(flipped).powi(2),
+                        };
+                        deposit(far, factor * (eta2 * eta2), twin);
+                    }
                 }
             }
         }
@@ -1606,14 +1661,14 @@ fn sampled_direct_in(
     let samples = samples.max(1);
     let margin = 1e-4 * geo.grid.radius;
     // A shadow ray stops short of a light at a finite distance by a margin
-    // larger than rounding.
-    let occluded = |origin: Vec3, dir: Vec3, dist: f32| {
+    // larger than rounding; it passes thin glass panes.
+    let passed = |origin: Vec3, dir: Vec3, dist: f32| {
         let t = if dist.is_finite() {
             dist * (1.0 - 1e-3) - margin
         } else {
             f32::MAX
         };
-        rays.occluded(origin, dir, t)
+        rays.transmittance(origin, dir, t)
     };
     range
         .into_par_iter()
@@ -1636,15 +1691,15 @@ fn sampled_direct_in(
                 let prim = &geo.primitives[p];
                 let le = geo.materials[prim.object as usize].emission;
                 let seed = hash(e as u32 ^ hash(p as u32 + 1));
-                let mut sum = 0.0;
+                let mut sum = Vec3::ZERO;
                 for s in 0..samples {
                     let (u, v) = sample_2d(s, samples, seed);
                     // Sampled from the offset origin, so the shadow ray stops
                     // short of the emitter itself by a margin larger than rounding.
                     if let Some((dir, dist, weight)) = sample_emitter(prim, origin, u, v) {
                         let cos = n.dot(dir);
-                        if cos > 0.0 && ng.dot(dir) > 0.0 && !occluded(origin, dir, dist) {
-                            sum += cos * weight;
+                        if cos > 0.0 && ng.dot(dir) > 0.0 {
+                            sum += passed(origin, dir, dist) * (cos * weight);
                         }
                     }
                 }
@@ -1654,7 +1709,7 @@ fn sampled_direct_in(
                 let seed = hash(e as u32 ^ 0x6c8e_9cf5);
                 total += geo
                     .lights
-                    .irradiance_at(origin, (n, ng), samples, seed, occluded);
+                    .irradiance_at(origin, (n, ng), samples, seed, passed);
             }
             total
         })
@@ -1672,7 +1727,11 @@ fn mirror_samples(params: &PropagationParams) -> u32 {
 /// a rectangle or a triangle shaded with its own normal.
 fn is_flat_mirror(geo: &FieldGeometry, p: usize) -> bool {
     let material = geo.material_of(p as u32);
-    if !material.is_specular() || material.is_glossy() || material.is_emitter() {
+    if !material.is_specular()
+        || material.is_glossy()
+        || material.is_emitter()
+        || material.glass().is_some()
+    {
         return false;
     }
     let plane = geo.planes[p];

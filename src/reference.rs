@@ -42,6 +42,20 @@ use std::f32::consts::{FRAC_1_PI, PI};
 /// Bounces after which Russian roulette starts.
 const RR_DEPTH: u32 = 4;
 
+/// Whether a path of throughput `beta` goes on after bounce `depth`:
+/// Russian roulette from [`RR_DEPTH`] on (the survivors' throughput
+/// divided by their chance), and never once the throughput is gone.
+fn survives(beta: &mut Vec3, depth: u32, rng: &mut Pcg32) -> bool {
+    if depth >= RR_DEPTH {
+        let q = beta.max_element().min(0.95);
+        if !(rng.next_f32() < q) {
+            return false;
+        }
+        *beta /= q;
+    }
+    beta.is_finite() && *beta != Vec3::ZERO
+}
+
 /// Renders `view` of `scene` with `spp` samples per pixel (0 gives a black image).
 ///
 /// Rows are traced in parallel; `progress`, if given, advances by one per row.
@@ -235,6 +249,31 @@ impl<'a> Tracer<'a> {
             } else {
                 (-hit.geometric_normal, -hit.shading_normal)
             };
+            if let Some(glass) = material.glass() {
+                // Glass: reflected with the Fresnel probability, else
+                // transmitted (refracted, or straight on through a pane);
+                // a delta bounce, so emitters met next count fully.
+                let reflectance = glass.reflectance(wo.dot(ns), !front);
+                let through = glass.transmitted(wo, ns, !front);
+                let (next, weight, side) = match through {
+                    Some((far, _)) if rng.next_f32() >= reflectance => {
+                        let eta2 = match glass.thin {
+                            true => 1.0,
+                            false => glass.eta_from(!front).powi(2),
+                        };
+                        (far, glass.kt / eta2, -ng)
+                    }
+                    _ => (2.0 * wo.dot(ns) * ns - wo, material.ks, ng),
+                };
+                beta *= weight;
+                bsdf_pdf = None;
+                origin = hit.point + side * self.eps;
+                dir = next;
+                if !survives(&mut beta, depth, rng) {
+                    break;
+                }
+                continue;
+            }
             let bsdf = Bsdf::new(material, ns, wo);
             if bsdf.is_black() {
                 break;
@@ -272,14 +311,7 @@ impl<'a> Tracer<'a> {
             origin = spawn;
             dir = sample.dir;
 
-            if depth >= RR_DEPTH {
-                let q = beta.max_element().min(0.95);
-                if !(rng.next_f32() < q) {
-                    break;
-                }
-                beta /= q;
-            }
-            if !beta.is_finite() || beta == Vec3::ZERO {
+            if !survives(&mut beta, depth, rng) {
                 break;
             }
         }

@@ -1228,7 +1228,15 @@ fn shade(
     }
     if material.is_specular() {
         let view = -d;
-        if depth >= settings.specular_depth {
+        // Glass is followed two bounces further: a ray through a solid
+        // crosses two interfaces, and the stored radiance holds the light
+        // of the diffuse surfaces through glass but not the emitters'
+        // (whose light through glass reaches those surfaces as photons).
+        let limit = match material.glass() {
+            Some(_) => settings.specular_depth + GLASS_EXTRA_DEPTH,
+            None => settings.specular_depth,
+        };
+        if depth >= limit {
             // Use what propagation stored for this surface's specular part:
             // its total leaving radiance less the emitted and diffuse light
             // it holds (view-independent).
@@ -1238,7 +1246,7 @@ fn shade(
         // The coat's Fresnel reflectance at the view's angle (at the
         // mirrored direction's too, which makes the same angle; for a glossy
         // lobe the view's angle stands for each sample's half vector).
-        let ks = material.specular_at(view.dot(n));
+        let ks = material.specular_on(view.dot(n), prim.flipped);
         let origin = bounce_origin(geo, hit, ng);
         // A bounce off a convex surface cannot meet it again (near its
         // silhouette the field's tolerances would otherwise let it).
@@ -1302,8 +1310,52 @@ fn shade(
                     None => geo.lights.escaped(r),
                 };
         }
+        if let Some(glass) = material.glass() {
+            l += refracted(field, hit, glass, view, n, ng, depth, settings, seed);
+        }
     }
     l
+}
+
+/// Bounces the eye follows through glass beyond `specular_depth`.
+const GLASS_EXTRA_DEPTH: u32 = 2;
+
+/// The light that glass at `hit` passes towards `view` from its far side
+/// (shading normal `n`, geometric `ng`, both on the view's side): the ray
+/// refracted by Snell's law (straight on through a thin pane) followed
+/// through the field, times the transmittance, `1 - F` and the change of
+/// index (see [`crate::coat::Glass::transmitted`]); nothing under total
+/// internal reflection.
+#[allow(clippy::too_many_arguments)] // the shading's state, as `shade`'s
+fn refracted(
+    field: &LightField,
+    hit: &SurfaceHit,
+    glass: &crate::coat::Glass,
+    view: Vec3,
+    n: Vec3,
+    ng: Vec3,
+    depth: u32,
+    settings: &RenderSettings,
+    seed: u32,
+) -> Vec3 {
+    let geo = &field.geometry;
+    let flipped = geo.primitives[hit.prim as usize].flipped;
+    let Some((through, factor)) = glass.transmitted(view, n, flipped) else {
+        return Vec3::ZERO;
+    };
+    // From just behind the surface; the primitive left cannot be met again
+    // on the far side (a plane's, or a sphere's from the other side).
+    let origin = hit.point - ng * surface_epsilon(geo);
+    let (found, _) = radiance_along(
+        field,
+        origin,
+        through,
+        hit.prim,
+        depth + 1,
+        settings,
+        hash(seed ^ 0x7e1f_3a5b),
+    );
+    factor * found
 }
 
 /// Where a bounce off `hit` (geometric normal `ng`) leaves from: lifted off

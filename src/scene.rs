@@ -98,9 +98,19 @@ impl Material {
         self.emission.max_element() > 0.0
     }
 
-    /// Whether this material reflects anything specularly.
+    /// Whether this material reflects or transmits anything specularly
+    /// (a glass of zero reflectance still refracts).
     pub fn is_specular(&self) -> bool {
-        self.ks.max_element() > 0.0
+        self.ks.max_element() > 0.0 || self.glass().is_some()
+    }
+
+    /// The glass interface, where light passes through this material.
+    #[inline]
+    pub fn glass(&self) -> Option<&crate::coat::Glass> {
+        match &self.coat {
+            Coat::Glass(g) => Some(g),
+            _ => None,
+        }
     }
 
     /// The specular reflectance for light reflected at `cos` from the normal:
@@ -110,6 +120,17 @@ impl Material {
         match self.coat {
             Coat::None => self.ks,
             coat => self.ks * coat.specular(cos),
+        }
+    }
+
+    /// [`Material::specular_at`] on the side of a surface that `flipped`
+    /// says (a two-sided object's flipped copy faces its inside): glass
+    /// reflects as the side the light is on meets it.
+    #[inline]
+    pub fn specular_on(&self, cos: f32, flipped: bool) -> Rgb {
+        match self.glass() {
+            Some(glass) => self.ks * glass.reflectance(cos, flipped),
+            None => self.specular_at(cos),
         }
     }
 

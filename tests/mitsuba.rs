@@ -511,7 +511,7 @@ fn unrepresentable_is_refused_then_approximated() {
     let cases = [
         // A mask of textured opacity (a constant one is read: tests/materials.rs).
         ("<shape type=\"sphere\"><bsdf type=\"mask\"><texture type=\"checkerboard\" name=\"opacity\"/><bsdf type=\"diffuse\"/></bsdf></shape>", "opacity"),
-        ("<shape type=\"sphere\"><bsdf type=\"dielectric\"/></shape>", "dielectric"),
+        ("<shape type=\"sphere\"><bsdf type=\"roughdielectric\"/></shape>", "roughdielectric"),
         ("<shape type=\"sphere\"><bsdf type=\"bumpmap\"><bsdf type=\"diffuse\"><rgb name=\"reflectance\" value=\"0.3\"/></bsdf></bsdf></shape>", "bump"),
         // bitmap and checkerboard reflectances are read (tests/textures.rs);
         // other texture plugins, and textures where vlf reads one colour, are not.
@@ -543,7 +543,11 @@ fn unrepresentable_is_refused_then_approximated() {
     assert_close(l.scene.objects[0].material.kd, Vec3::splat(0.5));
     let l = load_with(&scene(cases[1].0), true).unwrap();
     assert_close(l.scene.objects[0].material.kd, Vec3::ZERO);
-    assert!((l.scene.objects[0].material.ks.x - 0.04).abs() < 0.005);
+    // Rough glass is read as smooth glass of its index.
+    assert!(matches!(
+        l.scene.objects[0].material.coat,
+        vlf::scene::Coat::Glass(_)
+    ));
     let l = load_with(&scene(cases[2].0), true).unwrap();
     assert_close(l.scene.objects[0].material.kd, Vec3::splat(0.3));
     let l = load_with(&scene(cases[3].0), true).unwrap();
@@ -1103,7 +1107,7 @@ fn integrator_max_depth_is_read() {
 fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
     let xml = scene(
         "<shape type=\"sphere\"><bsdf type=\"null\"/></shape>\n\
-         <shape type=\"sphere\"><bsdf type=\"dielectric\"/></shape>\n\
+         <shape type=\"sphere\"><bsdf type=\"roughdielectric\"/></shape>\n\
          <emitter type=\"sunsky\"/>",
     );
     let e = err(&xml);
@@ -1120,7 +1124,7 @@ fn approximations_are_one_line_each_and_refusals_name_the_plugin() {
     assert_eq!(approximations.len(), 3, "{:?}", l.warnings);
     for (w, (place, what)) in approximations.iter().zip([
         ("test.xml:2:22:", "<bsdf type=\"null\">"),
-        ("test.xml:3:22:", "<bsdf type=\"dielectric\">"),
+        ("test.xml:3:22:", "<bsdf type=\"roughdielectric\">"),
         ("test.xml:4:1:", "<emitter type=\"sunsky\">"),
     ]) {
         assert!(

@@ -50,7 +50,7 @@ impl Loader<'_> {
             "mask" => self.mask_bsdf(src, node, &props, &place)?,
             "principled" => self.principled_bsdf(src, &props, &place)?,
             "dielectric" | "thindielectric" | "roughdielectric" => {
-                self.dielectric_bsdf(src, &props, rough, &place)?
+                self.dielectric_bsdf(src, &props, &ty, &place)?
             }
             "bumpmap" | "normalmap" => {
                 self.approximate(

@@ -1,5 +1,6 @@
 //! Caustics: the emitters' light reflected once by curved ideal mirrors
-//! (spheres and smooth-shaded meshes) onto diffuse surfaces, traced from
+//! (spheres and smooth-shaded meshes), or passed through glass (refracted
+//! and reflected any number of times), onto diffuse surfaces, traced from
 //! the emitters and splatted onto the elements around where it lands.
 //!
 //! Read through the field, a curved mirror shows an emitter through a few
@@ -28,16 +29,22 @@ const KERNEL_CELLS: f32 = 4.0;
 /// and the batches in order: the same sums on any number of threads.
 const BATCHES: usize = 16;
 
-/// The primitives that are curved ideal mirrors: specular, neither glossy
-/// nor emitting, and not flat (`flat` says which are, by primitive).
-pub fn curved_mirrors(geo: &FieldGeometry, flat: impl Fn(usize) -> bool) -> Vec<bool> {
+/// The primitives whose caustics are traced: curved ideal mirrors
+/// (specular, neither glossy nor emitting nor glass, and not flat: `flat`
+/// says which are, by primitive) and glass.
+pub fn casters(geo: &FieldGeometry, flat: impl Fn(usize) -> bool) -> Vec<bool> {
     (0..geo.primitives.len())
         .map(|p| {
             let m = geo.material_of(p as u32);
-            m.is_specular() && !m.is_glossy() && !m.is_emitter() && !flat(p)
+            let mirror = m.is_specular() && !m.is_glossy() && m.glass().is_none() && !flat(p);
+            !m.is_emitter() && (mirror || m.glass().is_some())
         })
         .collect()
 }
+
+/// Interfaces a photon crosses or is reflected by after the first before
+/// it is dropped (light caught inside glass by total internal reflection).
+const MAX_INTERACTIONS: u32 = 24;
 
 /// A primitive sampled uniformly by area.
 struct AreaSampler {
@@ -170,6 +177,7 @@ pub fn caustic_irradiance(geo: &FieldGeometry, rays: &dyn SceneRays, curved: &[b
         .enumerate()
     {
         let mirrors = AreaSampler::new(geo, mirror.clone());
+        let glass = geo.material_of(mirror[0] as u32).glass().is_some();
         let per_batch = PHOTONS_PER_PAIR.div_ceil(BATCHES as u32);
         let partial: Vec<Vec<Vec3>> = (0..BATCHES)
             .into_par_iter()
@@ -181,9 +189,10 @@ pub fn caustic_irradiance(geo: &FieldGeometry, rays: &dyn SceneRays, curved: &[b
                         break;
                     }
                     let seed = hash(pair as u32 ^ hash(index));
-                    let Some(landing) =
-                        trace(geo, rays, &two_sided, emitter, &mirrors, index, seed)
-                    else {
+                    let Some(landing) = (match glass {
+                        true => trace_glass(geo, rays, &two_sided, emitter, &mirrors, index, seed),
+                        false => trace(geo, rays, &two_sided, emitter, &mirrors, index, seed),
+                    }) else {
                         continue;
                     };
                     splat(geo, &grid, &element_area, radius, &landing, &mut sums);
@@ -200,6 +209,66 @@ pub fn caustic_irradiance(geo: &FieldGeometry, rays: &dyn SceneRays, curved: &[b
     total
 }
 
+/// A photon's first leg: from a point of an emitter to a point of one of
+/// the targets, both uniform by area, the target's side facing the
+/// emitter and nothing between them.
+struct Leg {
+    /// The target primitive met.
+    target: usize,
+    /// Where on it.
+    point: Vec3,
+    /// The photon's direction.
+    dir: Vec3,
+    /// The target side's geometric normal there, and its cosine to `-dir`.
+    normal: Vec3,
+    cos_target: f32,
+    /// The emitter's radiance and the factor that makes it the photon's
+    /// power: `cos_source cos_target / d^2 * A_source * A_targets / N`.
+    emission: Vec3,
+    scale: f32,
+}
+
+/// Photon `index`'s first leg from `emitter` to one of `targets`.
+fn first_leg(
+    geo: &FieldGeometry,
+    rays: &dyn SceneRays,
+    emitter: usize,
+    targets: &AreaSampler,
+    index: u32,
+    seed: u32,
+) -> Option<Leg> {
+    let eps = 1e-4 * geo.grid.radius;
+    let source = &geo.primitives[emitter];
+    let (u, v) = sample_2d(index, PHOTONS_PER_PAIR, seed);
+    let (a, b) = sample_2d(index, PHOTONS_PER_PAIR, hash(seed ^ 0x68e3_1da4));
+    let (m, a) = targets.pick(a);
+    let target = &geo.primitives[m];
+    let y = source.point_on(u, v);
+    let z = target.point_on(a, b);
+    let to_target = z - y;
+    let dist2 = to_target.length_squared();
+    let dist = dist2.sqrt();
+    let w = to_target / dist;
+    let (n_source, n_target) = (source.geometric_normal(y), target.geometric_normal(z));
+    let (cos_source, cos_target) = (n_source.dot(w), -n_target.dot(w));
+    if cos_source <= 0.0 || cos_target <= 0.0 {
+        return None;
+    }
+    if rays.occluded(y + n_source * eps, w, dist - 2.0 * eps) {
+        return None;
+    }
+    Some(Leg {
+        target: m,
+        point: z,
+        dir: w,
+        normal: n_target,
+        cos_target,
+        emission: geo.material_of(emitter as u32).emission,
+        scale: cos_source * cos_target / dist2 * source.area() * targets.area()
+            / PHOTONS_PER_PAIR as f32,
+    })
+}
+
 /// Photon `index` from `emitter` by way of one of `mirrors`.
 fn trace(
     geo: &FieldGeometry,
@@ -210,45 +279,35 @@ fn trace(
     index: u32,
     seed: u32,
 ) -> Option<Landing> {
-    let eps = 1e-4 * geo.grid.radius;
-    let source = &geo.primitives[emitter];
-    let (u, v) = sample_2d(index, PHOTONS_PER_PAIR, seed);
-    let (a, b) = sample_2d(index, PHOTONS_PER_PAIR, hash(seed ^ 0x68e3_1da4));
-    let (m, a) = mirrors.pick(a);
-    let mirror = &geo.primitives[m];
-    let y = source.point_on(u, v);
-    let z = mirror.point_on(a, b);
-    let to_mirror = z - y;
-    let dist2 = to_mirror.length_squared();
-    let dist = dist2.sqrt();
-    let w = to_mirror / dist;
-    let (n_source, n_mirror) = (source.geometric_normal(y), mirror.geometric_normal(z));
-    let (cos_source, cos_mirror) = (n_source.dot(w), -n_mirror.dot(w));
-    if cos_source <= 0.0 || cos_mirror <= 0.0 {
-        return None;
-    }
+    let leg = first_leg(geo, rays, emitter, mirrors, index, seed)?;
+    let (m, z, w) = (leg.target, leg.point, leg.dir);
     // The shading normal reflects, and must face the incoming light too.
-    let n = mirror.shading_normal(z);
+    let n = geo.primitives[m].shading_normal(z);
     if -n.dot(w) <= 0.0 {
         return None;
     }
     let reflected = w + 2.0 * (-n.dot(w)) * n;
-    if reflected.dot(n_mirror) <= 0.0 {
-        return None;
-    }
-    if rays.occluded(y + n_source * eps, w, dist - 2.0 * eps) {
+    if reflected.dot(leg.normal) <= 0.0 {
         return None;
     }
     let material = geo.material_at(m as u32, z);
-    let le = geo.material_of(emitter as u32).emission;
-    let power = le
-        * material.specular_at(cos_mirror)
-        * (cos_source * cos_mirror / dist2 * source.area() * mirrors.area()
-            / PHOTONS_PER_PAIR as f32);
-    let (object, point, normal) = rays.first_surface(z + n_mirror * eps, reflected)?;
-    // One-sided surfaces receive on their front only; a two-sided one on
-    // the side the photon arrives at (its flipped copy's surface).
-    let front = normal.dot(reflected) < 0.0;
+    let power = leg.emission * material.specular_at(leg.cos_target) * leg.scale;
+    let eps = 1e-4 * geo.grid.radius;
+    let (object, point, normal) = rays.first_surface(z + leg.normal * eps, reflected)?;
+    land(two_sided, (object, point, normal), reflected, power)
+}
+
+/// Where a photon travelling along `dir` with `power` that meets the
+/// surface `(object, point, front normal)` lands: one-sided surfaces
+/// receive on their front only, a two-sided one on the side the photon
+/// arrives at (its flipped copy's surface).
+fn land(
+    two_sided: &[bool],
+    (object, point, normal): (u32, Vec3, Vec3),
+    dir: Vec3,
+    power: Vec3,
+) -> Option<Landing> {
+    let front = normal.dot(dir) < 0.0;
     if !front && !two_sided.get(object as usize).is_some_and(|&t| t) {
         return None;
     }
@@ -258,6 +317,94 @@ fn trace(
         normal: if front { normal } else { -normal },
         power,
     })
+}
+
+/// A number in `[0, 1)` from a hash.
+fn unit(h: u32) -> f32 {
+    (h >> 8) as f32 / (1u32 << 24) as f32
+}
+
+/// Photon `index` from `emitter` to a point of one of the glass primitives
+/// `targets` (both uniform by area) that the emitter sees unblocked, then
+/// on through the glass: at each interface reflected with the Fresnel
+/// probability (times `ks`) or else transmitted (times `kt`; refracted by
+/// Snell's law, or straight on through a thin pane), and off ideal mirrors,
+/// until it meets another surface. A photon that only went straight
+/// through thin panes is dropped: the shadow rays of the direct light
+/// carry that light already.
+fn trace_glass(
+    geo: &FieldGeometry,
+    rays: &dyn SceneRays,
+    two_sided: &[bool],
+    emitter: usize,
+    targets: &AreaSampler,
+    index: u32,
+    seed: u32,
+) -> Option<Landing> {
+    let leg = first_leg(geo, rays, emitter, targets, index, seed)?;
+    let eps = 1e-4 * geo.grid.radius;
+    let (m, mut z, mut dir) = (leg.target, leg.point, leg.dir);
+    let mut power = leg.emission * leg.scale;
+    let mut material = *geo.material_of(m as u32);
+    // The front normal of the object met (the target's side may be its
+    // flipped copy), and whether the photon has been bent (reflected, or
+    // refracted by a solid).
+    let mut front = if geo.primitives[m].flipped {
+        -leg.normal
+    } else {
+        leg.normal
+    };
+    let mut bent = false;
+    for step in 0..MAX_INTERACTIONS {
+        let inside = front.dot(dir) > 0.0;
+        let n = if inside { -front } else { front };
+        let cos_i = -n.dot(dir);
+        let reflect = match material.glass() {
+            Some(glass) => {
+                let f = glass.reflectance(cos_i, inside);
+                let choose = unit(hash(seed ^ (step + 1).wrapping_mul(0x9e37_79b9))) < f;
+                if choose {
+                    power *= material.ks;
+                } else {
+                    power *= glass.kt;
+                    if !glass.thin {
+                        // Snell, from the side of `n` into the other.
+                        let eta = glass.eta_from(inside);
+                        let sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
+                        let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
+                        dir = (dir / eta + n * (cos_i / eta - cos_t)).normalize();
+                        bent = true;
+                    }
+                }
+                choose
+            }
+            None => {
+                power *= material.specular_at(cos_i);
+                true
+            }
+        };
+        let lift = if reflect {
+            dir += 2.0 * cos_i * n;
+            bent = true;
+            n
+        } else {
+            -n
+        };
+        if power.max_element() <= 0.0 {
+            return None;
+        }
+        let (object, point, normal) = rays.first_surface(z + lift * eps, dir)?;
+        let next = geo.materials[object as usize];
+        let onward = next.glass().is_some()
+            || (next.is_specular() && !next.is_glossy() && next.kd == Vec3::ZERO);
+        if !onward {
+            return bent.then(|| land(two_sided, (object, point, normal), dir, power))?;
+        }
+        material = next;
+        front = normal;
+        z = point;
+    }
+    None
 }
 
 /// Adds `landing`'s power to the elements of its surface within `radius`

@@ -407,7 +407,8 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
 /// receivers (not derived from what was shot): a diffuse element of area
 /// `A` receiving irradiance `E` absorbs `(1 - kd - ks) E A`; the light a
 /// purely specular surface reflects is `ks` of what reached it, so it
-/// absorbed `(1 - ks) / ks` times that. The element's area is the one the
+/// absorbed `(1 - ks) / ks` times that (glass: with `ks` what it reflects
+/// and transmits together). The element's area is the one the
 /// field carries its light on (its étendue over its hemisphere's `sum |cos| dw`).
 fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot) -> Vec3 {
     let st = &received.statics;
@@ -444,7 +445,15 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
                 if material.kd != Vec3::ZERO {
                     continue;
                 }
-                let ks = received.statics.ks(geo, k, slot, t);
+                // Glass passes on what it reflects and what it transmits:
+                // `ks F + kt (1 - F)` of what reached it, F at its mean.
+                let ks = match material.glass() {
+                    Some(glass) => {
+                        let f = material.coat.mean_specular();
+                        material.ks * f + glass.kt * (Vec3::ONE - f)
+                    }
+                    None => received.statics.ks(geo, k, slot, t),
+                };
                 let keep = Vec3::select(ks.cmpgt(Vec3::ZERO), (Vec3::ONE - ks) / ks, Vec3::ZERO);
                 total += keep * spec[slot].get();
             }

@@ -101,12 +101,6 @@ pub fn named_ior(name: &str) -> Option<f32> {
     IORS.iter().find(|(n, _)| *n == name).map(|(_, v)| *v)
 }
 
-/// Fresnel reflectance at normal incidence between media of index `n1` and `n2`.
-fn dielectric_f0(n1: f32, n2: f32) -> f32 {
-    let r = (n1 - n2) / (n1 + n2);
-    r * r
-}
-
 impl Loader<'_> {
     /// `diffuse`: Lambertian `reflectance` (exact).
     pub(super) fn diffuse_bsdf<'a, 'i>(
@@ -533,34 +527,48 @@ impl Loader<'_> {
         })
     }
 
-    /// `dielectric`, `thindielectric`, `roughdielectric`: approximated by an
-    /// opaque black mirror of the interface's normal-incidence reflectance.
+    /// `dielectric` and `thindielectric`: glass ([`Coat::Glass`]) of
+    /// relative index `int_ior / ext_ior`, reflecting `specular_reflectance`
+    /// times F and transmitting `specular_transmittance` times `1 - F` (exact);
+    /// `roughdielectric` as smooth glass of its index (approximated, its
+    /// roughness dropped). Two-sided: light crosses it both ways.
     pub(super) fn dielectric_bsdf<'a, 'i>(
         &mut self,
         src: &Src<'a, 'i>,
         props: &Props<'a, 'i>,
-        rough: bool,
+        kind: &str,
         place: &Place,
     ) -> Result<BsdfInfo, MitsubaError> {
-        let ior = self.ior(src, props, "int_ior", 1.5046)?
-            / self.ior(src, props, "ext_ior", 1.000_277)?;
-        let f0 = dielectric_f0(ior, 1.0);
-        self.approximate(
-            place,
-            &props.what,
-            "is transparent (vlf has no refraction)",
-            &format!("an opaque black mirror of reflectance {f0:.3}"),
-        )?;
-        let sr = self.reflectance(src, props, "specular_reflectance", 1.0)?;
-        let glossiness = match rough {
-            true => self.alpha(src, props, place)?,
-            false => 0.0,
-        };
-        props.ignore_all();
+        let (int, ext) = (
+            self.ior(src, props, "int_ior", 1.5046)?,
+            self.ior(src, props, "ext_ior", 1.000_277)?,
+        );
+        if !(int.is_finite() && ext.is_finite() && int > 0.0 && ext > 0.0) {
+            return Err(src.invalid(
+                props.node,
+                format!(
+                    "{}: indices of refraction int_ior {int} and ext_ior {ext} must be > 0",
+                    props.what
+                ),
+            ));
+        }
+        if kind == "roughdielectric" {
+            self.approximate(
+                place,
+                &props.what,
+                "is rough glass (vlf refracts ideally only)",
+                &format!("smooth glass of index {:.4}", int / ext),
+            )?;
+            props.ignore_all();
+        }
+        let ks = self.reflectance(src, props, "specular_reflectance", 1.0)?;
+        let kt = self.reflectance(src, props, "specular_transmittance", 1.0)?;
+        let glass = crate::coat::Glass::new(int / ext, kt, kind == "thindielectric")
+            .ok_or_else(|| src.invalid(props.node, format!("{}: bad index", props.what)))?;
         Ok(BsdfInfo {
             material: Material {
-                ks: sr * f0,
-                glossiness,
+                ks,
+                coat: Coat::Glass(glass),
                 ..Material::black()
             },
             two_sided: true,

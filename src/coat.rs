@@ -85,6 +85,7 @@ impl Dielectric {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Glass {
     eta: f32,
+    /// The cosine-weighted mean of [`Glass::reflectance`] from outside.
     /// Transmittance per channel (Mitsuba's `specular_transmittance`).
     pub kt: Rgb,
     /// A thin pane rather than the boundary of a solid.
@@ -96,11 +97,15 @@ impl Glass {
     /// Glass of relative index `eta` and transmittance `kt`; `None` unless
     /// `eta` is finite and > 0.
     pub fn new(eta: f32, kt: Rgb, thin: bool) -> Option<Self> {
-        (eta.is_finite() && eta > 0.0).then(|| Glass {
-            eta,
-            kt,
-            thin,
-            fdr_ext: diffuse_fresnel(eta),
+        (eta.is_finite() && eta > 0.0).then(|| {
+            let mut glass = Glass {
+                eta,
+                kt,
+                thin,
+                fdr_ext: 0.0,
+            };
+            glass.fdr_ext = hemispherical_mean(|c| [glass.reflectance(c, false); 3])[0];
+            glass
         })
     }
 
@@ -189,8 +194,8 @@ impl Coat {
         match self {
             Coat::None => Vec3::ONE,
             Coat::Dielectric(d) => Vec3::splat(d.fdr_ext),
-            Coat::Glass(g) if !g.thin => Vec3::splat(g.fdr_ext),
-            Coat::Glass(_) | Coat::Conductor { .. } => {
+            Coat::Glass(g) => Vec3::splat(g.fdr_ext),
+            Coat::Conductor { .. } => {
                 hemispherical_mean(|c| self.specular(c).to_array()).into()
             }
         }

@@ -417,9 +417,15 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
     let object_ks: Vec<Vec3> = geo
         .materials
         .iter()
-        .map(|m| match m.coat {
-            crate::scene::Coat::None => m.ks,
-            coat => m.ks * coat.mean_specular(),
+        .map(|m| match (m.coat, m.glass()) {
+            (crate::scene::Coat::None, _) => m.ks,
+            // Glass passes on what it reflects and what it transmits:
+            // `ks F + kt (1 - F)` of what reached it, F at its mean.
+            (coat, Some(glass)) => {
+                let f = coat.mean_specular();
+                m.ks * f + glass.kt * (Vec3::ONE - f)
+            }
+            (coat, None) => m.ks * coat.mean_specular(),
         })
         .collect();
     for (e, &irradiance) in received.irradiance.iter().enumerate() {
@@ -445,13 +451,8 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
                 if material.kd != Vec3::ZERO {
                     continue;
                 }
-                // Glass passes on what it reflects and what it transmits:
-                // `ks F + kt (1 - F)` of what reached it, F at its mean.
                 let ks = match material.glass() {
-                    Some(glass) => {
-                        let f = material.coat.mean_specular();
-                        material.ks * f + glass.kt * (Vec3::ONE - f)
-                    }
+                    Some(_) => object_ks[geo.primitives[sub.primitive(t) as usize].object as usize],
                     None => received.statics.ks(geo, k, slot, t),
                 };
                 let keep = Vec3::select(ks.cmpgt(Vec3::ZERO), (Vec3::ONE - ks) / ks, Vec3::ZERO);

@@ -195,9 +195,7 @@ impl Coat {
             Coat::None => Vec3::ONE,
             Coat::Dielectric(d) => Vec3::splat(d.fdr_ext),
             Coat::Glass(g) => Vec3::splat(g.fdr_ext),
-            Coat::Conductor { .. } => {
-                hemispherical_mean(|c| self.specular(c).to_array()).into()
-            }
+            Coat::Conductor { .. } => hemispherical_mean(|c| self.specular(c).to_array()).into(),
         }
     }
 

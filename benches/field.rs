@@ -4,10 +4,10 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 use vlf::build::{build_field, BuildHooks, BvhRays};
-use vlf::bvh::Bvh;
-use vlf::directions::DirectionSet;
+use vlf::field::bvh::Bvh;
+use vlf::field::directions::DirectionSet;
+use vlf::field::primitive::primitives_of;
 use vlf::field::{rasterise_subfield, FieldGeometry, FieldParams, Grid};
-use vlf::primitive::primitives_of;
 use vlf::propagate::{propagate, DirectLighting, PropagationParams};
 use vlf::render::{render, Reconstruction, RenderSettings};
 

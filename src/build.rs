@@ -4,8 +4,10 @@
 //! Owns the order of the phases and their timings; the phases themselves live
 //! in `field` and `propagate`.
 
-use crate::bvh::Bvh;
-use crate::checkpoint::{Checkpoint, CheckpointError, Resumed};
+pub mod checkpoint;
+
+use crate::build::checkpoint::{Checkpoint, CheckpointError, Resumed};
+use crate::field::bvh::Bvh;
 use crate::field::{
     estimate_tints, FieldGeometry, FieldParams, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
 };
@@ -70,7 +72,11 @@ fn texture_bytes(scene: &Scene, elements: u64, slots: u64) -> u64 {
     if t.is_empty() {
         return 0;
     }
-    let images: u64 = t.textures.iter().map(crate::texture::Texture::bytes).sum();
+    let images: u64 = t
+        .textures
+        .iter()
+        .map(crate::scene::texture::Texture::bytes)
+        .sum();
     let meshes = scene
         .objects
         .iter()
@@ -190,7 +196,7 @@ pub fn build_field_resumable(
             state,
         }) => (geometry, seconds, state),
         None => {
-            let k = crate::directions::DirectionSet::hemicube(params.m).len() as u64;
+            let k = crate::field::directions::DirectionSet::hemicube(params.m).len() as u64;
             (hooks.phase)("rasterise + link", 2 * k);
             let start = Instant::now();
             let geometry = FieldGeometry::build(scene, params, hooks.tick);

@@ -8,8 +8,13 @@
 //! Storage per subfield is CSR: one offset table over the rays of the
 //! subfield's bounding rectangle and one array per T-intersection field.
 
-use crate::directions::{Direction, DirectionSet};
-use crate::primitive::{primitives_of, PrimKind, Primitive};
+pub mod bvh;
+pub mod directions;
+pub mod maps;
+pub mod primitive;
+
+use crate::field::directions::{Direction, DirectionSet};
+use crate::field::primitive::{primitives_of, PrimKind, Primitive};
 use crate::scene::{Material, Scene};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -941,12 +946,12 @@ pub struct FieldGeometry {
     /// rendering reads of a sphere, 16 bytes apart.
     pub spheres: Vec<glam::Vec4>,
     /// Per primitive, the triangles of its mesh across its edges (see
-    /// [`crate::primitive::neighbours_of`]) and its corners: what lets the
+    /// [`crate::field::primitive::neighbours_of`]) and its corners: what lets the
     /// eye walk a dense mesh from a triangle the field sampled to the one a
     /// ray crosses.
-    pub mesh: Vec<crate::primitive::MeshTriangle>,
+    pub mesh: Vec<crate::field::primitive::MeshTriangle>,
     /// Per primitive, the other side of its surface (see
-    /// [`crate::primitive::twins_of`]): where light refracted through glass
+    /// [`crate::field::primitive::twins_of`]): where light refracted through glass
     /// arrives from.
     pub twins: Vec<u32>,
     /// The primitives that emit light, in id order.
@@ -956,7 +961,7 @@ pub struct FieldGeometry {
     pub textures: textures::FieldTextures,
     /// The lights that are no surface (point, spot, directional, the
     /// environment).
-    pub lights: crate::lights::Lights,
+    pub lights: crate::scene::lights::Lights,
 }
 
 impl FieldGeometry {
@@ -1092,7 +1097,7 @@ impl FieldGeometry {
                 sub
             })
             .collect();
-        let materials = crate::primitive::materials_of(scene);
+        let materials = crate::field::primitive::materials_of(scene);
         let mut geometry = FieldGeometry {
             params,
             grid,
@@ -1102,9 +1107,9 @@ impl FieldGeometry {
             rims: Rims::new(subfields.len()),
             planes: planes_of(&primitives),
             spheres: spheres_of(&primitives),
-            mesh: crate::primitive::mesh_triangles_of(&primitives),
-            twins: crate::primitive::twins_of(&primitives),
-            emitters: crate::primitive::emitters_of(&primitives, &materials),
+            mesh: crate::field::primitive::mesh_triangles_of(&primitives),
+            twins: crate::field::primitive::twins_of(&primitives),
+            emitters: crate::field::primitive::emitters_of(&primitives, &materials),
             primitives,
             materials,
             subfields,

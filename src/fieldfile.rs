@@ -8,11 +8,13 @@
 //! section is parsed, so a truncated or damaged file is reported as such and
 //! never half-read. See `docs/file-format.md`.
 
+pub mod codec;
+
 use crate::atomic_write::write_atomically_with;
-use crate::directions::DirectionSet;
+use crate::field::directions::DirectionSet;
+use crate::field::maps::IrradianceMaps;
+use crate::field::primitive::{PrimKind, Primitive};
 use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT, SAME};
-use crate::maps::IrradianceMaps;
-use crate::primitive::{PrimKind, Primitive};
 use crate::propagate::{CycleReport, Half3, Radiance, Slots};
 use crate::scene::{Coat, FovAxis, Material, View};
 use glam::Vec3;
@@ -400,7 +402,7 @@ impl LightField {
             let blobs: Vec<Vec<u8>> = subs
                 .par_iter()
                 .zip(specs.par_iter())
-                .map(|(s, spec)| crate::codec::encode(s, spec))
+                .map(|(s, spec)| crate::fieldfile::codec::encode(s, spec))
                 .collect();
             for (s, blob) in subs.iter().zip(&blobs) {
                 w.u32(s.i0 as u32)?;
@@ -594,9 +596,9 @@ fn parse<R: std::io::Read + Send>(r: &mut Reader<R>, version: u32) -> Result<Lig
         rims: crate::field::Rims::new(subfields.len()),
         planes: crate::field::planes_of(&primitives),
         spheres: crate::field::spheres_of(&primitives),
-        mesh: crate::primitive::mesh_triangles_of(&primitives),
-        twins: crate::primitive::twins_of(&primitives),
-        emitters: crate::primitive::emitters_of(&primitives, &materials),
+        mesh: crate::field::primitive::mesh_triangles_of(&primitives),
+        twins: crate::field::primitive::twins_of(&primitives),
+        emitters: crate::field::primitive::emitters_of(&primitives, &materials),
         primitives,
         materials,
         subfields,
@@ -677,7 +679,7 @@ fn read_materials<R: std::io::Read>(
                         }
                     };
                     Coat::Glass(
-                        crate::coat::Glass::new(eta, kt, thin).ok_or_else(|| {
+                        crate::scene::coat::Glass::new(eta, kt, thin).ok_or_else(|| {
                             format!("material {i}: glass index eta {eta} is not > 0")
                         })?,
                     )
@@ -820,7 +822,7 @@ type Subfields = (Vec<Subfield>, Vec<Vec<Half3>>, Vec<Slots>);
 type Rect = (i32, i32, u32, u32);
 
 /// The subfields, one per direction, each within the grid, decoded and
-/// checked ([`crate::codec::decode`]) while the reader goes on, its
+/// checked ([`crate::fieldfile::codec::decode`]) while the reader goes on, its
 /// primitives among the field's and one specular value per specular
 /// T-intersection.
 fn read_subfields<R: std::io::Read + Send>(
@@ -872,7 +874,7 @@ fn read_subfields<R: std::io::Read + Send>(
             let specular_prim = &specular_prim;
             let radius = header.grid_radius;
             scope.spawn(move |_| {
-                let result = crate::codec::decode(&blob, rect, len, radius)
+                let result = crate::fieldfile::codec::decode(&blob, rect, len, radius)
                     .and_then(|(sub, spec)| {
                         if let Some(p) = sub
                             .max_prim_id()

@@ -18,17 +18,17 @@
 //! | `shape` `cube`, `disk`, `cylinder` | [`Shape::Mesh`] (disk and cylinder with 128 segments) |
 //! | `bsdf` `diffuse` (`reflectance` = 0.5) | `kd = reflectance` |
 //! | `bsdf` `conductor` (`material="none"`, `specular_reflectance` = 1) | `ks = specular_reflectance`, `glossiness = 0` |
-//! | `bsdf` `conductor` with a named `material` or `eta`/`k` | as above, with a [`Coat::Conductor`](crate::coat::Coat) (Mitsuba's metals in RGB): `ks * F_conductor(cos)` |
+//! | `bsdf` `conductor` with a named `material` or `eta`/`k` | as above, with a [`Coat::Conductor`](crate::scene::coat::Coat) (Mitsuba's metals in RGB): `ks * F_conductor(cos)` |
 //! | `bsdf` `roughconductor` (as above, `alpha` = 0.1) | `ks` and coat as above, `glossiness = alpha` (`alpha_u`/`alpha_v` averaged, with a warning, when they differ) |
-//! | `bsdf` `plastic`, `roughplastic` (`int_ior`, `ext_ior`, numbers or Mitsuba's names) | `kd = (1 - Fdr_ext) diffuse_reflectance`, `ks = specular_reflectance`, a [`Coat::Dielectric`](crate::coat::Coat); rough: `glossiness = alpha` |
-//! | `bsdf` `dielectric`, `thindielectric` (`int_ior`, `ext_ior`, `specular_reflectance`, `specular_transmittance`) | two-sided, `ks = specular_reflectance`, a [`Coat::Glass`](crate::coat::Coat) of index `int_ior / ext_ior`: `ks * F` reflected, `kt * (1 - F)` refracted (a thin pane: passed straight through) |
+//! | `bsdf` `plastic`, `roughplastic` (`int_ior`, `ext_ior`, numbers or Mitsuba's names) | `kd = (1 - Fdr_ext) diffuse_reflectance`, `ks = specular_reflectance`, a [`Coat::Dielectric`](crate::scene::coat::Coat); rough: `glossiness = alpha` |
+//! | `bsdf` `dielectric`, `thindielectric` (`int_ior`, `ext_ior`, `specular_reflectance`, `specular_transmittance`) | two-sided, `ks = specular_reflectance`, a [`Coat::Glass`](crate::scene::coat::Coat) of index `int_ior / ext_ior`: `ks * F` reflected, `kt * (1 - F)` refracted (a thin pane: passed straight through) |
 //! | `bsdf` `mask` of constant `opacity` 1 | the nested BSDF |
 //! | `bsdf` `principled` | reduced, with a warning, to a coated diffuse (no metal) or a diffuse plus specular (metal), `glossiness = roughness^2` |
 //! | `bsdf` `blendbsdf` (`weight` w = 0.5) | `kd`, `ks` = `(1-w)*first + w*second`; glossiness from the specular part |
 //! | `bsdf` `twosided` | the nested BSDF with [`Object::two_sided`] set |
 //! | no `bsdf` | diffuse 0.5 |
 //! | `emitter` `area` inside a shape (`radiance` = 1) | `emission = radiance` |
-//! | `emitter` `point`, `spot`, `directional`, `constant`, `envmap` | [`crate::lights::Lights`] of the scene (see `emitter.rs`) |
+//! | `emitter` `point`, `spot`, `directional`, `constant`, `envmap` | [`crate::scene::lights::Lights`] of the scene (see `emitter.rs`) |
 //! | `sensor` `perspective`, `thinlens` (`fov`, `fov_axis`, `focal_length`, `to_world`, `aperture_radius`, `focus_distance`) | [`View`] named by its `id`, else `view0`, `view1`, ... |
 //! | `film` `hdrfilm` (`width` = 768, `height` = 576) | [`View::width`], [`View::height`] |
 //! | `integrator` `path`, `volpath`, `prb`, ... (`max_depth`), `direct` | [`LoadedScene::max_depth`] (`direct`: 2) |
@@ -293,16 +293,19 @@ struct Loader<'o> {
     objects: Vec<Object>,
     object_places: Vec<Place>,
     /// The textures read so far.
-    textures: Vec<crate::texture::Texture>,
+    textures: Vec<crate::scene::texture::Texture>,
     /// Per object: its textured channels, and a mesh's vertex uvs.
-    object_textures: Vec<(Option<crate::texture::ObjectTextures>, Vec<glam::Vec2>)>,
+    object_textures: Vec<(
+        Option<crate::scene::texture::ObjectTextures>,
+        Vec<glam::Vec2>,
+    )>,
     views: Vec<View>,
     view_places: Vec<Place>,
     include_stack: Vec<PathBuf>,
     /// The `<integrator>` met so far and its bounce limit.
     integrator: Option<(Place, Option<u32>)>,
     /// The lights that are no surface, read so far.
-    lights: crate::lights::Lights,
+    lights: crate::scene::lights::Lights,
     /// Where the environment emitter was read, if one was.
     environment_at: Option<Place>,
     /// The integrator's `hide_emitters`.
@@ -361,7 +364,7 @@ impl<'o> Loader<'o> {
         let (maps, vertex_uvs) = std::mem::take(&mut self.object_textures)
             .into_iter()
             .unzip();
-        let mut textures = crate::texture::SceneTextures {
+        let mut textures = crate::scene::texture::SceneTextures {
             textures: std::mem::take(&mut self.textures),
             objects: maps,
             vertex_uvs,

@@ -24,9 +24,12 @@
 //! emitters' images in flat mirrors ([`sampled_mirrored`]), which the next
 //! gather then leaves out of what it reads off those mirrors.
 
-use crate::directions::Oriented;
+#[cfg(feature = "mpi")]
+pub mod distributed;
+
+use crate::field::directions::Oriented;
+use crate::field::primitive::PrimKind;
 use crate::field::{depth_tolerance, FieldGeometry, NO_ELEMENT, SAME};
-use crate::primitive::PrimKind;
 use crate::sampling::{frame, glossy_directions, hash, sample_2d};
 use crate::scene::Coat;
 use glam::Vec3;
@@ -779,7 +782,10 @@ fn arriving_source(
 #[inline]
 fn sends_along_ray(geo: &FieldGeometry, k: usize, cell: (i32, i32), t: usize) -> bool {
     let prim = &geo.primitives[geo.subfields[k].primitive(t) as usize];
-    if !matches!(prim.kind, crate::primitive::PrimKind::Triangle { .. }) {
+    if !matches!(
+        prim.kind,
+        crate::field::primitive::PrimKind::Triangle { .. }
+    ) {
         return true;
     }
     let x = geo.tint_point(k, cell.0, cell.1, t);
@@ -1229,7 +1235,7 @@ fn specular_pull(
                 let flipped = geo.primitives[prim_id as usize].flipped;
                 let twin = geo.twins[prim_id as usize];
                 if let Some((far, factor)) = glass.transmitted(leaving, n, flipped) {
-                    if twin != crate::primitive::NO_TWIN {
+                    if twin != crate::field::primitive::NO_TWIN {
                         l += factor * look(far, -n, twin).unwrap_or(Vec3::ZERO);
                     }
                 }
@@ -1568,7 +1574,9 @@ fn paper_deposits(
                 // direction at the other side of its surface (its twin);
                 // the radiance grows by the index ratio squared going in.
                 let twin = geo.twins[prim_id as usize];
-                if let (Some(glass), true) = (material.glass(), twin != crate::primitive::NO_TWIN) {
+                if let (Some(glass), true) =
+                    (material.glass(), twin != crate::field::primitive::NO_TWIN)
+                {
                     if let Some((far, factor)) = glass.transmitted(back, n, flipped) {
                         let eta2 = match glass.thin {
                             true => 1.0,
@@ -1780,9 +1788,9 @@ fn reflect_point(p: Vec3, plane: glam::Vec4) -> Vec3 {
 /// emitter's reflection faces (a reflection turns a surface's handedness,
 /// so two edges or corners swap).
 fn mirrored_emitter(
-    prim: &crate::primitive::Primitive,
+    prim: &crate::field::primitive::Primitive,
     plane: glam::Vec4,
-) -> crate::primitive::Primitive {
+) -> crate::field::primitive::Primitive {
     let n = plane.truncate();
     let vector = |v: Vec3| v - 2.0 * n.dot(v) * n;
     let kind = match prim.kind {
@@ -1811,12 +1819,12 @@ fn mirrored_emitter(
             normals: [vector(na), vector(nc), vector(nb)],
         },
     };
-    crate::primitive::Primitive { kind, ..*prim }
+    crate::field::primitive::Primitive { kind, ..*prim }
 }
 
 /// Whether point `q` on flat primitive `prim`'s plane lies within `margin`
 /// of it.
-fn within_flat(prim: &crate::primitive::Primitive, q: Vec3, margin: f32) -> bool {
+fn within_flat(prim: &crate::field::primitive::Primitive, q: Vec3, margin: f32) -> bool {
     match prim.kind {
         PrimKind::Quad {
             origin,
@@ -1839,7 +1847,7 @@ fn within_flat(prim: &crate::primitive::Primitive, q: Vec3, margin: f32) -> bool
         }
         PrimKind::Triangle {
             corners: [a, b, c], ..
-        } => crate::primitive::triangle_holds(a, b, c, q, margin),
+        } => crate::field::primitive::triangle_holds(a, b, c, q, margin),
         PrimKind::Sphere { .. } => false,
     }
 }
@@ -1959,7 +1967,7 @@ pub fn sampled_mirrored(
 }
 
 /// A sphere holding primitive `prim`.
-fn bounding_sphere(prim: &crate::primitive::Primitive) -> (Vec3, f32) {
+fn bounding_sphere(prim: &crate::field::primitive::Primitive) -> (Vec3, f32) {
     match prim.kind {
         PrimKind::Sphere { center, radius } => (center, radius),
         PrimKind::Quad {
@@ -1985,7 +1993,7 @@ fn bounding_sphere(prim: &crate::primitive::Primitive) -> (Vec3, f32) {
 /// One sample of emitter `prim` seen from `x`: direction, distance and
 /// `1 / pdf` in solid angle (zero-weight samples return `None`).
 pub fn sample_emitter(
-    prim: &crate::primitive::Primitive,
+    prim: &crate::field::primitive::Primitive,
     x: Vec3,
     u: f32,
     v: f32,
@@ -2019,7 +2027,7 @@ pub fn sample_emitter(
 }
 
 fn planar_sample(
-    prim: &crate::primitive::Primitive,
+    prim: &crate::field::primitive::Primitive,
     x: Vec3,
     y: Vec3,
     area: f32,
@@ -2099,7 +2107,7 @@ mod tests {
         )
         .unwrap();
         let geo = FieldGeometry::build(&scene, crate::field::FieldParams { n: 40, m: 4 }, &|_| {});
-        let bvh = crate::bvh::Bvh::build(&scene);
+        let bvh = crate::field::bvh::Bvh::build(&scene);
         let rays = crate::build::BvhRays {
             bvh: &bvh,
             scene: &scene,
@@ -2141,7 +2149,7 @@ mod tests {
 
     #[test]
     fn sphere_emitter_sample_weights_sum_to_solid_angle() {
-        let prim = crate::primitive::Primitive {
+        let prim = crate::field::primitive::Primitive {
             object: 0,
             kind: PrimKind::Sphere {
                 center: Vec3::new(0.0, 0.0, 2.0),

@@ -31,7 +31,7 @@
 // `!(x > 0.0)` is meant: it also refuses NaN, which `x <= 0.0` would let through.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::bvh::{Bvh, Hit};
+use crate::field::bvh::{Bvh, Hit};
 use crate::image::Image;
 use crate::sampling::concentric_disk;
 use crate::scene::{Material, Scene, Shape, View};

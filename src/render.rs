@@ -25,6 +25,8 @@
 //! fixed subfield per planar primitive, so that neighbouring pixels share
 //! cache lines however many objects there are.
 
+pub mod coverage;
+
 use crate::field::{bilinear_footprint, FieldGeometry, SurfaceHit, NO_ELEMENT};
 use crate::fieldfile::LightField;
 use crate::image::Image;
@@ -929,7 +931,14 @@ fn meet_surface(
 fn meet(geo: &FieldGeometry, prim: u32, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
     let sphere = geo.spheres[prim as usize];
     if sphere != glam::Vec4::ZERO {
-        crate::primitive::sphere_intersect(sphere.truncate(), sphere.w.abs(), o, d, t_min, t_max)
+        crate::field::primitive::sphere_intersect(
+            sphere.truncate(),
+            sphere.w.abs(),
+            o,
+            d,
+            t_min,
+            t_max,
+        )
     } else {
         geo.primitives[prim as usize].intersect(o, d, t_min, t_max)
     }
@@ -951,11 +960,13 @@ pub fn searched_irradiance(field: &LightField, p: Vec3, prim: u32) -> Vec3 {
 
 /// The irradiance maps of `field`'s flat surfaces and spheres, made on
 /// first use (from the field's own search, [`searched_irradiance`]).
-pub fn irradiance_maps(field: &LightField) -> &crate::maps::IrradianceMaps {
+pub fn irradiance_maps(field: &LightField) -> &crate::field::maps::IrradianceMaps {
     field.maps.get_or_init(|| {
-        crate::maps::IrradianceMaps::new(&field.geometry, &field.radiance.irradiance, |id, p| {
-            searched_irradiance(field, p, id)
-        })
+        crate::field::maps::IrradianceMaps::new(
+            &field.geometry,
+            &field.radiance.irradiance,
+            |id, p| searched_irradiance(field, p, id),
+        )
     })
 }
 
@@ -1324,13 +1335,13 @@ const GLASS_EXTRA_DEPTH: u32 = 2;
 /// (shading normal `n`, geometric `ng`, both on the view's side): the ray
 /// refracted by Snell's law (straight on through a thin pane) followed
 /// through the field, times the transmittance, `1 - F` and the change of
-/// index (see [`crate::coat::Glass::transmitted`]); nothing under total
+/// index (see [`crate::scene::coat::Glass::transmitted`]); nothing under total
 /// internal reflection.
 #[allow(clippy::too_many_arguments)] // the shading's state, as `shade`'s
 fn refracted(
     field: &LightField,
     hit: &SurfaceHit,
-    glass: &crate::coat::Glass,
+    glass: &crate::scene::coat::Glass,
     view: Vec3,
     n: Vec3,
     ng: Vec3,
@@ -1365,7 +1376,7 @@ fn refracted(
 fn bounce_origin(geo: &FieldGeometry, hit: &SurfaceHit, ng: Vec3) -> Vec3 {
     let eps = surface_epsilon(geo);
     let mut p = hit.point;
-    if let crate::primitive::PrimKind::Quad {
+    if let crate::field::primitive::PrimKind::Quad {
         origin,
         edge_u,
         edge_v,

@@ -4,7 +4,11 @@
 //! material, named views). It knows nothing of files (see `mitsuba`) nor of
 //! the light field (see `field`).
 
-pub use crate::coat::Coat;
+pub mod coat;
+pub mod lights;
+pub mod texture;
+
+pub use crate::scene::coat::Coat;
 use glam::Vec3;
 use thiserror::Error;
 
@@ -45,7 +49,7 @@ pub enum SceneError {
 /// reflectance). `glossiness` is the Beckmann/GGX-style roughness `alpha` of
 /// the specular lobe: 0 is an ideal mirror. A [`Coat`] makes the specular
 /// reflectance `ks * F(cos)` and, under a dielectric, the diffuse radiance
-/// seen at `cos` vary as a plastic's do (see [`crate::coat`]).
+/// seen at `cos` vary as a plastic's do (see [`crate::scene::coat`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Material {
     /// Diffuse albedo per channel.
@@ -106,7 +110,7 @@ impl Material {
 
     /// The glass interface, where light passes through this material.
     #[inline]
-    pub fn glass(&self) -> Option<&crate::coat::Glass> {
+    pub fn glass(&self) -> Option<&crate::scene::coat::Glass> {
         match &self.coat {
             Coat::Glass(g) => Some(g),
             _ => None,
@@ -574,10 +578,10 @@ pub struct Scene {
     /// The views, in file order (the first is the default).
     pub views: Vec<View>,
     /// The textures and which objects read them (empty for none).
-    pub textures: crate::texture::SceneTextures,
+    pub textures: crate::scene::texture::SceneTextures,
     /// The lights that are no surface: point, spot and directional lights
     /// and the environment (empty for none).
-    pub lights: crate::lights::Lights,
+    pub lights: crate::scene::lights::Lights,
 }
 
 impl Scene {
@@ -594,9 +598,9 @@ impl Scene {
             Shape::Mesh(mesh) => {
                 let uvs = &textures.vertex_uvs[object as usize];
                 let corners = mesh.corners(triangle as usize);
-                crate::texture::triangle_uv(
+                crate::scene::texture::triangle_uv(
                     corners,
-                    crate::texture::corner_uvs(uvs, mesh.triangles[triangle as usize]),
+                    crate::scene::texture::corner_uvs(uvs, mesh.triangles[triangle as usize]),
                     p,
                 )
             }
@@ -625,7 +629,7 @@ impl Scene {
     /// The scene with `textures` on its objects, checked.
     pub fn with_textures(
         mut self,
-        textures: crate::texture::SceneTextures,
+        textures: crate::scene::texture::SceneTextures,
     ) -> Result<Self, SceneError> {
         textures
             .check(self.objects.len())
@@ -648,7 +652,7 @@ impl Scene {
     }
 
     /// The scene lit also by `lights`, checked.
-    pub fn with_lights(mut self, lights: crate::lights::Lights) -> Result<Self, SceneError> {
+    pub fn with_lights(mut self, lights: crate::scene::lights::Lights) -> Result<Self, SceneError> {
         lights.check().map_err(SceneError::Invalid)?;
         self.lights = lights;
         Ok(self)

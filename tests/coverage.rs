@@ -4,11 +4,11 @@
 
 use glam::Vec3;
 use vlf::build::build_field_quietly;
-use vlf::bvh::Bvh;
-use vlf::coverage::coverage;
+use vlf::field::bvh::Bvh;
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::propagate::PropagationParams;
+use vlf::render::coverage::coverage;
 use vlf::render::RenderSettings;
 use vlf::scene::{Material, Mesh, Object, Scene, Shape};
 
@@ -143,7 +143,10 @@ fn coverage_counts_what_ray_casting_sees() {
 
 /// Coverage of `view` (every pixel marched, then the default frame), with
 /// what sees through a surface.
-fn both_frames(field: &LightField, view: &vlf::scene::View) -> [vlf::coverage::Coverage; 2] {
+fn both_frames(
+    field: &LightField,
+    view: &vlf::scene::View,
+) -> [vlf::render::coverage::Coverage; 2] {
     let bvh = Bvh::from_primitives(&field.geometry.primitives);
     [true, false].map(|every| {
         let settings = RenderSettings {

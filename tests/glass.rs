@@ -10,7 +10,6 @@ mod common;
 use glam::Vec3;
 use std::path::{Path, PathBuf};
 use vlf::build::build_field_quietly;
-use vlf::coat::{fresnel_dielectric, Coat};
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::image::Image;
@@ -18,6 +17,7 @@ use vlf::metrics::compare;
 use vlf::mitsuba::{load_file, load_str, LoadOptions};
 use vlf::propagate::PropagationParams;
 use vlf::render::{render, RenderSettings};
+use vlf::scene::coat::{fresnel_dielectric, Coat};
 use vlf::scene::Scene;
 
 fn data(name: &str) -> PathBuf {

@@ -132,7 +132,9 @@ fn the_cycle_finder_finds_a_cycle() {
         Some(vec!["a".into(), "b".into(), "c".into(), "a".into()])
     );
     assert_eq!(
-        uses("use crate::field::X; // crate::render\n#[cfg(test)]\nmod tests { crate::maps }"),
+        uses(
+            "use crate::field::X; // crate::render\n#[cfg(test)]\nmod tests { crate::field::maps }"
+        ),
         BTreeSet::from(["field".to_string()])
     );
 }

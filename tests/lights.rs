@@ -247,10 +247,13 @@ fn damaged_lights_are_an_error_not_a_panic() {
     // The map and a lamp of each kind.
     let lamps = load("lamps_box.xml").lights.delta;
     scene.lights.delta.extend(lamps);
-    scene.lights.delta.push(vlf::lights::Light::Directional {
-        direction: Vec3::NEG_Y,
-        irradiance: Vec3::ONE,
-    });
+    scene
+        .lights
+        .delta
+        .push(vlf::scene::lights::Light::Directional {
+            direction: Vec3::NEG_Y,
+            irradiance: Vec3::ONE,
+        });
     let field = build(&scene, 32, 4);
     let dir = tempfile::tempdir().expect("temp dir");
     let path = dir.path().join("f.vlf");

@@ -6,9 +6,9 @@ mod common;
 
 use glam::Vec3;
 use vlf::build::build_field_quietly;
+use vlf::field::primitive::PrimKind;
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
-use vlf::primitive::PrimKind;
 use vlf::propagate::PropagationParams;
 use vlf::render::{
     interpolated_irradiance, render, render_counted, searched_irradiance, Reconstruction,

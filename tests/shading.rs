@@ -4,7 +4,7 @@
 
 use glam::Vec3;
 use vlf::build::build_field_quietly;
-use vlf::bvh::Bvh;
+use vlf::field::bvh::Bvh;
 use vlf::field::FieldParams;
 use vlf::propagate::PropagationParams;
 use vlf::render::{render, RenderSettings};

@@ -8,10 +8,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
+use vlf::build::checkpoint::{Checkpoint, Resumed};
 use vlf::build::{
     available_memory, build_field_resumable, estimate_build_parts, peak_resident_bytes, BuildHooks,
 };
-use vlf::checkpoint::{Checkpoint, Resumed};
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::mitsuba::{self, LoadOptions};
@@ -29,7 +29,7 @@ pub fn run(args: &BuildArgs) -> Result<()> {
 #[cfg(feature = "mpi")]
 pub fn run(args: &BuildArgs) -> Result<()> {
     use vlf::propagate::Share;
-    let mpi = vlf::distributed::Mpi::init().map_err(|e| anyhow!("{e}"))?;
+    let mpi = vlf::propagate::distributed::Mpi::init().map_err(|e| anyhow!("{e}"))?;
     let received = || mpi.received_bytes();
     let result = run_as(
         args,
@@ -294,7 +294,7 @@ pub fn build_with_progress_as(
     let prop = propagation_params(opts)?;
     let parts = estimate_build_parts(scene, params, vlf::build::current_resident_bytes());
     let need = parts.total();
-    let k = vlf::directions::DirectionSet::hemicube(params.m).len();
+    let k = vlf::field::directions::DirectionSet::hemicube(params.m).len();
     if shown {
         eprintln!(
         "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {} (holding {} now)",

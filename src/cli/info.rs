@@ -84,8 +84,8 @@ pub fn run(path: &Path) -> Result<()> {
 
 /// What lights the scene: the emitting primitives, the lights that are no
 /// surface by kind, the environment.
-fn lights_line(lights: &vlf::lights::Lights, emitting: usize) -> String {
-    use vlf::lights::{Light, Sky};
+fn lights_line(lights: &vlf::scene::lights::Lights, emitting: usize) -> String {
+    use vlf::scene::lights::{Light, Sky};
     let count = |f: fn(&Light) -> bool| lights.delta.iter().filter(|l| f(l)).count();
     let mut parts = vec![format!("{emitting} emitting primitives")];
     for (n, what) in [

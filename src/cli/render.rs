@@ -146,8 +146,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 per(counts.tests)
             );
         }
-        let bvh = vlf::bvh::Bvh::from_primitives(&field.geometry.primitives);
-        if let Some(c) = vlf::coverage::coverage(&field, &bvh, &view, &settings) {
+        let bvh = vlf::field::bvh::Bvh::from_primitives(&field.geometry.primitives);
+        if let Some(c) = vlf::render::coverage::coverage(&field, &bvh, &view, &settings) {
             println!(
                 "coverage against exact ray casting: {} of {} pixels agree ({:.2}%); \
                  {} see through to a surface behind, {} see one in front, {} another \

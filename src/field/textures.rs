@@ -3,9 +3,9 @@
 //! texture's mean over the surface patch the element stands for.
 
 use super::FieldGeometry;
-use crate::primitive::{PrimKind, Primitive};
+use crate::field::primitive::{PrimKind, Primitive};
+use crate::scene::texture::{triangle_uv, ObjectTextures, TexMap, Texture, UvMap};
 use crate::scene::{Material, Scene, Shape};
-use crate::texture::{triangle_uv, ObjectTextures, TexMap, Texture, UvMap};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
@@ -30,7 +30,7 @@ pub struct FieldTextures {
 }
 
 impl FieldTextures {
-    /// The textures of `scene` on its `primitives` (as [`crate::primitive::primitives_of`] makes them).
+    /// The textures of `scene` on its `primitives` (as [`crate::field::primitive::primitives_of`] makes them).
     pub fn of_scene(scene: &Scene, primitives: &[Primitive]) -> Self {
         let st = &scene.textures;
         if st.is_empty() {
@@ -49,7 +49,7 @@ impl FieldTextures {
                 prim_uvs.push(match &scene.objects[o].shape {
                     Shape::Mesh(mesh) if st.objects[o].is_some() => {
                         let t = (i - first[o]) % mesh.triangles.len();
-                        crate::texture::corner_uvs(&st.vertex_uvs[o], mesh.triangles[t])
+                        crate::scene::texture::corner_uvs(&st.vertex_uvs[o], mesh.triangles[t])
                     }
                     _ => [Vec2::ZERO; 3],
                 });

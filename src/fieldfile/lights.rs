@@ -3,8 +3,8 @@
 //! checked in full when read back.
 
 use super::block::{In, Out};
-use crate::lights::{Environment, Light, Lights, Sky, Spot};
-use crate::texture::{Bitmap, Filter, Wrap};
+use crate::scene::lights::{Environment, Light, Lights, Sky, Spot};
+use crate::scene::texture::{Bitmap, Filter, Wrap};
 use glam::Mat3;
 
 /// Encodes the lights section (without the length the file puts before it).

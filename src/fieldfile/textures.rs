@@ -4,7 +4,9 @@
 
 use super::block::{In, Out};
 use crate::field::textures::FieldTextures;
-use crate::texture::{Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap};
+use crate::scene::texture::{
+    Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap,
+};
 use glam::{Affine3A, Mat3A, Vec2, Vec3A};
 
 /// Encodes the textures section (without the length the file puts before it).

@@ -1,12 +1,12 @@
 //! Mitsuba's emitters that are no surface (`point`, `spot`, `directional`,
-//! `constant`, `envmap`) mapped onto [`crate::lights`]; area emitters are
+//! `constant`, `envmap`) mapped onto [`crate::scene::lights`]; area emitters are
 //! read with their shape in the parent module.
 
 use super::parse::{Props, Src, Xform};
 use super::spectrum::Role;
 use super::{Loader, MitsubaError};
-use crate::lights::{Environment, Light, Sky, Spot};
-use crate::texture::Bitmap;
+use crate::scene::lights::{Environment, Light, Sky, Spot};
+use crate::scene::texture::Bitmap;
 use glam::{Mat3, Vec3};
 use roxmltree::Node;
 
@@ -183,8 +183,8 @@ impl Loader<'_> {
             width,
             height,
             texels,
-            crate::texture::Filter::Bilinear,
-            crate::texture::Wrap::Repeat,
+            crate::scene::texture::Filter::Bilinear,
+            crate::scene::texture::Wrap::Repeat,
         );
         Ok(Sky::Map { image, scale })
     }

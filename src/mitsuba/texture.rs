@@ -6,8 +6,10 @@
 use super::parse::{Props, Src, Value, Xform};
 use super::spectrum::Role;
 use super::{Loader, MitsubaError, Named, Place};
+use crate::scene::texture::{
+    Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap,
+};
 use crate::scene::Shape;
-use crate::texture::{Bitmap, Filter, ObjectTextures, TexMap, Texture, TextureKind, UvMap, Wrap};
 use glam::{Affine3A, Mat4, Vec2, Vec3};
 use roxmltree::Node;
 
@@ -294,7 +296,7 @@ impl Loader<'_> {
 #[cfg(test)]
 mod tests {
     use super::super::{load_str, LoadOptions, MitsubaError};
-    use crate::texture::{TextureKind, UvMap};
+    use crate::scene::texture::{TextureKind, UvMap};
     use glam::{Vec2, Vec3};
     use std::path::Path;
 

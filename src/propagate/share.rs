@@ -4,7 +4,7 @@
 //! so that every process ends each cycle holding the whole unshot state.
 //!
 //! Owns only the split and the packing; the transport is behind [`Share`]
-//! (one process: [`Alone`], which exchanges nothing; MPI: `crate::distributed`).
+//! (one process: [`Alone`], which exchanges nothing; MPI: `crate::propagate::distributed`).
 //! Every piece is computed by exactly one process with the code a single
 //! process runs, and pieces are summed in the single process's order, so the
 //! field has the same bytes for any number of processes.

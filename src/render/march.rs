@@ -11,7 +11,7 @@
 use super::cells::CellWalk;
 use super::walk::walk_to_crossing;
 use super::{front_normal, meet, meet_surface, FrameCounts, Met, TRIANGLE_MARGIN};
-use crate::directions::Direction;
+use crate::field::directions::Direction;
 use crate::field::{floor_i32, FieldGeometry, Grid, Subfield, SurfaceHit};
 use glam::{Vec2, Vec3};
 
@@ -421,7 +421,7 @@ impl<'a> March<'a> {
             let n = plane.truncate();
             let th = (plane.w - n.dot(o)) / n.dot(d);
             match geo.primitives[prim as usize].kind {
-                crate::primitive::PrimKind::Quad {
+                crate::field::primitive::PrimKind::Quad {
                     origin,
                     edge_u,
                     edge_v,
@@ -433,7 +433,7 @@ impl<'a> March<'a> {
                     },
                     Err(meeting) => return meeting,
                 },
-                crate::primitive::PrimKind::Triangle {
+                crate::field::primitive::PrimKind::Triangle {
                     corners: [a, b, c], ..
                 } => match self.meet_triangle(prim, th, [a, b, c], met) {
                     Some((prim, t)) => Meeting::Hit {
@@ -443,7 +443,7 @@ impl<'a> March<'a> {
                     },
                     None => return Meeting::Refused,
                 },
-                crate::primitive::PrimKind::Sphere { .. } => Meeting::Hit {
+                crate::field::primitive::PrimKind::Sphere { .. } => Meeting::Hit {
                     prim,
                     t: th,
                     beyond_edge: false,
@@ -526,7 +526,7 @@ impl<'a> March<'a> {
     ) -> Option<(u32, f32)> {
         let h = self.geo.grid.h;
         let p = self.o + self.d * th;
-        if crate::primitive::triangle_holds(a, b, c, p, TRIANGLE_MARGIN * h) {
+        if crate::field::primitive::triangle_holds(a, b, c, p, TRIANGLE_MARGIN * h) {
             return Some((prim, th));
         }
         if self.best.as_ref().is_some_and(|b| th > b.t + h) {
@@ -698,7 +698,11 @@ const OWN_MESHES: usize = 8;
 /// The most depth between samples of one mesh surface in neighbouring
 /// columns, for triangle `prim`'s slope to `dir` (up to [`STEEP_TAN`]).
 #[inline]
-fn mesh_layer_gap(geo: &FieldGeometry, dir: &crate::directions::Direction, prim: u32) -> f32 {
+fn mesh_layer_gap(
+    geo: &FieldGeometry,
+    dir: &crate::field::directions::Direction,
+    prim: u32,
+) -> f32 {
     let cos = geo.planes[prim as usize]
         .truncate()
         .dot(dir.w)
@@ -753,7 +757,7 @@ const STEEP_DEPTH_CELLS: f32 = 1.5 * (1.0 + 2.0 * STEEP_TAN);
 #[inline(never)]
 fn steep_sample(
     geo: &FieldGeometry,
-    dir: &crate::directions::Direction,
+    dir: &crate::field::directions::Direction,
     cell: (i32, i32),
     z: f32,
     prim: u32,

@@ -3,8 +3,8 @@
 //! ray near the camera ray).
 
 use super::TRIANGLE_MARGIN;
+use crate::field::primitive::NO_NEIGHBOUR;
 use crate::field::FieldGeometry;
-use crate::primitive::NO_NEIGHBOUR;
 use glam::Vec3;
 
 /// The most triangles a walk over a mesh visits (with triangles a tenth of
@@ -58,7 +58,8 @@ pub(super) fn walk_to_crossing(
             // between two triangles' planes (beside a fold, a silhouette),
             // or within `TRIANGLE_MARGIN` cells of this triangle.
             let margin = TRIANGLE_MARGIN * geo.grid.h;
-            return crate::primitive::triangle_holds(a, b, c, p, margin).then_some((current, t));
+            return crate::field::primitive::triangle_holds(a, b, c, p, margin)
+                .then_some((current, t));
         }
         (previous, current) = (current, next);
     }

@@ -9,7 +9,7 @@ use super::super::spectrum::Role;
 use super::super::texture::Maps;
 use super::super::{Loader, MitsubaError, Place};
 use super::BsdfInfo;
-use crate::coat::{diffuse_fresnel, Coat};
+use crate::scene::coat::{diffuse_fresnel, Coat};
 use crate::scene::Material;
 use glam::Vec3;
 use roxmltree::Node;
@@ -216,7 +216,7 @@ impl Loader<'_> {
             unreachable!("a dielectric coat");
         };
         // The base's hemispherical albedo through the interface: what the
-        // view-independent propagation carries (see crate::coat).
+        // view-independent propagation carries (see crate::scene::coat).
         let scale = base * (1.0 - d.fdr_ext());
         props.ignore(&["sample_visible"]);
         Ok(BsdfInfo {
@@ -563,7 +563,7 @@ impl Loader<'_> {
         }
         let ks = self.reflectance(src, props, "specular_reflectance", 1.0)?;
         let kt = self.reflectance(src, props, "specular_transmittance", 1.0)?;
-        let glass = crate::coat::Glass::new(int / ext, kt, kind == "thindielectric")
+        let glass = crate::scene::coat::Glass::new(int / ext, kt, kind == "thindielectric")
             .ok_or_else(|| src.invalid(props.node, format!("{}: bad index", props.what)))?;
         Ok(BsdfInfo {
             material: Material {

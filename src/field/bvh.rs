@@ -147,8 +147,8 @@ impl Bvh {
     /// two-sided object's second, flipped copies are left out): a hit's
     /// `object` is the primitive's object and its `primitive` the index of
     /// the primitive in `primitives`.
-    pub fn from_primitives(primitives: &[crate::primitive::Primitive]) -> Bvh {
-        use crate::primitive::PrimKind;
+    pub fn from_primitives(primitives: &[crate::field::primitive::Primitive]) -> Bvh {
+        use crate::field::primitive::PrimKind;
         let prims = primitives
             .iter()
             .enumerate()

@@ -16,8 +16,8 @@
 //! texel's normal) on an octahedral map of the sphere, about one texel per
 //! element, and is read bilinearly.
 
+use crate::field::primitive::PrimKind;
 use crate::field::FieldGeometry;
-use crate::primitive::PrimKind;
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 

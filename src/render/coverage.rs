@@ -2,7 +2,7 @@
 //! pixel, checked against exact ray casting (the BVH) over the same
 //! primitives.
 
-use crate::bvh::Bvh;
+use crate::field::bvh::Bvh;
 use crate::fieldfile::LightField;
 use crate::render::{first_surfaces, RenderSettings};
 use crate::scene::View;

@@ -9,7 +9,7 @@
 //! light they bring is then carried through the field like any other.
 
 use crate::sampling::{frame, sample_2d};
-use crate::texture::Bitmap;
+use crate::scene::texture::Bitmap;
 use glam::{Mat3, Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -463,7 +463,7 @@ fn environment_irradiance(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::texture::{Filter, Wrap};
+    use crate::scene::texture::{Filter, Wrap};
 
     fn open(_: Vec3, _: Vec3, _: f32) -> Vec3 {
         Vec3::ONE

@@ -1096,45 +1096,18 @@ fn specular_pull(
     share: &dyn Share,
 ) -> Vec<Vec<Half3>> {
     out_all.resize_with(geo.subfields.len(), Vec::new);
-    // Each subfield's pull is one process's, its work about its slots
-    // (a glossy slot reads a lobe of directions).
     let lens: Vec<usize> = unshot.specular.iter().map(Vec::len).collect();
-    let owner = if share.ranks() > 1 {
-        let work: Vec<u64> = (0..lens.len())
-            .map(|k| {
-                let per_slot = if unshot.statics.glossy_slots[k] {
-                    params.glossy_samples.max(1) as u64
-                } else {
-                    1
-                };
-                1 + lens[k] as u64 * per_slot
-            })
-            .collect();
-        share::split_by_weight(&work, share.ranks())
-    } else {
-        Vec::new()
-    };
+    let owner = pull_owners(params, unshot, share);
     let rank = share.rank();
-    let h = geo.grid.h;
-    // Bounding spheres of the emitters, to find the T-intersections whose
-    // reflected beam can see one.
-    let emitters: Vec<(Vec3, f32)> = geo
-        .primitives
-        .iter()
-        .enumerate()
-        .filter(|(p, _)| geo.material_of(*p as u32).is_emitter())
-        .map(|(_, prim)| bounding_sphere(prim))
-        .collect();
-    let may_see_emitter = |x: Vec3, r: Vec3, cone: f32| {
-        emitters.iter().any(|&(c, rad)| {
-            let v = c - x;
-            let dist = v.length();
-            dist <= rad || v.dot(r) / dist >= (cone + (rad / dist).asin()).min(PI).cos()
-        })
+    let pull = Pull {
+        geo,
+        params,
+        slots,
+        unshot,
+        sampled_emission,
+        emitters: EmitterBounds::of(geo),
     };
     out_all.par_iter_mut().enumerate().for_each(|(k, out)| {
-        let sub = &geo.subfields[k];
-        let dir = geo.directions.get(k);
         // The unshot arrays have one entry per specular slot.
         let slot_count = unshot.specular[k].len();
         out.clear();
@@ -1143,108 +1116,216 @@ fn specular_pull(
             return;
         }
         out.resize(slot_count, Half3::default());
-        let cone = (dir.weight / PI).sqrt();
         progress(1);
-        if slot_count == 0 {
-            return;
+        if slot_count > 0 {
+            pull.subfield(k, out);
         }
+    });
+    share::complete(share, &mut out_all, &lens, &owner);
+    out_all
+}
+
+/// Which process pulls each subfield (empty for one process): its work is
+/// about its slots (a glossy slot reads a lobe of directions).
+fn pull_owners(params: &PropagationParams, unshot: &Unshot, share: &dyn Share) -> Vec<usize> {
+    if share.ranks() <= 1 {
+        return Vec::new();
+    }
+    let work: Vec<u64> = (0..unshot.specular.len())
+        .map(|k| {
+            let per_slot = if unshot.statics.glossy_slots[k] {
+                params.glossy_samples.max(1) as u64
+            } else {
+                1
+            };
+            1 + unshot.specular[k].len() as u64 * per_slot
+        })
+        .collect();
+    share::split_by_weight(&work, share.ranks())
+}
+
+/// Bounding spheres of the emitters, to find the T-intersections whose
+/// reflected beam can see one.
+struct EmitterBounds(Vec<(Vec3, f32)>);
+
+impl EmitterBounds {
+    fn of(geo: &FieldGeometry) -> Self {
+        EmitterBounds(
+            geo.primitives
+                .iter()
+                .enumerate()
+                .filter(|(p, _)| geo.material_of(*p as u32).is_emitter())
+                .map(|(_, prim)| bounding_sphere(prim))
+                .collect(),
+        )
+    }
+
+    /// Whether a cone of half-angle `cone` about `r` from `x` may meet an emitter.
+    fn may_see(&self, x: Vec3, r: Vec3, cone: f32) -> bool {
+        self.0.iter().any(|&(c, rad)| {
+            let v = c - x;
+            let dist = v.length();
+            dist <= rad || v.dot(r) / dist >= (cone + (rad / dist).asin()).min(PI).cos()
+        })
+    }
+}
+
+/// One cycle's specular pull: what each slot reads.
+struct Pull<'a> {
+    geo: &'a FieldGeometry,
+    params: &'a PropagationParams,
+    slots: &'a [Slots],
+    unshot: &'a Unshot,
+    /// The scene, in the first bounce of the sampled emission.
+    sampled_emission: Option<&'a dyn SceneRays>,
+    emitters: EmitterBounds,
+}
+
+impl Pull<'_> {
+    /// The new specular radiance of every slot of subfield `k` into `out`.
+    fn subfield(&self, k: usize, out: &mut [Half3]) {
+        let (geo, unshot) = (self.geo, self.unshot);
         let st = &unshot.statics;
         if !unshot.emission && !st.glossy_slots[k] {
             // Only ideal mirrors here: each slot's source was found once for
             // all cycles, so walk the slots alone (no ray geometry needed).
             let mut cursor = 0;
-            for (slot, t) in slots[k].tints().enumerate() {
+            for (slot, t) in self.slots[k].tints().enumerate() {
                 let ks = st.ks(geo, k, slot, t);
                 out[slot] = Half3::new(ks * mirror_arriving(geo, unshot, k, slot, &mut cursor));
             }
             return;
         }
+        let sub = &geo.subfields[k];
+        let cone = (geo.directions.get(k).weight / PI).sqrt();
         let mut spec_cursor = 0;
-        for (i, j, t, slot) in slotted(sub, &slots[k]) {
-            let prim_id = sub.primitive(t);
-            let material = geo.material_of(prim_id);
+        for (i, j, t, slot) in slotted(sub, &self.slots[k]) {
+            let material = geo.material_of(sub.primitive(t));
             if !unshot.emission && !material.is_glossy() && material.glass().is_none() {
                 // Ideal mirror: its source was found once for all cycles.
                 let l = mirror_arriving(geo, unshot, k, slot as usize, &mut spec_cursor);
                 out[slot as usize] = Half3::new(st.ks(geo, k, slot as usize, t) * l);
                 continue;
             }
-            if sampled_emission.is_some() && material.glass().is_some() {
+            if self.sampled_emission.is_some() && material.glass().is_some() {
                 // The emitters' light through glass alone reaches the
                 // diffuse surfaces by photons and shadow rays instead
                 // (caustics): the field leaves it out, or they would see
                 // it twice.
                 continue;
             }
-            let (x, n) = geo.surface_at(k, i, j, t);
-            let leaving = geo.leaving(k, t);
-            // The light arriving at `x` from `r` on the side of normal `n`
-            // (of primitive side `prim_id`), as the field or the emitters
-            // give it: `None` where the field has no T-intersection there.
-            let look = |r: Vec3, n: Vec3, prim_id: u32| {
-                let origin = x + n * (1e-4 * geo.grid.radius);
-                if let Some(scene) = sampled_emission {
-                    // First bounce of the emission: the reflected beam
-                    // stands for the cone of its direction cell, so
-                    // average the emitters over that cone instead of
-                    // reading one quantised ray (which would break a
-                    // small emitter's reflection into blobs).
-                    if !may_see_emitter(x, r, cone) {
-                        return Some(Vec3::ZERO);
-                    }
-                    if material.is_glossy() {
-                        return Some(scene.emission_seen(origin, r));
-                    }
-                    let mut sum = Vec3::ZERO;
-                    let (a, b) = frame(r);
-                    let seed = hash(k as u32 ^ hash(t as u32 ^ 0x51ed));
-                    for s in 0..CONE_SAMPLES {
-                        let (u, v) = sample_2d(s, CONE_SAMPLES, seed);
-                        let cos_t = 1.0 - u * (1.0 - cone.cos());
-                        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-                        let phi = 2.0 * PI * v;
-                        let w = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
-                        if w.dot(n) > 0.0 {
-                            sum += scene.emission_seen(origin, w);
-                        }
-                    }
-                    return Some(sum / CONE_SAMPLES as f32);
-                }
-                let o = geo.directions.nearest(r);
-                let tol = depth_tolerance(h, r.dot(n));
-                arriving(geo, slots, unshot, o, x, prim_id, tol, &[])
-            };
-            let lookup = |r: Vec3| look(r, n, prim_id);
-            // The mean over the lobe's samples (a sample below the surface
-            // counts as dark), or the one mirrored direction.
-            let (sum, taken) = if material.is_glossy() {
-                let count = params.glossy_samples.max(1);
-                let seed = hash(k as u32 ^ hash(t as u32));
-                let sum = glossy_directions(n, leaving, material.glossiness, count, seed)
-                    .filter_map(lookup)
-                    .fold(Vec3::ZERO, |a, l| a + l);
-                (sum, count)
-            } else {
-                let r = 2.0 * leaving.dot(n) * n - leaving;
-                (lookup(r).unwrap_or(Vec3::ZERO), 1)
-            };
-            let mut l = st.ks(geo, k, slot as usize, t) * sum / taken as f32;
-            if let Some(glass) = material.glass() {
-                // Glass also passes the light arriving along the refracted
-                // direction at the other side of its surface (its twin).
-                let flipped = geo.primitives[prim_id as usize].flipped;
-                let twin = geo.twins[prim_id as usize];
-                if let Some((far, factor)) = glass.transmitted(leaving, n, flipped) {
-                    if twin != crate::field::primitive::NO_TWIN {
-                        l += factor * look(far, -n, twin).unwrap_or(Vec3::ZERO);
-                    }
+            out[slot as usize] = Half3::new(self.slot_light(k, (i, j, t), slot as usize, cone));
+        }
+    }
+
+    /// The light leaving T-intersection `t` of ray `(i, j)` of subfield
+    /// `k` (specular slot `slot`, direction cell of half-angle `cone`) that
+    /// is found by looking it up: a glossy lobe's, a mirror's in the first
+    /// bounce, glass's both ways.
+    fn slot_light(&self, k: usize, (i, j, t): (i32, i32, usize), slot: usize, cone: f32) -> Vec3 {
+        let geo = self.geo;
+        let prim_id = geo.subfields[k].primitive(t);
+        let material = geo.material_of(prim_id);
+        let (x, n) = geo.surface_at(k, i, j, t);
+        let leaving = geo.leaving(k, t);
+        let at = Arrival {
+            k,
+            t,
+            x,
+            cone,
+            glossy: material.is_glossy(),
+        };
+        let lookup = |r: Vec3| self.arriving_at(&at, r, n, prim_id);
+        // The mean over the lobe's samples (a sample below the surface
+        // counts as dark), or the one mirrored direction.
+        let (sum, taken) = if material.is_glossy() {
+            let count = self.params.glossy_samples.max(1);
+            let seed = hash(k as u32 ^ hash(t as u32));
+            let sum = glossy_directions(n, leaving, material.glossiness, count, seed)
+                .filter_map(lookup)
+                .fold(Vec3::ZERO, |a, l| a + l);
+            (sum, count)
+        } else {
+            let r = 2.0 * leaving.dot(n) * n - leaving;
+            (lookup(r).unwrap_or(Vec3::ZERO), 1)
+        };
+        let mut l = self.unshot.statics.ks(geo, k, slot, t) * sum / taken as f32;
+        if let Some(glass) = material.glass() {
+            // Glass also passes the light arriving along the refracted
+            // direction at the other side of its surface (its twin).
+            let flipped = geo.primitives[prim_id as usize].flipped;
+            let twin = geo.twins[prim_id as usize];
+            if let Some((far, factor)) = glass.transmitted(leaving, n, flipped) {
+                if twin != crate::field::primitive::NO_TWIN {
+                    l += factor * self.arriving_at(&at, far, -n, twin).unwrap_or(Vec3::ZERO);
                 }
             }
-            out[slot as usize] = Half3::new(l);
         }
-    });
-    share::complete(share, &mut out_all, &lens, &owner);
-    out_all
+        l
+    }
+
+    /// The light arriving at `at.x` from direction `r` on the side of normal
+    /// `n` (of primitive side `prim_id`), as the field or, in the first
+    /// bounce, the emitters give it: `None` where the field has no
+    /// T-intersection there.
+    fn arriving_at(&self, at: &Arrival, r: Vec3, n: Vec3, prim_id: u32) -> Option<Vec3> {
+        let geo = self.geo;
+        let origin = at.x + n * (1e-4 * geo.grid.radius);
+        if let Some(scene) = self.sampled_emission {
+            // First bounce of the emission: the reflected beam stands for
+            // the cone of its direction cell, so average the emitters over
+            // that cone instead of reading one quantised ray (which would
+            // break a small emitter's reflection into blobs).
+            if !self.emitters.may_see(at.x, r, at.cone) {
+                return Some(Vec3::ZERO);
+            }
+            if at.glossy {
+                return Some(scene.emission_seen(origin, r));
+            }
+            let seed = hash(at.k as u32 ^ hash(at.t as u32 ^ 0x51ed));
+            return Some(emission_in_cone(scene, origin, n, r, at.cone, seed));
+        }
+        let o = geo.directions.nearest(r);
+        let tol = depth_tolerance(geo.grid.h, r.dot(n));
+        arriving(geo, self.slots, self.unshot, o, at.x, prim_id, tol, &[])
+    }
+}
+
+/// Where a pulled slot reads its light: T-intersection `t` of subfield
+/// `k`, at `x`, its direction cell's half-angle `cone`, and whether it is
+/// glossy (a lobe's sample reads one ray, not a cone).
+struct Arrival {
+    k: usize,
+    t: usize,
+    x: Vec3,
+    cone: f32,
+    glossy: bool,
+}
+
+/// The mean emission seen from `origin` over the cone of half-angle `cone`
+/// about `r` ([`CONE_SAMPLES`] rays; those below the surface of normal `n`
+/// count as dark).
+fn emission_in_cone(
+    scene: &dyn SceneRays,
+    origin: Vec3,
+    n: Vec3,
+    r: Vec3,
+    cone: f32,
+    seed: u32,
+) -> Vec3 {
+    let mut sum = Vec3::ZERO;
+    let (a, b) = frame(r);
+    for s in 0..CONE_SAMPLES {
+        let (u, v) = sample_2d(s, CONE_SAMPLES, seed);
+        let cos_t = 1.0 - u * (1.0 - cone.cos());
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        let phi = 2.0 * PI * v;
+        let w = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + r * cos_t;
+        if w.dot(n) > 0.0 {
+            sum += scene.emission_seen(origin, w);
+        }
+    }
+    sum / CONE_SAMPLES as f32
 }
 
 /// The gather's per-chunk sums, each computed by its owner, completed on

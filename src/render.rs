@@ -1262,70 +1262,129 @@ fn shade(
         // A bounce off a convex surface cannot meet it again (near its
         // silhouette the field's tolerances would otherwise let it).
         let leaving = left_behind(geo, hit);
+        let from = Bouncing {
+            origin,
+            n,
+            view,
+            leaving,
+            depth,
+            seed,
+        };
         if material.is_glossy() {
-            let count = if depth == 0 {
-                settings.glossy_samples.max(1)
-            } else {
-                1
-            };
-            // At the first bounce the emitters are sampled directly (a
-            // small light's highlight would sparkle through the lobe's few
-            // samples) and the lobe's samples carry only the light that is
-            // not emitted where they land.
-            let lit = depth == 0 && !geo.emitters.is_empty();
-            let mut sum = Vec3::ZERO;
-            for s in 0..count {
-                if let Some(r) = glossy_direction(n, view, material.glossiness, s, count, seed) {
-                    let (found, emitted) = radiance_along(
-                        field,
-                        origin,
-                        r,
-                        leaving,
-                        depth + 1,
-                        settings,
-                        hash(seed ^ s),
-                    );
-                    sum += if lit {
-                        (found - emitted).max(Vec3::ZERO)
-                    } else {
-                        found
-                    };
-                }
-            }
-            l += ks * sum / count as f32;
-            if lit {
-                l += ks * glossy_emitters(geo, origin, n, view, material.glossiness, count, seed);
-            }
-            // A light at a point or at infinity in one direction is met by
-            // no lobe sample: its highlight is found directly, at every
-            // bounce.
-            l += ks * glossy_delta_lights(geo, origin, n, view, material.glossiness);
+            add_glossy_light(field, &from, (material.glossiness, ks), settings, &mut l);
         } else {
-            let r = 2.0 * view.dot(n) * n - view;
-            let t_min = surface_epsilon(geo);
-            let (hit, k) = match bounce {
-                Bounce::March => march_in(geo, origin, r, t_min, leaving),
-                Bounce::Record(record) => {
-                    let (hit, k, met) = march_met(geo, origin, r, t_min, leaving);
-                    *record = met;
-                    (hit, k)
-                }
-                Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min, leaving) {
-                    Some(hit) => (hit, UNKNOWN_SUBFIELD),
-                    None => march_in(geo, origin, r, t_min, leaving),
-                },
-            };
-            l += ks
-                * match hit {
-                    Some(hit) => shade(field, r, &hit, k, depth + 1, settings, seed, Bounce::March),
-                    None => geo.lights.escaped(r),
-                };
+            l += ks * mirrored_light(field, &from, settings, bounce);
         }
         if let Some(glass) = material.glass() {
             l += refracted(field, hit, glass, view, n, ng, depth, settings, seed);
         }
     }
     l
+}
+
+/// Where a specular bounce of the eye leaves from: the point (lifted off
+/// the surface), the shading normal, the direction back to the viewer, the
+/// primitive it cannot meet again ([`NO_PRIM`] for none), the bounce's depth
+/// and its seed.
+struct Bouncing {
+    origin: Vec3,
+    n: Vec3,
+    view: Vec3,
+    leaving: u32,
+    depth: u32,
+    seed: u32,
+}
+
+/// Adds to `l` the light a glossy lobe of roughness `alpha` and reflectance
+/// `ks` gathers towards the viewer: its samples' (`glossy_samples` at the
+/// first bounce, one after), and the emitters' and delta lights' highlights
+/// found directly.
+fn add_glossy_light(
+    field: &LightField,
+    from: &Bouncing,
+    (alpha, ks): (f32, Vec3),
+    settings: &RenderSettings,
+    l: &mut Vec3,
+) {
+    let geo = &field.geometry;
+    let (origin, n, view, depth, seed) = (from.origin, from.n, from.view, from.depth, from.seed);
+    let count = if depth == 0 {
+        settings.glossy_samples.max(1)
+    } else {
+        1
+    };
+    // At the first bounce the emitters are sampled directly (a small
+    // light's highlight would sparkle through the lobe's few samples) and
+    // the lobe's samples carry only the light that is not emitted where
+    // they land.
+    let lit = depth == 0 && !geo.emitters.is_empty();
+    let mut sum = Vec3::ZERO;
+    for s in 0..count {
+        if let Some(r) = glossy_direction(n, view, alpha, s, count, seed) {
+            let (found, emitted) = radiance_along(
+                field,
+                origin,
+                r,
+                from.leaving,
+                depth + 1,
+                settings,
+                hash(seed ^ s),
+            );
+            sum += if lit {
+                (found - emitted).max(Vec3::ZERO)
+            } else {
+                found
+            };
+        }
+    }
+    *l += ks * sum / count as f32;
+    if lit {
+        *l += ks * glossy_emitters(geo, origin, n, view, alpha, count, seed);
+    }
+    // A light at a point or at infinity in one direction is met by no lobe
+    // sample: its highlight is found directly, at every bounce.
+    *l += ks * glossy_delta_lights(geo, origin, n, view, alpha);
+}
+
+/// The light an ideal mirror reflects towards the viewer (before `ks`):
+/// the mirrored ray marched (or met among the primitives `bounce` holds)
+/// and shaded, or the environment where it leaves the scene.
+fn mirrored_light(
+    field: &LightField,
+    from: &Bouncing,
+    settings: &RenderSettings,
+    bounce: Bounce,
+) -> Vec3 {
+    let geo = &field.geometry;
+    let (origin, n, view, leaving) = (from.origin, from.n, from.view, from.leaving);
+    let r = 2.0 * view.dot(n) * n - view;
+    let t_min = surface_epsilon(geo);
+    let (hit, k) = match bounce {
+        Bounce::March => march_in(geo, origin, r, t_min, leaving),
+        Bounce::Record(record) => {
+            let (hit, k, met) = march_met(geo, origin, r, t_min, leaving);
+            *record = met;
+            (hit, k)
+        }
+        Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min, leaving) {
+            Some(hit) => (hit, UNKNOWN_SUBFIELD),
+            None => march_in(geo, origin, r, t_min, leaving),
+        },
+    };
+    let seed = from.seed;
+    match hit {
+        Some(hit) => shade(
+            field,
+            r,
+            &hit,
+            k,
+            from.depth + 1,
+            settings,
+            seed,
+            Bounce::March,
+        ),
+        None => geo.lights.escaped(r),
+    }
 }
 
 /// Bounces the eye follows through glass beyond `specular_depth`.

@@ -109,11 +109,17 @@ pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) ->
         .filter(|o| o.material.is_specular())
         .map(sided_area)
         .sum();
+    let glass_area: f64 = scene
+        .objects
+        .iter()
+        .filter(|o| o.material.glass().is_some())
+        .map(sided_area)
+        .sum();
     let area: f64 = scene.objects.iter().map(sided_area).sum();
-    let share = if area > 0.0 {
-        specular_area / area
+    let (share, glass_share) = if area > 0.0 {
+        (specular_area / area, glass_area / area)
     } else {
-        0.0
+        (0.0, 0.0)
     };
     let (_, radius) = scene.bounding_sphere();
     let h = 2.0 * radius as f64 / params.n as f64;
@@ -131,7 +137,7 @@ pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) ->
         primitives: scene.primitive_count() as u64 * BYTES_PER_PRIMITIVE,
         geometry: tints * BUILD_BYTES_PER_TINT,
         propagation: tints * (FIELD_BYTES_PER_TINT + palette_bytes)
-            + propagation_bytes(tints, share, elements),
+            + propagation_bytes(tints, share, glass_share, elements),
     }
 }
 

@@ -257,9 +257,9 @@ pub fn specular_slots(geo: &FieldGeometry) -> Vec<Slots> {
 }
 
 /// Bytes the radiance state needs during propagation for `tints`
-/// T-intersections of which `specular_share` belong to specular objects,
-/// with `elements` elements.
-pub fn propagation_bytes(tints: u64, specular_share: f64, elements: u64) -> u64 {
+/// T-intersections of which `specular_share` belong to specular objects
+/// and `glass_share` to glass, with `elements` elements.
+pub fn propagation_bytes(tints: u64, specular_share: f64, glass_share: f64, elements: u64) -> u64 {
     // Slot bits and ranks: 0.19 bytes per T-intersection.
     let slots = tints / 5;
     // Per specular T-intersection: total, unshot and next radiance (half
@@ -268,10 +268,12 @@ pub fn propagation_bytes(tints: u64, specular_share: f64, elements: u64) -> u64 
     // peak on paper_a_front (n = 40 to 300), whose specular slots are mostly
     // ideal mirrors.
     let specular = (20.0 * specular_share * tints as f64) as u64;
+    // Per glass slot: its two sources and the refracted share, found once.
+    let glass = (std::mem::size_of::<GlassSources>() as f64 * glass_share * tints as f64) as u64;
     // Per element: total, unshot and next irradiance, étendue and hemisphere,
     // and one accumulator (12 + 4 bytes) per gather chunk.
     let elems = elements * (12 * 3 + 12 + 16 * CHUNKS as u64);
-    slots + specular + elems
+    slots + specular + glass + elems
 }
 
 /// The cycle a gather computes, and arrays to reuse for its output.
@@ -403,6 +405,9 @@ struct Statics {
     /// Per subfield: whether any specular slot is glossy or glass (else
     /// all are ideal mirrors, whose sources are resolved once).
     glossy_slots: Vec<bool>,
+    /// Per subfield, per glass slot in slot order: its two sources,
+    /// resolved once (empty without glass).
+    glass: Vec<Vec<GlassSources>>,
     /// Global index of each subfield's first specular slot.
     spec_bases: Vec<u32>,
     /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
@@ -496,8 +501,10 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         next += s.len() as u32;
     }
     let h = geo.grid.h;
-    // Per subfield: each slot's source element, and the sparse specular sources.
-    type Sources = ((Vec<u32>, Vec<(u32, u32)>), bool);
+    // Per subfield: each slot's source element, the sparse specular
+    // sources, whether any slot is looked up each cycle, the glass sources.
+    type Sources = ((Vec<u32>, Vec<(u32, u32)>), (bool, Vec<GlassSources>));
+    let resolve = |source| Source::of(geo, &shades, slots, &spec_bases, source);
     let sources: Vec<Sources> = geo
         .subfields
         .par_iter()
@@ -506,12 +513,16 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
             let mut elements = Vec::with_capacity(slots[k].len());
             let mut specular = Vec::new();
             let mut glossy = false;
+            let mut glass = Vec::new();
             for (i, j, t, slot) in slotted(sub, &slots[k]) {
                 let prim_id = sub.primitive(t);
                 let material = geo.material_of(prim_id);
                 if material.is_glossy() || material.glass().is_some() {
                     elements.push(NO_SOURCE);
                     glossy = true;
+                    if material.glass().is_some() {
+                        glass.push(GlassSources::of(geo, k, (i, j, t), &resolve));
+                    }
                     continue;
                 }
                 let (x, n) = geo.surface_at(k, i, j, t);
@@ -521,23 +532,16 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
                 let source =
                     arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
                 // Resolve the source to what its outgoing light is made of.
-                let mut element = NO_SOURCE;
-                if let Some((k2, p)) = source {
-                    let sub2 = &geo.subfields[k2];
-                    if shades[sub2.primitive(p) as usize].diffuse {
-                        element = sub2.element(p);
-                    }
-                    let slot2 = slots[k2].get(p);
-                    if slot2 != NO_SLOT {
-                        specular.push((slot, spec_bases[k2] + slot2));
-                    }
+                let source = resolve(source);
+                if source.specular != NO_SOURCE {
+                    specular.push((slot, source.specular));
                 }
-                elements.push(element);
+                elements.push(source.element);
             }
-            ((elements, specular), glossy)
+            ((elements, specular), (glossy, glass))
         })
         .collect();
-    let ((mirror, mirror_specular), glossy_slots) = sources.into_iter().unzip();
+    let ((mirror, mirror_specular), (glossy_slots, glass)) = sources.into_iter().unzip();
     let hemisphere = geo
         .elements
         .normal
@@ -561,7 +565,112 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         mirror,
         mirror_specular,
         glossy_slots,
+        glass,
         spec_bases,
+    }
+}
+
+/// What a slot's light arrives from, resolved to what that light is made
+/// of: the source's element (its diffuse part) and its global specular
+/// slot, each [`NO_SOURCE`] for none.
+#[derive(Debug, Clone, Copy)]
+struct Source {
+    element: u32,
+    specular: u32,
+}
+
+impl Source {
+    /// The source T-intersection `p` of subfield `k2` (`None`: nothing).
+    fn of(
+        geo: &FieldGeometry,
+        shades: &[Shade],
+        slots: &[Slots],
+        spec_bases: &[u32],
+        source: Option<(usize, usize)>,
+    ) -> Source {
+        let mut out = Source {
+            element: NO_SOURCE,
+            specular: NO_SOURCE,
+        };
+        if let Some((k2, p)) = source {
+            let sub2 = &geo.subfields[k2];
+            if shades[sub2.primitive(p) as usize].diffuse {
+                out.element = sub2.element(p);
+            }
+            let slot2 = slots[k2].get(p);
+            if slot2 != NO_SLOT {
+                out.specular = spec_bases[k2] + slot2;
+            }
+        }
+        out
+    }
+
+    /// The unshot light this source sends (no emission: not for the first
+    /// cycle), its diffuse part and then its specular part.
+    #[inline]
+    fn unshot(&self, geo: &FieldGeometry, unshot: &Unshot) -> Vec3 {
+        let st = &unshot.statics;
+        let mut l = Vec3::ZERO;
+        if self.element != NO_SOURCE {
+            let shade = &st.shades[geo.elements.prim[self.element as usize] as usize];
+            l += st.kd_over_pi(shade, self.element as usize)
+                * unshot.irradiance[self.element as usize];
+        }
+        if self.specular != NO_SOURCE {
+            let (k2, s2) = st.locate(self.specular);
+            l += unshot.specular[k2][s2].get();
+        }
+        l
+    }
+}
+
+/// A glass slot's sources, resolved once: along its mirrored direction and
+/// along its refracted one at its twin, and the refracted light's factor
+/// before `kt` (`(1 - F) / eta^2`, 0 under total internal reflection).
+#[derive(Debug, Clone, Copy)]
+struct GlassSources {
+    reflected: Source,
+    refracted: Source,
+    through: f32,
+}
+
+impl GlassSources {
+    /// The sources of glass T-intersection `t` of ray `(i, j)` of subfield `k`.
+    fn of(
+        geo: &FieldGeometry,
+        k: usize,
+        (i, j, t): (i32, i32, usize),
+        resolve: &impl Fn(Option<(usize, usize)>) -> Source,
+    ) -> GlassSources {
+        let prim_id = geo.subfields[k].primitive(t);
+        let (x, n) = geo.surface_at(k, i, j, t);
+        let leaving = geo.leaving(k, t);
+        let source_along = |r: Vec3, n: Vec3, prim: u32| {
+            let o = geo.directions.nearest(r);
+            resolve(
+                arriving_source(geo, o, x, prim, depth_tolerance(geo.grid.h, r.dot(n))).flatten(),
+            )
+        };
+        let reflected = source_along(2.0 * leaving.dot(n) * n - leaving, n, prim_id);
+        let none = Source {
+            element: NO_SOURCE,
+            specular: NO_SOURCE,
+        };
+        let twin = geo.twins[prim_id as usize];
+        let glass = geo.material_of(prim_id).glass().copied();
+        let flipped = geo.primitives[prim_id as usize].flipped;
+        match glass.and_then(|g| g.transmitted_share(leaving, n, flipped)) {
+            Some((far, through)) if twin != crate::field::primitive::NO_TWIN => GlassSources {
+                reflected,
+                refracted: source_along(far, -n, twin),
+                through,
+            },
+            _ => GlassSources {
+                reflected,
+                refracted: none,
+                through: 0.0,
+            },
+        }
     }
 }
 
@@ -1199,12 +1308,26 @@ impl Pull<'_> {
         let sub = &geo.subfields[k];
         let cone = (geo.directions.get(k).weight / PI).sqrt();
         let mut spec_cursor = 0;
+        let mut glass_sources = st.glass[k].iter();
         for (i, j, t, slot) in slotted(sub, &self.slots[k]) {
             let material = geo.material_of(sub.primitive(t));
             if !unshot.emission && !material.is_glossy() && material.glass().is_none() {
                 // Ideal mirror: its source was found once for all cycles.
                 let l = mirror_arriving(geo, unshot, k, slot as usize, &mut spec_cursor);
                 out[slot as usize] = Half3::new(st.ks(geo, k, slot as usize, t) * l);
+                continue;
+            }
+            let sources = match material.glass() {
+                Some(_) => glass_sources.next(),
+                None => None,
+            };
+            if let (Some(glass), Some(sources), false) =
+                (material.glass(), sources, unshot.emission)
+            {
+                // Glass after the first cycle: both sources were found once.
+                let mut l = st.ks(geo, k, slot as usize, t) * sources.reflected.unshot(geo, unshot);
+                l += glass.kt * sources.through * sources.refracted.unshot(geo, unshot);
+                out[slot as usize] = Half3::new(l);
                 continue;
             }
             if self.sampled_emission.is_some() && material.glass().is_some() {

@@ -146,10 +146,17 @@ impl Glass {
     /// `kt (1 - F) (eta_leaving / eta_arriving)^2`. `None` under total
     /// internal reflection. `inside` says which side `n` is.
     pub fn transmitted(&self, leaving: Vec3, n: Vec3, inside: bool) -> Option<(Vec3, Rgb)> {
+        self.transmitted_share(leaving, n, inside)
+            .map(|(far, share)| (far, self.kt * share))
+    }
+
+    /// [`Glass::transmitted`] before the transmittance: the far direction
+    /// and `(1 - F) (eta_leaving / eta_arriving)^2`.
+    pub fn transmitted_share(&self, leaving: Vec3, n: Vec3, inside: bool) -> Option<(Vec3, f32)> {
         let cos_o = leaving.dot(n).clamp(0.0, 1.0);
         if self.thin {
             let f = self.reflectance(cos_o, inside);
-            return Some((-leaving, self.kt * (1.0 - f)));
+            return Some((-leaving, 1.0 - f));
         }
         // The light travelled from the far side (relative index eta_t over
         // eta_o = 1 / eta_from(inside)) into this one.
@@ -162,7 +169,7 @@ impl Glass {
         // Snell: the far-side direction, pointing away from the surface.
         let far = -(leaving / eta) + n * (cos_o / eta - cos_t);
         let f = fresnel_dielectric(cos_o, eta);
-        Some((far.normalize(), self.kt * ((1.0 - f) / (eta * eta))))
+        Some((far.normalize(), (1.0 - f) / (eta * eta)))
     }
 }
 

@@ -421,18 +421,71 @@ struct Statics {
     slot_ks: Vec<Vec<Half3>>,
 }
 
-fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
-    let shades: Vec<Shade> = (0..geo.primitives.len())
-        .map(|p| {
-            let m = geo.material_of(p as u32);
-            Shade {
-                kd_over_pi: m.kd / PI,
-                emission: m.emission,
-                diffuse: m.kd != Vec3::ZERO,
-                specular: m.is_specular(),
+/// Per subfield: each ideal mirror slot's source element, the sparse
+/// mirror slots whose source is specular (with its global slot), whether
+/// any slot is looked up each cycle (glossy or glass), and each glass
+/// slot's sources, all resolved once.
+#[allow(clippy::type_complexity)] // the four per-subfield tables of `Statics`
+fn slot_sources(
+    geo: &FieldGeometry,
+    shades: &[Shade],
+    slots: &[Slots],
+    spec_bases: &[u32],
+) -> (
+    Vec<Vec<u32>>,
+    Vec<Vec<(u32, u32)>>,
+    Vec<bool>,
+    Vec<Vec<GlassSources>>,
+) {
+    let h = geo.grid.h;
+    // Per subfield: each slot's source element, the sparse specular
+    // sources, whether any slot is looked up each cycle, the glass sources.
+    type Sources = ((Vec<u32>, Vec<(u32, u32)>), (bool, Vec<GlassSources>));
+    let resolve = |source| Source::of(geo, shades, slots, spec_bases, source);
+    let sources: Vec<Sources> = geo
+        .subfields
+        .par_iter()
+        .enumerate()
+        .map(|(k, sub)| {
+            let mut elements = Vec::with_capacity(slots[k].len());
+            let mut specular = Vec::new();
+            let mut glossy = false;
+            let mut glass = Vec::new();
+            for (i, j, t, slot) in slotted(sub, &slots[k]) {
+                let prim_id = sub.primitive(t);
+                let material = geo.material_of(prim_id);
+                if material.is_glossy() || material.glass().is_some() {
+                    elements.push(NO_SOURCE);
+                    glossy = true;
+                    if material.glass().is_some() {
+                        glass.push(GlassSources::of(geo, k, (i, j, t), &resolve));
+                    }
+                    continue;
+                }
+                let (x, n) = geo.surface_at(k, i, j, t);
+                let leaving = geo.leaving(k, t);
+                let r = 2.0 * leaving.dot(n) * n - leaving;
+                let o = geo.directions.nearest(r);
+                let source =
+                    arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
+                // Resolve the source to what its outgoing light is made of.
+                let source = resolve(source);
+                if source.specular != NO_SOURCE {
+                    specular.push((slot, source.specular));
+                }
+                elements.push(source.element);
             }
+            ((elements, specular), (glossy, glass))
         })
         .collect();
+    let ((mirror, mirror_specular), (glossy_slots, glass)) = sources.into_iter().unzip();
+    (mirror, mirror_specular, glossy_slots, glass)
+}
+
+/// Each element's étendue (of all its T-intersections, and of those whose
+/// light leaves the scene) and the emitted power (all, and what escapes at
+/// once), summed over [`CHUNKS`] fixed chunks of directions in order.
+fn etendue_and_emission(geo: &FieldGeometry, shades: &[Shade]) -> (Vec<(f32, f32)>, (Vec3, Vec3)) {
     let h2 = geo.grid.h * geo.grid.h;
     let count = geo.elements.len();
     let k_count = geo.subfields.len();
@@ -478,6 +531,23 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         emitted.0 += em;
         emitted.1 += es;
     }
+    (element_etendue, emitted)
+}
+
+fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
+    let shades: Vec<Shade> = (0..geo.primitives.len())
+        .map(|p| {
+            let m = geo.material_of(p as u32);
+            Shade {
+                kd_over_pi: m.kd / PI,
+                emission: m.emission,
+                diffuse: m.kd != Vec3::ZERO,
+                specular: m.is_specular(),
+            }
+        })
+        .collect();
+    let k_count = geo.subfields.len();
+    let (element_etendue, emitted) = etendue_and_emission(geo, &shades);
     let slot_escapes = geo
         .subfields
         .par_iter()
@@ -500,48 +570,8 @@ fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         spec_bases.push(next);
         next += s.len() as u32;
     }
-    let h = geo.grid.h;
-    // Per subfield: each slot's source element, the sparse specular
-    // sources, whether any slot is looked up each cycle, the glass sources.
-    type Sources = ((Vec<u32>, Vec<(u32, u32)>), (bool, Vec<GlassSources>));
-    let resolve = |source| Source::of(geo, &shades, slots, &spec_bases, source);
-    let sources: Vec<Sources> = geo
-        .subfields
-        .par_iter()
-        .enumerate()
-        .map(|(k, sub)| {
-            let mut elements = Vec::with_capacity(slots[k].len());
-            let mut specular = Vec::new();
-            let mut glossy = false;
-            let mut glass = Vec::new();
-            for (i, j, t, slot) in slotted(sub, &slots[k]) {
-                let prim_id = sub.primitive(t);
-                let material = geo.material_of(prim_id);
-                if material.is_glossy() || material.glass().is_some() {
-                    elements.push(NO_SOURCE);
-                    glossy = true;
-                    if material.glass().is_some() {
-                        glass.push(GlassSources::of(geo, k, (i, j, t), &resolve));
-                    }
-                    continue;
-                }
-                let (x, n) = geo.surface_at(k, i, j, t);
-                let leaving = geo.leaving(k, t);
-                let r = 2.0 * leaving.dot(n) * n - leaving;
-                let o = geo.directions.nearest(r);
-                let source =
-                    arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
-                // Resolve the source to what its outgoing light is made of.
-                let source = resolve(source);
-                if source.specular != NO_SOURCE {
-                    specular.push((slot, source.specular));
-                }
-                elements.push(source.element);
-            }
-            ((elements, specular), (glossy, glass))
-        })
-        .collect();
-    let ((mirror, mirror_specular), (glossy_slots, glass)) = sources.into_iter().unzip();
+    let (mirror, mirror_specular, glossy_slots, glass) =
+        slot_sources(geo, &shades, slots, &spec_bases);
     let hemisphere = geo
         .elements
         .normal

@@ -323,107 +323,11 @@ impl LightField {
         let json = serde_json::to_vec(&header).map_err(std::io::Error::other)?;
         w.u32(json.len() as u32)?;
         w.bytes(&json)?;
-        w.u32(g.materials.len() as u32)?;
-        for m in &g.materials {
-            w.vec3(m.kd)?;
-            w.vec3(m.ks)?;
-            w.f32(m.glossiness)?;
-            w.vec3(m.emission)?;
-            match m.coat {
-                Coat::None => w.u32(0)?,
-                Coat::Dielectric(d) => {
-                    w.u32(1)?;
-                    w.f32(d.eta())?;
-                }
-                Coat::Conductor { eta, k } => {
-                    w.u32(2)?;
-                    w.vec3(eta)?;
-                    w.vec3(k)?;
-                }
-                Coat::Glass(g) => {
-                    w.u32(3)?;
-                    w.f32(g.eta())?;
-                    w.vec3(g.kt)?;
-                    w.u32(g.thin as u32)?;
-                }
-            }
-        }
-        w.u32(g.primitives.len() as u32)?;
-        for p in &g.primitives {
-            w.u32(p.object)?;
-            w.u32(p.flipped as u32)?;
-            match p.kind {
-                PrimKind::Sphere { center, radius } => {
-                    w.u32(0)?;
-                    w.vec3(center)?;
-                    w.f32(radius)?;
-                }
-                PrimKind::Quad {
-                    origin,
-                    edge_u,
-                    edge_v,
-                } => {
-                    w.u32(1)?;
-                    w.vec3(origin)?;
-                    w.vec3(edge_u)?;
-                    w.vec3(edge_v)?;
-                }
-                PrimKind::Triangle { corners, normals } => {
-                    w.u32(2)?;
-                    for c in corners.iter().chain(normals.iter()) {
-                        w.vec3(*c)?;
-                    }
-                }
-            }
-        }
-        w.u32(views.len() as u32)?;
-        for v in views {
-            w.u32(v.name.len() as u32)?;
-            w.bytes(v.name.as_bytes())?;
-            w.vec3(v.origin)?;
-            w.vec3(v.forward)?;
-            w.vec3(v.up)?;
-            w.f32(v.fov_deg)?;
-            w.u32(fov_axis_code(v.fov_axis))?;
-            w.u32(v.width)?;
-            w.u32(v.height)?;
-            w.f32(v.aperture_radius)?;
-            w.f32(v.focus_distance)?;
-        }
-        w.u32(g.subfields.len() as u32)?;
-        // Encode and compress the subfields in parallel, a batch at a time
-        // (so the compressed file is never all in memory), write them in order.
-        const BATCH: usize = 32;
-        for (subs, specs) in g
-            .subfields
-            .chunks(BATCH)
-            .zip(radiance.specular.chunks(BATCH))
-        {
-            let blobs: Vec<Vec<u8>> = subs
-                .par_iter()
-                .zip(specs.par_iter())
-                .map(|(s, spec)| crate::fieldfile::codec::encode(s, spec))
-                .collect();
-            for (s, blob) in subs.iter().zip(&blobs) {
-                w.u32(s.i0 as u32)?;
-                w.u32(s.j0 as u32)?;
-                w.u32(s.cols)?;
-                w.u32(s.rows)?;
-                w.u32(s.len() as u32)?;
-                w.u32(blob.len() as u32)?;
-                w.bytes(blob)?;
-            }
-        }
-        let e = &g.elements;
-        w.u32(e.len() as u32)?;
-        w.bytes(bytemuck::cast_slice(&e.subfield))?;
-        w.bytes(bytemuck::cast_slice(&e.tint))?;
-        w.bytes(bytemuck::cast_slice(&e.prim))?;
-        for i in 0..e.len() {
-            w.vec3(e.position[i])?;
-            w.vec3(e.normal[i])?;
-            w.vec3(radiance.irradiance[i])?;
-        }
+        write_materials(w, &g.materials)?;
+        write_primitives(w, &g.primitives)?;
+        write_views(w, views)?;
+        write_subfields(w, &g.subfields, &radiance.specular)?;
+        write_elements(w, &g.elements, &radiance.irradiance)?;
         let textures = textures::encode(&g.textures);
         w.u32(textures.len() as u32)?;
         w.bytes(&textures)?;
@@ -1108,4 +1012,131 @@ impl<R: std::io::Read> Reader<R> {
         self.fill(bytemuck::cast_slice_mut(&mut v))?;
         Ok(v)
     }
+}
+
+/// The materials section: count, then each one's channels and coat.
+fn write_materials(w: &mut CrcWriter, materials: &[Material]) -> std::io::Result<()> {
+    w.u32(materials.len() as u32)?;
+    for m in materials {
+        w.vec3(m.kd)?;
+        w.vec3(m.ks)?;
+        w.f32(m.glossiness)?;
+        w.vec3(m.emission)?;
+        match m.coat {
+            Coat::None => w.u32(0)?,
+            Coat::Dielectric(d) => {
+                w.u32(1)?;
+                w.f32(d.eta())?;
+            }
+            Coat::Conductor { eta, k } => {
+                w.u32(2)?;
+                w.vec3(eta)?;
+                w.vec3(k)?;
+            }
+            Coat::Glass(g) => {
+                w.u32(3)?;
+                w.f32(g.eta())?;
+                w.vec3(g.kt)?;
+                w.u32(g.thin as u32)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The primitives section: count, then each one's object, side and shape.
+fn write_primitives(w: &mut CrcWriter, primitives: &[Primitive]) -> std::io::Result<()> {
+    w.u32(primitives.len() as u32)?;
+    for p in primitives {
+        w.u32(p.object)?;
+        w.u32(p.flipped as u32)?;
+        match p.kind {
+            PrimKind::Sphere { center, radius } => {
+                w.u32(0)?;
+                w.vec3(center)?;
+                w.f32(radius)?;
+            }
+            PrimKind::Quad {
+                origin,
+                edge_u,
+                edge_v,
+            } => {
+                w.u32(1)?;
+                w.vec3(origin)?;
+                w.vec3(edge_u)?;
+                w.vec3(edge_v)?;
+            }
+            PrimKind::Triangle { corners, normals } => {
+                w.u32(2)?;
+                for c in corners.iter().chain(normals.iter()) {
+                    w.vec3(*c)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The views section.
+fn write_views(w: &mut CrcWriter, views: &[View]) -> std::io::Result<()> {
+    w.u32(views.len() as u32)?;
+    for v in views {
+        w.u32(v.name.len() as u32)?;
+        w.bytes(v.name.as_bytes())?;
+        w.vec3(v.origin)?;
+        w.vec3(v.forward)?;
+        w.vec3(v.up)?;
+        w.f32(v.fov_deg)?;
+        w.u32(fov_axis_code(v.fov_axis))?;
+        w.u32(v.width)?;
+        w.u32(v.height)?;
+        w.f32(v.aperture_radius)?;
+        w.f32(v.focus_distance)?;
+    }
+    Ok(())
+}
+
+/// The subfields section: count, then each one's rectangle, T-intersection
+/// count and compressed arrays (with its specular radiance).
+fn write_subfields(
+    w: &mut CrcWriter,
+    subfields: &[Subfield],
+    specular: &[Vec<Half3>],
+) -> std::io::Result<()> {
+    w.u32(subfields.len() as u32)?;
+    // Encode and compress the subfields in parallel, a batch at a time
+    // (so the compressed file is never all in memory), write them in order.
+    const BATCH: usize = 32;
+    for (subs, specs) in subfields.chunks(BATCH).zip(specular.chunks(BATCH)) {
+        let blobs: Vec<Vec<u8>> = subs
+            .par_iter()
+            .zip(specs.par_iter())
+            .map(|(s, spec)| crate::fieldfile::codec::encode(s, spec))
+            .collect();
+        for (s, blob) in subs.iter().zip(&blobs) {
+            w.u32(s.i0 as u32)?;
+            w.u32(s.j0 as u32)?;
+            w.u32(s.cols)?;
+            w.u32(s.rows)?;
+            w.u32(s.len() as u32)?;
+            w.u32(blob.len() as u32)?;
+            w.bytes(blob)?;
+        }
+    }
+    Ok(())
+}
+
+/// The elements section: count, their subfields, T-intersections and
+/// primitives, then each one's position, normal and irradiance.
+fn write_elements(w: &mut CrcWriter, e: &Elements, irradiance: &[Vec3]) -> std::io::Result<()> {
+    w.u32(e.len() as u32)?;
+    w.bytes(bytemuck::cast_slice(&e.subfield))?;
+    w.bytes(bytemuck::cast_slice(&e.tint))?;
+    w.bytes(bytemuck::cast_slice(&e.prim))?;
+    for ((&position, &normal), &irradiance) in e.position.iter().zip(&e.normal).zip(irradiance) {
+        w.vec3(position)?;
+        w.vec3(normal)?;
+        w.vec3(irradiance)?;
+    }
+    Ok(())
 }

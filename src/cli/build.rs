@@ -273,25 +273,15 @@ pub fn build_with_progress(
     build_with_progress_as(scene, name, opts, max_memory, checkpoint, &Ranks::alone())
 }
 
-/// [`build_with_progress`] as one of `ranks` (only rank 0 shows progress
-/// and the books; with `--stats` each rank prints the bytes it received
-/// per cycle).
-pub fn build_with_progress_as(
+/// The build's memory estimate, printed (by the first rank) and checked
+/// against `--max-memory` and the memory available: a build that will not
+/// fit is refused before anything is allocated, saying how much it needs.
+fn check_memory(
     scene: &Scene,
-    name: &str,
-    opts: &FieldOptions,
+    params: FieldParams,
     max_memory: Option<u64>,
-    checkpoint: Option<(&Path, bool)>,
-    ranks: &Ranks,
-) -> Result<(LightField, Option<Checkpoint>)> {
-    let (rank, count) = (ranks.share.rank(), ranks.share.ranks());
-    let shown = rank == 0;
-    let params = FieldParams {
-        n: opts.n,
-        m: opts.m,
-    };
-    params.check().map_err(|e| anyhow!("{e}"))?;
-    let prop = propagation_params(opts)?;
+    shown: bool,
+) -> Result<vlf::build::MemoryEstimate> {
     let parts = estimate_build_parts(scene, params, vlf::build::current_resident_bytes());
     let need = parts.total();
     let k = vlf::field::directions::DirectionSet::hemicube(params.m).len();
@@ -323,6 +313,87 @@ pub fn build_with_progress_as(
             );
         }
     }
+    Ok(parts)
+}
+
+/// One cycle's books as `vlf build` prints them.
+fn cycle_line(r: &CycleReport) -> String {
+    format!(
+        "cycle {:>2}: shot {} | absorbed {} | escaped {} | unshot {} | residual {} | {:.2} s",
+        r.cycle,
+        fmt_rgb(r.shot),
+        fmt_rgb(r.absorbed),
+        fmt_rgb(r.escaped),
+        fmt_rgb(r.unshot),
+        fmt_rgb(r.residual),
+        r.seconds
+    )
+}
+
+/// `--stats` after a build: the field's parts and bytes per
+/// T-intersection, the memory estimate's parts, and the peak resident
+/// memory as each phase ended (`phase_peaks`: each phase's name and the
+/// mark as it began).
+fn print_build_stats(
+    field: &LightField,
+    parts: &vlf::build::MemoryEstimate,
+    phase_peaks: &[(String, u64)],
+) {
+    let geo = &field.geometry;
+    let bytes = field.memory_bytes();
+    eprintln!(
+        "stats: rays {}, T-intersections {}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
+        geo.ray_count(),
+        geo.tint_count(),
+        geo.elements.len(),
+        human_bytes(bytes),
+        bytes as f64 / geo.tint_count().max(1) as f64,
+        human_bytes(peak_resident_bytes())
+    );
+    eprintln!("{}", memory_parts_line(field));
+    eprintln!(
+        "memory estimate: process {}, primitives {}, textures {}, rasterise + link {}, propagation {}",
+        human_bytes(parts.process),
+        human_bytes(parts.primitives),
+        human_bytes(parts.textures),
+        human_bytes(parts.geometry),
+        human_bytes(parts.propagation)
+    );
+    // Each entry holds the mark at the start of its phase: the next
+    // entry's (or the end's) is the mark as it ended.
+    let ends = phase_peaks
+        .iter()
+        .skip(1)
+        .map(|(_, b)| *b)
+        .chain([peak_resident_bytes()]);
+    let by_phase: Vec<String> = phase_peaks
+        .iter()
+        .zip(ends)
+        .map(|((name, _), end)| format!("{name} {}", human_bytes(end)))
+        .collect();
+    eprintln!("peak resident as each phase ended: {}", by_phase.join(", "));
+}
+
+/// [`build_with_progress`] as one of `ranks` (only rank 0 shows progress
+/// and the books; with `--stats` each rank prints the bytes it received
+/// per cycle).
+pub fn build_with_progress_as(
+    scene: &Scene,
+    name: &str,
+    opts: &FieldOptions,
+    max_memory: Option<u64>,
+    checkpoint: Option<(&Path, bool)>,
+    ranks: &Ranks,
+) -> Result<(LightField, Option<Checkpoint>)> {
+    let (rank, count) = (ranks.share.rank(), ranks.share.ranks());
+    let shown = rank == 0;
+    let params = FieldParams {
+        n: opts.n,
+        m: opts.m,
+    };
+    params.check().map_err(|e| anyhow!("{e}"))?;
+    let prop = propagation_params(opts)?;
+    let parts = check_memory(scene, params, max_memory, shown)?;
     let style = ProgressStyle::with_template("{prefix:>18} [{bar:40}] {pos}/{len} {elapsed}")
         .expect("valid template")
         .progress_chars("=> ");
@@ -366,16 +437,7 @@ pub fn build_with_progress_as(
         if !shown {
             return;
         }
-        let line = format!(
-            "cycle {:>2}: shot {} | absorbed {} | escaped {} | unshot {} | residual {} | {:.2} s",
-            r.cycle,
-            fmt_rgb(r.shot),
-            fmt_rgb(r.absorbed),
-            fmt_rgb(r.escaped),
-            fmt_rgb(r.unshot),
-            fmt_rgb(r.residual),
-            r.seconds
-        );
+        let line = cycle_line(r);
         match current.lock().expect("progress lock").as_ref() {
             Some(b) if !b.is_hidden() => b.println(line),
             _ => eprintln!("{line}"),
@@ -420,38 +482,7 @@ pub fn build_with_progress_as(
         geo.elements.len()
     );
     if opts.stats {
-        let bytes = field.memory_bytes();
-        eprintln!(
-            "stats: rays {}, T-intersections {}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
-            geo.ray_count(),
-            geo.tint_count(),
-            geo.elements.len(),
-            human_bytes(bytes),
-            bytes as f64 / geo.tint_count().max(1) as f64,
-            human_bytes(peak_resident_bytes())
-        );
-        eprintln!("{}", memory_parts_line(&field));
-        eprintln!(
-            "memory estimate: process {}, primitives {}, textures {}, rasterise + link {}, propagation {}",
-            human_bytes(parts.process),
-            human_bytes(parts.primitives),
-            human_bytes(parts.textures),
-            human_bytes(parts.geometry),
-            human_bytes(parts.propagation)
-        );
-        // Each entry holds the mark at the start of its phase: the next
-        // entry's (or the end's) is the mark as it ended.
-        let ends = phase_peaks
-            .iter()
-            .skip(1)
-            .map(|(_, b)| *b)
-            .chain([peak_resident_bytes()]);
-        let by_phase: Vec<String> = phase_peaks
-            .iter()
-            .zip(ends)
-            .map(|((name, _), end)| format!("{name} {}", human_bytes(end)))
-            .collect();
-        eprintln!("peak resident as each phase ended: {}", by_phase.join(", "));
+        print_build_stats(&field, &parts, &phase_peaks);
     }
     Ok((field, checkpoint))
 }

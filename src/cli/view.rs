@@ -107,15 +107,8 @@ fn controls_of(keys: &[Key]) -> Vec<Control> {
     out
 }
 
-/// Runs `vlf view`.
-pub fn run(args: &ViewArgs) -> Result<()> {
-    let set = |name: &str| std::env::var_os(name).is_some_and(|v| !v.is_empty());
-    if !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
-        bail!(
-            "no display: neither DISPLAY nor WAYLAND_DISPLAY is set. Run `vlf view` in an X11 or Wayland \
-             session, under Xvfb (scripts/viewer-xvfb.sh), or render without a window with `vlf render` / `vlf walk`"
-        );
-    }
+/// Checks `vlf view`'s numeric arguments, and starts `--threads` threads.
+fn check_args(args: &ViewArgs) -> Result<()> {
     if let Some(t) = args.threads {
         if t == 0 {
             bail!("--threads must be at least 1");
@@ -145,19 +138,17 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             }
         }
     }
-    let field = LightField::load(&args.field)?;
-    let mut views = field.views.clone();
-    if views.is_empty() {
-        bail!(
-            "{}: the field has no views to start from",
-            args.field.display()
-        );
-    }
-    let index = match &args.view {
+    Ok(())
+}
+
+/// The index of the view `name` (a view's name or its index; `None`: the
+/// first) among `views` of the field file `field`.
+fn view_index(views: &[vlf::scene::View], name: Option<&str>, field: &Path) -> Result<usize> {
+    Ok(match name {
         None => 0,
         Some(name) => views
             .iter()
-            .position(|v| &v.name == name)
+            .position(|v| v.name == name)
             .or_else(|| name.parse::<usize>().ok().filter(|&i| i < views.len()))
             .ok_or_else(|| {
                 let names: Vec<String> = views
@@ -167,11 +158,64 @@ pub fn run(args: &ViewArgs) -> Result<()> {
                     .collect();
                 anyhow!(
                     "no view '{name}' in {} (views: {})",
-                    args.field.display(),
+                    field.display(),
                     names.join(", ")
                 )
             })?,
-    };
+    })
+}
+
+/// The window's input since the last frame, `dt` seconds ago: the controls
+/// held and pressed (those that repeat, with the keyboard's repeat), and
+/// the look from a drag with the left button (`last_mouse` where it was).
+fn window_input(window: &Window, dt: f32, last_mouse: &mut Option<(f32, f32)>) -> Input {
+    let held = controls_of(&window.get_keys());
+    let mut pressed: Vec<Control> = controls_of(&window.get_keys_pressed(KeyRepeat::Yes))
+        .into_iter()
+        .filter(|c| repeats(*c))
+        .collect();
+    pressed.extend(
+        controls_of(&window.get_keys_pressed(KeyRepeat::No))
+            .into_iter()
+            .filter(|c| !repeats(*c)),
+    );
+    let mut look = glam::Vec2::ZERO;
+    let mouse = window.get_mouse_pos(MouseMode::Pass);
+    if window.get_mouse_down(MouseButton::Left) {
+        if let (Some((x0, y0)), Some((x1, y1))) = (*last_mouse, mouse) {
+            look = glam::Vec2::new(x1 - x0, y1 - y0);
+        }
+        *last_mouse = mouse;
+    } else {
+        *last_mouse = None;
+    }
+    Input {
+        dt,
+        held,
+        pressed,
+        look,
+    }
+}
+
+/// Runs `vlf view`.
+pub fn run(args: &ViewArgs) -> Result<()> {
+    let set = |name: &str| std::env::var_os(name).is_some_and(|v| !v.is_empty());
+    if !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
+        bail!(
+            "no display: neither DISPLAY nor WAYLAND_DISPLAY is set. Run `vlf view` in an X11 or Wayland \
+             session, under Xvfb (scripts/viewer-xvfb.sh), or render without a window with `vlf render` / `vlf walk`"
+        );
+    }
+    check_args(args)?;
+    let field = LightField::load(&args.field)?;
+    let mut views = field.views.clone();
+    if views.is_empty() {
+        bail!(
+            "{}: the field has no views to start from",
+            args.field.display()
+        );
+    }
+    let index = view_index(&views, args.view.as_deref(), &args.field)?;
     for v in &mut views {
         if let Some(w) = args.width {
             v.width = w;
@@ -225,32 +269,8 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         let now = Instant::now();
         let dt = (now - last).as_secs_f32();
         last = now;
-        let held = controls_of(&window.get_keys());
-        let mut pressed: Vec<Control> = controls_of(&window.get_keys_pressed(KeyRepeat::Yes))
-            .into_iter()
-            .filter(|c| repeats(*c))
-            .collect();
-        pressed.extend(
-            controls_of(&window.get_keys_pressed(KeyRepeat::No))
-                .into_iter()
-                .filter(|c| !repeats(*c)),
-        );
-        let mut look = glam::Vec2::ZERO;
-        let mouse = window.get_mouse_pos(MouseMode::Pass);
-        if window.get_mouse_down(MouseButton::Left) {
-            if let (Some((x0, y0)), Some((x1, y1))) = (last_mouse, mouse) {
-                look = glam::Vec2::new(x1 - x0, y1 - y0);
-            }
-            last_mouse = mouse;
-        } else {
-            last_mouse = None;
-        }
-        let actions = viewer.update(&Input {
-            dt,
-            held,
-            pressed,
-            look,
-        });
+        let input = window_input(&window, dt, &mut last_mouse);
+        let actions = viewer.update(&input);
         if actions.contains(&Action::Quit) {
             break;
         }

@@ -268,8 +268,12 @@ pub fn propagation_bytes(tints: u64, specular_share: f64, glass_share: f64, elem
     // peak on paper_a_front (n = 40 to 300), whose specular slots are mostly
     // ideal mirrors.
     let specular = (20.0 * specular_share * tints as f64) as u64;
-    // Per glass slot: its two sources and the refracted share, found once.
-    let glass = (std::mem::size_of::<GlassSources>() as f64 * glass_share * tints as f64) as u64;
+    // Per glass slot: its two sources and the refracted share, found once,
+    // and 12 bytes more than the 20 above, as measured at the peak on
+    // tests/data/glass/glass_box.xml (n = 300, m = 16: 1.22 GiB, where 20
+    // bytes per slot alone estimated 1.16).
+    let glass_slot = std::mem::size_of::<GlassSources>() as f64 + 12.0;
+    let glass = (glass_slot * glass_share * tints as f64) as u64;
     // Per element: total, unshot and next irradiance, étendue and hemisphere,
     // and one accumulator (12 + 4 bytes) per gather chunk.
     let elems = elements * (12 * 3 + 12 + 16 * CHUNKS as u64);

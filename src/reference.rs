@@ -42,6 +42,32 @@ use std::f32::consts::{FRAC_1_PI, PI};
 /// Bounces after which Russian roulette starts.
 const RR_DEPTH: u32 = 4;
 
+/// A path's bounce off glass seen from `wo` (normals `(ng, ns)` on the
+/// side of `wo`, which is the front where `front`): reflected with the
+/// Fresnel probability (times `ks`), else transmitted (times `kt` over the
+/// index ratio squared; refracted, or straight on through a pane). The new
+/// direction, the throughput's factor and the side to leave from.
+fn glass_bounce(
+    ks: Vec3,
+    glass: &crate::scene::coat::Glass,
+    wo: Vec3,
+    (ng, ns): (Vec3, Vec3),
+    front: bool,
+    rng: &mut Pcg32,
+) -> (Vec3, Vec3, Vec3) {
+    let reflectance = glass.reflectance(wo.dot(ns), !front);
+    match glass.transmitted(wo, ns, !front) {
+        Some((far, _)) if rng.next_f32() >= reflectance => {
+            let eta2 = match glass.thin {
+                true => 1.0,
+                false => glass.eta_from(!front).powi(2),
+            };
+            (far, glass.kt / eta2, -ng)
+        }
+        _ => (2.0 * wo.dot(ns) * ns - wo, ks, ng),
+    }
+}
+
 /// Whether a path of throughput `beta` goes on after bounce `depth`:
 /// Russian roulette from [`RR_DEPTH`] on (the survivors' throughput
 /// divided by their chance), and never once the throughput is gone.
@@ -250,21 +276,9 @@ impl<'a> Tracer<'a> {
                 (-hit.geometric_normal, -hit.shading_normal)
             };
             if let Some(glass) = material.glass() {
-                // Glass: reflected with the Fresnel probability, else
-                // transmitted (refracted, or straight on through a pane);
-                // a delta bounce, so emitters met next count fully.
-                let reflectance = glass.reflectance(wo.dot(ns), !front);
-                let through = glass.transmitted(wo, ns, !front);
-                let (next, weight, side) = match through {
-                    Some((far, _)) if rng.next_f32() >= reflectance => {
-                        let eta2 = match glass.thin {
-                            true => 1.0,
-                            false => glass.eta_from(!front).powi(2),
-                        };
-                        (far, glass.kt / eta2, -ng)
-                    }
-                    _ => (2.0 * wo.dot(ns) * ns - wo, material.ks, ng),
-                };
+                // A delta bounce, so emitters met next count fully.
+                let (next, weight, side) =
+                    glass_bounce(material.ks, glass, wo, (ng, ns), front, rng);
                 beta *= weight;
                 bsdf_pdf = None;
                 origin = hit.point + side * self.eps;
@@ -282,17 +296,7 @@ impl<'a> Tracer<'a> {
 
             // Next-event estimation through the non-delta lobes.
             if bsdf.has_smooth_part() && !self.lights.is_empty() {
-                if let Some(s) = self.sample_light(spawn, rng) {
-                    if s.dir.dot(ng) > 0.0 {
-                        let f = bsdf.eval(s.dir);
-                        if f != Vec3::ZERO
-                            && !self.bvh.occluded(spawn, s.dir, s.dist * (1.0 - 1e-4))
-                        {
-                            let weight = power_heuristic(s.pdf, bsdf.pdf(s.dir));
-                            l += beta * f * s.dir.dot(ns) * s.emission * (weight / s.pdf);
-                        }
-                    }
-                }
+                l += self.emitter_sample(beta, &bsdf, spawn, (ng, ns), rng);
             }
 
             if bsdf.has_smooth_part() {
@@ -316,6 +320,32 @@ impl<'a> Tracer<'a> {
             }
         }
         l
+    }
+
+    /// Next-event estimation of one emitting surface at `spawn` (geometric
+    /// and shading normals `ng`, `ns`) for a path of throughput `beta`: a
+    /// point on one emitter, weighted against the BSDF's sampling by the
+    /// power heuristic (zero where it is blocked or below the surface).
+    fn emitter_sample(
+        &self,
+        beta: Vec3,
+        bsdf: &Bsdf,
+        spawn: Vec3,
+        (ng, ns): (Vec3, Vec3),
+        rng: &mut Pcg32,
+    ) -> Vec3 {
+        let Some(s) = self.sample_light(spawn, rng) else {
+            return Vec3::ZERO;
+        };
+        if s.dir.dot(ng) <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let f = bsdf.eval(s.dir);
+        if f == Vec3::ZERO || self.bvh.occluded(spawn, s.dir, s.dist * (1.0 - 1e-4)) {
+            return Vec3::ZERO;
+        }
+        let weight = power_heuristic(s.pdf, bsdf.pdf(s.dir));
+        beta * f * s.dir.dot(ns) * s.emission * (weight / s.pdf)
     }
 
     /// Next-event estimation of the lights that are no surface at `spawn`

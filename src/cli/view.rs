@@ -109,15 +109,7 @@ fn controls_of(keys: &[Key]) -> Vec<Control> {
 
 /// Checks `vlf view`'s numeric arguments, and starts `--threads` threads.
 fn check_args(args: &ViewArgs) -> Result<()> {
-    if let Some(t) = args.threads {
-        if t == 0 {
-            bail!("--threads must be at least 1");
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build_global()
-            .map_err(|e| anyhow!("cannot start {t} threads: {e}"))?;
-    }
+    crate::cli::set_threads(args.threads)?;
     if !(args.budget_ms.is_finite() && args.budget_ms > 0.0) {
         bail!("--budget-ms {} must be > 0", args.budget_ms);
     }

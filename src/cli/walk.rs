@@ -4,7 +4,7 @@
 //! Owns the command line, the frame files and the ffmpeg call; the path format,
 //! its validation and interpolation are [`vlf::viewer::path`].
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -51,15 +51,7 @@ pub struct WalkArgs {
 
 /// Runs `vlf walk`.
 pub fn run(args: &WalkArgs) -> Result<()> {
-    if let Some(t) = args.threads {
-        if t == 0 {
-            bail!("--threads must be at least 1");
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build_global()
-            .map_err(|e| anyhow!("cannot start {t} threads: {e}"))?;
-    }
+    crate::cli::set_threads(args.threads)?;
     if let Some(fps) = args.fps {
         if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
             bail!("--fps {fps} must lie in (0, 1000]");
@@ -142,7 +134,17 @@ pub fn run(args: &WalkArgs) -> Result<()> {
             out.display()
         );
     }
-    let wall = start.elapsed().as_secs_f64();
+    print_walk_summary(&frame_seconds, start.elapsed().as_secs_f64());
+    println!("wrote {}", args.output.display());
+    if let Some(video) = &args.video {
+        encode_video(&args.output, digits, times.len(), fps, video)?;
+    }
+    Ok(())
+}
+
+/// The frame times' summary `vlf walk` prints: their total, the wall time
+/// with writing, and the mean, least and greatest frame time.
+fn print_walk_summary(frame_seconds: &[f64], wall: f64) {
     let total: f64 = frame_seconds.iter().sum();
     let min = frame_seconds.iter().copied().fold(f64::INFINITY, f64::min);
     let max = frame_seconds.iter().copied().fold(0.0, f64::max);
@@ -157,11 +159,6 @@ pub fn run(args: &WalkArgs) -> Result<()> {
         max * 1e3,
         1.0 / mean.max(1e-9)
     );
-    println!("wrote {}", args.output.display());
-    if let Some(video) = &args.video {
-        encode_video(&args.output, digits, times.len(), fps, video)?;
-    }
-    Ok(())
 }
 
 /// Whether `ffmpeg -version` runs.

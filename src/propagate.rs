@@ -1816,11 +1816,10 @@ fn paper_deposits(
                     (material.glass(), twin != crate::field::primitive::NO_TWIN)
                 {
                     if let Some((far, factor)) = glass.transmitted(back, n, flipped) {
-                        let eta2 = match glass.thin {
-                            true => 1.0,
-                            false => glass.eta_from(flipped).powi(2),
-                        };
-                        deposit(far, factor * (eta2 * eta2), twin);
+                        // `factor` is the gathering direction's (over the
+                        // gain); pushed, the light gains it going in.
+                        let gain = glass.radiance_gain(flipped);
+                        deposit(far, factor * (gain * gain), twin);
                     }
                 }
             }

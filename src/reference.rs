@@ -58,11 +58,7 @@ fn glass_bounce(
     let reflectance = glass.reflectance(wo.dot(ns), !front);
     match glass.transmitted(wo, ns, !front) {
         Some((far, _)) if rng.next_f32() >= reflectance => {
-            let eta2 = match glass.thin {
-                true => 1.0,
-                false => glass.eta_from(!front).powi(2),
-            };
-            (far, glass.kt / eta2, -ng)
+            (far, glass.kt / glass.radiance_gain(!front), -ng)
         }
         _ => (2.0 * wo.dot(ns) * ns - wo, ks, ng),
     }

@@ -227,7 +227,8 @@ fn check_pane(field: &LightField, open: impl Fn(Vec3) -> f32, tolerance: f32) {
 
 #[test]
 fn a_thin_pane_passes_its_transmittance_of_the_direct_light() {
-    // Exact for a point light (one shadow ray, measured error 1e-6); the
+    // Near exact for a point light (one shadow ray; measured 2026-12-16:
+    // worst relative error 4e-4, 6e-4 for the sphere light below); the
     // pane taken as opaque, as shadow rays took any surface before, leaves
     // the elements under it black (error 1).
     let field = floor_under_a_pane(

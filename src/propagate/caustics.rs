@@ -362,21 +362,24 @@ fn trace_glass(
         let reflect = match material.glass() {
             Some(glass) => {
                 let f = glass.reflectance(cos_i, inside);
-                let choose = unit(hash(seed ^ (step + 1).wrapping_mul(0x9e37_79b9))) < f;
-                if choose {
-                    power *= material.ks;
-                } else {
-                    power *= glass.kt;
-                    if !glass.thin {
-                        // Snell, from the side of `n` into the other.
-                        let eta = glass.eta_from(inside);
-                        let sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
-                        let cos_t = (1.0 - sin2_t).max(0.0).sqrt();
-                        dir = (dir / eta + n * (cos_i / eta - cos_t)).normalize();
-                        bent = true;
+                // Where light leaving back along `-dir` would have come
+                // from is where the photon goes on (paths reverse): Snell
+                // into the other side, or straight through a pane; `None`
+                // under total internal reflection.
+                let through = glass.transmitted_share(-dir, n, inside);
+                let u = unit(hash(seed ^ (step + 1).wrapping_mul(0x9e37_79b9)));
+                match through {
+                    Some((far, _)) if u >= f => {
+                        power *= glass.kt;
+                        bent |= !glass.thin;
+                        dir = far;
+                        false
+                    }
+                    _ => {
+                        power *= material.ks;
+                        true
                     }
                 }
-                choose
             }
             None => {
                 power *= material.specular_at(cos_i);

@@ -125,6 +125,17 @@ impl Glass {
         }
     }
 
+    /// How much the radiance of light entering the far side from the side
+    /// `inside` says grows (`eta^2` of [`Glass::eta_from`]; 1 through a
+    /// thin pane, which the light leaves on the same medium's side).
+    #[inline]
+    pub fn radiance_gain(&self, inside: bool) -> f32 {
+        match self.thin {
+            true => 1.0,
+            false => self.eta_from(inside).powi(2),
+        }
+    }
+
     /// The reflectance of the interface for light arriving at `cos` from
     /// the side `inside` says: the Fresnel reflectance (a thin pane's,
     /// `2R / (1 + R)`, sums its inner reflections and is the same from

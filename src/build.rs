@@ -307,7 +307,7 @@ pub fn thin_glass_transmittance(
         let cos = hit.geometric_normal.dot(dir).abs();
         passed *= glass.kt * (1.0 - glass.reflectance(cos, false));
         // On past the pane, by a step larger than rounding.
-        let step = hit.t + 1e-5 * (1.0 + hit.t);
+        let step = hit.t + crate::tolerance::PANE_STEP * (1.0 + hit.t);
         from += dir * step;
         left -= step;
         if left <= 0.0 {

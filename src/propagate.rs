@@ -1427,7 +1427,7 @@ impl Pull<'_> {
     /// T-intersection there.
     fn arriving_at(&self, at: &Arrival, r: Vec3, n: Vec3, prim_id: u32) -> Option<Vec3> {
         let geo = self.geo;
-        let origin = at.x + n * (1e-4 * geo.grid.radius);
+        let origin = at.x + n * crate::tolerance::surface_offset(geo.grid.radius);
         if let Some(scene) = self.sampled_emission {
             // First bounce of the emission: the reflected beam stands for
             // the cone of its direction cell, so average the emitters over
@@ -1904,12 +1904,12 @@ fn sampled_direct_in(
     };
     let elements = &geo.elements;
     let samples = samples.max(1);
-    let margin = 1e-4 * geo.grid.radius;
+    let margin = crate::tolerance::surface_offset(geo.grid.radius);
     // A shadow ray stops short of a light at a finite distance by a margin
     // larger than rounding; it passes thin glass panes.
     let passed = |origin: Vec3, dir: Vec3, dist: f32| {
         let t = if dist.is_finite() {
-            dist * (1.0 - 1e-3) - margin
+            crate::tolerance::short_of_light(dist) - margin
         } else {
             f32::MAX
         };
@@ -1985,9 +1985,9 @@ fn is_flat_mirror(geo: &FieldGeometry, p: usize) -> bool {
     }
     match geo.primitives[p].kind {
         PrimKind::Quad { .. } => true,
-        PrimKind::Triangle { normals, .. } => {
-            normals.iter().all(|m| m.dot(plane.truncate()) > 1.0 - 1e-5)
-        }
+        PrimKind::Triangle { normals, .. } => normals
+            .iter()
+            .all(|m| m.dot(plane.truncate()) > 1.0 - crate::tolerance::FLAT_NORMALS_COS),
         PrimKind::Sphere { .. } => false,
     }
 }
@@ -2084,7 +2084,7 @@ fn within_flat(prim: &crate::field::primitive::Primitive, q: Vec3, margin: f32) 
         }
         PrimKind::Triangle {
             corners: [a, b, c], ..
-        } => crate::field::primitive::triangle_holds(a, b, c, q, margin),
+        } => crate::intersect::triangle_holds(a, b, c, q, margin),
         PrimKind::Sphere { .. } => false,
     }
 }
@@ -2113,7 +2113,7 @@ pub fn sampled_mirrored(
         .collect();
     let elements = &geo.elements;
     let samples = samples.max(1);
-    let eps = 1e-4 * geo.grid.radius;
+    let eps = crate::tolerance::surface_offset(geo.grid.radius);
     (0..elements.len())
         .into_par_iter()
         .with_min_len(256)
@@ -2186,7 +2186,11 @@ pub fn sampled_mirrored(
                         }
                         let bounced = dir + 2.0 * towards * nf;
                         if !rays.occluded(origin, dir, to_mirror - eps)
-                            && !rays.occluded(q + nf * eps, bounced, beyond * (1.0 - 1e-3) - eps)
+                            && !rays.occluded(
+                                q + nf * eps,
+                                bounced,
+                                crate::tolerance::short_of_light(beyond) - eps,
+                            )
                         {
                             let tint = match textured || coated {
                                 true => geo.material_at(f as u32, q).specular_at(towards),
@@ -2237,25 +2241,11 @@ pub fn sample_emitter(
 ) -> Option<(Vec3, f32, f32)> {
     match prim.kind {
         PrimKind::Sphere { center, radius } => {
-            let to_c = center - x;
-            let d2 = to_c.length_squared();
-            if d2 <= radius * radius || prim.flipped {
+            if prim.flipped {
                 return None;
             }
-            let d = d2.sqrt();
-            let axis = to_c / d;
-            let cos_max = (1.0 - radius * radius / d2).max(0.0).sqrt();
-            let cos_t = 1.0 - u * (1.0 - cos_max);
-            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
-            let phi = 2.0 * PI * v;
-            let (a, b) = frame(axis);
-            let dir = a * (sin_t * phi.cos()) + b * (sin_t * phi.sin()) + axis * cos_t;
-            // Distance to the sphere along dir.
-            let bq = -dir.dot(to_c);
-            let c = d2 - radius * radius;
-            let disc = (bq * bq - c).max(0.0);
-            let dist = -bq - disc.sqrt();
-            Some((dir, dist, 2.0 * PI * (1.0 - cos_max)))
+            let s = crate::sampling::toward_sphere(x, center, radius, u, v)?;
+            Some((s.dir, s.dist, s.solid_angle))
         }
         PrimKind::Quad { .. } | PrimKind::Triangle { .. } => {
             planar_sample(prim, x, prim.point_on(u, v), prim.area())

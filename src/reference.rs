@@ -226,7 +226,7 @@ impl<'a> Tracer<'a> {
             bvh: Bvh::build(scene),
             lights,
             light_of,
-            eps: 2e-5 * radius.max(1e-3),
+            eps: crate::tolerance::PATH_OFFSET * radius.max(1e-3),
         }
     }
 
@@ -337,7 +337,13 @@ impl<'a> Tracer<'a> {
             return Vec3::ZERO;
         }
         let f = bsdf.eval(s.dir);
-        if f == Vec3::ZERO || self.bvh.occluded(spawn, s.dir, s.dist * (1.0 - 1e-4)) {
+        if f == Vec3::ZERO
+            || self.bvh.occluded(
+                spawn,
+                s.dir,
+                s.dist * (1.0 - crate::tolerance::PATH_SHADOW_SHORTFALL),
+            )
+        {
             return Vec3::ZERO;
         }
         let weight = power_heuristic(s.pdf, bsdf.pdf(s.dir));
@@ -364,7 +370,7 @@ impl<'a> Tracer<'a> {
             if dir.dot(ng) > 0.0 {
                 let f = bsdf.eval(dir);
                 let reach = if dist.is_finite() {
-                    dist * (1.0 - 1e-4)
+                    dist * (1.0 - crate::tolerance::PATH_SHADOW_SHORTFALL)
                 } else {
                     f32::MAX
                 };
@@ -400,30 +406,12 @@ impl<'a> Tracer<'a> {
                 radius,
                 emission,
             } => {
-                let to_center = *center - x;
-                let d2 = to_center.length_squared();
-                let sin2_max = radius * radius / d2;
-                if !(sin2_max < 1.0) {
-                    return None; // inside the sphere: only its back is visible
-                }
-                let cos_max = (1.0 - sin2_max).sqrt();
-                let one_minus_cos_max = sin2_max / (1.0 + cos_max);
-                // Uniform in the cone: 1 - cos(theta) uniform in [0, 1 - cos_max].
-                let one_minus_cos = u1 * one_minus_cos_max;
-                let cos = 1.0 - one_minus_cos;
-                let sin = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
-                let phi = 2.0 * PI * u2;
-                let d = d2.sqrt();
-                let axis = to_center / d;
-                let (a, b) = axis.any_orthonormal_pair();
-                let dir = (a * phi.cos() * sin + b * phi.sin() * sin + axis * cos).normalize();
-                // Distance to the near side of the sphere along `dir`.
-                let dist = d * cos - (radius * radius - d2 * sin * sin).max(0.0).sqrt();
+                let s = crate::sampling::toward_sphere(x, *center, *radius, u1, u2)?;
                 Some(LightSample {
-                    dir,
-                    dist,
+                    dir: s.dir,
+                    dist: s.dist,
                     emission: *emission,
-                    pdf: select / (2.0 * PI * one_minus_cos_max),
+                    pdf: select / s.solid_angle,
                 })
             }
             Light::Rect {
@@ -478,12 +466,8 @@ impl<'a> Tracer<'a> {
         };
         match &self.lights[index] {
             Light::Sphere { center, radius, .. } => {
-                let sin2_max = radius * radius / (*center - x).length_squared();
-                if !(sin2_max < 1.0) {
-                    return 0.0;
-                }
-                let cos_max = (1.0 - sin2_max).sqrt();
-                select / (2.0 * PI * sin2_max / (1.0 + cos_max))
+                crate::sampling::sphere_solid_angle(x, *center, *radius)
+                    .map_or(0.0, |solid_angle| select / solid_angle)
             }
             Light::Rect { area, .. } => area_pdf(*area),
             Light::Mesh { cdf, .. } => area_pdf(cdf.last().copied().unwrap_or(0.0)),

@@ -33,6 +33,7 @@ use crate::image::Image;
 use crate::propagate::sample_emitter;
 use crate::sampling::{concentric_disk, glossy_direction, hash, sample_2d};
 use crate::scene::View;
+use crate::tolerance::HIT_TIE;
 use glam::{Vec2, Vec3};
 use march::march_counting;
 use rayon::prelude::*;
@@ -694,15 +695,15 @@ fn nearest_among(
             geo.surfaces[b.prim as usize] == geo.surfaces[seed as usize]
                 && !geo.mesh[seed as usize].alone()
                 && plane_distance(geo, seed, o, d)
-                    .is_some_and(|t| t >= b.t - 1e-6 && t - b.t < geo.grid.h)
+                    .is_some_and(|t| t >= b.t - HIT_TIE && t - b.t < geo.grid.h)
         }) {
             continue;
         }
         // Ties (a ray along two surfaces' edge) go to the first primitive.
-        let t_max = best.map_or(f32::INFINITY, |b| b.t + 1e-6);
+        let t_max = best.map_or(f32::INFINITY, |b| b.t + HIT_TIE);
         let hit = meet_surface(geo, seed, o, d, t_min, t_max).filter(|&(p, _)| p != leaving);
         if let Some((prim, t)) =
-            hit.filter(|&(p, t)| best.is_none_or(|b| t < b.t - 1e-6 || p < b.prim))
+            hit.filter(|&(p, t)| best.is_none_or(|b| t < b.t - HIT_TIE || p < b.prim))
         {
             best = Some(SurfaceHit {
                 t,
@@ -804,7 +805,7 @@ pub fn march(geo: &FieldGeometry, o: Vec3, d: Vec3, t_min: f32) -> Option<Surfac
 /// bounce's origin is lifted off the surface it leaves.
 #[inline]
 fn surface_epsilon(geo: &FieldGeometry) -> f32 {
-    1e-4 * geo.grid.radius
+    crate::tolerance::surface_offset(geo.grid.radius)
 }
 
 /// A hit not found by marching: [`shade`] reads a curved surface's
@@ -870,10 +871,6 @@ fn march_met(
     (hit, k, met)
 }
 
-/// How far beyond its edges, in cells, a triangle's plane still counts as
-/// the triangle in a march.
-pub(crate) const TRIANGLE_MARGIN: f32 = 0.05;
-
 /// The front normal of primitive `prim` at `p` on it: a plane's, or a
 /// sphere's dividing by its (signed) radius instead of normalising.
 #[inline]
@@ -931,14 +928,7 @@ fn meet_surface(
 fn meet(geo: &FieldGeometry, prim: u32, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
     let sphere = geo.spheres[prim as usize];
     if sphere != glam::Vec4::ZERO {
-        crate::field::primitive::sphere_intersect(
-            sphere.truncate(),
-            sphere.w.abs(),
-            o,
-            d,
-            t_min,
-            t_max,
-        )
+        crate::intersect::sphere(sphere.truncate(), sphere.w.abs(), o, d, t_min, t_max)
     } else {
         geo.primitives[prim as usize].intersect(o, d, t_min, t_max)
     }
@@ -1152,7 +1142,8 @@ fn glossy_emitters(
             }
             let seen = march(geo, origin, wi, t_min);
             let visible = seen.is_none_or(|h| {
-                geo.primitives[h.prim as usize].object == prim.object || h.t >= dist * (1.0 - 1e-3)
+                geo.primitives[h.prim as usize].object == prim.object
+                    || h.t >= crate::tolerance::short_of_light(dist)
             });
             if visible {
                 sum += density * weight;

@@ -1,7 +1,7 @@
 //! Deterministic sampling shared by the transport, the eye and the
 //! reference path tracer: a hash, a scrambled low-discrepancy 2D sequence,
-//! the concentric map of the square onto the disk (a lens), and the glossy
-//! lobe's directions.
+//! the concentric map of the square onto the disk (a lens), the glossy
+//! lobe's directions, and directions toward a spherical emitter.
 
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -92,6 +92,62 @@ pub fn concentric_disk(u: f32, v: f32) -> Vec2 {
     Vec2::new(r * phi.cos(), r * phi.sin())
 }
 
+/// A direction toward a sphere, uniform in the cone the sphere subtends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConeSample {
+    /// Unit direction from the point seeing the sphere.
+    pub dir: Vec3,
+    /// Distance along `dir` to the sphere's near side.
+    pub dist: f32,
+    /// The cone's solid angle (one over the sample's density).
+    pub solid_angle: f32,
+}
+
+/// `1 - cos` of the half-angle of the cone that the sphere `(center,
+/// radius)` subtends at `x`, in the form that keeps its digits for a small
+/// or far sphere; `None` from inside the sphere (or on it).
+#[inline]
+fn cone_one_minus_cos(x: Vec3, center: Vec3, radius: f32) -> Option<f32> {
+    let sin2_max = radius * radius / (center - x).length_squared();
+    // Also refuses NaN (a point at the centre of a sphere of radius 0).
+    if sin2_max.is_nan() || sin2_max >= 1.0 {
+        return None;
+    }
+    Some(sin2_max / (1.0 + (1.0 - sin2_max).sqrt()))
+}
+
+/// The solid angle of the sphere `(center, radius)` seen from `x` outside
+/// it (`None` from inside).
+#[inline]
+pub fn sphere_solid_angle(x: Vec3, center: Vec3, radius: f32) -> Option<f32> {
+    cone_one_minus_cos(x, center, radius).map(|w| 2.0 * PI * w)
+}
+
+/// A direction from `x` toward the sphere `(center, radius)`, uniform in
+/// solid angle over the cone it subtends, from two uniform numbers in
+/// `[0, 1)`; `None` from inside the sphere.
+pub fn toward_sphere(x: Vec3, center: Vec3, radius: f32, u: f32, v: f32) -> Option<ConeSample> {
+    let one_minus_cos_max = cone_one_minus_cos(x, center, radius)?;
+    let to_center = center - x;
+    let axis = to_center.normalize();
+    // 1 - cos(theta) uniform in [0, 1 - cos_max].
+    let one_minus_cos = u * one_minus_cos_max;
+    let cos = 1.0 - one_minus_cos;
+    let sin = (one_minus_cos * (2.0 - one_minus_cos)).max(0.0).sqrt();
+    let phi = 2.0 * PI * v;
+    let (a, b) = frame(axis);
+    let dir = (a * (sin * phi.cos()) + b * (sin * phi.sin()) + axis * cos).normalize();
+    // A direction at the cone's rim grazes the sphere: where rounding
+    // puts it just outside, the distance is the tangent point's.
+    let dist = crate::intersect::sphere_roots(center, radius, x, dir)
+        .map_or_else(|| to_center.dot(dir), |(near, _)| near);
+    Some(ConeSample {
+        dir,
+        dist,
+        solid_angle: 2.0 * PI * one_minus_cos_max,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,5 +163,27 @@ mod tests {
             mean_cos += r.dot(mirror) / 64.0;
         }
         assert!(mean_cos > 0.97, "{mean_cos}");
+    }
+
+    #[test]
+    fn directions_toward_a_sphere_fill_its_cone_and_land_on_it() {
+        let (x, center, radius) = (Vec3::ZERO, Vec3::new(0.0, 3.0, 4.0), 1.5);
+        // Closed form: 2 pi (1 - sqrt(1 - r^2 / d^2)).
+        let want = 2.0 * PI * (1.0 - (1.0f32 - 1.5 * 1.5 / 25.0).sqrt());
+        let solid_angle = sphere_solid_angle(x, center, radius).unwrap();
+        assert!((solid_angle - want).abs() < 1e-6 * want);
+        let mut rim = 0.0f32;
+        for i in 0..256 {
+            let (u, v) = sample_2d(i, 256, 7);
+            let s = toward_sphere(x, center, radius, u, v).unwrap();
+            assert_eq!(s.solid_angle, solid_angle);
+            let on = x + s.dir * s.dist;
+            assert!(((on - center).length() - radius).abs() < 1e-5, "{i}: {on}");
+            assert!((on - center).dot(s.dir) <= 1e-5, "{i}: the far side");
+            rim = rim.max(s.dir.angle_between(center.normalize()));
+        }
+        // The samples reach close to the cone's rim (sin = r / d).
+        assert!(rim > 0.95 * (radius / 5.0).asin(), "{rim}");
+        assert!(toward_sphere(center, center, radius, 0.5, 0.5).is_none());
     }
 }

@@ -1,7 +1,7 @@
 //! A bounding volume hierarchy over every primitive of a [`Scene`] for ray casting.
 //!
-//! This module owns ray/primitive intersection (spheres, parallelograms, mesh
-//! triangles) and the acceleration structure over them: closest hit with the
+//! This module owns the acceleration structure over the scene's spheres,
+//! parallelograms and mesh triangles (each met by [`crate::intersect`]): closest hit with the
 //! surface normals a shader needs, and any-hit for shadow rays. It is built
 //! deterministically (binned SAH, ties broken by order) and holds copies of
 //! the geometry, so it does not borrow the scene. It knows nothing of
@@ -10,6 +10,7 @@
 // `!(x > 0.0)` is meant: it also refuses NaN, which `x <= 0.0` would let through.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use crate::intersect::{self, Crossing};
 use crate::scene::{Scene, Shape};
 use glam::Vec3;
 
@@ -445,78 +446,20 @@ impl Prim {
     /// surface coordinates (barycentric for triangles, unused for spheres).
     #[inline]
     fn intersect(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Option<(f32, f32, f32)> {
-        match *self {
+        let crossing = match *self {
             Prim::Sphere { center, radius } => {
-                // Solve |o + t d - c|^2 = r^2 in the numerically stable form
-                // (the discriminant from the perpendicular distance).
-                let oc = origin - center;
-                let a = dir.length_squared();
-                let b = oc.dot(dir);
-                let perp = oc - dir * (b / a);
-                let disc = radius * radius - perp.length_squared();
-                if !(disc >= 0.0) {
-                    return None;
-                }
-                let q = -(b + b.signum() * (a * disc).sqrt());
-                let c = oc.length_squared() - radius * radius;
-                let (mut t0, mut t1) = (c / q, q / a);
-                if q == 0.0 {
-                    t0 = 0.0;
-                    t1 = 0.0;
-                }
-                if t0 > t1 {
-                    std::mem::swap(&mut t0, &mut t1);
-                }
-                [t0, t1]
-                    .into_iter()
-                    .find(|&t| t > 0.0 && t < t_max)
-                    .map(|t| (t, 0.0, 0.0))
+                let t = intersect::sphere(center, radius, origin, dir, 0.0, t_max)?;
+                Crossing { t, s: 0.0, r: 0.0 }
             }
             Prim::Rect {
-                origin: p0,
+                origin: corner,
                 u,
                 v,
-                normal,
-            } => {
-                let denom = normal.dot(dir);
-                if denom == 0.0 {
-                    return None;
-                }
-                let t = normal.dot(p0 - origin) / denom;
-                if !(t > 0.0 && t < t_max) {
-                    return None;
-                }
-                let d = origin + dir * t - p0;
-                // Coordinates along non-orthogonal edges via the dual basis.
-                let (uu, uv, vv) = (u.dot(u), u.dot(v), v.dot(v));
-                let (du, dv) = (d.dot(u), d.dot(v));
-                let det = uu * vv - uv * uv;
-                let s = (du * vv - dv * uv) / det;
-                let w = (dv * uu - du * uv) / det;
-                ((0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&w)).then_some((t, s, w))
-            }
-            Prim::Tri { a, e1, e2, .. } => {
-                // Moller-Trumbore.
-                let p = dir.cross(e2);
-                let det = e1.dot(p);
-                if det == 0.0 || !det.is_finite() {
-                    return None;
-                }
-                let inv = 1.0 / det;
-                let s = origin - a;
-                let b1 = s.dot(p) * inv;
-                if !(0.0..=1.0).contains(&b1) {
-                    return None;
-                }
-                let q = s.cross(e1);
-                let b2 = dir.dot(q) * inv;
-                if !(b2 >= 0.0 && b1 + b2 <= 1.0) {
-                    return None;
-                }
-                let t = e2.dot(q) * inv;
-                (t > 0.0 && t < t_max).then_some((t, b1, b2))
-            }
-        }
+                ..
+            } => intersect::parallelogram(corner, u, v, origin, dir, 0.0, t_max)?,
+            Prim::Tri { a, e1, e2, .. } => intersect::triangle(a, e1, e2, origin, dir, 0.0, t_max)?,
+        };
+        Some((crossing.t, crossing.s, crossing.r))
     }
 }
 

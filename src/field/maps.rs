@@ -18,6 +18,7 @@
 
 use crate::field::primitive::PrimKind;
 use crate::field::FieldGeometry;
+use crate::tolerance::{COPLANAR_COS, COPLANAR_OFFSET};
 use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
@@ -202,8 +203,8 @@ impl IrradianceMaps {
                 Some(p0) => {
                     let p0 = p0 as usize;
                     let q = geo.planes[p0];
-                    let same_plane = plane.truncate().dot(q.truncate()) > 1.0 - 1e-6
-                        && (plane.w - q.w).abs() <= 1e-5 * geo.grid.radius.max(1.0);
+                    let same_plane = plane.truncate().dot(q.truncate()) > 1.0 - COPLANAR_COS
+                        && (plane.w - q.w).abs() <= COPLANAR_OFFSET * geo.grid.radius.max(1.0);
                     if !same_plane || geo.element_directions[p0] != k {
                         flat[s] = false;
                     }

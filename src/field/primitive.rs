@@ -46,40 +46,6 @@ pub struct Primitive {
     pub flipped: bool,
 }
 
-/// The first crossing `t` in `(t_min, t_max)` of the ray `origin + t dir`
-/// (unit `dir`) with the sphere `(center, radius)`.
-#[inline]
-pub fn sphere_intersect(
-    center: Vec3,
-    radius: f32,
-    origin: Vec3,
-    dir: Vec3,
-    t_min: f32,
-    t_max: f32,
-) -> Option<f32> {
-    let oc = origin - center;
-    let b = oc.dot(dir);
-    let c = oc.length_squared() - radius * radius;
-    let disc = b * b - c;
-    if disc < 0.0 {
-        return None;
-    }
-    let s = disc.sqrt();
-    [-b - s, -b + s]
-        .into_iter()
-        .find(|&t| t > t_min && t < t_max)
-}
-
-/// Whether point `p` in the plane of triangle `[a, b, c]` lies inside it or
-/// within `margin` of its edges.
-#[inline]
-pub fn triangle_holds(a: Vec3, b: Vec3, c: Vec3, p: Vec3, margin: f32) -> bool {
-    let nn = (b - a).cross(c - a);
-    let reach = margin * nn.length();
-    let outside = |u: Vec3, v: Vec3| (v - u).cross(p - u).dot(nn) < -reach * (v - u).length();
-    !(outside(a, b) || outside(b, c) || outside(c, a))
-}
-
 /// No triangle across an edge: a mesh's boundary, a non-manifold edge, or
 /// a primitive that is not a triangle.
 pub const NO_NEIGHBOUR: u32 = u32::MAX;
@@ -235,56 +201,24 @@ impl Primitive {
         ng
     }
 
-    /// Exact closest intersection `t` in `(t_min, t_max)`, with the edges.
+    /// The closest crossing `t` in `(t_min, t_max)` of the ray `origin + t dir`
+    /// ([`crate::intersect`], edges included).
+    #[inline]
     pub fn intersect(&self, origin: Vec3, dir: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
+        use crate::intersect;
         match self.kind {
             PrimKind::Sphere { center, radius } => {
-                sphere_intersect(center, radius, origin, dir, t_min, t_max)
+                intersect::sphere(center, radius, origin, dir, t_min, t_max)
             }
             PrimKind::Quad {
-                origin: q,
+                origin: corner,
                 edge_u,
                 edge_v,
-            } => {
-                let n = edge_u.cross(edge_v);
-                let denom = n.dot(dir);
-                if denom.abs() < 1e-12 {
-                    return None;
-                }
-                let t = (q - origin).dot(n) / denom;
-                if !(t > t_min && t < t_max) {
-                    return None;
-                }
-                let rel = origin + dir * t - q;
-                let nn = n.length_squared();
-                let s = rel.cross(edge_v).dot(n) / nn;
-                let r = edge_u.cross(rel).dot(n) / nn;
-                ((0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r)).then_some(t)
-            }
+            } => intersect::parallelogram(corner, edge_u, edge_v, origin, dir, t_min, t_max)
+                .map(|c| c.t),
             PrimKind::Triangle {
                 corners: [a, b, c], ..
-            } => {
-                let e1 = b - a;
-                let e2 = c - a;
-                let pv = dir.cross(e2);
-                let det = e1.dot(pv);
-                if det.abs() < 1e-14 {
-                    return None;
-                }
-                let inv = 1.0 / det;
-                let tv = origin - a;
-                let u = tv.dot(pv) * inv;
-                if !(0.0..=1.0).contains(&u) {
-                    return None;
-                }
-                let qv = tv.cross(e1);
-                let v = dir.dot(qv) * inv;
-                if v < 0.0 || u + v > 1.0 {
-                    return None;
-                }
-                let t = e2.dot(qv) * inv;
-                (t > t_min && t < t_max).then_some(t)
-            }
+            } => intersect::triangle(a, b - a, c - a, origin, dir, t_min, t_max).map(|c| c.t),
         }
     }
 }

@@ -237,7 +237,7 @@ fn first_leg(
     index: u32,
     seed: u32,
 ) -> Option<Leg> {
-    let eps = 1e-4 * geo.grid.radius;
+    let eps = crate::tolerance::surface_offset(geo.grid.radius);
     let source = &geo.primitives[emitter];
     let (u, v) = sample_2d(index, PHOTONS_PER_PAIR, seed);
     let (a, b) = sample_2d(index, PHOTONS_PER_PAIR, hash(seed ^ 0x68e3_1da4));
@@ -292,7 +292,7 @@ fn trace(
     }
     let material = geo.material_at(m as u32, z);
     let power = leg.emission * material.specular_at(leg.cos_target) * leg.scale;
-    let eps = 1e-4 * geo.grid.radius;
+    let eps = crate::tolerance::surface_offset(geo.grid.radius);
     let (object, point, normal) = rays.first_surface(z + leg.normal * eps, reflected)?;
     land(two_sided, (object, point, normal), reflected, power)
 }
@@ -342,7 +342,7 @@ fn trace_glass(
     seed: u32,
 ) -> Option<Landing> {
     let leg = first_leg(geo, rays, emitter, targets, index, seed)?;
-    let eps = 1e-4 * geo.grid.radius;
+    let eps = crate::tolerance::surface_offset(geo.grid.radius);
     let (m, mut z, mut dir) = (leg.target, leg.point, leg.dir);
     let mut power = leg.emission * leg.scale;
     let mut material = *geo.material_of(m as u32);

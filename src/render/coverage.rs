@@ -39,7 +39,7 @@ pub const LISTED: usize = 8;
 
 /// Depth, in cells of the field's grid, within which two hits along one
 /// ray are the same place.
-pub const DEPTH_CELLS: f32 = 0.5;
+pub use crate::tolerance::COVERAGE_DEPTH_CELLS as DEPTH_CELLS;
 
 impl Coverage {
     /// The share of pixels that agree.

@@ -10,9 +10,10 @@
 
 use super::cells::CellWalk;
 use super::walk::walk_to_crossing;
-use super::{front_normal, meet, meet_surface, FrameCounts, Met, TRIANGLE_MARGIN};
+use super::{front_normal, meet, meet_surface, FrameCounts, Met};
 use crate::field::directions::Direction;
 use crate::field::{floor_i32, FieldGeometry, Grid, Subfield, SurfaceHit};
+use crate::tolerance::{HIT_TIE, TRIANGLE_MARGIN};
 use glam::{Vec2, Vec3};
 
 /// The first surface along ray `(o, d)` beyond `t_min` (never `leaving`)
@@ -83,16 +84,9 @@ pub(super) fn march_counting(
 /// Where ray `(o, d)` enters and leaves the field's bounding sphere, from
 /// `t_min` on (`None`: it misses, or leaves before `t_min`).
 fn clip_to_bounds(grid: &Grid, o: Vec3, d: Vec3, t_min: f32) -> Option<(f32, f32)> {
-    let oc = o - grid.center;
-    let b = oc.dot(d);
-    let c = oc.length_squared() - grid.radius * grid.radius;
-    let disc = b * b - c;
-    if disc <= 0.0 {
-        return None;
-    }
-    let sq = disc.sqrt();
-    let (t_in, t_out) = ((-b - sq).max(t_min), -b + sq);
-    (t_in < t_out).then_some((t_in, t_out))
+    let (near, far) = crate::intersect::sphere_roots(grid.center, grid.radius, o, d)?;
+    let t_in = near.max(t_min);
+    (t_in < far).then_some((t_in, far))
 }
 
 /// How a sample's primitive meets the ray.
@@ -466,7 +460,7 @@ impl<'a> March<'a> {
             Meeting::Hit { t, .. }
                 if t.is_nan()
                     || t <= self.t_min
-                    || self.best.as_ref().is_some_and(|b| t > b.t + 1e-6) =>
+                    || self.best.as_ref().is_some_and(|b| t > b.t + HIT_TIE) =>
             {
                 Meeting::Refused
             }
@@ -526,7 +520,7 @@ impl<'a> March<'a> {
     ) -> Option<(u32, f32)> {
         let h = self.geo.grid.h;
         let p = self.o + self.d * th;
-        if crate::field::primitive::triangle_holds(a, b, c, p, TRIANGLE_MARGIN * h) {
+        if crate::intersect::triangle_holds(a, b, c, p, TRIANGLE_MARGIN * h) {
             return Some((prim, th));
         }
         if self.best.as_ref().is_some_and(|b| th > b.t + h) {
@@ -576,8 +570,8 @@ impl<'a> March<'a> {
         let better = match &self.best {
             None => true,
             Some(b) => {
-                th < b.t - 1e-6
-                    || (th - b.t).abs() <= 1e-6 && {
+                th < b.t - HIT_TIE
+                    || (th - b.t).abs() <= HIT_TIE && {
                         let best_facing = front_normal(geo, b.prim, b.point).dot(d) < 0.0;
                         (facing && !best_facing) || (facing == best_facing && prim < b.prim)
                     }

@@ -2,9 +2,9 @@
 //! triangle a ray crosses (in a dense mesh that one is often sampled by no
 //! ray near the camera ray).
 
-use super::TRIANGLE_MARGIN;
 use crate::field::primitive::NO_NEIGHBOUR;
 use crate::field::FieldGeometry;
+use crate::tolerance::{GRAZING_COS, TRIANGLE_MARGIN};
 use glam::Vec3;
 
 /// The most triangles a walk over a mesh visits (with triangles a tenth of
@@ -34,7 +34,7 @@ pub(super) fn walk_to_crossing(
         // The plane through the corners, its normal unnormalised.
         let nn = (b - a).cross(c - a);
         let along = nn.dot(d);
-        if along * along <= 1e-12 * nn.length_squared() {
+        if along * along <= GRAZING_COS * GRAZING_COS * nn.length_squared() {
             return None;
         }
         let t = nn.dot(a - o) / along;
@@ -58,8 +58,7 @@ pub(super) fn walk_to_crossing(
             // between two triangles' planes (beside a fold, a silhouette),
             // or within `TRIANGLE_MARGIN` cells of this triangle.
             let margin = TRIANGLE_MARGIN * geo.grid.h;
-            return crate::field::primitive::triangle_holds(a, b, c, p, margin)
-                .then_some((current, t));
+            return crate::intersect::triangle_holds(a, b, c, p, margin).then_some((current, t));
         }
         (previous, current) = (current, next);
     }

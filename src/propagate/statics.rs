@@ -1,0 +1,483 @@
+//! What does not change from cycle to cycle, resolved once before the
+//! first: each T-intersection's shade, each specular slot's sources (the
+//! slot its mirrored ray reads, glass's two), étendues and emission.
+
+use super::*;
+
+/// What never changes between cycles: per-primitive shading, the étendue
+/// (`sum h^2 dw`) each element's outgoing radiance is carried on, the slots
+/// whose light leaves the scene, and each mirror T-intersection's source.
+pub(super) struct Statics {
+    pub(super) shades: Vec<Shade>,
+    /// Per element: étendue of the T-intersections linked to it, and of those that escape.
+    pub(super) element_etendue: Vec<(f32, f32)>,
+    /// Per subfield: specular slots whose light leaves the scene.
+    pub(super) slot_escapes: Vec<Vec<u32>>,
+    /// Emitted power and the part of it that escapes at once.
+    pub(super) emitted: (Vec3, Vec3),
+    /// Per subfield, per specular slot: for an ideal mirror, the element of
+    /// the source of the light arriving from the mirrored direction (its
+    /// diffuse part), resolved once; [`NO_SOURCE`] for none or a glossy slot.
+    pub(super) mirror: Vec<Vec<u32>>,
+    /// Per subfield, ascending by slot: the mirror slots whose source is
+    /// itself specular, with the source's global specular slot (few: only
+    /// where one specular object sees another).
+    pub(super) mirror_specular: Vec<Vec<(u32, u32)>>,
+    /// Per subfield: whether any specular slot is glossy or glass (else
+    /// all are ideal mirrors, whose sources are resolved once).
+    pub(super) glossy_slots: Vec<bool>,
+    /// Per subfield, per glass slot in slot order: its two sources,
+    /// resolved once (empty without glass).
+    pub(super) glass: Vec<Vec<GlassSources>>,
+    /// Global index of each subfield's first specular slot.
+    pub(super) spec_bases: Vec<u32>,
+    /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
+    pub(super) hemisphere: Vec<f32>,
+    /// Per element of a textured field: its albedo over pi (its footprint's
+    /// mean); empty without textures, when each primitive's shade has it.
+    pub(super) element_kd_over_pi: Vec<Vec3>,
+    /// Per subfield, per specular slot of a field with a textured specular
+    /// reflectance: `ks` read at the slot's point; empty otherwise, when
+    /// each primitive's material has it.
+    pub(super) slot_ks: Vec<Vec<Half3>>,
+}
+
+/// Per subfield: each ideal mirror slot's source element, the sparse
+/// mirror slots whose source is specular (with its global slot), whether
+/// any slot is looked up each cycle (glossy or glass), and each glass
+/// slot's sources, all resolved once.
+#[allow(clippy::type_complexity)] // the four per-subfield tables of `Statics`
+pub(super) fn slot_sources(
+    geo: &FieldGeometry,
+    shades: &[Shade],
+    slots: &[Slots],
+    spec_bases: &[u32],
+) -> (
+    Vec<Vec<u32>>,
+    Vec<Vec<(u32, u32)>>,
+    Vec<bool>,
+    Vec<Vec<GlassSources>>,
+) {
+    let h = geo.grid.h;
+    // Per subfield: each slot's source element, the sparse specular
+    // sources, whether any slot is looked up each cycle, the glass sources.
+    pub(super) type Sources = ((Vec<u32>, Vec<(u32, u32)>), (bool, Vec<GlassSources>));
+    let resolve = |source| Source::of(geo, shades, slots, spec_bases, source);
+    let sources: Vec<Sources> = geo
+        .subfields
+        .par_iter()
+        .enumerate()
+        .map(|(k, sub)| {
+            let mut elements = Vec::with_capacity(slots[k].len());
+            let mut specular = Vec::new();
+            let mut glossy = false;
+            let mut glass = Vec::new();
+            for (i, j, t, slot) in slotted(sub, &slots[k]) {
+                let prim_id = sub.primitive(t);
+                let material = geo.material_of(prim_id);
+                if material.is_glossy() || material.glass().is_some() {
+                    elements.push(NO_SOURCE);
+                    glossy = true;
+                    if material.glass().is_some() {
+                        glass.push(GlassSources::of(geo, k, (i, j, t), &resolve));
+                    }
+                    continue;
+                }
+                let (x, n) = geo.surface_at(k, i, j, t);
+                let leaving = geo.leaving(k, t);
+                let r = 2.0 * leaving.dot(n) * n - leaving;
+                let o = geo.directions.nearest(r);
+                let source =
+                    arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
+                // Resolve the source to what its outgoing light is made of.
+                let source = resolve(source);
+                if source.specular != NO_SOURCE {
+                    specular.push((slot, source.specular));
+                }
+                elements.push(source.element);
+            }
+            ((elements, specular), (glossy, glass))
+        })
+        .collect();
+    let ((mirror, mirror_specular), (glossy_slots, glass)) = sources.into_iter().unzip();
+    (mirror, mirror_specular, glossy_slots, glass)
+}
+
+/// Each element's étendue (of all its T-intersections, and of those whose
+/// light leaves the scene) and the emitted power (all, and what escapes at
+/// once), summed over [`CHUNKS`] fixed chunks of directions in order.
+pub(super) fn etendue_and_emission(
+    geo: &FieldGeometry,
+    shades: &[Shade],
+) -> (Vec<(f32, f32)>, (Vec3, Vec3)) {
+    let h2 = geo.grid.h * geo.grid.h;
+    let count = geo.elements.len();
+    let k_count = geo.subfields.len();
+    let chunk_len = k_count.div_ceil(CHUNKS);
+    // Per chunk: each element's étendue (all, escaping), emitted power, escaped emission.
+    pub(super) type Partial = (Vec<(f32, f32)>, Vec3, Vec3);
+    let partial: Vec<Partial> = (0..CHUNKS)
+        .into_par_iter()
+        .map(|c| {
+            let mut etendue = vec![(0.0f32, 0.0f32); count];
+            let (mut emitted, mut escaped) = (Vec3::ZERO, Vec3::ZERO);
+            for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
+                let sub = &geo.subfields[k];
+                let w = h2 * geo.directions.get(k).weight;
+                for (_, _, range) in sub.rays() {
+                    for t in range.clone() {
+                        let gone = sub.partner(t, &range).is_none();
+                        let e = sub.element(t);
+                        if e != NO_ELEMENT {
+                            etendue[e as usize].0 += w;
+                            if gone {
+                                etendue[e as usize].1 += w;
+                            }
+                        }
+                        let le = shades[sub.primitive(t) as usize].emission;
+                        emitted += le * w;
+                        if gone {
+                            escaped += le * w;
+                        }
+                    }
+                }
+            }
+            (etendue, emitted, escaped)
+        })
+        .collect();
+    let mut element_etendue = vec![(0.0f32, 0.0f32); count];
+    let mut emitted = (Vec3::ZERO, Vec3::ZERO);
+    for (et, em, es) in partial {
+        for (a, b) in element_etendue.iter_mut().zip(et) {
+            a.0 += b.0;
+            a.1 += b.1;
+        }
+        emitted.0 += em;
+        emitted.1 += es;
+    }
+    (element_etendue, emitted)
+}
+
+pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
+    let shades: Vec<Shade> = (0..geo.primitives.len())
+        .map(|p| {
+            let m = geo.material_of(p as u32);
+            Shade {
+                kd_over_pi: m.kd / PI,
+                emission: m.emission,
+                diffuse: m.kd != Vec3::ZERO,
+                specular: m.is_specular(),
+            }
+        })
+        .collect();
+    let k_count = geo.subfields.len();
+    let (element_etendue, emitted) = etendue_and_emission(geo, &shades);
+    let slot_escapes = geo
+        .subfields
+        .par_iter()
+        .enumerate()
+        .map(|(k, sub)| {
+            let mut list = Vec::new();
+            for (_, _, range) in sub.rays() {
+                for t in range.clone() {
+                    if slots[k].get(t) != NO_SLOT && sub.partner(t, &range).is_none() {
+                        list.push(slots[k].get(t));
+                    }
+                }
+            }
+            list
+        })
+        .collect();
+    let mut spec_bases = Vec::with_capacity(k_count);
+    let mut next = 0u32;
+    for s in slots {
+        spec_bases.push(next);
+        next += s.len() as u32;
+    }
+    let (mirror, mirror_specular, glossy_slots, glass) =
+        slot_sources(geo, &shades, slots, &spec_bases);
+    let hemisphere = geo
+        .elements
+        .normal
+        .par_iter()
+        .map(|n| {
+            geo.directions
+                .directions()
+                .iter()
+                .map(|d| n.dot(d.w).abs() * d.weight)
+                .sum()
+        })
+        .collect();
+    Statics {
+        hemisphere,
+        element_kd_over_pi: geo.textures.element_kd.iter().map(|kd| *kd / PI).collect(),
+        slot_ks: slot_ks_of(geo, slots),
+        shades,
+        element_etendue,
+        slot_escapes,
+        emitted,
+        mirror,
+        mirror_specular,
+        glossy_slots,
+        glass,
+        spec_bases,
+    }
+}
+
+/// What a slot's light arrives from, resolved to what that light is made
+/// of: the source's element (its diffuse part) and its global specular
+/// slot, each [`NO_SOURCE`] for none.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Source {
+    pub(super) element: u32,
+    pub(super) specular: u32,
+}
+
+impl Source {
+    /// The source T-intersection `p` of subfield `k2` (`None`: nothing).
+    pub(super) fn of(
+        geo: &FieldGeometry,
+        shades: &[Shade],
+        slots: &[Slots],
+        spec_bases: &[u32],
+        source: Option<(usize, usize)>,
+    ) -> Source {
+        let mut out = Source {
+            element: NO_SOURCE,
+            specular: NO_SOURCE,
+        };
+        if let Some((k2, p)) = source {
+            let sub2 = &geo.subfields[k2];
+            if shades[sub2.primitive(p) as usize].diffuse {
+                out.element = sub2.element(p);
+            }
+            let slot2 = slots[k2].get(p);
+            if slot2 != NO_SLOT {
+                out.specular = spec_bases[k2] + slot2;
+            }
+        }
+        out
+    }
+
+    /// The unshot light this source sends (no emission: not for the first
+    /// cycle), its diffuse part and then its specular part.
+    #[inline]
+    pub(super) fn unshot(&self, geo: &FieldGeometry, unshot: &Unshot) -> Vec3 {
+        let st = &unshot.statics;
+        let mut l = Vec3::ZERO;
+        if self.element != NO_SOURCE {
+            let shade = &st.shades[geo.elements.prim[self.element as usize] as usize];
+            l += st.kd_over_pi(shade, self.element as usize)
+                * unshot.irradiance[self.element as usize];
+        }
+        if self.specular != NO_SOURCE {
+            let (k2, s2) = st.locate(self.specular);
+            l += unshot.specular[k2][s2].get();
+        }
+        l
+    }
+}
+
+/// A glass slot's sources, resolved once: along its mirrored direction and
+/// along its refracted one at its twin, and the refracted light's factor
+/// before `kt` (`(1 - F) / eta^2`, 0 under total internal reflection).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct GlassSources {
+    pub(super) reflected: Source,
+    pub(super) refracted: Source,
+    pub(super) through: f32,
+}
+
+impl GlassSources {
+    /// The sources of glass T-intersection `t` of ray `(i, j)` of subfield `k`.
+    pub(super) fn of(
+        geo: &FieldGeometry,
+        k: usize,
+        (i, j, t): (i32, i32, usize),
+        resolve: &impl Fn(Option<(usize, usize)>) -> Source,
+    ) -> GlassSources {
+        let prim_id = geo.subfields[k].primitive(t);
+        let (x, n) = geo.surface_at(k, i, j, t);
+        let leaving = geo.leaving(k, t);
+        let source_along = |r: Vec3, n: Vec3, prim: u32| {
+            let o = geo.directions.nearest(r);
+            resolve(
+                arriving_source(geo, o, x, prim, depth_tolerance(geo.grid.h, r.dot(n))).flatten(),
+            )
+        };
+        let reflected = source_along(2.0 * leaving.dot(n) * n - leaving, n, prim_id);
+        let none = Source {
+            element: NO_SOURCE,
+            specular: NO_SOURCE,
+        };
+        let twin = geo.twins[prim_id as usize];
+        let glass = geo.material_of(prim_id).glass().copied();
+        let flipped = geo.primitives[prim_id as usize].flipped;
+        match glass.and_then(|g| g.transmitted_share(leaving, n, flipped)) {
+            Some((far, through)) if twin != crate::field::primitive::NO_TWIN => GlassSources {
+                reflected,
+                refracted: source_along(far, -n, twin),
+                through,
+            },
+            _ => GlassSources {
+                reflected,
+                refracted: none,
+                through: 0.0,
+            },
+        }
+    }
+}
+
+/// The unshot light arriving at ideal-mirror slot `slot` of subfield `k`
+/// from its source (found once, in the statics), before `ks`: the source's
+/// diffuse part through its element and, where the source is itself
+/// specular, its unshot specular radiance. `cursor` walks the subfield's
+/// sparse specular sources, so slots must come in ascending order.
+#[inline]
+pub(super) fn mirror_arriving(
+    geo: &FieldGeometry,
+    unshot: &Unshot,
+    k: usize,
+    slot: usize,
+    cursor: &mut usize,
+) -> Vec3 {
+    let st = &unshot.statics;
+    let element = st.mirror[k][slot];
+    let mut l = Vec3::ZERO;
+    if element != NO_SOURCE {
+        let shade = &st.shades[geo.elements.prim[element as usize] as usize];
+        l += st.kd_over_pi(shade, element as usize) * unshot.irradiance[element as usize];
+    }
+    let sources = &st.mirror_specular[k];
+    while *cursor < sources.len() && (sources[*cursor].0 as usize) < slot {
+        *cursor += 1;
+    }
+    if let Some(&(_, spec)) = sources.get(*cursor).filter(|&&(s, _)| s as usize == slot) {
+        let (k2, s2) = st.locate(spec);
+        l += unshot.specular[k2][s2].get();
+    }
+    l
+}
+
+/// `(i, j, t, slot)` for every T-intersection `t` of ray `(i, j)` of `sub`
+/// that has a specular slot, in order.
+pub(super) fn slotted<'a>(
+    sub: &'a crate::field::Subfield,
+    slots: &'a Slots,
+) -> impl Iterator<Item = (i32, i32, usize, u32)> + 'a {
+    sub.rays().flat_map(move |(i, j, range)| {
+        range.filter_map(move |t| {
+            let slot = slots.get(t);
+            (slot != NO_SLOT).then_some((i, j, t, slot))
+        })
+    })
+}
+
+/// Marks "no source" for a mirror slot.
+pub(super) const NO_SOURCE: u32 = u32::MAX;
+
+/// Per subfield, per specular slot, the specular reflectance of the light
+/// the slot carries, where a specular reflectance is textured (`ks` read at
+/// the slot's point) or has a Fresnel coat (times its reflectance at the
+/// angle the slot's direction makes with the normal); empty where neither is.
+pub(super) fn slot_ks_of(geo: &FieldGeometry, slots: &[Slots]) -> Vec<Vec<Half3>> {
+    let varies = |prim: u32| {
+        let object = geo.primitives[prim as usize].object;
+        geo.textures.object(object).is_some_and(|o| o.ks.is_some())
+            || geo.materials[object as usize].coat != Coat::None
+    };
+    if !(0..geo.primitives.len() as u32).any(varies) {
+        return Vec::new();
+    }
+    (0..geo.subfields.len())
+        .into_par_iter()
+        .map(|k| {
+            let sub = &geo.subfields[k];
+            slotted(sub, &slots[k])
+                .map(|(i, j, t, _)| {
+                    let prim = sub.primitive(t);
+                    let material = geo.material_at(prim, geo.tint_point(k, i, j, t));
+                    if material.coat == Coat::None {
+                        return Half3::new(material.ks);
+                    }
+                    let (_, n) = geo.surface_at(k, i, j, t);
+                    let flipped = geo.primitives[prim as usize].flipped;
+                    Half3::new(material.specular_on(geo.leaving(k, t).dot(n).abs(), flipped))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+impl Statics {
+    /// `ks` of specular slot `slot` (T-intersection `t`) of subfield `k`.
+    #[inline(always)]
+    pub(super) fn ks(&self, geo: &FieldGeometry, k: usize, slot: usize, t: usize) -> Vec3 {
+        match self.slot_ks.get(k) {
+            Some(ks) => ks[slot].get(),
+            None => geo.material_of(geo.subfields[k].prim(t)).ks,
+        }
+    }
+
+    /// `kd / pi` of element `e`, whose primitive's shade is `shade`.
+    #[inline(always)]
+    pub(super) fn kd_over_pi(&self, shade: &Shade, e: usize) -> Vec3 {
+        match self.element_kd_over_pi.get(e) {
+            Some(k) => *k,
+            None => shade.kd_over_pi,
+        }
+    }
+
+    /// Subfield and slot of global specular slot `g`.
+    #[inline]
+    pub(super) fn locate(&self, g: u32) -> (usize, usize) {
+        let k = self.spec_bases.partition_point(|&b| b <= g) - 1;
+        (k, (g - self.spec_bases[k]) as usize)
+    }
+}
+
+/// The unshot radiance leaving T-intersection `t` of subfield `k`.
+#[inline(always)]
+pub(super) fn unshot_out(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    unshot: &Unshot,
+    k: usize,
+    t: usize,
+) -> Vec3 {
+    unshot_out_but(geo, slots, unshot, k, t, &[])
+}
+
+/// [`unshot_out`] without the specular part where `no_specular` (by
+/// primitive; empty for none) says so.
+#[inline(always)]
+pub(super) fn unshot_out_but(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    unshot: &Unshot,
+    k: usize,
+    t: usize,
+    no_specular: &[bool],
+) -> Vec3 {
+    let sub = &geo.subfields[k];
+    let shade = &unshot.statics.shades[sub.primitive(t) as usize];
+    let mut out = if unshot.emission {
+        shade.emission
+    } else {
+        Vec3::ZERO
+    };
+    if shade.diffuse {
+        let e = sub.element(t);
+        if e != NO_ELEMENT {
+            out += unshot.statics.kd_over_pi(shade, e as usize) * unshot.irradiance[e as usize];
+        }
+    }
+    if shade.specular
+        && !no_specular
+            .get(sub.primitive(t) as usize)
+            .is_some_and(|&no| no)
+    {
+        out += unshot.specular[k][slots[k].get(t) as usize].get();
+    }
+    out
+}

@@ -1,0 +1,448 @@
+//! The field's geometry as a whole: the grid, the subfields, the
+//! primitives and their surfaces, the diffuse elements and their links,
+//! the memory a build of it needs, and the look-ups from points to cells.
+
+use super::*;
+
+/// The field's geometry: directions, grid, primitives, subfields and elements.
+#[derive(Debug, Clone)]
+pub struct FieldGeometry {
+    /// Resolution.
+    pub params: FieldParams,
+    /// The ray grid.
+    pub grid: Grid,
+    /// The hemicube directions.
+    pub directions: DirectionSet,
+    /// Primitives, indexed by the ids stored in T-intersections.
+    pub primitives: Vec<Primitive>,
+    /// Materials, indexed by object id.
+    pub materials: Vec<Material>,
+    /// One subfield per direction.
+    pub subfields: Vec<Subfield>,
+    /// The diffuse elements.
+    pub elements: Elements,
+    /// Per primitive, its surface: object and side (`object << 1 | flipped`).
+    /// T-intersections of one surface are interchangeable for look-ups.
+    pub surfaces: Vec<u32>,
+    /// Which stored rays lie beside a surface's edge (derived on first use).
+    pub rims: Rims,
+    /// Per primitive, the plane of a planar primitive: front normal and
+    /// `n . p` (all zero for spheres).
+    pub planes: Vec<glam::Vec4>,
+    /// Per primitive, the direction its elements lie in if it is planar
+    /// (`u32::MAX` for spheres, whose normal varies).
+    pub element_directions: Vec<u32>,
+    /// Per primitive, a sphere's centre and radius, the radius negative
+    /// where its front faces inwards (all zero for other primitives): what
+    /// rendering reads of a sphere, 16 bytes apart.
+    pub spheres: Vec<glam::Vec4>,
+    /// Per primitive, the triangles of its mesh across its edges (see
+    /// [`crate::field::primitive::neighbours_of`]) and its corners: what lets the
+    /// eye walk a dense mesh from a triangle the field sampled to the one a
+    /// ray crosses.
+    pub mesh: Vec<crate::field::primitive::MeshTriangle>,
+    /// Per primitive, the other side of its surface (see
+    /// [`crate::field::primitive::twins_of`]): where light refracted through glass
+    /// arrives from.
+    pub twins: Vec<u32>,
+    /// The primitives that emit light, in id order.
+    pub emitters: Vec<u32>,
+    /// The textures, the uvs of textured primitives and the elements'
+    /// albedos (see [`textures`]).
+    pub textures: textures::FieldTextures,
+    /// The lights that are no surface (point, spot, directional, the
+    /// environment).
+    pub lights: crate::scene::lights::Lights,
+}
+
+impl FieldGeometry {
+    /// The subfield holding the elements of primitive `prim` around `p`.
+    #[inline]
+    pub fn element_direction(&self, prim: u32, p: Vec3) -> usize {
+        match self.element_directions[prim as usize] {
+            u32::MAX => self.directions.nearest(self.normal_at(prim, p)).index as usize,
+            k => k as usize,
+        }
+    }
+
+    /// Front normal of primitive `prim` at `p` (cached for planar primitives).
+    #[inline]
+    pub fn normal_at(&self, prim: u32, p: Vec3) -> Vec3 {
+        let n = self.planes[prim as usize].truncate();
+        if n != Vec3::ZERO {
+            n
+        } else {
+            self.primitives[prim as usize].geometric_normal(p)
+        }
+    }
+}
+
+/// The element direction of each planar primitive (`u32::MAX` for spheres).
+pub fn element_directions_of(primitives: &[Primitive], dirs: &DirectionSet) -> Vec<u32> {
+    primitives
+        .iter()
+        .map(|p| match p.kind {
+            PrimKind::Sphere { .. } => u32::MAX,
+            _ => dirs.nearest(p.geometric_normal(Vec3::ZERO)).index,
+        })
+        .collect()
+}
+
+/// The planes of planar primitives (zero for spheres).
+pub fn planes_of(primitives: &[Primitive]) -> Vec<glam::Vec4> {
+    primitives
+        .iter()
+        .map(|p| match p.kind {
+            PrimKind::Sphere { .. } => glam::Vec4::ZERO,
+            PrimKind::Quad { origin, .. }
+            | PrimKind::Triangle {
+                corners: [origin, _, _],
+                ..
+            } => {
+                let n = p.geometric_normal(origin);
+                n.extend(n.dot(origin))
+            }
+        })
+        .collect()
+}
+
+/// The spheres among primitives (see [`FieldGeometry::spheres`]).
+pub fn spheres_of(primitives: &[Primitive]) -> Vec<glam::Vec4> {
+    primitives
+        .iter()
+        .map(|p| match p.kind {
+            PrimKind::Sphere { center, radius } => {
+                center.extend(if p.flipped { -radius } else { radius })
+            }
+            _ => glam::Vec4::ZERO,
+        })
+        .collect()
+}
+
+/// The surface id of each primitive (see [`FieldGeometry::surfaces`]).
+pub fn surfaces_of(primitives: &[Primitive]) -> Vec<u32> {
+    primitives.iter().map(surface_of).collect()
+}
+
+#[inline]
+pub(super) fn surface_of(p: &Primitive) -> u32 {
+    (p.object << 1) | p.flipped as u32
+}
+
+/// A surface point found in the field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceHit {
+    /// Distance along the query ray.
+    pub t: f32,
+    /// World position.
+    pub point: Vec3,
+    /// Primitive id.
+    pub prim: u32,
+}
+
+/// A rough upper estimate of the bytes a build of `scene` at `params` needs,
+/// from the surface area (a surface of area `A` meets `A |cos| / h^2` rays per
+/// subfield, `|cos|` averaging 1/2).
+pub fn estimate_tints(scene: &Scene, params: FieldParams) -> u64 {
+    let (_, radius) = scene.bounding_sphere();
+    let h = 2.0 * radius as f64 / params.n as f64;
+    let area: f64 = scene
+        .objects
+        .iter()
+        .map(|o| o.shape.area() as f64 * if o.two_sided { 2.0 } else { 1.0 })
+        .sum();
+    let directions = DirectionSet::hemicube(params.m).len() as f64;
+    // A primitive covers the cells its projection touches, not only its
+    // area: on all six shared scenes at n = 40 to 300 the rasterised count
+    // is 2.8-3.0% above the area's.
+    pub(super) const EDGE_CELLS: f64 = 1.03;
+    (EDGE_CELLS * directions * area / (2.0 * h * h)).ceil() as u64
+}
+
+/// Bytes per T-intersection while the geometry is built: depth, primitive,
+/// ray starts, and while elements are linked two transient 32-bit arrays
+/// (which elements a T-intersection is, and its link).
+pub const BUILD_BYTES_PER_TINT: u64 = 14;
+
+/// Bytes per T-intersection of the finished geometry (depth 2, primitive 1,
+/// element link 4, ray starts and blocks about 1.2), rounded up.
+pub const FIELD_BYTES_PER_TINT: u64 = 10;
+
+impl FieldGeometry {
+    /// Rasterises every primitive of `scene` into the subfields of a field of
+    /// resolution `params`, then finds the diffuse elements and links every
+    /// T-intersection to its element. `progress` is called once per subfield
+    /// rasterised and once per subfield linked.
+    pub fn build(scene: &Scene, params: FieldParams, progress: &(dyn Fn(u64) + Sync)) -> Self {
+        let (center, radius) = scene.bounding_sphere();
+        let grid = Grid::new(center, radius, params.n);
+        let directions = DirectionSet::hemicube(params.m);
+        let primitives = primitives_of(scene);
+        let bounds = scene.bounds();
+        let subfields: Vec<Subfield> = directions
+            .directions()
+            .par_iter()
+            .map(|dir| {
+                // Depths as the file stores them: a field read back is the field built.
+                let sub = rasterise_subfield(&grid, dir, &primitives, bounds);
+                progress(1);
+                sub
+            })
+            .collect();
+        let materials = crate::field::primitive::materials_of(scene);
+        let mut geometry = FieldGeometry {
+            params,
+            grid,
+            element_directions: element_directions_of(&primitives, &directions),
+            directions,
+            surfaces: surfaces_of(&primitives),
+            rims: Rims::new(subfields.len()),
+            planes: planes_of(&primitives),
+            spheres: spheres_of(&primitives),
+            mesh: crate::field::primitive::mesh_triangles_of(&primitives),
+            twins: crate::field::primitive::twins_of(&primitives),
+            emitters: crate::field::primitive::emitters_of(&primitives, &materials),
+            primitives,
+            materials,
+            subfields,
+            elements: Elements::default(),
+            textures: Default::default(),
+            lights: scene.lights.clone(),
+        };
+        geometry.link_elements(progress);
+        let textures = textures::FieldTextures::of_scene(scene, &geometry.primitives);
+        geometry.attach_textures(textures);
+        geometry
+    }
+
+    /// Whether stored ray `(i, j)` of subfield `k` lies beside a surface's
+    /// edge (see [`Rims`]).
+    #[inline]
+    pub fn is_rim(&self, k: usize, i: i32, j: i32) -> bool {
+        self.rims
+            .is_rim(k, &self.subfields[k], &self.surfaces, i, j)
+    }
+
+    /// Total number of T-intersections.
+    pub fn tint_count(&self) -> u64 {
+        self.subfields.iter().map(|s| s.len() as u64).sum()
+    }
+
+    /// Total number of stored rays.
+    pub fn ray_count(&self) -> u64 {
+        self.subfields
+            .iter()
+            .map(|s| (s.cols * s.rows) as u64)
+            .sum()
+    }
+
+    /// The world point of T-intersection `t` of ray `(i, j)` in subfield `k`.
+    #[inline]
+    pub fn tint_point(&self, k: usize, i: i32, j: i32, t: usize) -> Vec3 {
+        self.grid
+            .point(self.directions.get(k), i, j, self.subfields[k].depth(t))
+    }
+
+    /// The direction light leaving T-intersection `t` of subfield `k` travels
+    /// along: `+w` when its direction bit says "same", else `-w`.
+    #[inline]
+    pub fn leaving(&self, k: usize, t: usize) -> Vec3 {
+        let w = self.directions.get(k).w;
+        if self.subfields[k].along_w(t) {
+            w
+        } else {
+            -w
+        }
+    }
+
+    /// World point and shading normal of T-intersection `t` of ray `(i, j)` in subfield `k`.
+    #[inline]
+    pub fn surface_at(&self, k: usize, i: i32, j: i32, t: usize) -> (Vec3, Vec3) {
+        let x = self.tint_point(k, i, j, t);
+        let prim = &self.primitives[self.subfields[k].primitive(t) as usize];
+        (x, prim.shading_normal(x))
+    }
+
+    /// The material of primitive `prim` (bit [`SAME`] ignored).
+    #[inline]
+    pub fn material_of(&self, prim: u32) -> &Material {
+        &self.materials[self.primitives[(prim & !SAME) as usize].object as usize]
+    }
+
+    /// Finds the elements (pass 1) and links every T-intersection to the
+    /// element nearest its point on the same surface side (pass 2).
+    pub(super) fn link_elements(&mut self, progress: &(dyn Fn(u64) + Sync)) {
+        let grid = self.grid;
+        let dirs = &self.directions;
+        let prims = &self.primitives;
+        // Planar primitives have one normal, so one element direction.
+        let plane_direction = &self.element_directions;
+        // Only diffuse surfaces receive irradiance: only they get elements.
+        let diffuse: Vec<bool> = prims
+            .iter()
+            .map(|p| self.materials[p.object as usize].kd != Vec3::ZERO)
+            .collect();
+        let diffuse = &diffuse;
+        // Pass 1: which T-intersections are elements (normal rounds to their own direction).
+        let own: Vec<Vec<(u32, Vec3, Vec3)>> = self
+            .subfields
+            .par_iter()
+            .enumerate()
+            .map(|(k, sub)| {
+                let dir = dirs.get(k);
+                let mut list = Vec::new();
+                for (i, j, range) in sub.rays() {
+                    for t in range {
+                        let id = sub.primitive(t) as usize;
+                        if !diffuse[id] {
+                            continue;
+                        }
+                        let prim = &prims[id];
+                        let p = grid.point(dir, i, j, sub.depth(t));
+                        let kn = match plane_direction[id] {
+                            u32::MAX => dirs.nearest(prim.geometric_normal(p)).index,
+                            kn => kn,
+                        };
+                        if kn as usize == k {
+                            list.push((t as u32, p, prim.shading_normal(p)));
+                        }
+                    }
+                }
+                list
+            })
+            .collect();
+        let mut elements = Elements::default();
+        let mut own_ids: Vec<Vec<u32>> = self
+            .subfields
+            .iter()
+            .map(|s| vec![NO_ELEMENT; s.len()])
+            .collect();
+        for (k, list) in own.into_iter().enumerate() {
+            for (t, p, n) in list {
+                own_ids[k][t as usize] = elements.len() as u32;
+                elements.subfield.push(k as u32);
+                elements.tint.push(t);
+                elements.position.push(p);
+                elements.normal.push(n);
+                elements.prim.push(self.subfields[k].primitive(t as usize));
+            }
+        }
+        // A planar primitive's elements all lie in one subfield, one per cell:
+        // a table by cell finds most links without searching the rays.
+        let tables = planar_element_tables(&grid, dirs, plane_direction, &elements, prims.len());
+        let (tables, positions, h2) = (&tables, &elements.position, grid.h * grid.h);
+        // Pass 2: every T-intersection finds its element.
+        let subfields = &self.subfields;
+        let links: Vec<Vec<u32>> = subfields
+            .par_iter()
+            .enumerate()
+            .map(|(k, sub)| {
+                let dir = dirs.get(k);
+                let mut link = vec![NO_ELEMENT; sub.len()];
+                for (i, j, range) in sub.rays() {
+                    for t in range {
+                        if own_ids[k][t] != NO_ELEMENT {
+                            link[t] = own_ids[k][t];
+                            continue;
+                        }
+                        let id = sub.primitive(t);
+                        if !diffuse[id as usize] {
+                            continue;
+                        }
+                        let p = grid.point(dir, i, j, sub.depth(t));
+                        if let Some(table) = &tables[id as usize] {
+                            let kn = plane_direction[id as usize] as usize;
+                            let f = grid.to_frame(dirs.get(kn), p);
+                            let e = table.get(
+                                floor_i32(grid.cell_coord(f.x)),
+                                floor_i32(grid.cell_coord(f.y)),
+                            );
+                            // The search's first answer when the nearest ray holds
+                            // this primitive's element within a cell.
+                            if e != NO_ELEMENT && (positions[e as usize] - p).length_squared() <= h2
+                            {
+                                link[t] = e;
+                                continue;
+                            }
+                        }
+                        link[t] = find_element(&grid, dirs, prims, subfields, &own_ids, id, p);
+                    }
+                }
+                progress(1);
+                link
+            })
+            .collect();
+        for (sub, link) in self.subfields.iter_mut().zip(links) {
+            sub.set_element_links(link);
+        }
+        self.elements = elements;
+    }
+
+    /// The T-intersection of primitive-side `prim` nearest to point `p` on ray
+    /// `(i, j)` of subfield `k`, with a depth tolerance.
+    #[inline]
+    pub fn tint_near(
+        &self,
+        k: usize,
+        i: i32,
+        j: i32,
+        p: Vec3,
+        prim: u32,
+        tolerance: f32,
+    ) -> Option<usize> {
+        let sub = &self.subfields[k];
+        let range = sub.ray(i, j)?;
+        let z = (p - self.grid.center).dot(self.directions.get(k).w);
+        self.tint_at_depth(sub, range, z, prim, tolerance)
+    }
+
+    /// The T-intersection of primitive-side `prim`'s surface in `range` (one
+    /// ray of `sub`) nearest to depth `z`, within `tolerance`.
+    #[inline(always)]
+    pub fn tint_at_depth(
+        &self,
+        sub: &Subfield,
+        range: Range<usize>,
+        z: f32,
+        prim: u32,
+        tolerance: f32,
+    ) -> Option<usize> {
+        let surface = self.surfaces[(prim & !SAME) as usize];
+        let mut best = None;
+        let mut best_dz = tolerance;
+        // Depths are sorted: only the window [z - tolerance, z + tolerance]
+        // is visited, so deep rays (many objects) cost no more.
+        // Depth is tested before the surface, which costs a look-up; the
+        // later one wins a tie.
+        for t in sub.window(range, z - tolerance, z + tolerance) {
+            let dz = (sub.depth(t) - z).abs();
+            if dz <= best_dz && self.surfaces[sub.primitive(t) as usize] == surface {
+                best_dz = dz;
+                best = Some(t);
+            }
+        }
+        best
+    }
+
+    /// The nearest cell `(i, j)` to point `p` in subfield `k`.
+    #[inline]
+    pub fn nearest_cell(&self, k: usize, p: Vec3) -> (i32, i32) {
+        let f = self.grid.to_frame(self.directions.get(k), p);
+        (
+            floor_i32(self.grid.cell_coord(f.x)),
+            floor_i32(self.grid.cell_coord(f.y)),
+        )
+    }
+
+    /// Bilinear footprint of point `p` in subfield `k`: the four cells around
+    /// it and their weights.
+    #[inline]
+    pub fn bilinear_cells(&self, k: usize, p: Vec3) -> [(i32, i32, f32); 4] {
+        let f = self.grid.to_frame(self.directions.get(k), p);
+        let u = Vec2::new(
+            self.grid.cell_coord(f.x) - 0.5,
+            self.grid.cell_coord(f.y) - 0.5,
+        );
+        bilinear_footprint(u)
+    }
+}

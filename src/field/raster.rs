@@ -1,0 +1,237 @@
+//! The rasteriser: each primitive drawn into a subfield's ray grid by 2D
+//! scan conversion, its T-intersections sorted by depth along each ray.
+
+use super::*;
+
+/// Maps an f32 to a u32 whose unsigned order is the float order.
+#[inline]
+pub(super) fn ordered_bits(z: f32) -> u32 {
+    let b = z.to_bits();
+    if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
+
+/// Rasterises all primitives into the subfield of direction `dir`.
+pub fn rasterise_subfield(
+    grid: &Grid,
+    dir: &Direction,
+    prims: &[Primitive],
+    bounds: (Vec3, Vec3),
+) -> Subfield {
+    // The stored rectangle: the projection of the scene's bounding box.
+    let (lo, hi) = bounds;
+    let (mut smin, mut smax) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+    for c in 0..8 {
+        let p = Vec3::new(
+            if c & 1 == 0 { lo.x } else { hi.x },
+            if c & 2 == 0 { lo.y } else { hi.y },
+            if c & 4 == 0 { lo.z } else { hi.z },
+        );
+        let f = grid.to_frame(dir, p);
+        smin = smin.min(f.truncate());
+        smax = smax.max(f.truncate());
+    }
+    let n = grid.n as i32;
+    let i0 = (grid.cell_coord(smin.x).floor() as i32).clamp(0, n - 1);
+    let j0 = (grid.cell_coord(smin.y).floor() as i32).clamp(0, n - 1);
+    let i1 = (grid.cell_coord(smax.x).floor() as i32).clamp(0, n - 1);
+    let j1 = (grid.cell_coord(smax.y).floor() as i32).clamp(0, n - 1);
+    let cols = (i1 - i0 + 1) as u32;
+    let rows = (j1 - j0 + 1) as u32;
+    let mut raster = Raster {
+        grid,
+        i0,
+        j0,
+        i1,
+        j1,
+        cols,
+        entries: Vec::new(),
+    };
+    for (id, prim) in prims.iter().enumerate() {
+        raster.primitive(dir, id as u32, prim);
+    }
+    let unsorted = raster.entries;
+    let mut offsets = vec![0u32; (cols * rows) as usize + 1];
+    for &(key, _) in &unsorted {
+        offsets[(key >> 32) as usize + 1] += 1;
+    }
+    for r in 0..(cols * rows) as usize {
+        offsets[r + 1] += offsets[r];
+    }
+    // Bucket by ray (counting sort), then sort each ray's few entries by
+    // depth (and primitive): the order a full sort would give, in linear time.
+    let mut entries = vec![(0u64, 0u32); unsorted.len()];
+    let mut next: Vec<u32> = offsets[..offsets.len() - 1].to_vec();
+    for e in unsorted {
+        let r = (e.0 >> 32) as usize;
+        entries[next[r] as usize] = e;
+        next[r] += 1;
+    }
+    for w in offsets.windows(2) {
+        entries[w[0] as usize..w[1] as usize].sort_unstable();
+    }
+    let depth_q = entries
+        .iter()
+        .map(|&(key, _)| Subfield::quantise_depth(unordered(key as u32), grid.radius))
+        .collect();
+    let prims: Vec<u32> = entries.iter().map(|&(_, p)| p).collect();
+    drop(entries);
+    Subfield::from_parts(
+        (i0, j0, cols, rows),
+        &offsets,
+        depth_q,
+        grid.radius,
+        &prims,
+        Vec::new(),
+    )
+}
+
+#[inline]
+pub(super) fn unordered(b: u32) -> f32 {
+    f32::from_bits(if b & 0x8000_0000 != 0 {
+        b & 0x7fff_ffff
+    } else {
+        !b
+    })
+}
+
+pub(super) struct Raster<'a> {
+    pub(super) grid: &'a Grid,
+    pub(super) i0: i32,
+    pub(super) j0: i32,
+    pub(super) i1: i32,
+    pub(super) j1: i32,
+    pub(super) cols: u32,
+    /// `(cell << 32 | ordered depth, prim | SAME)`; sorting puts "opposite"
+    /// before "same" at equal depth (two-sided surfaces).
+    pub(super) entries: Vec<(u64, u32)>,
+}
+
+impl Raster<'_> {
+    #[inline]
+    pub(super) fn push(&mut self, i: i32, j: i32, z: f32, prim: u32) {
+        let cell = ((j - self.j0) as u32 * self.cols + (i - self.i0) as u32) as u64;
+        self.entries
+            .push((cell << 32 | ordered_bits(z) as u64, prim));
+    }
+
+    /// Cell range `[a, b]` whose centres lie in `[lo, hi]`, clipped to the rectangle.
+    pub(super) fn span(&self, lo: f32, hi: f32, first: i32, last: i32) -> (i32, i32) {
+        let a = (self.grid.cell_coord(lo) - 0.5).ceil() as i32;
+        let b = (self.grid.cell_coord(hi) - 0.5).floor() as i32;
+        (a.max(first), b.min(last))
+    }
+
+    pub(super) fn primitive(&mut self, dir: &Direction, id: u32, prim: &Primitive) {
+        match prim.kind {
+            PrimKind::Sphere { center, radius } => {
+                let c = self.grid.to_frame(dir, center);
+                let (ia, ib) = self.span(c.x - radius, c.x + radius, self.i0, self.i1);
+                let (ja, jb) = self.span(c.y - radius, c.y + radius, self.j0, self.j1);
+                // Outward normal at the near root faces -w: "opposite"; far root "same".
+                let (near_bit, far_bit) = if prim.flipped { (SAME, 0) } else { (0, SAME) };
+                for j in ja..=jb {
+                    let dt = self.grid.cell_centre(j) - c.y;
+                    for i in ia..=ib {
+                        let ds = self.grid.cell_centre(i) - c.x;
+                        let d2 = radius * radius - ds * ds - dt * dt;
+                        if d2 > 0.0 {
+                            let dz = d2.sqrt();
+                            self.push(i, j, c.z - dz, id | near_bit);
+                            self.push(i, j, c.z + dz, id | far_bit);
+                        }
+                    }
+                }
+            }
+            PrimKind::Quad {
+                origin,
+                edge_u,
+                edge_v,
+            } => {
+                let n = prim.geometric_normal(origin);
+                let bit = if n.dot(dir.w) > 0.0 { SAME } else { 0 };
+                let p = [
+                    origin,
+                    origin + edge_u,
+                    origin + edge_u + edge_v,
+                    origin + edge_v,
+                ]
+                .map(|q| self.grid.to_frame(dir, q));
+                self.triangle(id | bit, [p[0], p[1], p[2]]);
+                self.triangle(id | bit, [p[0], p[2], p[3]]);
+            }
+            PrimKind::Triangle { corners, .. } => {
+                let n = prim.geometric_normal(corners[0]);
+                let bit = if n.dot(dir.w) > 0.0 { SAME } else { 0 };
+                self.triangle(id | bit, corners.map(|q| self.grid.to_frame(dir, q)));
+            }
+        }
+    }
+
+    /// Edge-function rasterisation with a consistent tie rule: edge functions
+    /// are evaluated in a canonical vertex order so a shared edge gives exactly
+    /// opposite values in its two triangles, and a centre exactly on an edge
+    /// belongs to the triangle for which the edge is "top-left".
+    pub(super) fn triangle(&mut self, prim: u32, v: [Vec3; 3]) {
+        let mut v = v;
+        let area = cross2(v[1] - v[0], v[2] - v[0]);
+        if area == 0.0 || !area.is_finite() {
+            return; // edge-on: no ray of this subfield crosses it
+        }
+        if area < 0.0 {
+            v.swap(1, 2);
+        }
+        let area = area.abs();
+        let lo = v[0].min(v[1]).min(v[2]);
+        let hi = v[0].max(v[1]).max(v[2]);
+        let (ia, ib) = self.span(lo.x, hi.x, self.i0, self.i1);
+        let (ja, jb) = self.span(lo.y, hi.y, self.j0, self.j1);
+        let edges = [(v[1], v[2]), (v[2], v[0]), (v[0], v[1])];
+        let top_left = edges.map(|(a, b)| {
+            let d = b - a;
+            d.y < 0.0 || (d.y == 0.0 && d.x > 0.0)
+        });
+        for j in ja..=jb {
+            let t = self.grid.cell_centre(j);
+            for i in ia..=ib {
+                let s = self.grid.cell_centre(i);
+                let mut bary = [0.0f32; 3];
+                let mut inside = true;
+                for e in 0..3 {
+                    let f = edge_function(edges[e].0, edges[e].1, s, t);
+                    if f < 0.0 || (f == 0.0 && !top_left[e]) {
+                        inside = false;
+                        break;
+                    }
+                    bary[e] = f;
+                }
+                if inside {
+                    let z = (bary[0] * v[0].z + bary[1] * v[1].z + bary[2] * v[2].z) / area;
+                    self.push(i, j, z, prim);
+                }
+            }
+        }
+    }
+}
+
+#[inline]
+pub(super) fn cross2(a: Vec3, b: Vec3) -> f32 {
+    a.x * b.y - a.y * b.x
+}
+
+/// `cross(b - a, p - a)` evaluated in a canonical vertex order, so that the
+/// edge `(b, a)` gives exactly the negated value.
+#[inline]
+pub(super) fn edge_function(a: Vec3, b: Vec3, s: f32, t: f32) -> f32 {
+    let swap = (a.x, a.y) > (b.x, b.y);
+    let (p, q) = if swap { (b, a) } else { (a, b) };
+    let f = (q.x - p.x) * (t - p.y) - (q.y - p.y) * (s - p.x);
+    if swap {
+        -f
+    } else {
+        f
+    }
+}

@@ -1,0 +1,416 @@
+//! A frame: each pixel's camera rays through the lens, their first
+//! surfaces, the anchored reconstruction of the image from them, and the
+//! smoothing of edges and shadows across neighbouring pixels.
+
+use super::*;
+
+/// [`render`], also counting what its marches did (zero for the nearest
+/// look-up and the paper's lens, which do not march).
+pub fn render_counted(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+) -> (Image, FrameCounts) {
+    // Counts a caller's own marches left on this thread are not the frame's.
+    MARCH_COUNTS.with(|m| m.take());
+    let tally = Tally::default();
+    let settings = &RenderSettings {
+        hide_emitters: settings.hide_emitters || field.build.hide_emitters,
+        ..*settings
+    };
+    let image = match settings.reconstruction {
+        Reconstruction::Nearest | Reconstruction::Interpolated => {
+            render_pixels(field, view, settings, &tally)
+        }
+        Reconstruction::Lens => render_paper_lens(field, view, settings),
+    };
+    (image, tally.total())
+}
+
+/// The first surface the eye meets through each pixel's centre (row by
+/// row) in the frame `settings` form: for the default pinhole frame, an
+/// anchor's march or what a pixel between anchors met; otherwise (every
+/// pixel marched, or several samples per pixel) the centre ray's march.
+/// `None` for the nearest look-up and the paper's lens, which find no
+/// surface. What `vlf render --stats` checks against exact ray casting.
+pub fn first_surfaces(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+) -> Option<Vec<Option<SurfaceHit>>> {
+    if settings.reconstruction != Reconstruction::Interpolated {
+        return None;
+    }
+    // A frame of several samples per pixel (a thin lens) marches them all.
+    let samples = samples_per_pixel(view, settings);
+    if settings.march_every_pixel || samples > 1 {
+        let geo = &field.geometry;
+        let t_min = surface_epsilon(geo);
+        let camera = view.rays();
+        let (w, h) = (view.width, view.height);
+        let hits = (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                let (o, d) = camera.ray((i % w) as f32 + 0.5, (i / w) as f32 + 0.5, Vec2::ZERO);
+                march(geo, o, d, t_min)
+            })
+            .collect();
+        return Some(hits);
+    }
+    Some(render_anchored(field, view, settings, &Tally::default(), true).1)
+}
+
+/// Samples per pixel of a pixel-driven frame: the settings', or where they
+/// say 0, 1 for a pinhole and 16 for a thin lens.
+pub(super) fn samples_per_pixel(view: &View, settings: &RenderSettings) -> u32 {
+    match settings.samples {
+        0 if view.aperture_radius > 0.0 => 16,
+        0 => 1,
+        s => s,
+    }
+}
+
+pub(super) fn render_pixels(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    tally: &Tally,
+) -> Image {
+    let (w, h) = (view.width, view.height);
+    let samples = samples_per_pixel(view, settings);
+    if samples == 1
+        && settings.reconstruction == Reconstruction::Interpolated
+        && !settings.march_every_pixel
+    {
+        return render_anchored(field, view, settings, tally, false).0;
+    }
+    let camera = view.rays();
+    let mut img = Image::new(w, h);
+    img.pixels
+        .par_chunks_mut(w as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                let seed = hash((y as u32) * w + x as u32);
+                let mut sum = Vec3::ZERO;
+                for s in 0..samples {
+                    let (jx, jy, lens) = if samples == 1 {
+                        (0.5, 0.5, Vec2::ZERO)
+                    } else {
+                        let (u, v) = sample_2d(s, samples, seed);
+                        let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
+                        (u, v, concentric_disk(a, b))
+                    };
+                    let (o, d) = camera.ray(x as f32 + jx, y as f32 + jy, lens);
+                    sum += if settings.reconstruction == Reconstruction::Nearest {
+                        nearest_radiance(field, o, d)
+                    } else {
+                        interpolated_radiance(field, o, d, 0, settings, seed ^ s)
+                    };
+                }
+                *px = sum / samples as f32;
+            }
+            tally.flush(0, 0);
+        });
+    if samples == 1
+        && settings.reconstruction == Reconstruction::Interpolated
+        && settings.edge_samples > 0
+    {
+        // Every pixel marched: its edges are smoothed as the default frame's
+        // are (the centre rays marched again to find them).
+        let t_min = surface_epsilon(&field.geometry);
+        let seen: Vec<Option<SurfaceHit>> = (0..h)
+            .into_par_iter()
+            .flat_map_iter(|y| {
+                let row: Vec<_> = (0..w)
+                    .map(|x| {
+                        let (o, d) = camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO);
+                        march(&field.geometry, o, d, t_min)
+                    })
+                    .collect();
+                tally.flush(0, 0);
+                row
+            })
+            .collect();
+        smooth_edges(field, view, settings, &seen, None, &mut img, tally);
+    }
+    img
+}
+
+/// The default frame (one ray per pixel, interpolated): every second pixel
+/// of every second row is an anchor and marched, and the march records the
+/// primitives whose samples it met near its ray (the one it hit among them).
+/// A pixel between anchors meets the primitives its anchors met exactly and
+/// takes the nearest hit; only where they met too many (fine meshes) or it
+/// hits none of them although an anchor hit something is it marched. What
+/// this can miss is a surface the field shows near none of the anchors'
+/// rays: something under two pixels across lying between them, which the
+/// field, resolving nothing finer than a cell (about a pixel or more at the
+/// default resolutions), barely holds. Shading is per pixel either way;
+/// [`RenderSettings::march_every_pixel`] marches them all.
+pub(super) fn render_anchored(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    tally: &Tally,
+    record: bool,
+) -> (Image, Vec<Option<SurfaceHit>>) {
+    let frame = Frame {
+        field,
+        settings,
+        camera: view.rays(),
+        t_min: surface_epsilon(&field.geometry),
+        w: view.width,
+        h: view.height,
+        tally,
+    };
+    let (w, h) = (view.width, view.height);
+    let anchors: Vec<Vec<Anchor>> = (0..h.div_ceil(2))
+        .into_par_iter()
+        .map(|b| frame.anchor_row(b))
+        .collect();
+    let rows: Vec<PixelRow> = (0..h)
+        .into_par_iter()
+        .map(|y| frame.pixel_row(y, &anchors))
+        .collect();
+    let mut img = Image::new(w, h);
+    let mut seen = Vec::with_capacity((w * h) as usize);
+    for (row, pixels) in rows.iter().zip(img.pixels.chunks_mut(w as usize)) {
+        pixels.copy_from_slice(&row.radiance);
+        seen.extend_from_slice(&row.seen);
+    }
+    smooth_edges(
+        field,
+        view,
+        settings,
+        &seen,
+        Some(&anchors),
+        &mut img,
+        tally,
+    );
+    (img, if record { seen } else { Vec::new() })
+}
+
+/// What the default frame's passes share: the field, the settings, the
+/// camera's rays and the work's tally.
+pub(super) struct Frame<'a> {
+    pub(super) field: &'a LightField,
+    pub(super) settings: &'a RenderSettings,
+    pub(super) camera: crate::scene::CameraRays<'a>,
+    pub(super) t_min: f32,
+    pub(super) w: u32,
+    pub(super) h: u32,
+    pub(super) tally: &'a Tally,
+}
+
+impl Frame<'_> {
+    pub(super) fn geo(&self) -> &FieldGeometry {
+        &self.field.geometry
+    }
+
+    /// The ray through pixel `(x, y)`'s centre.
+    #[inline]
+    pub(super) fn ray(&self, x: u32, y: u32) -> (Vec3, Vec3) {
+        self.camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO)
+    }
+
+    /// The radiance pixel `(x, y)` sees along `d` at `hit` (found in
+    /// subfield `k`).
+    #[inline]
+    pub(super) fn shaded(
+        &self,
+        x: u32,
+        y: u32,
+        d: Vec3,
+        hit: Option<SurfaceHit>,
+        k: usize,
+        bounce: Bounce,
+    ) -> Vec3 {
+        let seed = hash(y * self.w + x);
+        match hit {
+            Some(hit) => shade(self.field, d, &hit, k, 0, self.settings, seed, bounce),
+            None => escaped_from_eye(self.geo(), self.settings, d),
+        }
+    }
+
+    /// Row `b` of anchors: pixels `(2a, 2b)`, marched.
+    pub(super) fn anchor_row(&self, b: u32) -> Vec<Anchor> {
+        let row = (0..self.w.div_ceil(2))
+            .map(|a| {
+                let (x, y) = (2 * a, 2 * b);
+                let (o, d) = self.ray(x, y);
+                let (hit, k, met) = march_met(self.geo(), o, d, self.t_min, NO_PRIM);
+                // Unknown (so pixels between march theirs) unless a
+                // mirror bounce records what it met.
+                let mut bounce = Met {
+                    overflow: true,
+                    ..Met::default()
+                };
+                let radiance = self.shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
+                Anchor {
+                    met,
+                    hit,
+                    bounce,
+                    radiance,
+                }
+            })
+            .collect();
+        self.tally.flush(0, 0);
+        row
+    }
+
+    /// Row `y` of pixels: the anchors' as they are, every other one from
+    /// what its anchors met.
+    pub(super) fn pixel_row(&self, y: u32, anchors: &[Vec<Anchor>]) -> PixelRow {
+        let (geo, w, h) = (self.geo(), self.w, self.h);
+        let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
+        let (mut met_pixels, mut among_tests) = (0, 0);
+        let mut row = PixelRow {
+            radiance: Vec::with_capacity(w as usize),
+            seen: Vec::with_capacity(w as usize),
+        };
+        for x in 0..w {
+            if x.is_multiple_of(2) && y.is_multiple_of(2) {
+                row.radiance.push(anchor(x, y).radiance);
+                row.seen.push(anchor(x, y).hit);
+                continue;
+            }
+            let (o, d) = self.ray(x, y);
+            let around = anchors_around(&anchor, (x, y), (w, h));
+            let found = around
+                .as_ref()
+                .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
+                .and_then(|met| {
+                    among_tests += met.len as u64;
+                    nearest_among(geo, &met, o, d, self.t_min, NO_PRIM)
+                });
+            let (hit, k) = match found {
+                Some(hit) => {
+                    met_pixels += 1;
+                    (hit, UNKNOWN_SUBFIELD)
+                }
+                None => march_in(geo, o, d, self.t_min, NO_PRIM),
+            };
+            // A mirror bounce between bounces off the same primitive
+            // meets what theirs met.
+            let bounce = around
+                .as_ref()
+                .filter(|a| {
+                    hit.is_some()
+                        && a.iter()
+                            .all(|a| a.hit.map(|h| h.prim) == hit.map(|h| h.prim))
+                })
+                .and_then(|a| Met::union(a.iter().map(|a| &a.bounce)));
+            let bounce = match &bounce {
+                Some(met) => Bounce::Among(met),
+                None => Bounce::March,
+            };
+            row.radiance.push(self.shaded(x, y, d, hit, k, bounce));
+            row.seen.push(hit);
+        }
+        self.tally.flush(met_pixels, among_tests);
+        row
+    }
+}
+
+/// One row of the default frame's pixels.
+pub(super) struct PixelRow {
+    pub(super) radiance: Vec<Vec3>,
+    pub(super) seen: Vec<Option<SurfaceHit>>,
+}
+
+/// How much the luminances of two neighbouring pixels that see different
+/// primitives must differ, relative to the brighter, for both to be
+/// averaged over several rays across the pixel ([`smooth_edges`]).
+pub(super) const EDGE_CONTRAST: f32 = 0.25;
+
+/// How much the luminances of two neighbouring pixels must differ,
+/// relative to the brighter, for both to be averaged over several rays
+/// even where they see one primitive (a shadow's or a shading normal's
+/// terminator within a triangle).
+pub(super) const SHADOW_CONTRAST: f32 = 0.5;
+
+/// Averages each pixel on an edge (a neighbour, left, right, above or
+/// below, sees another primitive or none, and their luminances differ by
+/// more than [`EDGE_CONTRAST`]) over its centre ray and
+/// `settings.edge_samples` more spread over the pixel (stratified), as a
+/// path tracer's pixel filter does: one ray at the centre aliases a
+/// silhouette against what lies behind into a staircase of wrong pixels.
+/// With `anchors` (the default frame), each such ray meets what the four
+/// anchors around it met, as a pixel between anchors does, and is marched
+/// only where that tells nothing (on the demo none are; on `knot_box`, 43%).
+pub(super) fn smooth_edges(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    seen: &[Option<SurfaceHit>],
+    anchors: Option<&[Vec<Anchor>]>,
+    img: &mut Image,
+    tally: &Tally,
+) {
+    let geo = &field.geometry;
+    let t_min = surface_epsilon(geo);
+    let (w, h) = (view.width as usize, view.height as usize);
+    let camera = view.rays();
+    let luminance = |v: Vec3| v.dot(Vec3::new(0.2126, 0.7152, 0.0722));
+    let centre = img.pixels.clone();
+    let prim = |i: usize| seen[i].map(|hit| hit.prim);
+    let edge = |x: usize, y: usize| {
+        let i = y * w + x;
+        let here = luminance(centre[i]);
+        let neighbours = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < w).then(|| i + 1),
+            (y > 0).then(|| i - w),
+            (y + 1 < h).then(|| i + w),
+        ];
+        neighbours.into_iter().flatten().any(|j| {
+            let there = luminance(centre[j]);
+            let contrast = (here - there).abs();
+            (prim(j) != prim(i) && contrast > EDGE_CONTRAST * here.max(there))
+                || contrast > SHADOW_CONTRAST * here.max(there)
+        })
+    };
+    let samples = settings.edge_samples;
+    if samples == 0 {
+        return;
+    }
+    img.pixels
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate().filter(|&(x, _)| edge(x, y)) {
+                let seed = hash((y * w + x) as u32);
+                let mut sum = *px;
+                for s in 0..samples {
+                    let (u, v) = sample_2d(s, samples, seed);
+                    let (px, py) = (x as f32 + u, y as f32 + v);
+                    let (o, d) = camera.ray(px, py, Vec2::ZERO);
+                    // As a pixel between anchors: among what the anchors
+                    // around the ray met, else marched.
+                    let among = anchors
+                        .and_then(|anchors| anchors_met_around(anchors, px, py))
+                        .and_then(|met| nearest_among(geo, &met, o, d, t_min, NO_PRIM));
+                    let (hit, k) = match among {
+                        Some(hit) => (hit, UNKNOWN_SUBFIELD),
+                        None => march_in(geo, o, d, t_min, NO_PRIM),
+                    };
+                    sum += match hit {
+                        Some(hit) => shade(
+                            field,
+                            d,
+                            &hit,
+                            k,
+                            0,
+                            settings,
+                            hash(seed ^ s),
+                            Bounce::March,
+                        ),
+                        None => escaped_from_eye(geo, settings, d),
+                    };
+                }
+                *px = sum / (samples + 1) as f32;
+            }
+            tally.flush(0, 0);
+        });
+}

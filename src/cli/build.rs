@@ -6,7 +6,7 @@ use anyhow::{anyhow, bail, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use vlf::build::checkpoint::{Checkpoint, Resumed};
 use vlf::build::{
@@ -394,35 +394,11 @@ pub fn build_with_progress_as(
     params.check().map_err(|e| anyhow!("{e}"))?;
     let prop = propagation_params(opts)?;
     let parts = check_memory(scene, params, max_memory, shown)?;
-    let style = ProgressStyle::with_template("{prefix:>18} [{bar:40}] {pos}/{len} {elapsed}")
-        .expect("valid template")
-        .progress_chars("=> ");
     let start = Instant::now();
-    let current = std::sync::Arc::new(Mutex::new(None::<ProgressBar>));
-    let tick_bar = current.clone();
-    let tick = move |n: u64| {
-        if let Some(b) = tick_bar.lock().expect("progress lock").as_ref() {
-            b.inc(n);
-        }
-    };
-    let phase_bar = current.clone();
-    // The high-water mark of resident memory as each phase ends, for --stats.
-    let mut phase_peaks: Vec<(String, u64)> = Vec::new();
-    let mut phase = |name: &str, len: u64| {
-        phase_peaks.push((name.to_string(), peak_resident_bytes()));
-        let mut slot = phase_bar.lock().expect("progress lock");
-        if let Some(old) = slot.take() {
-            old.finish_and_clear();
-        }
-        let b = if shown {
-            ProgressBar::new(len)
-        } else {
-            ProgressBar::hidden()
-        }
-        .with_style(style.clone())
-        .with_prefix(name.to_string());
-        *slot = Some(b);
-    };
+    let mut bars = PhaseBars::new(shown);
+    let tick = bars.ticker();
+    let print = bars.printer();
+    let mut phase = |name: &str, len: u64| bars.start(name, len);
     let mut received_before = 0u64;
     let mut on_cycle = |r: &CycleReport| {
         if count > 1 && opts.stats {
@@ -434,13 +410,8 @@ pub fn build_with_progress_as(
             );
             received_before = now;
         }
-        if !shown {
-            return;
-        }
-        let line = cycle_line(r);
-        match current.lock().expect("progress lock").as_ref() {
-            Some(b) if !b.is_hidden() => b.println(line),
-            _ => eprintln!("{line}"),
+        if shown {
+            print(cycle_line(r));
         }
     };
     let (checkpoint, resumed) = match checkpoint {
@@ -464,27 +435,96 @@ pub fn build_with_progress_as(
         checkpoint.as_ref(),
         ranks.share,
     )?;
-    if let Some(b) = current.lock().expect("progress lock").take() {
-        b.finish_and_clear();
+    let phase_peaks = bars.finish();
+    if shown {
+        print_build_summary(&field, start.elapsed().as_secs_f64());
+        if opts.stats {
+            print_build_stats(&field, &parts, &phase_peaks);
+        }
     }
-    let total = start.elapsed().as_secs_f64();
-    let geo = &field.geometry;
-    if !shown {
-        return Ok((field, checkpoint));
-    }
+    Ok((field, checkpoint))
+}
+
+/// The line a finished build prints: its time by phase and its size.
+fn print_build_summary(field: &LightField, seconds: f64) {
     eprintln!(
         "built in {:.2} s: rasterise + link {:.2} s, propagate {:.2} s ({} cycles); {} T-intersections, {} elements",
-        total,
+        seconds,
         field.build.rasterise_seconds,
         field.build.propagate_seconds,
         field.build.cycles.len(),
-        geo.tint_count(),
-        geo.elements.len()
+        field.geometry.tint_count(),
+        field.geometry.elements.len()
     );
-    if opts.stats {
-        print_build_stats(&field, &parts, &phase_peaks);
+}
+
+/// The build's progress bars, one per phase (hidden where this process
+/// shows no progress), and the high-water mark of resident memory as each
+/// phase ended (for `--stats`).
+struct PhaseBars {
+    current: Arc<Mutex<Option<ProgressBar>>>,
+    style: ProgressStyle,
+    shown: bool,
+    peaks: Vec<(String, u64)>,
+}
+
+impl PhaseBars {
+    /// No bar yet.
+    fn new(shown: bool) -> Self {
+        PhaseBars {
+            current: Arc::new(Mutex::new(None)),
+            style: ProgressStyle::with_template("{prefix:>18} [{bar:40}] {pos}/{len} {elapsed}")
+                .expect("valid template")
+                .progress_chars("=> "),
+            shown,
+            peaks: Vec::new(),
+        }
     }
-    Ok((field, checkpoint))
+
+    /// Advances the current phase's bar (from any thread).
+    fn ticker(&self) -> impl Fn(u64) + Sync {
+        let current = self.current.clone();
+        move |n| {
+            if let Some(b) = current.lock().expect("progress lock").as_ref() {
+                b.inc(n);
+            }
+        }
+    }
+
+    /// Prints a line above the current bar (or alone, with none shown).
+    fn printer(&self) -> impl Fn(String) {
+        let current = self.current.clone();
+        move |line| match current.lock().expect("progress lock").as_ref() {
+            Some(b) if !b.is_hidden() => b.println(line),
+            _ => eprintln!("{line}"),
+        }
+    }
+
+    /// Ends the current phase and starts phase `name` of `len` steps.
+    fn start(&mut self, name: &str, len: u64) {
+        self.peaks.push((name.to_string(), peak_resident_bytes()));
+        let mut slot = self.current.lock().expect("progress lock");
+        if let Some(old) = slot.take() {
+            old.finish_and_clear();
+        }
+        let bar = if self.shown {
+            ProgressBar::new(len)
+        } else {
+            ProgressBar::hidden()
+        };
+        *slot = Some(
+            bar.with_style(self.style.clone())
+                .with_prefix(name.to_string()),
+        );
+    }
+
+    /// Clears the last bar; the resident peak as each phase ended.
+    fn finish(self) -> Vec<(String, u64)> {
+        if let Some(b) = self.current.lock().expect("progress lock").take() {
+            b.finish_and_clear();
+        }
+        self.peaks
+    }
 }
 
 /// The checkpoint directory of this build and, when resuming, what it

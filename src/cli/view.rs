@@ -191,60 +191,12 @@ fn window_input(window: &Window, dt: f32, last_mouse: &mut Option<(f32, f32)>) -
 
 /// Runs `vlf view`.
 pub fn run(args: &ViewArgs) -> Result<()> {
-    let set = |name: &str| std::env::var_os(name).is_some_and(|v| !v.is_empty());
-    if !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
-        bail!(
-            "no display: neither DISPLAY nor WAYLAND_DISPLAY is set. Run `vlf view` in an X11 or Wayland \
-             session, under Xvfb (scripts/viewer-xvfb.sh), or render without a window with `vlf render` / `vlf walk`"
-        );
-    }
+    require_display()?;
     check_args(args)?;
     let field = LightField::load(&args.field)?;
-    let mut views = field.views.clone();
-    if views.is_empty() {
-        bail!(
-            "{}: the field has no views to start from",
-            args.field.display()
-        );
-    }
-    let index = view_index(&views, args.view.as_deref(), &args.field)?;
-    for v in &mut views {
-        if let Some(w) = args.width {
-            v.width = w;
-        }
-        if let Some(h) = args.height {
-            v.height = h;
-        }
-    }
-    let mut config = ViewerConfig::for_field(&field);
-    config.frame_budget = args.budget_ms / 1e3;
-    if let Some(s) = args.speed {
-        config.move_speed = s;
-    }
-    let settings = RenderSettings {
-        reconstruction: args.reconstruction,
-        samples: args.spp,
-        ..RenderSettings::default()
-    };
-    let mut viewer = Viewer::new(views, index, settings, config);
-    viewer.exposure = args.exposure;
+    let mut viewer = viewer_for(args, &field)?;
     let (w, h) = (viewer.width() as usize, viewer.height() as usize);
-
-    let mut window = Window::new(
-        &format!("vlf view - {}", args.field.display()),
-        w,
-        h,
-        WindowOptions::default(),
-    )
-    .map_err(|e| {
-        let display = std::env::var("DISPLAY").unwrap_or_default();
-        let wayland = std::env::var("WAYLAND_DISPLAY").unwrap_or_default();
-        anyhow!(
-            "cannot open a window (DISPLAY='{display}', WAYLAND_DISPLAY='{wayland}'): {e}; \
-             is the display server running and reachable?"
-        )
-    })?;
-    window.set_target_fps(60);
+    let mut window = open_window(args, w, h)?;
     let worker = RenderWorker::spawn(Arc::new(field)).context("starting the render thread")?;
     eprintln!(
         "vlf view: {}x{}; WASD/arrows move, drag with the left mouse button to look, Q/E down/up, \
@@ -263,35 +215,15 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         last = now;
         let input = window_input(&window, dt, &mut last_mouse);
         let actions = viewer.update(&input);
-        if actions.contains(&Action::Quit) {
-            break;
-        }
-        if args
+        let timed_out = args
             .quit_after
-            .is_some_and(|q| started.elapsed().as_secs_f32() >= q)
-        {
+            .is_some_and(|q| started.elapsed().as_secs_f32() >= q);
+        if actions.contains(&Action::Quit) || timed_out {
             break;
         }
-        loop {
-            match worker.try_recv() {
-                Ok(Some(frame)) => viewer.frame_done(frame),
-                Ok(None) => break,
-                Err(()) => bail!("the render thread stopped"),
-            }
-        }
-        if let Some(request) = viewer.next_request() {
-            if !worker.submit(request) {
-                bail!("the render thread stopped");
-            }
-        }
+        exchange_frames(&worker, &mut viewer)?;
         if let Some(image) = viewer.take_screenshot() {
-            match next_screenshot_path(&args.screenshot_dir, &mut shots) {
-                Ok(path) => match image.save(&path) {
-                    Ok(()) => println!("screenshot: {}", path.display()),
-                    Err(e) => eprintln!("screenshot failed: {e}"),
-                },
-                Err(e) => eprintln!("screenshot failed: {e:#}"),
-            }
+            save_screenshot(&image, &args.screenshot_dir, &mut shots);
         }
         if viewer.needs_redraw() {
             viewer.compose(&mut buffer);
@@ -305,6 +237,102 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     drop(worker);
     print_summary(&viewer, started.elapsed());
     Ok(())
+}
+
+/// Refuses to start without a display server to open a window on.
+fn require_display() -> Result<()> {
+    let set = |name: &str| std::env::var_os(name).is_some_and(|v| !v.is_empty());
+    if !set("DISPLAY") && !set("WAYLAND_DISPLAY") {
+        bail!(
+            "no display: neither DISPLAY nor WAYLAND_DISPLAY is set. Run `vlf view` in an X11 or Wayland \
+             session, under Xvfb (scripts/viewer-xvfb.sh), or render without a window with `vlf render` / `vlf walk`"
+        );
+    }
+    Ok(())
+}
+
+/// The viewer's state for `field` as the arguments set it up: the field's
+/// views at the asked size, the starting view, speed, budget and exposure.
+fn viewer_for(args: &ViewArgs, field: &LightField) -> Result<Viewer> {
+    let mut views = field.views.clone();
+    if views.is_empty() {
+        bail!(
+            "{}: the field has no views to start from",
+            args.field.display()
+        );
+    }
+    let index = view_index(&views, args.view.as_deref(), &args.field)?;
+    for v in &mut views {
+        if let Some(w) = args.width {
+            v.width = w;
+        }
+        if let Some(h) = args.height {
+            v.height = h;
+        }
+    }
+    let mut config = ViewerConfig::for_field(field);
+    config.frame_budget = args.budget_ms / 1e3;
+    if let Some(s) = args.speed {
+        config.move_speed = s;
+    }
+    let settings = RenderSettings {
+        reconstruction: args.reconstruction,
+        samples: args.spp,
+        ..RenderSettings::default()
+    };
+    let mut viewer = Viewer::new(views, index, settings, config);
+    viewer.exposure = args.exposure;
+    Ok(viewer)
+}
+
+/// The window of `w x h` pixels, or an error saying which display failed.
+fn open_window(args: &ViewArgs, w: usize, h: usize) -> Result<Window> {
+    let mut window = Window::new(
+        &format!("vlf view - {}", args.field.display()),
+        w,
+        h,
+        WindowOptions::default(),
+    )
+    .map_err(|e| {
+        let display = std::env::var("DISPLAY").unwrap_or_default();
+        let wayland = std::env::var("WAYLAND_DISPLAY").unwrap_or_default();
+        anyhow!(
+            "cannot open a window (DISPLAY='{display}', WAYLAND_DISPLAY='{wayland}'): {e}; \
+             is the display server running and reachable?"
+        )
+    })?;
+    window.set_target_fps(60);
+    Ok(window)
+}
+
+/// Hands the frames the render thread finished to the viewer and the
+/// viewer's next request to the thread.
+fn exchange_frames(worker: &RenderWorker, viewer: &mut Viewer) -> Result<()> {
+    loop {
+        match worker.try_recv() {
+            Ok(Some(frame)) => viewer.frame_done(frame),
+            Ok(None) => break,
+            Err(()) => bail!("the render thread stopped"),
+        }
+    }
+    if let Some(request) = viewer.next_request() {
+        if !worker.submit(request) {
+            bail!("the render thread stopped");
+        }
+    }
+    Ok(())
+}
+
+/// Saves a screenshot as the next numbered PNG in `dir`, saying where (a
+/// failure is reported and the viewer goes on).
+fn save_screenshot(image: &vlf::image::Image, dir: &Path, shots: &mut u32) {
+    match next_screenshot_path(dir, shots) {
+        Ok(path) => match image.save(&path) {
+            Ok(()) => println!("screenshot: {}", path.display()),
+            Err(e) => eprintln!("screenshot failed: {e}"),
+        },
+        Err(e) => eprintln!("screenshot failed: {e:#}"),
+    }
 }
 
 /// The next unused `vlf-screenshot-NNNN.png` in `dir`.

@@ -179,101 +179,24 @@ impl IrradianceMaps {
         maps
     }
 
+    /// One map per flat surface (a plane whose primitives all keep their
+    /// elements in one subfield): the cells of its elements in that
+    /// subfield, each holding its element's irradiance.
     fn flat_maps(geo: &FieldGeometry, irradiance: &[Vec3]) -> Self {
-        let prims = geo.primitives.len();
-        let surface_count = geo
-            .surfaces
-            .iter()
-            .map(|&s| s as usize + 1)
-            .max()
-            .unwrap_or(0);
-        // Per surface: the first primitive's plane and direction, and whether all agree.
-        let mut first: Vec<Option<u32>> = vec![None; surface_count];
-        let mut flat = vec![true; surface_count];
-        for prim in 0..prims {
-            let s = geo.surfaces[prim] as usize;
-            let plane = geo.planes[prim];
-            let k = geo.element_directions[prim];
-            if plane == Vec4::ZERO || k == u32::MAX {
-                flat[s] = false;
-                continue;
-            }
-            match first[s] {
-                None => first[s] = Some(prim as u32),
-                Some(p0) => {
-                    let p0 = p0 as usize;
-                    let q = geo.planes[p0];
-                    let same_plane = plane.truncate().dot(q.truncate()) > 1.0 - COPLANAR_COS
-                        && (plane.w - q.w).abs() <= COPLANAR_OFFSET * geo.grid.radius.max(1.0);
-                    if !same_plane || geo.element_directions[p0] != k {
-                        flat[s] = false;
-                    }
-                }
-            }
-        }
-        // One map per flat surface: cells of its elements.
-        let mut map_of_surface = vec![NO_MAP; surface_count];
-        let mut cells: Vec<Vec<(i32, i32, u32)>> = Vec::new();
+        let (first, flat) = flat_surfaces(geo);
+        let mut map_of_surface = vec![NO_MAP; first.len()];
         let mut directions: Vec<u32> = Vec::new();
         for (s, &p0) in first.iter().enumerate() {
             if let (true, Some(p0)) = (flat[s], p0) {
-                map_of_surface[s] = cells.len() as u32;
-                cells.push(Vec::new());
+                map_of_surface[s] = directions.len() as u32;
                 directions.push(geo.element_directions[p0 as usize]);
             }
         }
-        let grid = &geo.grid;
-        for e in 0..geo.elements.len() {
-            let prim = geo.elements.prim[e] as usize;
-            let map = map_of_surface[geo.surfaces[prim] as usize];
-            if map == NO_MAP {
-                continue;
-            }
-            let f = grid.to_frame(
-                geo.directions.get(directions[map as usize] as usize),
-                geo.elements.position[e],
-            );
-            cells[map as usize].push((
-                crate::field::floor_i32(grid.cell_coord(f.x)),
-                crate::field::floor_i32(grid.cell_coord(f.y)),
-                e as u32,
-            ));
-        }
+        let cells = element_cells(geo, &map_of_surface, &directions);
         let maps = cells
             .into_iter()
             .zip(directions)
-            .map(|(list, k)| {
-                let dir = geo.directions.get(k as usize);
-                // u = ((p - c) . a + R) / h - 1/2.
-                let axis = |a: Vec3| {
-                    (a / grid.h).extend((grid.radius - grid.center.dot(a)) / grid.h - 0.5)
-                };
-                let (mut i0, mut j0, mut i1, mut j1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
-                for &(i, j, _) in &list {
-                    (i0, j0, i1, j1) = (i0.min(i), j0.min(j), i1.max(i), j1.max(j));
-                }
-                let (cols, rows) = if list.is_empty() {
-                    (0, 0)
-                } else {
-                    (i1 - i0 + 1, j1 - j0 + 1)
-                };
-                let mut texels = vec![[0.0f32; 4]; (cols * rows) as usize];
-                // Elements come in T-intersection order, so where two share a
-                // cell the later one wins, as in the field's own search.
-                for (i, j, e) in list {
-                    let r = irradiance.get(e as usize).copied().unwrap_or(Vec3::ZERO);
-                    texels[((j - j0) * cols + (i - i0)) as usize] = [r.x, r.y, r.z, 1.0];
-                }
-                FlatMap {
-                    u: axis(dir.a),
-                    v: axis(dir.b),
-                    i0,
-                    j0,
-                    cols,
-                    rows,
-                    texels,
-                }
-            })
+            .map(|(list, k)| FlatMap::of_cells(geo, k, list, irradiance))
             .collect();
         let of_prim = geo
             .surfaces
@@ -353,6 +276,111 @@ impl IrradianceMaps {
             + self.maps.len() * std::mem::size_of::<FlatMap>()
             + self.spheres.len() * std::mem::size_of::<SphereMap>()
             + self.of_prim.len() * 4) as u64
+    }
+}
+
+/// Per surface: its first primitive, and whether the surface is flat (all
+/// its primitives planar, in one plane, with their elements in one
+/// subfield).
+fn flat_surfaces(geo: &FieldGeometry) -> (Vec<Option<u32>>, Vec<bool>) {
+    let surface_count = geo
+        .surfaces
+        .iter()
+        .map(|&s| s as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut first: Vec<Option<u32>> = vec![None; surface_count];
+    let mut flat = vec![true; surface_count];
+    for prim in 0..geo.primitives.len() {
+        let s = geo.surfaces[prim] as usize;
+        let plane = geo.planes[prim];
+        let k = geo.element_directions[prim];
+        if plane == Vec4::ZERO || k == u32::MAX {
+            flat[s] = false;
+            continue;
+        }
+        match first[s] {
+            None => first[s] = Some(prim as u32),
+            Some(p0) => {
+                let p0 = p0 as usize;
+                let q = geo.planes[p0];
+                let same_plane = plane.truncate().dot(q.truncate()) > 1.0 - COPLANAR_COS
+                    && (plane.w - q.w).abs() <= COPLANAR_OFFSET * geo.grid.radius.max(1.0);
+                if !same_plane || geo.element_directions[p0] != k {
+                    flat[s] = false;
+                }
+            }
+        }
+    }
+    (first, flat)
+}
+
+/// Per map, the cell `(i, j)` of each of its surface's elements in the
+/// map's subfield, with the element, in element order.
+fn element_cells(
+    geo: &FieldGeometry,
+    map_of_surface: &[u32],
+    directions: &[u32],
+) -> Vec<Vec<(i32, i32, u32)>> {
+    let grid = &geo.grid;
+    let mut cells: Vec<Vec<(i32, i32, u32)>> = vec![Vec::new(); directions.len()];
+    for e in 0..geo.elements.len() {
+        let prim = geo.elements.prim[e] as usize;
+        let map = map_of_surface[geo.surfaces[prim] as usize];
+        if map == NO_MAP {
+            continue;
+        }
+        let f = grid.to_frame(
+            geo.directions.get(directions[map as usize] as usize),
+            geo.elements.position[e],
+        );
+        cells[map as usize].push((
+            crate::field::floor_i32(grid.cell_coord(f.x)),
+            crate::field::floor_i32(grid.cell_coord(f.y)),
+            e as u32,
+        ));
+    }
+    cells
+}
+
+impl FlatMap {
+    /// The map over the bounding rectangle of `list`'s cells in subfield
+    /// `k`, each cell holding its element's irradiance.
+    fn of_cells(
+        geo: &FieldGeometry,
+        k: u32,
+        list: Vec<(i32, i32, u32)>,
+        irradiance: &[Vec3],
+    ) -> FlatMap {
+        let grid = &geo.grid;
+        let dir = geo.directions.get(k as usize);
+        // u = ((p - c) . a + R) / h - 1/2.
+        let axis = |a: Vec3| (a / grid.h).extend((grid.radius - grid.center.dot(a)) / grid.h - 0.5);
+        let (mut i0, mut j0, mut i1, mut j1) = (i32::MAX, i32::MAX, i32::MIN, i32::MIN);
+        for &(i, j, _) in &list {
+            (i0, j0, i1, j1) = (i0.min(i), j0.min(j), i1.max(i), j1.max(j));
+        }
+        let (cols, rows) = if list.is_empty() {
+            (0, 0)
+        } else {
+            (i1 - i0 + 1, j1 - j0 + 1)
+        };
+        let mut texels = vec![[0.0f32; 4]; (cols * rows) as usize];
+        // Elements come in T-intersection order, so where two share a
+        // cell the later one wins, as in the field's own search.
+        for (i, j, e) in list {
+            let r = irradiance.get(e as usize).copied().unwrap_or(Vec3::ZERO);
+            texels[((j - j0) * cols + (i - i0)) as usize] = [r.x, r.y, r.z, 1.0];
+        }
+        FlatMap {
+            u: axis(dir.a),
+            v: axis(dir.b),
+            i0,
+            j0,
+            cols,
+            rows,
+            texels,
+        }
     }
 }
 

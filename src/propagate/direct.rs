@@ -314,110 +314,168 @@ pub fn sampled_mirrored(
     rays: &dyn SceneRays,
     flat_mirrors: &[bool],
 ) -> Vec<Vec3> {
-    let emitters: Vec<(usize, Vec3, f32)> = (0..geo.primitives.len())
-        .filter(|&p| geo.material_of(p as u32).is_emitter())
-        .map(|p| {
-            let (c, r) = bounding_sphere(&geo.primitives[p]);
-            (p, c, r)
-        })
-        .collect();
+    let images = MirrorImages {
+        geo,
+        rays,
+        emitters: (0..geo.primitives.len())
+            .filter(|&p| geo.material_of(p as u32).is_emitter())
+            .map(|p| {
+                let (c, r) = bounding_sphere(&geo.primitives[p]);
+                (p, c, r)
+            })
+            .collect(),
+        samples: samples.max(1),
+        eps: crate::tolerance::surface_offset(geo.grid.radius),
+    };
     let mirrors: Vec<usize> = (0..geo.primitives.len())
         .filter(|&p| flat_mirrors.get(p).is_some_and(|&m| m))
         .collect();
     let elements = &geo.elements;
-    let samples = samples.max(1);
-    let eps = crate::tolerance::surface_offset(geo.grid.radius);
     (0..elements.len())
         .into_par_iter()
         .with_min_len(256)
         .map(|e| {
-            if emitters.is_empty() || geo.material_of(elements.prim[e]).kd == Vec3::ZERO {
+            if images.emitters.is_empty() || geo.material_of(elements.prim[e]).kd == Vec3::ZERO {
                 return Vec3::ZERO;
             }
-            let x = elements.position[e];
-            let n = elements.normal[e];
-            let ng = geo.normal_at(elements.prim[e], x);
-            let origin = x + ng * eps;
             let mut total = Vec3::ZERO;
             for &f in &mirrors {
-                if f as u32 == elements.prim[e] {
-                    continue;
-                }
-                let plane = geo.planes[f];
-                let nf = plane.truncate();
-                let above = nf.dot(origin) - plane.w;
-                if above <= 0.0 {
-                    continue; // behind the mirror
-                }
-                let mirror = &geo.primitives[f];
-                // A textured mirror's ks is read where each sample meets it.
-                let textured = geo
-                    .textures
-                    .object(mirror.object)
-                    .is_some_and(|o| o.ks.is_some());
-                let coated = geo.material_of(f as u32).coat != Coat::None;
-                let ks = match textured || coated {
-                    true => Vec3::ONE,
-                    false => geo.material_of(f as u32).ks,
-                };
-                for &(p, c, r) in &emitters {
-                    let height = nf.dot(c) - plane.w;
-                    if height <= -r {
-                        continue; // the emitter lies behind the mirror
-                    }
-                    // The line to the image's centre crosses the mirror
-                    // within the image's radius (seen from the element) of it?
-                    let image = reflect_point(c, plane);
-                    let s = above / (above + height.max(0.0) + 1e-12);
-                    let q = origin + (image - origin) * s;
-                    if !within_flat(mirror, q, r * s + eps) {
-                        continue;
-                    }
-                    let virtual_emitter = mirrored_emitter(&geo.primitives[p], plane);
-                    let le = geo.materials[geo.primitives[p].object as usize].emission;
-                    let seed = hash(e as u32 ^ hash((f * 7919 + p) as u32 + 1));
-                    let mut sum = Vec3::ZERO;
-                    for i in 0..samples {
-                        let (u, v) = sample_2d(i, samples, seed);
-                        let Some((dir, dist, weight)) =
-                            sample_emitter(&virtual_emitter, origin, u, v)
-                        else {
-                            continue;
-                        };
-                        let towards = -nf.dot(dir);
-                        let cos = n.dot(dir);
-                        if cos <= 0.0 || ng.dot(dir) <= 0.0 || towards <= 0.0 {
-                            continue;
-                        }
-                        // Where the ray meets the mirror, and what is left
-                        // of the path to the emitter after the bounce.
-                        let to_mirror = above / towards;
-                        let q = origin + dir * to_mirror;
-                        let beyond = dist - to_mirror;
-                        if beyond <= eps || !within_flat(mirror, q, 0.0) {
-                            continue;
-                        }
-                        let bounced = dir + 2.0 * towards * nf;
-                        if !rays.occluded(origin, dir, to_mirror - eps)
-                            && !rays.occluded(
-                                q + nf * eps,
-                                bounced,
-                                crate::tolerance::short_of_light(beyond) - eps,
-                            )
-                        {
-                            let tint = match textured || coated {
-                                true => geo.material_at(f as u32, q).specular_at(towards),
-                                false => Vec3::ONE,
-                            };
-                            sum += tint * (cos * weight);
-                        }
-                    }
-                    total += ks * le * (sum / samples as f32);
+                if f as u32 != elements.prim[e] {
+                    images.add_through(e, f, &mut total);
                 }
             }
             total
         })
         .collect()
+}
+
+/// What [`sampled_mirrored`] reads for every element: the scene, the
+/// emitters with their bounding spheres, samples per image and the offset
+/// off surfaces.
+struct MirrorImages<'a> {
+    geo: &'a FieldGeometry,
+    rays: &'a dyn SceneRays,
+    emitters: Vec<(usize, Vec3, f32)>,
+    samples: u32,
+    eps: f32,
+}
+
+/// A flat mirror as an element sees it.
+struct MirrorSeen<'a> {
+    index: usize,
+    prim: &'a crate::field::primitive::Primitive,
+    plane: glam::Vec4,
+    /// The element's height above the mirror's plane.
+    above: f32,
+    /// Whether `ks` is read where each sample meets the mirror (a texture,
+    /// a coat) rather than once.
+    varies: bool,
+}
+
+impl MirrorImages<'_> {
+    /// Adds to `total` the light element `e` receives from the emitters'
+    /// images in flat mirror `f` (in emitter order).
+    fn add_through(&self, e: usize, f: usize, total: &mut Vec3) {
+        let (geo, eps) = (self.geo, self.eps);
+        let elements = &geo.elements;
+        let x = elements.position[e];
+        let ng = geo.normal_at(elements.prim[e], x);
+        let origin = x + ng * eps;
+        let plane = geo.planes[f];
+        let nf = plane.truncate();
+        let above = nf.dot(origin) - plane.w;
+        if above <= 0.0 {
+            return; // behind the mirror
+        }
+        let mirror = &geo.primitives[f];
+        let textured = geo
+            .textures
+            .object(mirror.object)
+            .is_some_and(|o| o.ks.is_some());
+        let coated = geo.material_of(f as u32).coat != Coat::None;
+        let seen = MirrorSeen {
+            index: f,
+            prim: mirror,
+            plane,
+            above,
+            varies: textured || coated,
+        };
+        let ks = match seen.varies {
+            true => Vec3::ONE,
+            false => geo.material_of(f as u32).ks,
+        };
+        for &(p, c, r) in &self.emitters {
+            let height = nf.dot(c) - plane.w;
+            if height <= -r {
+                continue; // the emitter lies behind the mirror
+            }
+            // The line to the image's centre crosses the mirror
+            // within the image's radius (seen from the element) of it?
+            let image = reflect_point(c, plane);
+            let s = above / (above + height.max(0.0) + 1e-12);
+            let q = origin + (image - origin) * s;
+            if !within_flat(mirror, q, r * s + eps) {
+                continue;
+            }
+            let le = geo.materials[geo.primitives[p].object as usize].emission;
+            let seed = hash(e as u32 ^ hash((f * 7919 + p) as u32 + 1));
+            let sum = self.image_samples(e, origin, ng, &seen, p, seed);
+            *total += ks * le * (sum / self.samples as f32);
+        }
+    }
+
+    /// The sum over the samples of emitter `p`'s image in `mirror`, seen
+    /// from `origin` (element `e`'s point lifted along `ng`), of the
+    /// cosine-weighted, unblocked ones.
+    fn image_samples(
+        &self,
+        e: usize,
+        origin: Vec3,
+        ng: Vec3,
+        mirror: &MirrorSeen,
+        p: usize,
+        seed: u32,
+    ) -> Vec3 {
+        let (geo, eps) = (self.geo, self.eps);
+        let n = geo.elements.normal[e];
+        let nf = mirror.plane.truncate();
+        let virtual_emitter = mirrored_emitter(&geo.primitives[p], mirror.plane);
+        let mut sum = Vec3::ZERO;
+        for i in 0..self.samples {
+            let (u, v) = sample_2d(i, self.samples, seed);
+            let Some((dir, dist, weight)) = sample_emitter(&virtual_emitter, origin, u, v) else {
+                continue;
+            };
+            let towards = -nf.dot(dir);
+            let cos = n.dot(dir);
+            if cos <= 0.0 || ng.dot(dir) <= 0.0 || towards <= 0.0 {
+                continue;
+            }
+            // Where the ray meets the mirror, and what is left of the path
+            // to the emitter after the bounce.
+            let to_mirror = mirror.above / towards;
+            let q = origin + dir * to_mirror;
+            let beyond = dist - to_mirror;
+            if beyond <= eps || !within_flat(mirror.prim, q, 0.0) {
+                continue;
+            }
+            let bounced = dir + 2.0 * towards * nf;
+            if !self.rays.occluded(origin, dir, to_mirror - eps)
+                && !self.rays.occluded(
+                    q + nf * eps,
+                    bounced,
+                    crate::tolerance::short_of_light(beyond) - eps,
+                )
+            {
+                let tint = match mirror.varies {
+                    true => geo.material_at(mirror.index as u32, q).specular_at(towards),
+                    false => Vec3::ONE,
+                };
+                sum += tint * (cos * weight);
+            }
+        }
+        sum
+    }
 }
 
 /// A sphere holding primitive `prim`.

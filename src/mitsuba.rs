@@ -493,6 +493,7 @@ impl<'o> Loader<'o> {
         Ok(())
     }
 
+    /// Processes one element of a `<scene>`.
     fn scene_child<'a, 'i>(
         &mut self,
         src: &Src<'a, 'i>,
@@ -511,20 +512,14 @@ impl<'o> Loader<'o> {
                 let id = attr(src, &self.params, node, "id")?;
                 self.bsdf(src, node)?;
                 if id.is_none() {
-                    self.warnings.push(format!(
-                        "{}: a top-level <bsdf> without an 'id' cannot be used; ignored",
-                        src.place(node)
-                    ));
+                    self.warn_no_id(src, node, tag);
                 }
             }
             "texture" | "spectrum" if bsdf::is_spectrum_plugin(src, &self.params, node)? => {
                 let plugin = self.spectrum_plugin(src, node)?;
                 match attr(src, &self.params, node, "id")? {
                     Some(id) => self.define(src, node, id, Named::Spectrum(plugin))?,
-                    None => self.warnings.push(format!(
-                        "{}: a top-level <{tag}> without an 'id' cannot be used; ignored",
-                        src.place(node)
-                    )),
+                    None => self.warn_no_id(src, node, tag),
                 }
             }
             "texture" => {
@@ -542,42 +537,59 @@ impl<'o> Loader<'o> {
                 }
                 self.emitter(src, node, &ty)?;
             }
-            "medium" | "phase" | "volume" => {
-                let ty = attr(src, &self.params, node, "type")?.unwrap_or_default();
-                self.approximate(
-                    &src.place(node),
-                    &format!("<{tag} type=\"{ty}\">"),
-                    "describes participating media, which vlf does not have",
-                    "nothing (it is dropped)",
-                )?;
-                if let Some(id) = attr(src, &self.params, node, "id")? {
-                    self.define(src, node, id, Named::Other(tag.to_string()))?;
-                }
-            }
-            "ref" => {
-                let id = required_attr(src, &self.params, node, "id")?;
-                match self.named.get(&id) {
-                    Some(Named::Shape(indices)) => {
-                        for i in indices.clone() {
-                            self.objects.push(self.objects[i].clone());
-                            self.object_textures.push(self.object_textures[i].clone());
-                            self.object_places.push(src.place(node));
-                        }
-                    }
-                    Some(_) => {}
-                    None => {
-                        return Err(src.invalid(
-                            node,
-                            format!("no object with id '{id}' is defined before this point"),
-                        ))
-                    }
-                }
-            }
+            "medium" | "phase" | "volume" => self.medium(src, node, tag)?,
+            "ref" => self.scene_ref(src, node)?,
             other => {
                 return Err(src.invalid(
                     node,
                     format!("unknown or misplaced element <{other}> inside <scene>"),
                 ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Warns that a top-level `<tag>` without an `id` cannot be used.
+    fn warn_no_id(&mut self, src: &Src, node: Node, tag: &str) {
+        self.warnings.push(format!(
+            "{}: a top-level <{tag}> without an 'id' cannot be used; ignored",
+            src.place(node)
+        ));
+    }
+
+    /// A `<medium>`, `<phase>` or `<volume>` (participating media): refused, or dropped
+    /// when approximating (its `id` still registered).
+    fn medium(&mut self, src: &Src, node: Node, tag: &str) -> Result<(), MitsubaError> {
+        let ty = attr(src, &self.params, node, "type")?.unwrap_or_default();
+        self.approximate(
+            &src.place(node),
+            &format!("<{tag} type=\"{ty}\">"),
+            "describes participating media, which vlf does not have",
+            "nothing (it is dropped)",
+        )?;
+        if let Some(id) = attr(src, &self.params, node, "id")? {
+            self.define(src, node, id, Named::Other(tag.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// A top-level `<ref id=...>`: a shape's objects are added again; other objects are ignored.
+    fn scene_ref(&mut self, src: &Src, node: Node) -> Result<(), MitsubaError> {
+        let id = required_attr(src, &self.params, node, "id")?;
+        match self.named.get(&id) {
+            Some(Named::Shape(indices)) => {
+                for i in indices.clone() {
+                    self.objects.push(self.objects[i].clone());
+                    self.object_textures.push(self.object_textures[i].clone());
+                    self.object_places.push(src.place(node));
+                }
+            }
+            Some(_) => {}
+            None => {
+                return Err(src.invalid(
+                    node,
+                    format!("no object with id '{id}' is defined before this point"),
+                ))
             }
         }
         Ok(())

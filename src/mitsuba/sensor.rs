@@ -1,7 +1,7 @@
 //! The `<sensor>` mapping: cameras onto vlf views, and their `<film>` and `<rfilter>`.
 
-use super::parse::{attr, required_attr, Props, Src};
-use super::{Loader, MitsubaError};
+use super::parse::{attr, required_attr, Props, Src, Xform};
+use super::{Loader, MitsubaError, Place};
 use crate::scene::{FovAxis, View};
 use glam::Vec3;
 use roxmltree::Node;
@@ -38,118 +38,9 @@ impl Loader<'_> {
             "principal_point_offset_y",
         ]);
         let far_clip = props.float(src, "far_clip")?.map(|f| f.0).unwrap_or(1e4);
-
-        let (mut width, mut height) = (768u32, 576u32);
-        let mut films = 0;
-        for child in &props.children {
-            match child.tag_name().name() {
-                "film" => {
-                    films += 1;
-                    if films > 1 {
-                        return Err(src.invalid(*child, format!("{what} has more than one <film>")));
-                    }
-                    (width, height) = self.film(src, *child)?;
-                }
-                "sampler" => {}
-                other => {
-                    self.approximate(
-                        &src.place(*child),
-                        &format!("<{other}> inside {what}"),
-                        "is not supported by vlf",
-                        "nothing (it is dropped)",
-                    )?;
-                }
-            }
-        }
-
-        let fov = props.float(src, "fov")?;
-        let focal = props.string(src, "focal_length")?;
-        let axis = props.string(src, "fov_axis")?;
-        let fov_axis = match &axis {
-            None => FovAxis::X,
-            Some((a, an)) => match a.to_ascii_lowercase().as_str() {
-                "x" => FovAxis::X,
-                "y" => FovAxis::Y,
-                "diagonal" => FovAxis::Diagonal,
-                "smaller" => FovAxis::Smaller,
-                "larger" => FovAxis::Larger,
-                _ => {
-                    return Err(src.invalid(
-                        *an,
-                        format!("fov_axis '{a}' must be x, y, diagonal, smaller or larger"),
-                    ))
-                }
-            },
-        };
-        let (fov_deg, fov_axis) = match (fov, focal) {
-            (Some(_), Some((_, n))) => {
-                return Err(src.invalid(n, "give either 'fov' or 'focal_length', not both"));
-            }
-            (Some((f, n)), None) => {
-                if !(f > 0.0 && f < 180.0) {
-                    return Err(src.invalid(n, format!("fov {f} must lie in (0, 180) degrees")));
-                }
-                (f, fov_axis)
-            }
-            (None, focal) => {
-                let (text, at) = focal.unwrap_or(("50mm".into(), node));
-                let mm = text
-                    .trim()
-                    .trim_end_matches("mm")
-                    .trim()
-                    .parse::<f32>()
-                    .ok()
-                    .filter(|f| *f > 0.0 && f.is_finite());
-                let Some(mm) = mm else {
-                    return Err(
-                        src.invalid(at, format!("focal_length '{text}' must look like '50mm'"))
-                    );
-                };
-                let diag = (36.0f32 * 36.0 + 24.0 * 24.0).sqrt();
-                (
-                    (diag / (2.0 * mm)).atan().to_degrees() * 2.0,
-                    FovAxis::Diagonal,
-                )
-            }
-        };
-
-        if !xf.is_affine() {
-            return Err(MitsubaError::Invalid {
-                place: xf_place,
-                message: format!(
-                    "to_world of {what} is projective; a camera needs a rigid transform"
-                ),
-            });
-        }
-        let l = xf.linear();
-        let (x, y, z) = (l.x_axis, l.y_axis, l.z_axis);
-        let forward = z.normalize_or_zero();
-        let up = (y - forward * y.dot(forward)).normalize_or_zero();
-        if forward == Vec3::ZERO || up == Vec3::ZERO {
-            return Err(MitsubaError::Invalid {
-                place: xf_place,
-                message: format!("to_world of {what} is singular"),
-            });
-        }
-        let lengths = Vec3::new(x.length(), y.length(), z.length());
-        let shear = x.dot(y).abs() + y.dot(z).abs() + z.dot(x).abs();
-        if (lengths - Vec3::ONE).abs().max_element() > 1e-3 || shear > 1e-3 {
-            self.approximate(
-                &xf_place,
-                &what,
-                &format!("has scale or shear in to_world (axis lengths {lengths}), which Mitsuba refuses for cameras"),
-                "its orthonormalised rotation",
-            )?;
-        }
-        if forward.cross(up).dot(x) > 0.0 {
-            self.approximate(
-                &xf_place,
-                &what,
-                "has a mirroring to_world (the image would be flipped left to right)",
-                "the unmirrored camera",
-            )?;
-        }
-
+        let (width, height) = self.sensor_film(src, &props, &what)?;
+        let (fov_deg, fov_axis) = field_of_view(src, node, &props)?;
+        let (forward, up) = self.camera_frame(&xf, &xf_place, &what)?;
         let (aperture_radius, focus_distance) = if ty == "thinlens" {
             let (a, an) = props
                 .float(src, "aperture_radius")?
@@ -157,22 +48,9 @@ impl Loader<'_> {
             if a.is_nan() || a < 0.0 {
                 return Err(src.invalid(an, format!("aperture_radius {a} must be >= 0")));
             }
-            let f = match props.float(src, "focus_distance")? {
-                Some((f, n)) if f.is_nan() || f <= 0.0 => {
-                    return Err(src.invalid(n, format!("focus_distance {f} must be > 0")));
-                }
-                Some((f, _)) => f,
-                None => far_clip,
-            };
-            (a, f)
+            (a, focus_distance(src, &props, far_clip)?)
         } else {
-            let f = match props.float(src, "focus_distance")? {
-                Some((f, n)) if f.is_nan() || f <= 0.0 => {
-                    return Err(src.invalid(n, format!("focus_distance {f} must be > 0")));
-                }
-                Some((f, _)) => f,
-                None => xf.lookat_distance.unwrap_or(1.0),
-            };
+            let f = focus_distance(src, &props, xf.lookat_distance.unwrap_or(1.0))?;
             (0.0, f)
         };
         self.warn_unused(src, &props);
@@ -195,6 +73,86 @@ impl Loader<'_> {
         });
         self.view_places.push(place);
         Ok(())
+    }
+
+    /// The resolution of a sensor's `<film>` (768 x 576 without one); other children
+    /// but a `<sampler>` are dropped when approximating.
+    fn sensor_film<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        what: &str,
+    ) -> Result<(u32, u32), MitsubaError> {
+        let (mut width, mut height) = (768u32, 576u32);
+        let mut films = 0;
+        for child in &props.children {
+            match child.tag_name().name() {
+                "film" => {
+                    films += 1;
+                    if films > 1 {
+                        return Err(src.invalid(*child, format!("{what} has more than one <film>")));
+                    }
+                    (width, height) = self.film(src, *child)?;
+                }
+                "sampler" => {}
+                other => {
+                    self.approximate(
+                        &src.place(*child),
+                        &format!("<{other}> inside {what}"),
+                        "is not supported by vlf",
+                        "nothing (it is dropped)",
+                    )?;
+                }
+            }
+        }
+        Ok((width, height))
+    }
+
+    /// The camera's forward and up directions from its `to_world` (affine and not singular);
+    /// scale, shear or mirroring are refused, or dropped when approximating.
+    fn camera_frame(
+        &mut self,
+        xf: &Xform,
+        xf_place: &Place,
+        what: &str,
+    ) -> Result<(Vec3, Vec3), MitsubaError> {
+        if !xf.is_affine() {
+            return Err(MitsubaError::Invalid {
+                place: xf_place.clone(),
+                message: format!(
+                    "to_world of {what} is projective; a camera needs a rigid transform"
+                ),
+            });
+        }
+        let l = xf.linear();
+        let (x, y, z) = (l.x_axis, l.y_axis, l.z_axis);
+        let forward = z.normalize_or_zero();
+        let up = (y - forward * y.dot(forward)).normalize_or_zero();
+        if forward == Vec3::ZERO || up == Vec3::ZERO {
+            return Err(MitsubaError::Invalid {
+                place: xf_place.clone(),
+                message: format!("to_world of {what} is singular"),
+            });
+        }
+        let lengths = Vec3::new(x.length(), y.length(), z.length());
+        let shear = x.dot(y).abs() + y.dot(z).abs() + z.dot(x).abs();
+        if (lengths - Vec3::ONE).abs().max_element() > 1e-3 || shear > 1e-3 {
+            self.approximate(
+                xf_place,
+                what,
+                &format!("has scale or shear in to_world (axis lengths {lengths}), which Mitsuba refuses for cameras"),
+                "its orthonormalised rotation",
+            )?;
+        }
+        if forward.cross(up).dot(x) > 0.0 {
+            self.approximate(
+                xf_place,
+                what,
+                "has a mirroring to_world (the image would be flipped left to right)",
+                "the unmirrored camera",
+            )?;
+        }
+        Ok((forward, up))
     }
 
     /// Reads a `<film>`: its resolution.
@@ -339,5 +297,78 @@ impl Loader<'_> {
         }
         self.warn_unused(src, &props);
         Ok(())
+    }
+}
+
+/// The field of view in degrees and its axis, from `fov` and `fov_axis` or from
+/// `focal_length` (on the 36 x 24 mm diagonal; 50mm when neither is given).
+fn field_of_view<'a, 'i>(
+    src: &Src<'a, 'i>,
+    node: Node<'a, 'i>,
+    props: &Props<'a, 'i>,
+) -> Result<(f32, FovAxis), MitsubaError> {
+    let fov = props.float(src, "fov")?;
+    let focal = props.string(src, "focal_length")?;
+    let axis = props.string(src, "fov_axis")?;
+    let fov_axis = match &axis {
+        None => FovAxis::X,
+        Some((a, an)) => fov_axis(src, a, *an)?,
+    };
+    match (fov, focal) {
+        (Some(_), Some((_, n))) => {
+            Err(src.invalid(n, "give either 'fov' or 'focal_length', not both"))
+        }
+        (Some((f, n)), None) => {
+            if !(f > 0.0 && f < 180.0) {
+                return Err(src.invalid(n, format!("fov {f} must lie in (0, 180) degrees")));
+            }
+            Ok((f, fov_axis))
+        }
+        (None, focal) => {
+            let (text, at) = focal.unwrap_or(("50mm".into(), node));
+            let mm = text
+                .trim()
+                .trim_end_matches("mm")
+                .trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|f| *f > 0.0 && f.is_finite());
+            let Some(mm) = mm else {
+                return Err(src.invalid(at, format!("focal_length '{text}' must look like '50mm'")));
+            };
+            let diag = (36.0f32 * 36.0 + 24.0 * 24.0).sqrt();
+            Ok((
+                (diag / (2.0 * mm)).atan().to_degrees() * 2.0,
+                FovAxis::Diagonal,
+            ))
+        }
+    }
+}
+
+/// A `fov_axis` value (`x`, `y`, `diagonal`, `smaller`, `larger`, in any case).
+fn fov_axis(src: &Src, a: &str, at: Node) -> Result<FovAxis, MitsubaError> {
+    Ok(match a.to_ascii_lowercase().as_str() {
+        "x" => FovAxis::X,
+        "y" => FovAxis::Y,
+        "diagonal" => FovAxis::Diagonal,
+        "smaller" => FovAxis::Smaller,
+        "larger" => FovAxis::Larger,
+        _ => {
+            return Err(src.invalid(
+                at,
+                format!("fov_axis '{a}' must be x, y, diagonal, smaller or larger"),
+            ))
+        }
+    })
+}
+
+/// The `focus_distance` (> 0), or `default` when it is not given.
+fn focus_distance(src: &Src, props: &Props, default: f32) -> Result<f32, MitsubaError> {
+    match props.float(src, "focus_distance")? {
+        Some((f, n)) if f.is_nan() || f <= 0.0 => {
+            Err(src.invalid(n, format!("focus_distance {f} must be > 0")))
+        }
+        Some((f, _)) => Ok(f),
+        None => Ok(default),
     }
 }

@@ -5,6 +5,7 @@
 
 use crate::scene::Mesh;
 use glam::{Vec2, Vec3};
+use ply_rs_bw::ply::{DefaultElement, Payload, Property};
 use std::io::Read;
 use std::path::Path;
 
@@ -170,8 +171,24 @@ pub fn read_ply(reader: &mut impl Read) -> Result<Mesh, String> {
 /// `texture_u`, `texture_v`) vertex properties, as Mitsuba reads them (no
 /// flip); empty if the vertices have none.
 pub fn read_ply_uv(reader: &mut impl Read) -> Result<(Mesh, Vec<Vec2>), String> {
+    let payload = read_ply_payload(reader)?;
+    let vertices = payload.get("vertex").ok_or("has no 'vertex' element")?;
+    let (positions, normals, uvs) = ply_vertices(vertices)?;
+    let faces = payload.get("face").ok_or("has no 'face' element")?;
+    let triangles = ply_triangles(faces, positions.len())?;
+    let mesh = Mesh {
+        positions,
+        normals,
+        triangles,
+    };
+    check(&mesh)?;
+    Ok((mesh, uvs.unwrap_or_default()))
+}
+
+/// The elements of a PLY file, refusing binary elements without properties.
+fn read_ply_payload(reader: &mut impl Read) -> Result<Payload<DefaultElement>, String> {
     use ply_rs_bw::parser::{Parser, Reader};
-    use ply_rs_bw::ply::{DefaultElement, Encoding, Property};
+    use ply_rs_bw::ply::Encoding;
     let invalid = |e: ply_rs_bw::parser::ParseError| format!("not a valid PLY file: {e}");
     let parser = Parser::<DefaultElement>::new();
     let mut reader = Reader::new(std::io::BufReader::new(reader));
@@ -190,42 +207,54 @@ pub fn read_ply_uv(reader: &mut impl Read) -> Result<(Mesh, Vec<Vec2>), String> 
             ));
         }
     }
-    let payload = parser.read_payload(&mut reader, &header).map_err(invalid)?;
-    let scalar = |p: Option<&Property>| -> Option<f32> {
-        Some(match p? {
-            Property::Float(v) => *v,
-            Property::Double(v) => *v as f32,
-            Property::Char(v) => *v as f32,
-            Property::UChar(v) => *v as f32,
-            Property::Short(v) => *v as f32,
-            Property::UShort(v) => *v as f32,
-            Property::Int(v) => *v as f32,
-            Property::UInt(v) => *v as f32,
-            _ => return None,
-        })
-    };
-    let vertices = payload.get("vertex").ok_or("has no 'vertex' element")?;
+    parser.read_payload(&mut reader, &header).map_err(invalid)
+}
+
+/// A numeric PLY property as `f32`; `None` if absent or a list.
+fn ply_scalar(p: Option<&Property>) -> Option<f32> {
+    Some(match p? {
+        Property::Float(v) => *v,
+        Property::Double(v) => *v as f32,
+        Property::Char(v) => *v as f32,
+        Property::UChar(v) => *v as f32,
+        Property::Short(v) => *v as f32,
+        Property::UShort(v) => *v as f32,
+        Property::Int(v) => *v as f32,
+        Property::UInt(v) => *v as f32,
+        _ => return None,
+    })
+}
+
+/// Vertex positions, and per-vertex normals and uvs (`None` unless every vertex has them).
+type PlyVertices = (Vec<Vec3>, Option<Vec<Vec3>>, Option<Vec<Vec2>>);
+
+/// The positions of PLY vertices, and their normals and uvs if every vertex has them.
+fn ply_vertices(vertices: &[DefaultElement]) -> Result<PlyVertices, String> {
     let mut positions = Vec::with_capacity(vertices.len());
     let mut normals = Some(Vec::with_capacity(vertices.len()));
     let mut uvs = Some(Vec::with_capacity(vertices.len()));
     for (i, v) in vertices.iter().enumerate() {
         let uv = [("u", "v"), ("s", "t"), ("texture_u", "texture_v")]
             .iter()
-            .find_map(|(a, b)| Some(Vec2::new(scalar(v.get(*a))?, scalar(v.get(*b))?)));
+            .find_map(|(a, b)| Some(Vec2::new(ply_scalar(v.get(*a))?, ply_scalar(v.get(*b))?)));
         match (uv, uvs.as_mut()) {
             (Some(uv), Some(list)) if uv.is_finite() => list.push(uv),
             (Some(_), Some(_)) => return Err(format!("vertex {i} has a non-finite uv")),
             _ => uvs = None,
         }
-        let p = match (scalar(v.get("x")), scalar(v.get("y")), scalar(v.get("z"))) {
+        let p = match (
+            ply_scalar(v.get("x")),
+            ply_scalar(v.get("y")),
+            ply_scalar(v.get("z")),
+        ) {
             (Some(x), Some(y), Some(z)) => Vec3::new(x, y, z),
             _ => return Err(format!("vertex {i} lacks numeric x, y, z")),
         };
         positions.push(p);
         match (
-            scalar(v.get("nx")),
-            scalar(v.get("ny")),
-            scalar(v.get("nz")),
+            ply_scalar(v.get("nx")),
+            ply_scalar(v.get("ny")),
+            ply_scalar(v.get("nz")),
         ) {
             (Some(x), Some(y), Some(z)) => {
                 if let Some(n) = normals.as_mut() {
@@ -235,8 +264,12 @@ pub fn read_ply_uv(reader: &mut impl Read) -> Result<(Mesh, Vec<Vec2>), String> 
             _ => normals = None,
         }
     }
-    let faces = payload.get("face").ok_or("has no 'face' element")?;
-    let count = positions.len();
+    Ok((positions, normals, uvs))
+}
+
+/// The triangles of PLY faces (polygons fanned from their first vertex), checked
+/// against the `count` of vertices.
+fn ply_triangles(faces: &[DefaultElement], count: usize) -> Result<Vec<[u32; 3]>, String> {
     let mut triangles = Vec::with_capacity(faces.len());
     for (f, face) in faces.iter().enumerate() {
         let list = face
@@ -266,13 +299,7 @@ pub fn read_ply_uv(reader: &mut impl Read) -> Result<(Mesh, Vec<Vec2>), String> 
             triangles.push([idx[0] as u32, idx[k] as u32, idx[k + 1] as u32]);
         }
     }
-    let mesh = Mesh {
-        positions,
-        normals,
-        triangles,
-    };
-    check(&mesh)?;
-    Ok((mesh, uvs.unwrap_or_default()))
+    Ok(triangles)
 }
 
 /// Rejects empty meshes, non-finite data and out-of-range indices.

@@ -226,104 +226,21 @@ pub(super) fn transform(src: &Src, params: &Params, node: Node) -> Result<Xform,
     let mut x = Xform::default();
     for child in node.children().filter(|n| n.is_element()) {
         let tag = child.tag_name().name();
-        let num = |name: &str, default: f32| -> Result<f32, MitsubaError> {
-            match attr(src, params, child, name)? {
-                None => Ok(default),
-                Some(s) => s.trim().parse::<f32>().map_err(|_| {
-                    src.invalid(
-                        child,
-                        format!("<{tag}> attribute '{name}' = '{s}' is not a number"),
-                    )
-                }),
-            }
-        };
-        let triple = |name: &str| -> Result<Option<Vec3>, MitsubaError> {
-            match attr(src, params, child, name)? {
-                None => Ok(None),
-                Some(s) => match numbers(&s).as_deref() {
-                    Some([a, b, c]) => Ok(Some(Vec3::new(*a, *b, *c))),
-                    _ => Err(src.invalid(
-                        child,
-                        format!("<{tag}> attribute '{name}' = '{s}' must be three numbers"),
-                    )),
-                },
-            }
+        let step = TransformStep {
+            src,
+            params,
+            node: child,
+            tag,
         };
         let step = match tag {
-            "translate" => {
-                let v = match triple("value")? {
-                    Some(v) => v,
-                    None => Vec3::new(num("x", 0.0)?, num("y", 0.0)?, num("z", 0.0)?),
-                };
-                Mat4::from_translation(v)
-            }
-            "scale" => {
-                let v = match attr(src, params, child, "value")? {
-                    Some(s) => match numbers(&s).as_deref() {
-                        Some([a]) => Vec3::splat(*a),
-                        Some([a, b, c]) => Vec3::new(*a, *b, *c),
-                        _ => {
-                            return Err(src.invalid(
-                                child,
-                                format!("<scale> value '{s}' must be one or three numbers"),
-                            ))
-                        }
-                    },
-                    None => Vec3::new(num("x", 1.0)?, num("y", 1.0)?, num("z", 1.0)?),
-                };
-                if !v.is_finite() || v.x * v.y * v.z == 0.0 {
-                    return Err(src.invalid(child, format!("<scale> {v} must be finite and non-zero")));
-                }
-                Mat4::from_scale(v)
-            }
-            "rotate" => {
-                let axis = match triple("axis")? {
-                    Some(a) => a,
-                    None => match triple("value")? {
-                        Some(a) => a,
-                        None => Vec3::new(num("x", 0.0)?, num("y", 0.0)?, num("z", 0.0)?),
-                    },
-                };
-                let angle = num("angle", 0.0)?;
-                if !(axis.is_finite() && axis.length() > 0.0 && angle.is_finite()) {
-                    return Err(src.invalid(
-                        child,
-                        format!("<rotate> needs a non-zero finite axis and angle (got axis {axis}, angle {angle})"),
-                    ));
-                }
-                Mat4::from_axis_angle(axis.normalize(), angle.to_radians())
-            }
-            "matrix" => {
-                let s = required_attr(src, params, child, "value")?;
-                match numbers(&s) {
-                    Some(v) if v.len() == 16 => Mat4::from_cols_slice(&v).transpose(),
-                    Some(v) if v.len() == 9 => Mat4::from_mat3(Mat3::from_cols_slice(&v).transpose()),
-                    _ => {
-                        return Err(src.invalid(
-                            child,
-                            format!("<matrix> value must be 16 (or 9) numbers, row by row; got '{s}'"),
-                        ))
-                    }
-                }
-            }
+            "translate" => step.translate()?,
+            "scale" => step.scale()?,
+            "rotate" => step.rotate()?,
+            "matrix" => step.matrix()?,
             "lookat" => {
-                let need = |name: &str| -> Result<Vec3, MitsubaError> {
-                    triple(name)?.ok_or_else(|| src.invalid(child, format!("<lookat> needs '{name}'")))
-                };
-                let origin = need("origin")?;
-                let target = need("target")?;
-                let up = triple("up")?.unwrap_or(Vec3::Y);
-                let dir = (target - origin).normalize_or_zero();
-                let left = up.cross(dir).normalize_or_zero();
-                if dir == Vec3::ZERO || left == Vec3::ZERO {
-                    return Err(src.invalid(
-                        child,
-                        "<lookat> origin equals target, or up is parallel to the viewing direction",
-                    ));
-                }
-                let new_up = dir.cross(left);
-                x.lookat_distance = Some((target - origin).length());
-                Mat4::from_cols(left.extend(0.0), new_up.extend(0.0), dir.extend(0.0), origin.extend(1.0))
+                let (m, distance) = step.lookat()?;
+                x.lookat_distance = Some(distance);
+                m
             }
             other => {
                 return Err(src.invalid(
@@ -338,6 +255,155 @@ pub(super) fn transform(src: &Src, params: &Params, node: Node) -> Result<Xform,
         x.matrix = step * x.matrix;
     }
     Ok(x)
+}
+
+/// One child of a `<transform>` (`<translate>`, `<rotate>`, ...) and what reads its attributes.
+struct TransformStep<'s, 'a, 'i> {
+    src: &'s Src<'a, 'i>,
+    params: &'s Params,
+    node: Node<'a, 'i>,
+    tag: &'s str,
+}
+
+impl TransformStep<'_, '_, '_> {
+    /// The number in attribute `name`, or `default` when it is absent.
+    fn num(&self, name: &str, default: f32) -> Result<f32, MitsubaError> {
+        let tag = self.tag;
+        match attr(self.src, self.params, self.node, name)? {
+            None => Ok(default),
+            Some(s) => s.trim().parse::<f32>().map_err(|_| {
+                self.src.invalid(
+                    self.node,
+                    format!("<{tag}> attribute '{name}' = '{s}' is not a number"),
+                )
+            }),
+        }
+    }
+
+    /// The three numbers in attribute `name`, if it is given.
+    fn triple(&self, name: &str) -> Result<Option<Vec3>, MitsubaError> {
+        let tag = self.tag;
+        match attr(self.src, self.params, self.node, name)? {
+            None => Ok(None),
+            Some(s) => match numbers(&s).as_deref() {
+                Some([a, b, c]) => Ok(Some(Vec3::new(*a, *b, *c))),
+                _ => Err(self.src.invalid(
+                    self.node,
+                    format!("<{tag}> attribute '{name}' = '{s}' must be three numbers"),
+                )),
+            },
+        }
+    }
+
+    /// The vector of attributes `x`, `y`, `z`, each `default` when absent.
+    fn xyz(&self, default: f32) -> Result<Vec3, MitsubaError> {
+        Ok(Vec3::new(
+            self.num("x", default)?,
+            self.num("y", default)?,
+            self.num("z", default)?,
+        ))
+    }
+
+    /// `<translate value="..."/>` or `x`, `y`, `z`.
+    fn translate(&self) -> Result<Mat4, MitsubaError> {
+        let v = match self.triple("value")? {
+            Some(v) => v,
+            None => self.xyz(0.0)?,
+        };
+        Ok(Mat4::from_translation(v))
+    }
+
+    /// `<scale value="..."/>` (one or three numbers) or `x`, `y`, `z`; finite and non-zero.
+    fn scale(&self) -> Result<Mat4, MitsubaError> {
+        let (src, child) = (self.src, self.node);
+        let v = match attr(src, self.params, child, "value")? {
+            Some(s) => match numbers(&s).as_deref() {
+                Some([a]) => Vec3::splat(*a),
+                Some([a, b, c]) => Vec3::new(*a, *b, *c),
+                _ => {
+                    return Err(src.invalid(
+                        child,
+                        format!("<scale> value '{s}' must be one or three numbers"),
+                    ))
+                }
+            },
+            None => self.xyz(1.0)?,
+        };
+        if !v.is_finite() || v.x * v.y * v.z == 0.0 {
+            return Err(src.invalid(child, format!("<scale> {v} must be finite and non-zero")));
+        }
+        Ok(Mat4::from_scale(v))
+    }
+
+    /// `<rotate angle="..."/>` in degrees about `axis` (or `value`, or `x`, `y`, `z`).
+    fn rotate(&self) -> Result<Mat4, MitsubaError> {
+        let axis = match self.triple("axis")? {
+            Some(a) => a,
+            None => match self.triple("value")? {
+                Some(a) => a,
+                None => self.xyz(0.0)?,
+            },
+        };
+        let angle = self.num("angle", 0.0)?;
+        if !(axis.is_finite() && axis.length() > 0.0 && angle.is_finite()) {
+            return Err(self.src.invalid(
+                self.node,
+                format!("<rotate> needs a non-zero finite axis and angle (got axis {axis}, angle {angle})"),
+            ));
+        }
+        Ok(Mat4::from_axis_angle(axis.normalize(), angle.to_radians()))
+    }
+
+    /// `<matrix value="..."/>`: 16 (or 9) numbers, row by row.
+    fn matrix(&self) -> Result<Mat4, MitsubaError> {
+        let s = required_attr(self.src, self.params, self.node, "value")?;
+        match numbers(&s) {
+            Some(v) if v.len() == 16 => Ok(Mat4::from_cols_slice(&v).transpose()),
+            Some(v) if v.len() == 9 => Ok(Mat4::from_mat3(Mat3::from_cols_slice(&v).transpose())),
+            _ => Err(self.src.invalid(
+                self.node,
+                format!("<matrix> value must be 16 (or 9) numbers, row by row; got '{s}'"),
+            )),
+        }
+    }
+
+    /// `<lookat origin=... target=... up=.../>`: the camera frame, and the distance to the target.
+    fn lookat(&self) -> Result<(Mat4, f32), MitsubaError> {
+        let need = |name: &str| -> Result<Vec3, MitsubaError> {
+            self.triple(name)?.ok_or_else(|| {
+                self.src
+                    .invalid(self.node, format!("<lookat> needs '{name}'"))
+            })
+        };
+        let origin = need("origin")?;
+        let target = need("target")?;
+        let up = self.triple("up")?.unwrap_or(Vec3::Y);
+        let dir = (target - origin).normalize_or_zero();
+        let left = up.cross(dir).normalize_or_zero();
+        if dir == Vec3::ZERO || left == Vec3::ZERO {
+            return Err(self.src.invalid(
+                self.node,
+                "<lookat> origin equals target, or up is parallel to the viewing direction",
+            ));
+        }
+        let new_up = dir.cross(left);
+        let m = Mat4::from_cols(
+            left.extend(0.0),
+            new_up.extend(0.0),
+            dir.extend(0.0),
+            origin.extend(1.0),
+        );
+        Ok((m, (target - origin).length()))
+    }
+}
+
+/// `v` as a finite number; `bad(v, want)` says what it is not.
+fn finite_float(v: &str, bad: &dyn Fn(&str, &str) -> MitsubaError) -> Result<f32, MitsubaError> {
+    let f = v.trim().parse::<f32>().map_err(|_| bad(v, "a number"))?;
+    if !f.is_finite() {
+        return Err(bad(v, "finite"));
+    }
+    Ok(f)
 }
 
 /// A typed property value.
@@ -486,6 +552,7 @@ impl<'a, 'i> Props<'a, 'i> {
         Ok(out)
     }
 
+    /// The typed value of one property element `<tag name="name" ...>`.
     fn value(
         src: &Src<'a, 'i>,
         params: &Params,
@@ -502,11 +569,7 @@ impl<'a, 'i> Props<'a, 'i> {
         Ok(match tag {
             "float" => {
                 let v = required_attr(src, params, node, "value")?;
-                let f = v.trim().parse::<f32>().map_err(|_| bad(&v, "a number"))?;
-                if !f.is_finite() {
-                    return Err(bad(&v, "finite"));
-                }
-                Value::Float(f)
+                Value::Float(finite_float(&v, &bad)?)
             }
             "integer" => {
                 let v = required_attr(src, params, node, "value")?;
@@ -537,57 +600,64 @@ impl<'a, 'i> Props<'a, 'i> {
                 if node.attribute("type").is_some() {
                     return Ok(Value::Texture(node));
                 }
-                let spectrum = match (
-                    attr(src, params, node, "value")?,
-                    attr(src, params, node, "filename")?,
-                ) {
-                    (Some(v), None) => Spectrum::parse(&v),
-                    (None, Some(file)) => {
-                        let path = src.dir.join(&file);
-                        std::fs::read_to_string(&path)
-                            .map_err(|e| {
-                                format!("cannot read spectrum file '{}': {e}", path.display())
-                            })
-                            .and_then(|text| {
-                                Spectrum::from_spd(&text)
-                                    .map_err(|m| format!("spectrum file '{}': {m}", path.display()))
-                            })
-                    }
-                    _ => Err("needs either a 'value' or a 'filename' attribute (not both)".into()),
-                };
-                Value::Spectrum(
-                    spectrum.map_err(|m| {
-                        src.invalid(node, format!("<spectrum name=\"{name}\"> {m}"))
-                    })?,
-                )
+                Value::Spectrum(Self::spectrum_value(src, params, node, name)?)
             }
-            "point" | "vector" => {
-                if let Some(v) = attr(src, params, node, "value")? {
-                    match numbers(&v).as_deref() {
-                        Some([a, b, c]) if a.is_finite() && b.is_finite() && c.is_finite() => {
-                            Value::Point(Vec3::new(*a, *b, *c))
-                        }
-                        _ => return Err(bad(&v, "three finite numbers")),
-                    }
-                } else {
-                    let mut p = Vec3::ZERO;
-                    for (i, axis) in ["x", "y", "z"].iter().enumerate() {
-                        if let Some(v) = attr(src, params, node, axis)? {
-                            let f = v.trim().parse::<f32>().map_err(|_| bad(&v, "a number"))?;
-                            if !f.is_finite() {
-                                return Err(bad(&v, "finite"));
-                            }
-                            p[i] = f;
-                        }
-                    }
-                    Value::Point(p)
-                }
-            }
+            "point" | "vector" => Value::Point(Self::point_value(src, params, node, &bad)?),
             "transform" => Value::Transform(transform(src, params, node)?),
             "texture" => Value::Texture(node),
             "ref" => Value::Ref(required_attr(src, params, node, "id")?),
             _ => return Err(src.invalid(node, format!("unknown property element <{tag}>"))),
         })
+    }
+
+    /// A `<spectrum name=...>` of a `value` (uniform or wavelength:value pairs) or a `filename`.
+    fn spectrum_value(
+        src: &Src<'a, 'i>,
+        params: &Params,
+        node: Node<'a, 'i>,
+        name: &str,
+    ) -> Result<Spectrum, MitsubaError> {
+        let spectrum = match (
+            attr(src, params, node, "value")?,
+            attr(src, params, node, "filename")?,
+        ) {
+            (Some(v), None) => Spectrum::parse(&v),
+            (None, Some(file)) => {
+                let path = src.dir.join(&file);
+                std::fs::read_to_string(&path)
+                    .map_err(|e| format!("cannot read spectrum file '{}': {e}", path.display()))
+                    .and_then(|text| {
+                        Spectrum::from_spd(&text)
+                            .map_err(|m| format!("spectrum file '{}': {m}", path.display()))
+                    })
+            }
+            _ => Err("needs either a 'value' or a 'filename' attribute (not both)".into()),
+        };
+        spectrum.map_err(|m| src.invalid(node, format!("<spectrum name=\"{name}\"> {m}")))
+    }
+
+    /// A `<point>` or `<vector>` of a `value` (three finite numbers) or `x`, `y`, `z` (each 0 when absent).
+    fn point_value(
+        src: &Src<'a, 'i>,
+        params: &Params,
+        node: Node<'a, 'i>,
+        bad: &dyn Fn(&str, &str) -> MitsubaError,
+    ) -> Result<Vec3, MitsubaError> {
+        if let Some(v) = attr(src, params, node, "value")? {
+            return match numbers(&v).as_deref() {
+                Some([a, b, c]) if a.is_finite() && b.is_finite() && c.is_finite() => {
+                    Ok(Vec3::new(*a, *b, *c))
+                }
+                _ => Err(bad(&v, "three finite numbers")),
+            };
+        }
+        let mut p = Vec3::ZERO;
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            if let Some(v) = attr(src, params, node, axis)? {
+                p[i] = finite_float(&v, bad)?;
+            }
+        }
+        Ok(p)
     }
 
     /// The property called `name`, marked as used.

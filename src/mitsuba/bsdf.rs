@@ -278,64 +278,13 @@ impl Loader<'_> {
                 )
             }
             Value::Texture(node) if is_spectrum_plugin(src, &self.params, *node)? => {
-                match self.spectrum_plugin(src, *node)? {
-                    SpectrumPlugin::Rgb(c) => c,
-                    SpectrumPlugin::Spectrum(spectrum) => {
-                        let ty = node.attribute("type").unwrap_or("?");
-                        let what =
-                            format!("<{} type=\"{ty}\" name=\"{name}\">", node.tag_name().name());
-                        self.spectrum_rgb(&place, &what, &spectrum, role)
-                    }
-                }
-            }
-            Value::Texture(node) => {
-                let (mean, how) = if self.options.approximate {
-                    self.texture_mean(src, *node)?
-                } else {
-                    (Vec3::splat(0.5), "its mean value".to_string())
-                };
+                let plugin = self.spectrum_plugin(src, *node)?;
                 let ty = node.attribute("type").unwrap_or("?");
-                self.approximate(
-                    &place,
-                    &format!("<{} type=\"{ty}\" name=\"{name}\">", node.tag_name().name()),
-                    "is a texture (vlf materials are uniform)",
-                    &format!("{how} {mean}"),
-                )?;
-                mean
+                let what = format!("<{} type=\"{ty}\" name=\"{name}\">", node.tag_name().name());
+                self.plugin_rgb(&place, &what, plugin, role)
             }
-            Value::Ref(id) => match self.named.get(id) {
-                Some(Named::Spectrum(plugin)) => match plugin.clone() {
-                    SpectrumPlugin::Rgb(c) => c,
-                    SpectrumPlugin::Spectrum(spectrum) => self.spectrum_rgb(
-                        &place,
-                        &format!("<ref name=\"{name}\" id=\"{id}\">"),
-                        &spectrum,
-                        role,
-                    ),
-                },
-                Some(Named::Texture(found)) => {
-                    let (mean, how) = (found.mean, found.how.clone());
-                    self.approximate(
-                        &place,
-                        &format!("<ref name=\"{name}\" id=\"{id}\">"),
-                        "refers to a texture where vlf reads one colour",
-                        &format!("{how} {mean}"),
-                    )?;
-                    mean
-                }
-                Some(other) => {
-                    return Err(src.invalid(
-                        p.node,
-                        format!("'{id}' is a {}, not a texture", other.kind()),
-                    ))
-                }
-                None => {
-                    return Err(src.invalid(
-                        p.node,
-                        format!("no texture with id '{id}' is defined before this point"),
-                    ))
-                }
-            },
+            Value::Texture(node) => self.texture_color(src, &place, *node, name)?,
+            Value::Ref(id) => self.ref_color(src, p.node, &place, name, id, role)?,
             other => {
                 return Err(src.invalid(
                     p.node,
@@ -356,6 +305,79 @@ impl Loader<'_> {
             ));
         }
         Ok(c)
+    }
+
+    /// The colour of a spectrum plugin: its RGB, or its spectrum's sRGB in `role`.
+    fn plugin_rgb(
+        &mut self,
+        place: &Place,
+        what: &str,
+        plugin: SpectrumPlugin,
+        role: Role,
+    ) -> Vec3 {
+        match plugin {
+            SpectrumPlugin::Rgb(c) => c,
+            SpectrumPlugin::Spectrum(spectrum) => self.spectrum_rgb(place, what, &spectrum, role),
+        }
+    }
+
+    /// A texture where a colour is read: refused, or its mean when approximating.
+    fn texture_color<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        place: &Place,
+        node: Node<'a, 'i>,
+        name: &str,
+    ) -> Result<Vec3, MitsubaError> {
+        let (mean, how) = if self.options.approximate {
+            self.texture_mean(src, node)?
+        } else {
+            (Vec3::splat(0.5), "its mean value".to_string())
+        };
+        let ty = node.attribute("type").unwrap_or("?");
+        self.approximate(
+            place,
+            &format!("<{} type=\"{ty}\" name=\"{name}\">", node.tag_name().name()),
+            "is a texture (vlf materials are uniform)",
+            &format!("{how} {mean}"),
+        )?;
+        Ok(mean)
+    }
+
+    /// The colour of `<ref name=... id=...>`: a spectrum plugin's, or a texture's mean when approximating.
+    fn ref_color(
+        &mut self,
+        src: &Src,
+        node: Node,
+        place: &Place,
+        name: &str,
+        id: &str,
+        role: Role,
+    ) -> Result<Vec3, MitsubaError> {
+        let what = format!("<ref name=\"{name}\" id=\"{id}\">");
+        match self.named.get(id) {
+            Some(Named::Spectrum(plugin)) => {
+                let plugin = plugin.clone();
+                Ok(self.plugin_rgb(place, &what, plugin, role))
+            }
+            Some(Named::Texture(found)) => {
+                let (mean, how) = (found.mean, found.how.clone());
+                self.approximate(
+                    place,
+                    &what,
+                    "refers to a texture where vlf reads one colour",
+                    &format!("{how} {mean}"),
+                )?;
+                Ok(mean)
+            }
+            Some(other) => {
+                Err(src.invalid(node, format!("'{id}' is a {}, not a texture", other.kind())))
+            }
+            None => Err(src.invalid(
+                node,
+                format!("no texture with id '{id}' is defined before this point"),
+            )),
+        }
     }
 
     /// A scalar parameter (float; rgb or texture reduced to its mean when approximating).
@@ -416,82 +438,53 @@ impl Loader<'_> {
         let ty = super::parse::required_attr(src, &self.params, node, "type")?;
         let props = Props::parse(src, &self.params, node)?;
         let what = props.what.clone();
-        let number =
-            |props: &Props<'a, 'i>, key: &str, default: Option<f64>| -> Result<f64, MitsubaError> {
-                match props.float(src, key)? {
-                    Some((v, _)) => Ok(v as f64),
-                    None => default
-                        .ok_or_else(|| src.invalid(node, format!("{what} needs a float '{key}'"))),
-                }
-            };
-        let text = |props: &Props<'a, 'i>, key: &str| -> Result<String, MitsubaError> {
-            props
-                .string(src, key)?
-                .map(|(s, _)| s)
-                .ok_or_else(|| src.invalid(node, format!("{what} needs a string '{key}'")))
-        };
-        let bad = |m: String| src.invalid(node, format!("{what} {m}"));
-        let range = |props: &Props<'a, 'i>| -> Result<(f64, f64), MitsubaError> {
-            Ok((
-                number(props, "wavelength_min", Some(360.0))?,
-                number(props, "wavelength_max", Some(830.0))?,
-            ))
+        let r = PluginReader {
+            src,
+            node,
+            props: &props,
+            what: &what,
         };
         let out = match ty.as_str() {
             "uniform" => {
-                let v = number(&props, "value", None)?;
+                let v = r.number("value", None)?;
                 props.ignore(&["wavelength_min", "wavelength_max"]);
                 SpectrumPlugin::Rgb(Vec3::splat(v as f32))
             }
             "rawconstant" => {
                 let v = match props.get("value").map(|p| &p.value) {
                     Some(Value::Point(c)) | Some(Value::Color(c)) => *c,
-                    _ => Vec3::splat(number(&props, "value", None)? as f32),
+                    _ => Vec3::splat(r.number("value", None)? as f32),
                 };
                 SpectrumPlugin::Rgb(v)
             }
-            "srgb" => {
-                if props.get("color").is_none() {
-                    return Err(bad("needs a 'color'".into()));
-                }
-                let c = self.color(src, &props, "color", 0.0, Role::Unbounded)?;
-                let unbounded = props.boolean(src, "unbounded", false)?;
-                if !unbounded && c.max_element() > 1.0 {
-                    return Err(bad(format!(
-                        "color {c} must lie in [0, 1] (or set 'unbounded')"
-                    )));
-                }
-                SpectrumPlugin::Rgb(c)
-            }
-            "d65" => {
-                let scale = number(&props, "scale", Some(1.0))? as f32;
-                if props.get("color").is_some() {
-                    SpectrumPlugin::Rgb(
-                        self.color(src, &props, "color", 0.0, Role::Unbounded)? * scale,
-                    )
-                } else {
-                    SpectrumPlugin::Rgb(Vec3::splat(scale))
-                }
-            }
+            "srgb" => self.srgb_plugin(&r)?,
+            "d65" => self.d65_plugin(&r)?,
             "regular" => {
                 // Unlike a black body's, Mitsuba's regular spectrum has no default range.
-                let min = number(&props, "wavelength_min", None)?;
-                let max = number(&props, "wavelength_max", None)?;
-                let values = text(&props, "values")?;
-                SpectrumPlugin::Spectrum(Spectrum::regular(&values, min, max).map_err(bad)?)
+                let min = r.number("wavelength_min", None)?;
+                let max = r.number("wavelength_max", None)?;
+                let values = r.text("values")?;
+                SpectrumPlugin::Spectrum(
+                    Spectrum::regular(&values, min, max).map_err(|m| r.bad(m))?,
+                )
             }
             "irregular" => {
-                let wavelengths = text(&props, "wavelengths")?;
-                let values = text(&props, "values")?;
-                SpectrumPlugin::Spectrum(Spectrum::irregular(&wavelengths, &values).map_err(bad)?)
+                let wavelengths = r.text("wavelengths")?;
+                let values = r.text("values")?;
+                SpectrumPlugin::Spectrum(
+                    Spectrum::irregular(&wavelengths, &values).map_err(|m| r.bad(m))?,
+                )
             }
             "blackbody" => {
-                let temperature = number(&props, "temperature", None)?;
-                let (min, max) = range(&props)?;
-                SpectrumPlugin::Spectrum(Spectrum::blackbody(temperature, min, max).map_err(bad)?)
+                let temperature = r.number("temperature", None)?;
+                let min = r.number("wavelength_min", Some(360.0))?;
+                let max = r.number("wavelength_max", Some(830.0))?;
+                SpectrumPlugin::Spectrum(
+                    Spectrum::blackbody(temperature, min, max).map_err(|m| r.bad(m))?,
+                )
             }
             other => {
-                return Err(bad(format!(
+                return Err(r.bad(format!(
                     "is an unknown spectrum plugin '{other}' (Mitsuba has uniform, \
                      rawconstant, srgb, d65, regular, irregular, blackbody)"
                 )))
@@ -505,6 +498,67 @@ impl Loader<'_> {
         }
         self.warn_unused(src, &props);
         Ok(out)
+    }
+
+    /// An `srgb` spectrum plugin: its `color`, in [0, 1] unless `unbounded`.
+    fn srgb_plugin(&mut self, r: &PluginReader) -> Result<SpectrumPlugin, MitsubaError> {
+        if r.props.get("color").is_none() {
+            return Err(r.bad("needs a 'color'".into()));
+        }
+        let c = self.color(r.src, r.props, "color", 0.0, Role::Unbounded)?;
+        let unbounded = r.props.boolean(r.src, "unbounded", false)?;
+        if !unbounded && c.max_element() > 1.0 {
+            return Err(r.bad(format!("color {c} must lie in [0, 1] (or set 'unbounded')")));
+        }
+        Ok(SpectrumPlugin::Rgb(c))
+    }
+
+    /// A `d65` spectrum plugin: its `color` (white without one) times `scale`.
+    fn d65_plugin(&mut self, r: &PluginReader) -> Result<SpectrumPlugin, MitsubaError> {
+        let scale = r.number("scale", Some(1.0))? as f32;
+        Ok(if r.props.get("color").is_some() {
+            SpectrumPlugin::Rgb(self.color(r.src, r.props, "color", 0.0, Role::Unbounded)? * scale)
+        } else {
+            SpectrumPlugin::Rgb(Vec3::splat(scale))
+        })
+    }
+}
+
+/// Reads the properties of one spectrum plugin element, with messages naming it.
+struct PluginReader<'s, 'a, 'i> {
+    src: &'s Src<'a, 'i>,
+    node: Node<'a, 'i>,
+    props: &'s Props<'a, 'i>,
+    /// The element, for messages.
+    what: &'s str,
+}
+
+impl PluginReader<'_, '_, '_> {
+    /// The float `key`, else `default`; an error when neither is there.
+    fn number(&self, key: &str, default: Option<f64>) -> Result<f64, MitsubaError> {
+        match self.props.float(self.src, key)? {
+            Some((v, _)) => Ok(v as f64),
+            None => default.ok_or_else(|| {
+                self.src
+                    .invalid(self.node, format!("{} needs a float '{key}'", self.what))
+            }),
+        }
+    }
+
+    /// The string `key`; an error when it is not there.
+    fn text(&self, key: &str) -> Result<String, MitsubaError> {
+        self.props
+            .string(self.src, key)?
+            .map(|(s, _)| s)
+            .ok_or_else(|| {
+                self.src
+                    .invalid(self.node, format!("{} needs a string '{key}'", self.what))
+            })
+    }
+
+    /// An error at the element: `what` followed by `m`.
+    fn bad(&self, m: String) -> MitsubaError {
+        self.src.invalid(self.node, format!("{} {m}", self.what))
     }
 }
 

@@ -87,43 +87,12 @@ impl Loader<'_> {
         let (xf, _) = props.transform(src, "to_uv")?;
         let (kind, how) = match ty.as_str() {
             "bitmap" => {
-                let (file, _) = props
-                    .string(src, "filename")?
-                    .ok_or_else(|| src.invalid(node, format!("{what} needs a 'filename'")))?;
-                let filter = match choice(src, &props, "filter_type", &["bilinear", "nearest"])? {
-                    "nearest" => Filter::Nearest,
-                    _ => Filter::Bilinear,
+                let (kind, how) = self.bitmap_texture(src, node, &props, &place, &what)?;
+                let Some(kind) = kind else {
+                    self.warn_unused(src, &props);
+                    return Ok(grey(how));
                 };
-                let wrap = match choice(src, &props, "wrap_mode", &["repeat", "mirror", "clamp"])? {
-                    "mirror" => Wrap::Mirror,
-                    "clamp" => Wrap::Clamp,
-                    _ => Wrap::Repeat,
-                };
-                let raw = props.boolean(src, "raw", false)?;
-                props.ignore(&["format", "accel"]);
-                let path = src.dir.join(&file);
-                match Bitmap::read(&path, raw) {
-                    Ok((width, height, texels)) => (
-                        TextureKind::Bitmap(Bitmap::new(width, height, texels, filter, wrap)),
-                        format!("the mean of '{file}'"),
-                    ),
-                    Err(message) if !self.options.approximate => {
-                        return Err(MitsubaError::Texture {
-                            place,
-                            file: path.display().to_string(),
-                            message,
-                        })
-                    }
-                    Err(message) => {
-                        let problem = format!(
-                            "reads '{}', which cannot be read ({message})",
-                            path.display()
-                        );
-                        self.approximate(&place, &what, &problem, "0.5 grey")?;
-                        self.warn_unused(src, &props);
-                        return Ok(grey(format!("0.5 grey ('{file}' could not be read)")));
-                    }
-                }
+                (kind, how)
             }
             "checkerboard" => (
                 TextureKind::Checkerboard {
@@ -144,9 +113,64 @@ impl Loader<'_> {
             }
         };
         self.warn_unused(src, &props);
+        Ok(self.add_texture(kind, &xf, how))
+    }
+
+    /// Reads a `bitmap` texture's image (`filename`, `filter_type`, `wrap_mode`, `raw`):
+    /// the texture and how its mean is named; no texture (0.5 grey, named so) when the
+    /// image cannot be read and approximating.
+    fn bitmap_texture<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        node: Node<'a, 'i>,
+        props: &Props<'a, 'i>,
+        place: &Place,
+        what: &str,
+    ) -> Result<(Option<TextureKind>, String), MitsubaError> {
+        let (file, _) = props
+            .string(src, "filename")?
+            .ok_or_else(|| src.invalid(node, format!("{what} needs a 'filename'")))?;
+        let filter = match choice(src, props, "filter_type", &["bilinear", "nearest"])? {
+            "nearest" => Filter::Nearest,
+            _ => Filter::Bilinear,
+        };
+        let wrap = match choice(src, props, "wrap_mode", &["repeat", "mirror", "clamp"])? {
+            "mirror" => Wrap::Mirror,
+            "clamp" => Wrap::Clamp,
+            _ => Wrap::Repeat,
+        };
+        let raw = props.boolean(src, "raw", false)?;
+        props.ignore(&["format", "accel"]);
+        let path = src.dir.join(&file);
+        match Bitmap::read(&path, raw) {
+            Ok((width, height, texels)) => Ok((
+                Some(TextureKind::Bitmap(Bitmap::new(
+                    width, height, texels, filter, wrap,
+                ))),
+                format!("the mean of '{file}'"),
+            )),
+            Err(message) if !self.options.approximate => Err(MitsubaError::Texture {
+                place: place.clone(),
+                file: path.display().to_string(),
+                message,
+            }),
+            Err(message) => {
+                let problem = format!(
+                    "reads '{}', which cannot be read ({message})",
+                    path.display()
+                );
+                self.approximate(place, what, &problem, "0.5 grey")?;
+                Ok((None, format!("0.5 grey ('{file}' could not be read)")))
+            }
+        }
+    }
+
+    /// Adds a texture read from `<texture>` to the scene's (a bitmap's texels clamped to
+    /// [0, 1]); what the texture stands for.
+    fn add_texture(&mut self, kind: TextureKind, xf: &Xform, how: String) -> Found {
         let mut texture = Texture {
             kind,
-            to_uv: to_uv(&xf),
+            to_uv: to_uv(xf),
         };
         if let TextureKind::Bitmap(b) = &mut texture.kind {
             // A reflectance: Mitsuba's RGB variants clamp it to [0, 1].
@@ -156,11 +180,11 @@ impl Loader<'_> {
         }
         let mean = texture.mean();
         self.textures.push(texture);
-        Ok(Found {
+        Found {
             index: Some(self.textures.len() as u32 - 1),
             mean,
             how,
-        })
+        }
     }
 
     /// A reflectance that may be a texture (`<texture>` inside, or a `<ref>`

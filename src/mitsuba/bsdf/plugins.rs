@@ -10,6 +10,7 @@ use super::super::texture::Maps;
 use super::super::{Loader, MitsubaError, Place};
 use super::BsdfInfo;
 use crate::scene::coat::{diffuse_fresnel, Coat};
+use crate::scene::texture::TexMap;
 use crate::scene::Material;
 use glam::Vec3;
 use roxmltree::Node;
@@ -348,20 +349,10 @@ impl Loader<'_> {
         place: &Place,
     ) -> Result<BsdfInfo, MitsubaError> {
         let (base, base_map) = self.reflectance_map(src, props, "base_color", 0.5)?;
-        let unit = |me: &mut Self, name: &str, default: f32| -> Result<f32, MitsubaError> {
-            let (v, n) = me.scalar(src, props, name, default)?;
-            match (0.0..=1.0).contains(&v) {
-                true => Ok(v),
-                false => Err(src.invalid(
-                    n.unwrap_or(props.node),
-                    format!("principled '{name}' {v} is outside [0, 1]"),
-                )),
-            }
-        };
-        let metallic = unit(self, "metallic", 0.0)?;
-        let specular = unit(self, "specular", 0.5)?;
-        let roughness = unit(self, "roughness", 0.5)?;
-        let spec_trans = unit(self, "spec_trans", 0.0)?;
+        let metallic = self.unit_scalar(src, props, "metallic", 0.0)?;
+        let specular = self.unit_scalar(src, props, "specular", 0.5)?;
+        let roughness = self.unit_scalar(src, props, "roughness", 0.5)?;
+        let spec_trans = self.unit_scalar(src, props, "spec_trans", 0.0)?;
         let eta = match props.get("eta") {
             Some(_) => self.ior(src, props, "eta", 1.5)?,
             None => 2.0 / (1.0 - (0.08 * specular).sqrt()) - 1.0,
@@ -370,9 +361,6 @@ impl Loader<'_> {
             place: place.clone(),
             message: format!("{}: index {eta} is not > 0", props.what),
         })?;
-        let Coat::Dielectric(d) = coat else {
-            unreachable!("a dielectric coat");
-        };
         let ignored: Vec<String> = props
             .props
             .iter()
@@ -385,41 +373,9 @@ impl Loader<'_> {
             })
             .collect();
         props.ignore_all();
-        let diffuse_scale = (1.0 - metallic) * (1.0 - spec_trans) * (1.0 - d.fdr_ext());
-        let diffuse = base * diffuse_scale;
         let glossiness = roughness * roughness;
-        // A textured base colour is read as a diffuse (and, with metal, a
-        // specular) reflectance is: at each hit, its footprint's mean in
-        // propagation.
-        let mut maps = Maps {
-            kd: base_map.map(|m| m.then(Vec3::splat(diffuse_scale), Vec3::ZERO)),
-            ks: None,
-        };
-        let (material, how) = if metallic == 0.0 {
-            (
-                Material {
-                    kd: diffuse,
-                    ks: Vec3::splat(1.0 - spec_trans),
-                    glossiness,
-                    emission: Vec3::ZERO,
-                    coat,
-                },
-                format!("diffuse {diffuse} under a dielectric coat of index {eta:.3}"),
-            )
-        } else {
-            let dielectric = Vec3::splat((1.0 - metallic) * d.fdr_ext());
-            let ks = (base * metallic + dielectric).min(Vec3::ONE - diffuse);
-            maps.ks = base_map.map(|m| m.then(Vec3::splat(metallic), dielectric));
-            (
-                Material {
-                    kd: diffuse,
-                    ks,
-                    glossiness,
-                    ..Material::black()
-                },
-                format!("diffuse {diffuse} plus a specular {ks} without Fresnel"),
-            )
-        };
+        let (material, maps, how) =
+            principled_reduction(base, base_map, metallic, spec_trans, coat, eta, glossiness);
         let dropped = match ignored.is_empty() {
             true => String::new(),
             false => format!("; ignored: {}", ignored.join(", ")),
@@ -433,6 +389,24 @@ impl Loader<'_> {
             two_sided: false,
             maps,
         })
+    }
+
+    /// A principled parameter that must lie in [0, 1].
+    fn unit_scalar<'a, 'i>(
+        &mut self,
+        src: &Src<'a, 'i>,
+        props: &Props<'a, 'i>,
+        name: &str,
+        default: f32,
+    ) -> Result<f32, MitsubaError> {
+        let (v, n) = self.scalar(src, props, name, default)?;
+        match (0.0..=1.0).contains(&v) {
+            true => Ok(v),
+            false => Err(src.invalid(
+                n.unwrap_or(props.node),
+                format!("principled '{name}' {v} is outside [0, 1]"),
+            )),
+        }
     }
 
     /// `blendbsdf`: `(1 - weight) a + weight b` channel by channel (two
@@ -466,42 +440,8 @@ impl Loader<'_> {
         let (a, b) = (*a, *b);
         let ka = (1.0 - w) * a.material.ks.max_element();
         let kb = w * b.material.ks.max_element();
-        let glossiness = if ka > 0.0 && kb > 0.0 && a.material.glossiness != b.material.glossiness {
-            let g = (ka * a.material.glossiness + kb * b.material.glossiness) / (ka + kb);
-            self.approximate(
-                place,
-                &what,
-                &format!(
-                    "blends two specular lobes of different roughness ({} and {})",
-                    a.material.glossiness, b.material.glossiness
-                ),
-                &format!("one lobe of roughness {g}"),
-            )?;
-            g
-        } else if kb > 0.0 {
-            b.material.glossiness
-        } else if ka > 0.0 {
-            a.material.glossiness
-        } else {
-            0.0
-        };
-        // The coat of the one that reflects more specularly (either, when equal).
-        let coat = if a.material.coat == b.material.coat {
-            a.material.coat
-        } else {
-            let coat = if kb > ka {
-                b.material.coat
-            } else {
-                a.material.coat
-            };
-            self.approximate(
-                place,
-                &what,
-                "blends BSDFs of different Fresnel coats",
-                &format!("one coat on both ({coat:?})"),
-            )?;
-            coat
-        };
+        let glossiness = self.blend_glossiness(place, &what, (ka, kb), (&a, &b))?;
+        let coat = self.blend_coat(place, &what, (ka, kb), (&a, &b))?;
         if a.two_sided != b.two_sided {
             self.approximate(
                 place,
@@ -525,6 +465,64 @@ impl Loader<'_> {
             two_sided: a.two_sided || b.two_sided,
             maps,
         })
+    }
+
+    /// The roughness of a blend of `a` and `b` whose specular parts weigh `ka` and `kb`:
+    /// the one that reflects specularly, or (approximated) their weighted mean.
+    fn blend_glossiness(
+        &mut self,
+        place: &Place,
+        what: &str,
+        (ka, kb): (f32, f32),
+        (a, b): (&BsdfInfo, &BsdfInfo),
+    ) -> Result<f32, MitsubaError> {
+        Ok(
+            if ka > 0.0 && kb > 0.0 && a.material.glossiness != b.material.glossiness {
+                let g = (ka * a.material.glossiness + kb * b.material.glossiness) / (ka + kb);
+                self.approximate(
+                    place,
+                    what,
+                    &format!(
+                        "blends two specular lobes of different roughness ({} and {})",
+                        a.material.glossiness, b.material.glossiness
+                    ),
+                    &format!("one lobe of roughness {g}"),
+                )?;
+                g
+            } else if kb > 0.0 {
+                b.material.glossiness
+            } else if ka > 0.0 {
+                a.material.glossiness
+            } else {
+                0.0
+            },
+        )
+    }
+
+    /// The coat of a blend of `a` and `b` whose specular parts weigh `ka` and `kb`:
+    /// the coat of the one that reflects more specularly (either, when equal).
+    fn blend_coat(
+        &mut self,
+        place: &Place,
+        what: &str,
+        (ka, kb): (f32, f32),
+        (a, b): (&BsdfInfo, &BsdfInfo),
+    ) -> Result<Coat, MitsubaError> {
+        if a.material.coat == b.material.coat {
+            return Ok(a.material.coat);
+        }
+        let coat = if kb > ka {
+            b.material.coat
+        } else {
+            a.material.coat
+        };
+        self.approximate(
+            place,
+            what,
+            "blends BSDFs of different Fresnel coats",
+            &format!("one coat on both ({coat:?})"),
+        )?;
+        Ok(coat)
     }
 
     /// `dielectric` and `thindielectric`: glass ([`Coat::Glass`]) of
@@ -575,4 +573,52 @@ impl Loader<'_> {
             maps: Maps::NONE,
         })
     }
+}
+
+/// The principled BSDF reduced to a vlf material, its maps, and how (for the warning):
+/// without metal, a diffuse under the dielectric `coat`; with metal, a diffuse plus a
+/// specular `metallic base` and the dielectric's mean reflectance, without a coat.
+fn principled_reduction(
+    base: Vec3,
+    base_map: Option<TexMap>,
+    metallic: f32,
+    spec_trans: f32,
+    coat: Coat,
+    eta: f32,
+    glossiness: f32,
+) -> (Material, Maps, String) {
+    let Coat::Dielectric(d) = coat else {
+        unreachable!("a dielectric coat");
+    };
+    let diffuse_scale = (1.0 - metallic) * (1.0 - spec_trans) * (1.0 - d.fdr_ext());
+    let diffuse = base * diffuse_scale;
+    // A textured base colour is read as a diffuse (and, with metal, a
+    // specular) reflectance is: at each hit, its footprint's mean in
+    // propagation.
+    let mut maps = Maps {
+        kd: base_map.map(|m| m.then(Vec3::splat(diffuse_scale), Vec3::ZERO)),
+        ks: None,
+    };
+    if metallic == 0.0 {
+        let material = Material {
+            kd: diffuse,
+            ks: Vec3::splat(1.0 - spec_trans),
+            glossiness,
+            emission: Vec3::ZERO,
+            coat,
+        };
+        let how = format!("diffuse {diffuse} under a dielectric coat of index {eta:.3}");
+        return (material, maps, how);
+    }
+    let dielectric = Vec3::splat((1.0 - metallic) * d.fdr_ext());
+    let ks = (base * metallic + dielectric).min(Vec3::ONE - diffuse);
+    maps.ks = base_map.map(|m| m.then(Vec3::splat(metallic), dielectric));
+    let material = Material {
+        kd: diffuse,
+        ks,
+        glossiness,
+        ..Material::black()
+    };
+    let how = format!("diffuse {diffuse} plus a specular {ks} without Fresnel");
+    (material, maps, how)
 }

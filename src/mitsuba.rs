@@ -12,10 +12,10 @@
 //!
 //! | Mitsuba | vlf |
 //! |---|---|
-//! | `shape` `rectangle` (`[-1,1]^2`, z = 0, normal +z) | [`Shape::Rectangle`]; edges swapped under a mirroring `to_world` so the front is `M^-T z` |
-//! | `shape` `sphere` (`center`, `radius`) | [`Shape::Sphere`]; `to_world` must be a similarity (non-uniform scale: refused, or averaged when approximating) |
-//! | `shape` `obj`, `ply` (`filename`, `face_normals`, `flip_normals`) | [`Shape::Mesh`]; normals by `M^-T`; files without normals get smooth normals unless `face_normals` |
-//! | `shape` `cube`, `disk`, `cylinder` | [`Shape::Mesh`] (disk and cylinder with 128 segments) |
+//! | `shape` `rectangle` (`[-1,1]^2`, z = 0, normal +z) | [`Shape::Rectangle`](crate::scene::Shape::Rectangle); edges swapped under a mirroring `to_world` so the front is `M^-T z` |
+//! | `shape` `sphere` (`center`, `radius`) | [`Shape::Sphere`](crate::scene::Shape::Sphere); `to_world` must be a similarity (non-uniform scale: refused, or averaged when approximating) |
+//! | `shape` `obj`, `ply` (`filename`, `face_normals`, `flip_normals`) | [`Shape::Mesh`](crate::scene::Shape::Mesh); normals by `M^-T`; files without normals get smooth normals unless `face_normals` |
+//! | `shape` `cube`, `disk`, `cylinder` | [`Shape::Mesh`](crate::scene::Shape::Mesh) (disk and cylinder with 128 segments) |
 //! | `bsdf` `diffuse` (`reflectance` = 0.5) | `kd = reflectance` |
 //! | `bsdf` `conductor` (`material="none"`, `specular_reflectance` = 1) | `ks = specular_reflectance`, `glossiness = 0` |
 //! | `bsdf` `conductor` with a named `material` or `eta`/`k` | as above, with a [`Coat::Conductor`](crate::scene::coat::Coat) (Mitsuba's metals in RGB): `ks * F_conductor(cos)` |
@@ -65,14 +65,15 @@ mod cie;
 mod emitter;
 mod mesh;
 mod parse;
+mod sensor;
+mod shape;
 mod spectrum;
 mod texture;
 
-use crate::scene::{FovAxis, Material, Object, Scene, SceneError, Shape, View};
+use crate::scene::{Object, Scene, SceneError, View};
 use bsdf::BsdfInfo;
-use glam::{Mat4, Vec3};
 pub use mesh::{read_obj, read_ply};
-use parse::{attr, required_attr, Params, Props, Src, Xform};
+use parse::{attr, required_attr, Params, Props, Src};
 use roxmltree::Node;
 use std::collections::HashMap;
 use std::fmt;
@@ -492,6 +493,7 @@ impl<'o> Loader<'o> {
         Ok(())
     }
 
+    /// Processes one element of a `<scene>`.
     fn scene_child<'a, 'i>(
         &mut self,
         src: &Src<'a, 'i>,
@@ -510,20 +512,14 @@ impl<'o> Loader<'o> {
                 let id = attr(src, &self.params, node, "id")?;
                 self.bsdf(src, node)?;
                 if id.is_none() {
-                    self.warnings.push(format!(
-                        "{}: a top-level <bsdf> without an 'id' cannot be used; ignored",
-                        src.place(node)
-                    ));
+                    self.warn_no_id(src, node, tag);
                 }
             }
             "texture" | "spectrum" if bsdf::is_spectrum_plugin(src, &self.params, node)? => {
                 let plugin = self.spectrum_plugin(src, node)?;
                 match attr(src, &self.params, node, "id")? {
                     Some(id) => self.define(src, node, id, Named::Spectrum(plugin))?,
-                    None => self.warnings.push(format!(
-                        "{}: a top-level <{tag}> without an 'id' cannot be used; ignored",
-                        src.place(node)
-                    )),
+                    None => self.warn_no_id(src, node, tag),
                 }
             }
             "texture" => {
@@ -541,42 +537,59 @@ impl<'o> Loader<'o> {
                 }
                 self.emitter(src, node, &ty)?;
             }
-            "medium" | "phase" | "volume" => {
-                let ty = attr(src, &self.params, node, "type")?.unwrap_or_default();
-                self.approximate(
-                    &src.place(node),
-                    &format!("<{tag} type=\"{ty}\">"),
-                    "describes participating media, which vlf does not have",
-                    "nothing (it is dropped)",
-                )?;
-                if let Some(id) = attr(src, &self.params, node, "id")? {
-                    self.define(src, node, id, Named::Other(tag.to_string()))?;
-                }
-            }
-            "ref" => {
-                let id = required_attr(src, &self.params, node, "id")?;
-                match self.named.get(&id) {
-                    Some(Named::Shape(indices)) => {
-                        for i in indices.clone() {
-                            self.objects.push(self.objects[i].clone());
-                            self.object_textures.push(self.object_textures[i].clone());
-                            self.object_places.push(src.place(node));
-                        }
-                    }
-                    Some(_) => {}
-                    None => {
-                        return Err(src.invalid(
-                            node,
-                            format!("no object with id '{id}' is defined before this point"),
-                        ))
-                    }
-                }
-            }
+            "medium" | "phase" | "volume" => self.medium(src, node, tag)?,
+            "ref" => self.scene_ref(src, node)?,
             other => {
                 return Err(src.invalid(
                     node,
                     format!("unknown or misplaced element <{other}> inside <scene>"),
                 ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Warns that a top-level `<tag>` without an `id` cannot be used.
+    fn warn_no_id(&mut self, src: &Src, node: Node, tag: &str) {
+        self.warnings.push(format!(
+            "{}: a top-level <{tag}> without an 'id' cannot be used; ignored",
+            src.place(node)
+        ));
+    }
+
+    /// A `<medium>`, `<phase>` or `<volume>` (participating media): refused, or dropped
+    /// when approximating (its `id` still registered).
+    fn medium(&mut self, src: &Src, node: Node, tag: &str) -> Result<(), MitsubaError> {
+        let ty = attr(src, &self.params, node, "type")?.unwrap_or_default();
+        self.approximate(
+            &src.place(node),
+            &format!("<{tag} type=\"{ty}\">"),
+            "describes participating media, which vlf does not have",
+            "nothing (it is dropped)",
+        )?;
+        if let Some(id) = attr(src, &self.params, node, "id")? {
+            self.define(src, node, id, Named::Other(tag.to_string()))?;
+        }
+        Ok(())
+    }
+
+    /// A top-level `<ref id=...>`: a shape's objects are added again; other objects are ignored.
+    fn scene_ref(&mut self, src: &Src, node: Node) -> Result<(), MitsubaError> {
+        let id = required_attr(src, &self.params, node, "id")?;
+        match self.named.get(&id) {
+            Some(Named::Shape(indices)) => {
+                for i in indices.clone() {
+                    self.objects.push(self.objects[i].clone());
+                    self.object_textures.push(self.object_textures[i].clone());
+                    self.object_places.push(src.place(node));
+                }
+            }
+            Some(_) => {}
+            None => {
+                return Err(src.invalid(
+                    node,
+                    format!("no object with id '{id}' is defined before this point"),
+                ))
             }
         }
         Ok(())
@@ -696,688 +709,6 @@ impl<'o> Loader<'o> {
         let result = self.document(&inner, doc.root_element());
         self.include_stack.pop();
         result
-    }
-
-    /// Maps a `<shape>`; returns the objects it added (none if dropped).
-    fn shape<'a, 'i>(
-        &mut self,
-        src: &Src<'a, 'i>,
-        node: Node<'a, 'i>,
-    ) -> Result<Vec<Object>, MitsubaError> {
-        let ty = required_attr(src, &self.params, node, "type")?;
-        let place = src.place(node);
-        let what = format!("<shape type=\"{ty}\">");
-        let props = Props::parse(src, &self.params, node)?;
-        let id = attr(src, &self.params, node, "id")?;
-        let (xf, xf_node) = props.transform(src, "to_world")?;
-        let xf_at = |n: Option<Node>| n.map(|n| src.place(n)).unwrap_or_else(|| place.clone());
-        if !xf.is_affine() {
-            return Err(MitsubaError::Invalid {
-                place: xf_at(xf_node),
-                message: format!(
-                    "to_world of {what} is projective; shapes need an affine transform"
-                ),
-            });
-        }
-        let det = xf.linear().determinant();
-        if !(det.is_finite() && det.abs() > 1e-12) {
-            return Err(MitsubaError::Invalid {
-                place: xf_at(xf_node),
-                message: format!("to_world of {what} is singular (determinant {det})"),
-            });
-        }
-        let flip = props.boolean(src, "flip_normals", false)?;
-        let mut vertex_uvs = Vec::new();
-        let mut name = id
-            .clone()
-            .unwrap_or_else(|| format!("{ty}{}", self.objects.len()));
-        let shape = match ty.as_str() {
-            "rectangle" => {
-                let o = xf.point(Vec3::new(-1.0, -1.0, 0.0));
-                let mut u = xf.point(Vec3::new(1.0, -1.0, 0.0)) - o;
-                let mut v = xf.point(Vec3::new(-1.0, 1.0, 0.0)) - o;
-                if (det < 0.0) != flip {
-                    std::mem::swap(&mut u, &mut v);
-                }
-                Shape::Rectangle {
-                    origin: o,
-                    edge_u: u,
-                    edge_v: v,
-                }
-            }
-            "sphere" => {
-                let center = props
-                    .point(src, "center")?
-                    .map(|p| p.0)
-                    .unwrap_or(Vec3::ZERO);
-                let (radius, radius_node) = props
-                    .float(src, "radius")?
-                    .map(|(r, n)| (r, Some(n)))
-                    .unwrap_or((1.0, None));
-                if radius.is_nan() || radius <= 0.0 {
-                    return Err(src.invalid(
-                        radius_node.unwrap_or(node),
-                        format!("sphere radius {radius} must be positive"),
-                    ));
-                }
-                let l = xf.linear();
-                let s = Vec3::new(l.x_axis.length(), l.y_axis.length(), l.z_axis.length());
-                let mean = (s.x + s.y + s.z) / 3.0;
-                let ortho = l.x_axis.dot(l.y_axis).abs()
-                    + l.y_axis.dot(l.z_axis).abs()
-                    + l.z_axis.dot(l.x_axis).abs();
-                if (s.max_element() - s.min_element()) > 1e-4 * mean || ortho > 1e-4 * mean * mean {
-                    self.approximate(
-                        &xf_at(xf_node),
-                        &what,
-                        &format!("has a non-uniform scale or shear in to_world (axis scales {s})"),
-                        &format!("a sphere of the mean scale {mean}"),
-                    )?;
-                }
-                if flip {
-                    self.approximate(
-                        &place,
-                        &what,
-                        "has flip_normals (an inward-facing sphere)",
-                        "an outward-facing sphere",
-                    )?;
-                }
-                Shape::Sphere {
-                    center: xf.point(center),
-                    radius: radius * mean,
-                }
-            }
-            "disk" => Shape::Mesh(self.place_mesh(mesh::disk(), &xf, flip, true)),
-            "cube" => Shape::Mesh(self.place_mesh(mesh::cube(), &xf, flip, false)),
-            "cylinder" => {
-                let p0 = props.point(src, "p0")?.map(|p| p.0).unwrap_or(Vec3::ZERO);
-                let p1 = props.point(src, "p1")?.map(|p| p.0).unwrap_or(Vec3::Z);
-                let (radius, rn) = props
-                    .float(src, "radius")?
-                    .map(|(r, n)| (r, Some(n)))
-                    .unwrap_or((1.0, None));
-                let axis = p1 - p0;
-                if radius.is_nan() || radius <= 0.0 || axis.length() == 0.0 {
-                    return Err(src.invalid(
-                        rn.unwrap_or(node),
-                        format!("cylinder needs radius > 0 (got {radius}) and p0 != p1"),
-                    ));
-                }
-                let (mut a, mut b) = axis.normalize().any_orthonormal_pair();
-                if a.cross(b).dot(axis) < 0.0 {
-                    std::mem::swap(&mut a, &mut b);
-                }
-                let local = Mat4::from_cols(
-                    (a * radius).extend(0.0),
-                    (b * radius).extend(0.0),
-                    axis.extend(0.0),
-                    p0.extend(1.0),
-                );
-                let full = Xform {
-                    matrix: xf.matrix * local,
-                    lookat_distance: None,
-                };
-                Shape::Mesh(self.place_mesh(mesh::cylinder(), &full, flip, true))
-            }
-            "obj" | "ply" => {
-                let (file, file_node) = props.string(src, "filename")?.ok_or_else(|| {
-                    src.invalid(node, format!("{what} needs a 'filename' string"))
-                })?;
-                let path = src.dir.join(&file);
-                let mesh_err = |message: String| MitsubaError::Mesh {
-                    place: src.place(file_node),
-                    file: path.display().to_string(),
-                    message,
-                };
-                let (mut m, uvs) = if ty == "obj" {
-                    mesh::load_obj(&path)
-                } else {
-                    mesh::load_ply(&path)
-                }
-                .map_err(mesh_err)?;
-                vertex_uvs = uvs;
-                let face_normals = props.boolean(src, "face_normals", false)?;
-                if face_normals {
-                    m.normals = None;
-                }
-                let mut m = self.place_mesh(m, &xf, flip, false);
-                let degenerate: Vec<usize> = (0..m.triangles.len())
-                    .filter(|&t| mesh::is_degenerate(&m, t))
-                    .collect();
-                if let Some(&first) = degenerate.first() {
-                    if !self.options.approximate {
-                        return Err(mesh_err(format!(
-                            "{} degenerate (zero-area) triangle(s), the first is face {} (--approximate drops them)",
-                            degenerate.len(),
-                            first + 1
-                        )));
-                    }
-                    self.warnings.push(format!(
-                        "{}: mesh file '{}': {} degenerate (zero-area) triangle(s) dropped",
-                        src.place(file_node),
-                        path.display(),
-                        degenerate.len()
-                    ));
-                    let mut t = 0;
-                    m.triangles.retain(|_| {
-                        t += 1;
-                        !degenerate.contains(&(t - 1))
-                    });
-                    if m.triangles.is_empty() {
-                        return Err(mesh_err("every triangle is degenerate".into()));
-                    }
-                }
-                if m.normals.is_none() && !face_normals {
-                    m.compute_smooth_normals();
-                }
-                if id.is_none() {
-                    name = file.clone();
-                }
-                Shape::Mesh(m)
-            }
-            other => {
-                self.approximate(
-                    &place,
-                    &what,
-                    &format!("is a shape plugin '{other}' that vlf does not support"),
-                    "nothing (it is dropped)",
-                )?;
-                return Ok(Vec::new());
-            }
-        };
-        let material = self.shape_material(src, node, &props, &shape, &what)?;
-        self.warn_unused(src, &props);
-        let textures = if material.maps.any() {
-            let (t, uvs) = Self::object_textures(material.maps, &ty, &xf, &shape, vertex_uvs);
-            (Some(t), uvs)
-        } else {
-            (None, Vec::new())
-        };
-        let object = Object {
-            name,
-            shape,
-            material: material.material,
-            two_sided: material.two_sided,
-        };
-        if let Some(id) = id {
-            self.define(src, node, id, Named::Shape(vec![self.objects.len()]))?;
-        }
-        self.objects.push(object.clone());
-        self.object_textures.push(textures);
-        self.object_places.push(place);
-        Ok(vec![object])
-    }
-
-    /// The BSDF and emission of a shape from its nested elements.
-    fn shape_material<'a, 'i>(
-        &mut self,
-        src: &Src<'a, 'i>,
-        node: Node<'a, 'i>,
-        props: &Props<'a, 'i>,
-        shape: &Shape,
-        what: &str,
-    ) -> Result<BsdfInfo, MitsubaError> {
-        let mut bsdf: Option<BsdfInfo> = None;
-        let mut emission: Option<Vec3> = None;
-        let mut set_bsdf = |b: BsdfInfo, at: Node| -> Result<(), MitsubaError> {
-            if bsdf.replace(b).is_some() {
-                return Err(src.invalid(at, format!("{what} has more than one BSDF")));
-            }
-            Ok(())
-        };
-        for child in &props.children {
-            let tag = child.tag_name().name();
-            match tag {
-                "bsdf" => set_bsdf(self.bsdf(src, *child)?, *child)?,
-                "ref" => {
-                    let id = required_attr(src, &self.params, *child, "id")?;
-                    set_bsdf(self.bsdf_by_id(src, *child, &id)?, *child)?
-                }
-                "emitter" => {
-                    let ty = required_attr(src, &self.params, *child, "type")?;
-                    if ty != "area" {
-                        return Err(src.invalid(
-                            *child,
-                            format!(
-                                "only an 'area' emitter can be attached to a shape, not '{ty}'"
-                            ),
-                        ));
-                    }
-                    let ep = Props::parse(src, &self.params, *child)?;
-                    let radiance =
-                        self.color(src, &ep, "radiance", 1.0, spectrum::Role::Emission)?;
-                    self.warn_unused(src, &ep);
-                    if emission.replace(radiance).is_some() {
-                        return Err(
-                            src.invalid(*child, format!("{what} has more than one emitter"))
-                        );
-                    }
-                }
-                "medium" | "sensor" => {
-                    self.approximate(
-                        &src.place(*child),
-                        &format!("<{tag}> inside {what}"),
-                        "is not supported by vlf",
-                        "nothing (it is dropped)",
-                    )?;
-                }
-                other => {
-                    return Err(
-                        src.invalid(*child, format!("<{other}> is not allowed inside {what}"))
-                    )
-                }
-            }
-        }
-        for p in &props.props {
-            if let parse::Value::Ref(id) = &p.value {
-                let _ = props.get(&p.name);
-                match self.named.get(id) {
-                    Some(Named::Bsdf(_)) => {
-                        let b = self.bsdf_by_id(src, p.node, id)?;
-                        set_bsdf(b, p.node)?;
-                    }
-                    Some(Named::Other(_)) => {
-                        self.approximate(
-                            &src.place(p.node),
-                            &format!("<ref name=\"{}\">", p.name),
-                            "refers to a medium",
-                            "nothing (it is dropped)",
-                        )?;
-                    }
-                    Some(other) => {
-                        return Err(src.invalid(
-                            p.node,
-                            format!("'{id}' is a {}, not usable inside {what}", other.kind()),
-                        ))
-                    }
-                    None => {
-                        return Err(src.invalid(
-                            p.node,
-                            format!("no object with id '{id}' is defined before this point"),
-                        ))
-                    }
-                }
-            }
-        }
-        let mut info = bsdf.unwrap_or(BsdfInfo {
-            material: Material::default(),
-            two_sided: false,
-            maps: texture::Maps::NONE,
-        });
-        if let Some(e) = emission {
-            info.material.emission = e;
-            if info.two_sided && !matches!(shape, Shape::Sphere { .. }) && e.max_element() > 0.0 {
-                self.approximate(
-                    &src.place(node),
-                    what,
-                    "is a two-sided emitter (Mitsuba's area lights emit from the front only)",
-                    "emission from both sides",
-                )?;
-            }
-        }
-        Ok(info)
-    }
-
-    /// Moves a mesh into the world: positions by `M`, normals by `M^-T`, then `flip_normals`.
-    /// `frame_oriented` shapes (disk, cylinder) also reverse the winding under a mirroring transform.
-    fn place_mesh(
-        &self,
-        mut m: crate::scene::Mesh,
-        xf: &Xform,
-        flip: bool,
-        frame_oriented: bool,
-    ) -> crate::scene::Mesh {
-        for p in &mut m.positions {
-            *p = xf.point(*p);
-        }
-        let nm = xf.normal_matrix();
-        let sign = if flip { -1.0 } else { 1.0 };
-        if let Some(normals) = m.normals.as_mut() {
-            for n in normals.iter_mut() {
-                *n = (nm * *n).normalize_or_zero() * sign;
-            }
-        }
-        let mirrored = xf.linear().determinant() < 0.0;
-        if flip != (frame_oriented && mirrored) {
-            for t in &mut m.triangles {
-                t.swap(1, 2);
-            }
-        }
-        m
-    }
-
-    /// Maps a `<sensor>` onto a view.
-    fn sensor<'a, 'i>(
-        &mut self,
-        src: &Src<'a, 'i>,
-        node: Node<'a, 'i>,
-    ) -> Result<(), MitsubaError> {
-        let ty = required_attr(src, &self.params, node, "type")?;
-        let place = src.place(node);
-        let what = format!("<sensor type=\"{ty}\">");
-        let props = Props::parse(src, &self.params, node)?;
-        if ty != "perspective" && ty != "thinlens" {
-            return self.approximate(
-                &place,
-                &what,
-                &format!("is a '{ty}' sensor; vlf views are perspective or thin-lens cameras"),
-                "nothing (it is dropped)",
-            );
-        }
-        let (xf, xf_node) = props.transform(src, "to_world")?;
-        let xf_place = xf_node
-            .map(|n| src.place(n))
-            .unwrap_or_else(|| place.clone());
-        props.ignore(&[
-            "near_clip",
-            "shutter_open",
-            "shutter_close",
-            "srf",
-            "principal_point_offset_x",
-            "principal_point_offset_y",
-        ]);
-        let far_clip = props.float(src, "far_clip")?.map(|f| f.0).unwrap_or(1e4);
-
-        let (mut width, mut height) = (768u32, 576u32);
-        let mut films = 0;
-        for child in &props.children {
-            match child.tag_name().name() {
-                "film" => {
-                    films += 1;
-                    if films > 1 {
-                        return Err(src.invalid(*child, format!("{what} has more than one <film>")));
-                    }
-                    (width, height) = self.film(src, *child)?;
-                }
-                "sampler" => {}
-                other => {
-                    self.approximate(
-                        &src.place(*child),
-                        &format!("<{other}> inside {what}"),
-                        "is not supported by vlf",
-                        "nothing (it is dropped)",
-                    )?;
-                }
-            }
-        }
-
-        let fov = props.float(src, "fov")?;
-        let focal = props.string(src, "focal_length")?;
-        let axis = props.string(src, "fov_axis")?;
-        let fov_axis = match &axis {
-            None => FovAxis::X,
-            Some((a, an)) => match a.to_ascii_lowercase().as_str() {
-                "x" => FovAxis::X,
-                "y" => FovAxis::Y,
-                "diagonal" => FovAxis::Diagonal,
-                "smaller" => FovAxis::Smaller,
-                "larger" => FovAxis::Larger,
-                _ => {
-                    return Err(src.invalid(
-                        *an,
-                        format!("fov_axis '{a}' must be x, y, diagonal, smaller or larger"),
-                    ))
-                }
-            },
-        };
-        let (fov_deg, fov_axis) = match (fov, focal) {
-            (Some(_), Some((_, n))) => {
-                return Err(src.invalid(n, "give either 'fov' or 'focal_length', not both"));
-            }
-            (Some((f, n)), None) => {
-                if !(f > 0.0 && f < 180.0) {
-                    return Err(src.invalid(n, format!("fov {f} must lie in (0, 180) degrees")));
-                }
-                (f, fov_axis)
-            }
-            (None, focal) => {
-                let (text, at) = focal.unwrap_or(("50mm".into(), node));
-                let mm = text
-                    .trim()
-                    .trim_end_matches("mm")
-                    .trim()
-                    .parse::<f32>()
-                    .ok()
-                    .filter(|f| *f > 0.0 && f.is_finite());
-                let Some(mm) = mm else {
-                    return Err(
-                        src.invalid(at, format!("focal_length '{text}' must look like '50mm'"))
-                    );
-                };
-                let diag = (36.0f32 * 36.0 + 24.0 * 24.0).sqrt();
-                (
-                    (diag / (2.0 * mm)).atan().to_degrees() * 2.0,
-                    FovAxis::Diagonal,
-                )
-            }
-        };
-
-        if !xf.is_affine() {
-            return Err(MitsubaError::Invalid {
-                place: xf_place,
-                message: format!(
-                    "to_world of {what} is projective; a camera needs a rigid transform"
-                ),
-            });
-        }
-        let l = xf.linear();
-        let (x, y, z) = (l.x_axis, l.y_axis, l.z_axis);
-        let forward = z.normalize_or_zero();
-        let up = (y - forward * y.dot(forward)).normalize_or_zero();
-        if forward == Vec3::ZERO || up == Vec3::ZERO {
-            return Err(MitsubaError::Invalid {
-                place: xf_place,
-                message: format!("to_world of {what} is singular"),
-            });
-        }
-        let lengths = Vec3::new(x.length(), y.length(), z.length());
-        let shear = x.dot(y).abs() + y.dot(z).abs() + z.dot(x).abs();
-        if (lengths - Vec3::ONE).abs().max_element() > 1e-3 || shear > 1e-3 {
-            self.approximate(
-                &xf_place,
-                &what,
-                &format!("has scale or shear in to_world (axis lengths {lengths}), which Mitsuba refuses for cameras"),
-                "its orthonormalised rotation",
-            )?;
-        }
-        if forward.cross(up).dot(x) > 0.0 {
-            self.approximate(
-                &xf_place,
-                &what,
-                "has a mirroring to_world (the image would be flipped left to right)",
-                "the unmirrored camera",
-            )?;
-        }
-
-        let (aperture_radius, focus_distance) = if ty == "thinlens" {
-            let (a, an) = props
-                .float(src, "aperture_radius")?
-                .ok_or_else(|| src.invalid(node, "a thinlens sensor needs 'aperture_radius'"))?;
-            if a.is_nan() || a < 0.0 {
-                return Err(src.invalid(an, format!("aperture_radius {a} must be >= 0")));
-            }
-            let f = match props.float(src, "focus_distance")? {
-                Some((f, n)) if f.is_nan() || f <= 0.0 => {
-                    return Err(src.invalid(n, format!("focus_distance {f} must be > 0")));
-                }
-                Some((f, _)) => f,
-                None => far_clip,
-            };
-            (a, f)
-        } else {
-            let f = match props.float(src, "focus_distance")? {
-                Some((f, n)) if f.is_nan() || f <= 0.0 => {
-                    return Err(src.invalid(n, format!("focus_distance {f} must be > 0")));
-                }
-                Some((f, _)) => f,
-                None => xf.lookat_distance.unwrap_or(1.0),
-            };
-            (0.0, f)
-        };
-        self.warn_unused(src, &props);
-
-        let name = match attr(src, &self.params, node, "id")? {
-            Some(id) => id,
-            None => format!("view{}", self.views.len()),
-        };
-        self.views.push(View {
-            name,
-            origin: xf.point(Vec3::ZERO),
-            forward,
-            up,
-            fov_deg,
-            fov_axis,
-            width,
-            height,
-            aperture_radius,
-            focus_distance,
-        });
-        self.view_places.push(place);
-        Ok(())
-    }
-
-    /// Reads a `<film>`: its resolution.
-    fn film<'a, 'i>(
-        &mut self,
-        src: &Src<'a, 'i>,
-        node: Node<'a, 'i>,
-    ) -> Result<(u32, u32), MitsubaError> {
-        let ty = required_attr(src, &self.params, node, "type")?;
-        let props = Props::parse(src, &self.params, node)?;
-        let what = props.what.clone();
-        if ty != "hdrfilm" {
-            self.approximate(
-                &src.place(node),
-                &what,
-                &format!("is a '{ty}' film"),
-                "an hdrfilm of the same size",
-            )?;
-        }
-        props.ignore(&[
-            "pixel_format",
-            "component_format",
-            "file_format",
-            "banner",
-            "high_quality_edges",
-            "sample_border",
-            "compensate",
-        ]);
-        let mut size = [768u32, 576];
-        for (i, key) in ["width", "height"].iter().enumerate() {
-            if let Some((v, n)) = props.integer(src, key)? {
-                if !(1..=16384).contains(&v) {
-                    return Err(src.invalid(n, format!("film {key} {v} must be 1..=16384")));
-                }
-                size[i] = v as u32;
-            }
-        }
-        for key in [
-            "crop_offset_x",
-            "crop_offset_y",
-            "crop_width",
-            "crop_height",
-        ] {
-            if let Some(p) = props.get(key) {
-                self.approximate(
-                    &src.place(p.node),
-                    &what,
-                    &format!("has '{key}' (a crop window)"),
-                    "the whole image",
-                )?;
-            }
-        }
-        let mut filters = 0;
-        for child in &props.children {
-            if child.tag_name().name() != "rfilter" {
-                return Err(src.invalid(
-                    *child,
-                    format!("<{}> is not allowed inside {what}", child.tag_name().name()),
-                ));
-            }
-            filters += 1;
-            if filters > 1 {
-                return Err(src.invalid(*child, format!("{what} has more than one <rfilter>")));
-            }
-            self.rfilter(src, *child)?;
-        }
-        self.warn_unused(src, &props);
-        Ok((size[0], size[1]))
-    }
-
-    /// Reads an `<rfilter>`. vlf's eye weighs the samples inside each pixel
-    /// equally and no others: Mitsuba's `box`. The others (and Mitsuba's
-    /// default, a Gaussian of standard deviation 0.5 px, when no `<rfilter>`
-    /// is given) also spread each sample over the pixels around it; they are
-    /// checked and read as a box, with a warning when written out.
-    fn rfilter<'a, 'i>(
-        &mut self,
-        src: &Src<'a, 'i>,
-        node: Node<'a, 'i>,
-    ) -> Result<(), MitsubaError> {
-        let ty = required_attr(src, &self.params, node, "type")?;
-        let props = Props::parse(src, &self.params, node)?;
-        let positive = |key: &str, default: f32| -> Result<f32, MitsubaError> {
-            match props.float(src, key)? {
-                Some((v, n)) if !(v > 0.0 && v.is_finite()) => {
-                    Err(src.invalid(n, format!("rfilter '{ty}' {key} {v} must be positive")))
-                }
-                Some((v, _)) => Ok(v),
-                None => Ok(default),
-            }
-        };
-        let reach = match ty.as_str() {
-            "box" => None,
-            "gaussian" => {
-                let sd = positive("stddev", 0.5)?;
-                Some(format!(
-                    "a Gaussian of standard deviation {sd} px (to {} px)",
-                    4.0 * sd
-                ))
-            }
-            "tent" => Some(format!("a tent of radius {} px", positive("radius", 1.0)?)),
-            "mitchell" | "catmullrom" => {
-                props.ignore(&["B", "C"]);
-                Some(format!("a cubic of radius 2 px ('{ty}')"))
-            }
-            "lanczos" => {
-                let lobes = match props.integer(src, "lobes")? {
-                    Some((l, n)) if !(1..=64).contains(&l) => {
-                        return Err(src
-                            .invalid(n, format!("rfilter 'lanczos' lobes {l} must lie in 1..=64")))
-                    }
-                    Some((l, _)) => l,
-                    None => 3,
-                };
-                Some(format!("a Lanczos sinc of {lobes} lobes"))
-            }
-            other => {
-                return Err(src.invalid(
-                    node,
-                    format!(
-                        "unknown rfilter '{other}' (Mitsuba has box, tent, gaussian, \
-                         mitchell, catmullrom, lanczos)"
-                    ),
-                ))
-            }
-        };
-        if let Some(reach) = reach {
-            self.warnings.push(format!(
-                "{}: <rfilter type=\"{ty}\"> is {reach}; vlf weighs the samples inside each \
-                 pixel equally (a box), so edges are up to a pixel sharper than Mitsuba's",
-                src.place(node)
-            ));
-        }
-        if let Some(child) = props.children.first() {
-            return Err(src.invalid(
-                *child,
-                format!(
-                    "<{}> is not allowed inside <rfilter>",
-                    child.tag_name().name()
-                ),
-            ));
-        }
-        self.warn_unused(src, &props);
-        Ok(())
     }
 }
 

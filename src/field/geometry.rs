@@ -272,18 +272,51 @@ impl FieldGeometry {
     /// Finds the elements (pass 1) and links every T-intersection to the
     /// element nearest its point on the same surface side (pass 2).
     pub(super) fn link_elements(&mut self, progress: &(dyn Fn(u64) + Sync)) {
-        let grid = self.grid;
-        let dirs = &self.directions;
-        let prims = &self.primitives;
-        // Planar primitives have one normal, so one element direction.
-        let plane_direction = &self.element_directions;
         // Only diffuse surfaces receive irradiance: only they get elements.
-        let diffuse: Vec<bool> = prims
+        let diffuse: Vec<bool> = self
+            .primitives
             .iter()
             .map(|p| self.materials[p.object as usize].kd != Vec3::ZERO)
             .collect();
-        let diffuse = &diffuse;
-        // Pass 1: which T-intersections are elements (normal rounds to their own direction).
+        let (elements, own_ids) = self.own_elements(&diffuse);
+        // A planar primitive's elements all lie in one subfield, one per cell:
+        // a table by cell finds most links without searching the rays.
+        let tables = planar_element_tables(
+            &self.grid,
+            &self.directions,
+            &self.element_directions,
+            &elements,
+            self.primitives.len(),
+        );
+        let linking = Linking {
+            geo: self,
+            diffuse: &diffuse,
+            own_ids: &own_ids,
+            tables: &tables,
+            positions: &elements.position,
+        };
+        // Pass 2: every T-intersection finds its element.
+        let links: Vec<Vec<u32>> = (0..self.subfields.len())
+            .into_par_iter()
+            .map(|k| {
+                let link = linking.links_of(k);
+                progress(1);
+                link
+            })
+            .collect();
+        for (sub, link) in self.subfields.iter_mut().zip(links) {
+            sub.set_element_links(link);
+        }
+        self.elements = elements;
+    }
+
+    /// Pass 1 of [`Self::link_elements`]: the T-intersections of diffuse
+    /// primitives whose normal rounds to their own subfield's direction are
+    /// the elements (planar primitives have one normal, so one element
+    /// direction); with, per subfield, each T-intersection's element or
+    /// [`NO_ELEMENT`].
+    fn own_elements(&self, diffuse: &[bool]) -> (Elements, Vec<Vec<u32>>) {
+        let (grid, dirs, prims) = (self.grid, &self.directions, &self.primitives);
         let own: Vec<Vec<(u32, Vec3, Vec3)>> = self
             .subfields
             .par_iter()
@@ -299,7 +332,7 @@ impl FieldGeometry {
                         }
                         let prim = &prims[id];
                         let p = grid.point(dir, i, j, sub.depth(t));
-                        let kn = match plane_direction[id] {
+                        let kn = match self.element_directions[id] {
                             u32::MAX => dirs.nearest(prim.geometric_normal(p)).index,
                             kn => kn,
                         };
@@ -327,55 +360,7 @@ impl FieldGeometry {
                 elements.prim.push(self.subfields[k].primitive(t as usize));
             }
         }
-        // A planar primitive's elements all lie in one subfield, one per cell:
-        // a table by cell finds most links without searching the rays.
-        let tables = planar_element_tables(&grid, dirs, plane_direction, &elements, prims.len());
-        let (tables, positions, h2) = (&tables, &elements.position, grid.h * grid.h);
-        // Pass 2: every T-intersection finds its element.
-        let subfields = &self.subfields;
-        let links: Vec<Vec<u32>> = subfields
-            .par_iter()
-            .enumerate()
-            .map(|(k, sub)| {
-                let dir = dirs.get(k);
-                let mut link = vec![NO_ELEMENT; sub.len()];
-                for (i, j, range) in sub.rays() {
-                    for t in range {
-                        if own_ids[k][t] != NO_ELEMENT {
-                            link[t] = own_ids[k][t];
-                            continue;
-                        }
-                        let id = sub.primitive(t);
-                        if !diffuse[id as usize] {
-                            continue;
-                        }
-                        let p = grid.point(dir, i, j, sub.depth(t));
-                        if let Some(table) = &tables[id as usize] {
-                            let kn = plane_direction[id as usize] as usize;
-                            let f = grid.to_frame(dirs.get(kn), p);
-                            let e = table.get(
-                                floor_i32(grid.cell_coord(f.x)),
-                                floor_i32(grid.cell_coord(f.y)),
-                            );
-                            // The search's first answer when the nearest ray holds
-                            // this primitive's element within a cell.
-                            if e != NO_ELEMENT && (positions[e as usize] - p).length_squared() <= h2
-                            {
-                                link[t] = e;
-                                continue;
-                            }
-                        }
-                        link[t] = find_element(&grid, dirs, prims, subfields, &own_ids, id, p);
-                    }
-                }
-                progress(1);
-                link
-            })
-            .collect();
-        for (sub, link) in self.subfields.iter_mut().zip(links) {
-            sub.set_element_links(link);
-        }
-        self.elements = elements;
+        (elements, own_ids)
     }
 
     /// The T-intersection of primitive-side `prim` nearest to point `p` on ray
@@ -444,5 +429,69 @@ impl FieldGeometry {
             self.grid.cell_coord(f.y) - 0.5,
         );
         bilinear_footprint(u)
+    }
+}
+
+/// What pass 2 of [`FieldGeometry::link_elements`] reads: which primitives
+/// are diffuse, the elements of pass 1 and the planar primitives' tables.
+struct Linking<'a> {
+    geo: &'a FieldGeometry,
+    diffuse: &'a [bool],
+    own_ids: &'a [Vec<u32>],
+    tables: &'a [Option<ElementTable>],
+    positions: &'a [Vec3],
+}
+
+impl Linking<'_> {
+    /// The element of every T-intersection of subfield `k` ([`NO_ELEMENT`]
+    /// on a surface that is not diffuse).
+    fn links_of(&self, k: usize) -> Vec<u32> {
+        let geo = self.geo;
+        let (grid, dirs) = (geo.grid, &geo.directions);
+        let sub = &geo.subfields[k];
+        let dir = dirs.get(k);
+        let mut link = vec![NO_ELEMENT; sub.len()];
+        for (i, j, range) in sub.rays() {
+            for t in range {
+                if self.own_ids[k][t] != NO_ELEMENT {
+                    link[t] = self.own_ids[k][t];
+                    continue;
+                }
+                let id = sub.primitive(t);
+                if !self.diffuse[id as usize] {
+                    continue;
+                }
+                let p = grid.point(dir, i, j, sub.depth(t));
+                link[t] = self.from_table(id, p).unwrap_or_else(|| {
+                    find_element(
+                        &grid,
+                        dirs,
+                        &geo.primitives,
+                        &geo.subfields,
+                        self.own_ids,
+                        id,
+                        p,
+                    )
+                });
+            }
+        }
+        link
+    }
+
+    /// A planar primitive's element for point `p` from its table: the
+    /// search's first answer when the nearest ray holds this primitive's
+    /// element within a cell.
+    fn from_table(&self, id: u32, p: Vec3) -> Option<u32> {
+        let geo = self.geo;
+        let grid = geo.grid;
+        let table = self.tables[id as usize].as_ref()?;
+        let kn = geo.element_directions[id as usize] as usize;
+        let f = grid.to_frame(geo.directions.get(kn), p);
+        let e = table.get(
+            floor_i32(grid.cell_coord(f.x)),
+            floor_i32(grid.cell_coord(f.y)),
+        );
+        (e != NO_ELEMENT && (self.positions[e as usize] - p).length_squared() <= grid.h * grid.h)
+            .then_some(e)
     }
 }

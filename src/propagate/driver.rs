@@ -125,32 +125,7 @@ impl Propagation {
             );
             return;
         }
-        let next = NextCycle {
-            number: cycle + 1,
-            spare: self.spare.take().unwrap_or_default(),
-        };
-        let next = match params.transport {
-            Transport::Smooth => gather_smooth(
-                geo,
-                params,
-                &self.radiance.slots,
-                &self.unshot,
-                rays,
-                next,
-                progress,
-                share,
-            ),
-            Transport::Paper => push_paper(
-                geo,
-                params,
-                &self.radiance.slots,
-                &self.unshot,
-                rays,
-                cycle + 1,
-                progress,
-                share,
-            ),
-        };
+        let next = self.shoot(geo, params, rays, progress, share);
         // What the lights that are no surface delivered is booked as shot
         // (and emitted) this cycle: their light that escapes the scene
         // without meeting it is in no book.
@@ -169,17 +144,7 @@ impl Propagation {
         };
         on_cycle(&report);
         self.reports.push(report);
-        for (total, add) in self.radiance.irradiance.iter_mut().zip(&next.irradiance) {
-            *total += *add;
-        }
-        self.radiance
-            .specular
-            .par_iter_mut()
-            .zip(next.specular.par_iter())
-            .for_each(|(total, add)| add_half3(total, add));
-        // The arrays just shot hold the next cycle's output (no reallocation,
-        // so the allocator's footprint stays flat over the cycles).
-        self.spare = Some(std::mem::replace(&mut self.unshot, next).specular);
+        self.accumulate(next);
         self.shot = next_shot;
         self.escaped = next_escaped;
         self.cycle += 1;
@@ -197,6 +162,63 @@ impl Propagation {
         }
     }
 
+    /// This cycle's transport: what the receivers take in from the light
+    /// unshot now, by the smooth gather or the paper's push.
+    fn shoot(
+        &mut self,
+        geo: &FieldGeometry,
+        params: &PropagationParams,
+        rays: &dyn SceneRays,
+        progress: &(dyn Fn(u64) + Sync),
+        share: &dyn Share,
+    ) -> Unshot {
+        let number = self.cycle + 1;
+        let next = NextCycle {
+            number,
+            spare: self.spare.take().unwrap_or_default(),
+        };
+        let slots = &self.radiance.slots;
+        match params.transport {
+            Transport::Smooth => gather_smooth(
+                geo,
+                params,
+                slots,
+                &self.unshot,
+                rays,
+                next,
+                progress,
+                share,
+            ),
+            Transport::Paper => push_paper(
+                geo,
+                params,
+                slots,
+                &self.unshot,
+                rays,
+                number,
+                progress,
+                share,
+            ),
+        }
+    }
+
+    /// Adds what this cycle's receivers took in to the radiance and makes it
+    /// the light to shoot next; the arrays just shot hold the next cycle's
+    /// output (no reallocation, so the allocator's footprint stays flat
+    /// over the cycles).
+    fn accumulate(&mut self, next: Unshot) {
+        for (total, add) in self.radiance.irradiance.iter_mut().zip(&next.irradiance) {
+            *total += *add;
+        }
+        self.radiance
+            .specular
+            .par_iter_mut()
+            .zip(next.specular.par_iter())
+            .for_each(|(total, add)| add_half3(total, add));
+        self.spare = Some(std::mem::replace(&mut self.unshot, next).specular);
+    }
+
+    /// Ends the propagation with `report`.
     fn close(&mut self, report: CycleReport, on_cycle: &mut dyn FnMut(&CycleReport)) {
         on_cycle(&report);
         self.reports.push(report);

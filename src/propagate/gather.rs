@@ -102,18 +102,7 @@ pub(super) fn gather_smooth(
     // the diffuse receivers see through the emitter samples instead; the field
     // still carries it for the specular pull.
     let gather_field = !sampled;
-    // Light that has already bounced twice is smooth: from the third gather
-    // on, every `stride`-th direction is read and the rest are filled with
-    // their mean (the normalisation below), a quarter of the work; from the
-    // fifth (under a tenth of the emitted power left) every second of those.
-    // The subset read turns with the cycle, so successive cycles read
-    // different directions and their errors average out instead of adding.
-    let stride = match (params.transport, cycle) {
-        (Transport::Smooth, 3 | 4) => params.late_stride.max(1),
-        (Transport::Smooth, 5..) => 2 * params.late_stride.max(1),
-        _ => 1,
-    };
-    let phase = cycle as usize % stride;
+    let (stride, phase) = late_stride(params, cycle);
     let receives: Vec<bool> = (0..count)
         .map(|e| geo.material_of(elements.prim[e]).kd != Vec3::ZERO)
         .collect();
@@ -124,24 +113,7 @@ pub(super) fn gather_smooth(
             (face != elements.normal[e]).then_some(face)
         })
         .collect();
-    // The emission's first reflection in flat mirrors is an image of each
-    // emitter behind the mirror: small facets show it through a few
-    // direction cells each, a lattice of bright patches on the receivers
-    // (one per cell), so it is sampled as direct light instead.
-    let flat_mirrors: Vec<bool> = if unshot.mirrored_emission {
-        sampled_flat_mirrors(geo, MIRROR_PAIRS)
-    } else {
-        Vec::new()
-    };
-    // Curved mirrors show an emitter through a few direction cells, which
-    // the elements' one line per direction turns into a lattice of dots:
-    // their light is traced from the emitters instead (caustics), as is
-    // the light glass passes (the field leaves the emission at glass out).
-    let curved_mirrors: Vec<bool> = if unshot.mirrored_emission {
-        caustics::casters(geo, |p| is_flat_mirror(geo, p))
-    } else {
-        Vec::new()
-    };
+    let (flat_mirrors, curved_mirrors) = sampled_specular(geo, unshot);
     let no_specular: Vec<bool> = flat_mirrors
         .iter()
         .zip(&curved_mirrors)
@@ -187,6 +159,46 @@ pub(super) fn gather_smooth(
         delivered,
         statics: unshot.statics.clone(),
     }
+}
+
+/// Which directions a gather of `cycle` reads: every `stride`-th from
+/// `phase` on. Light that has already bounced twice is smooth: from the
+/// third gather on, every `stride`-th direction is read and the rest are
+/// filled with their mean (the gather's normalisation), a quarter of the
+/// work; from the fifth (under a tenth of the emitted power left) every
+/// second of those. The subset read turns with the cycle, so successive
+/// cycles read different directions and their errors average out instead
+/// of adding.
+fn late_stride(params: &PropagationParams, cycle: u32) -> (usize, usize) {
+    let stride = match (params.transport, cycle) {
+        (Transport::Smooth, 3 | 4) => params.late_stride.max(1),
+        (Transport::Smooth, 5..) => 2 * params.late_stride.max(1),
+        _ => 1,
+    };
+    (stride, cycle as usize % stride)
+}
+
+/// The mirrors whose first reflection of the emission a gather takes by
+/// sampling instead of through the field, by primitive: flat ones and
+/// curved ones (with glass). Both are empty after the emission's first
+/// reflection.
+///
+/// The emission's first reflection in flat mirrors is an image of each
+/// emitter behind the mirror: small facets show it through a few direction
+/// cells each, a lattice of bright patches on the receivers (one per cell),
+/// so it is sampled as direct light instead. Curved mirrors show an emitter
+/// through a few direction cells, which the elements' one line per
+/// direction turns into a lattice of dots: their light is traced from the
+/// emitters instead (caustics), as is the light glass passes (the field
+/// leaves the emission at glass out).
+fn sampled_specular(geo: &FieldGeometry, unshot: &Unshot) -> (Vec<bool>, Vec<bool>) {
+    if !unshot.mirrored_emission {
+        return (Vec::new(), Vec::new());
+    }
+    (
+        sampled_flat_mirrors(geo, MIRROR_PAIRS),
+        caustics::casters(geo, |p| is_flat_mirror(geo, p)),
+    )
 }
 
 /// Adds to `irradiance` (per element) what a gather takes by sampling

@@ -89,6 +89,39 @@ pub(super) fn glossy_delta_lights(
     total
 }
 
+/// The geometric and shading normals of `hit` when both face the ray of
+/// direction `d`, or `None`: the back of a one-sided surface, or (as in
+/// Mitsuba, where a surface emits and reflects only towards the side its
+/// shading normal faces) a smooth mesh whose interpolated normal leans away
+/// from the eye (a box of shared vertices seen near its edges): black.
+fn facing_normals(geo: &FieldGeometry, hit: &SurfaceHit, d: Vec3) -> Option<(Vec3, Vec3)> {
+    let ng = front_normal(geo, hit.prim, hit.point);
+    if ng.dot(d) >= 0.0 {
+        return None;
+    }
+    let n = geo.primitives[hit.prim as usize].shading_normal(hit.point);
+    if n.dot(d) >= 0.0 {
+        return None;
+    }
+    Some((ng, n))
+}
+
+/// Irradiance from the elements around `hit`: a planar primitive's lie in
+/// its one element subfield; a curved one's are spread over all
+/// directions, so they are read through the subfield the march has just
+/// walked, `k_ray` (its cells around the hit are in cache), or the one
+/// nearest `d` where that is [`UNKNOWN_SUBFIELD`].
+fn irradiance_at_hit(field: &LightField, hit: &SurfaceHit, k_ray: usize, d: Vec3) -> Vec3 {
+    let geo = &field.geometry;
+    irradiance_from(field, hit.point, hit.prim, || {
+        match geo.element_directions[hit.prim as usize] {
+            u32::MAX if k_ray == UNKNOWN_SUBFIELD => geo.directions.nearest(d).index as usize,
+            u32::MAX => k_ray,
+            k => k as usize,
+        }
+    })
+}
+
 /// The radiance leaving `hit` back along ray direction `d`: its emission,
 /// diffuse light from the elements (read through subfield `k_ray`, or the
 /// one nearest `d` where that is [`UNKNOWN_SUBFIELD`], for a
@@ -106,18 +139,9 @@ pub(super) fn shade(
 ) -> Vec3 {
     let geo = &field.geometry;
     let prim = &geo.primitives[hit.prim as usize];
-    let ng = front_normal(geo, hit.prim, hit.point);
-    if ng.dot(d) >= 0.0 {
-        return Vec3::ZERO; // the back of a one-sided surface
-    }
-    // As in Mitsuba, a surface emits and reflects only towards the side its
-    // shading normal faces: where a smooth mesh's interpolated normal leans
-    // away from the eye (a box of shared vertices seen near its edges), it
-    // is black.
-    let n = prim.shading_normal(hit.point);
-    if n.dot(d) >= 0.0 {
+    let Some((ng, n)) = facing_normals(geo, hit, d) else {
         return Vec3::ZERO;
-    }
+    };
     // Textured channels are read at the hit itself, as sharp as Mitsuba's.
     let material = geo.material_at(hit.prim, hit.point);
     let mut l = if depth == 0 && settings.hide_emitters {
@@ -127,18 +151,8 @@ pub(super) fn shade(
     };
     let mut diffuse = Vec3::ZERO;
     if material.kd != Vec3::ZERO {
-        // Diffuse light from the elements around the hit: a planar
-        // primitive's lie in its one element subfield; a curved one's are
-        // spread over all directions, so they are read through the subfield
-        // the march has just walked (its cells around the hit are in cache).
-        let irradiance = irradiance_from(field, hit.point, hit.prim, || {
-            match geo.element_directions[hit.prim as usize] {
-                u32::MAX if k_ray == UNKNOWN_SUBFIELD => geo.directions.nearest(d).index as usize,
-                u32::MAX => k_ray,
-                k => k as usize,
-            }
-        });
-        diffuse = material.kd * std::f32::consts::FRAC_1_PI * irradiance;
+        diffuse =
+            material.kd * std::f32::consts::FRAC_1_PI * irradiance_at_hit(field, hit, k_ray, d);
         // Under a dielectric coat the view-independent diffuse radiance
         // leaves through the interface: less of it at grazing angles.
         l += diffuse * material.diffuse_out(-d.dot(n));

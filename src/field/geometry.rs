@@ -462,7 +462,7 @@ impl Linking<'_> {
                     continue;
                 }
                 let p = grid.point(dir, i, j, sub.depth(t));
-                link[t] = self.from_table(id, p).unwrap_or_else(|| {
+                link[t] = self.in_table(id, p).unwrap_or_else(|| {
                     find_element(
                         &grid,
                         dirs,
@@ -481,7 +481,7 @@ impl Linking<'_> {
     /// A planar primitive's element for point `p` from its table: the
     /// search's first answer when the nearest ray holds this primitive's
     /// element within a cell.
-    fn from_table(&self, id: u32, p: Vec3) -> Option<u32> {
+    fn in_table(&self, id: u32, p: Vec3) -> Option<u32> {
         let geo = self.geo;
         let grid = geo.grid;
         let table = self.tables[id as usize].as_ref()?;

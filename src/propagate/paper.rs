@@ -16,21 +16,8 @@ pub(super) fn push_paper(
     progress: &(dyn Fn(u64) + Sync),
     share: &dyn Share,
 ) -> Unshot {
-    let elements = &geo.elements;
-    let mut accumulator: Vec<(Vec3, u32)> = vec![(Vec3::ZERO, u32::MAX); elements.len()];
-    let mut specular: Vec<Vec<Vec3>> = unshot
-        .specular
-        .iter()
-        .map(|s| vec![Vec3::ZERO; s.len()])
-        .collect();
-    let element_cos: Vec<f32> = (0..elements.len())
-        .map(|e| {
-            elements.normal[e]
-                .dot(geo.directions.get(elements.subfield[e] as usize).w)
-                .abs()
-                .max(1e-3)
-        })
-        .collect();
+    let mut receivers = Receivers::new(geo, unshot, cycle);
+    let element_cos = element_cosines(geo);
     // Progressive refinement shoots in descending order of unshot power; here
     // every deposit goes to the next cycle, so the order fixes only the
     // order of summation: one pass over the T-intersections (in subfield,
@@ -59,26 +46,10 @@ pub(super) fn push_paper(
             complete_deposits(share, batch, &mut deposits);
         }
         for deposit in deposits.into_iter().flatten() {
-            match deposit {
-                PaperDeposit::Diffuse { element, power } => {
-                    let acc = &mut accumulator[element as usize];
-                    if acc.1 != cycle {
-                        *acc = (Vec3::ZERO, cycle); // the cycle-number trick
-                    }
-                    acc.0 += power;
-                }
-                PaperDeposit::Specular {
-                    subfield,
-                    slot,
-                    radiance,
-                } => specular[subfield as usize][slot as usize] += radiance,
-            }
+            receivers.add(deposit);
         }
     }
-    let mut irradiance: Vec<Vec3> = accumulator
-        .into_iter()
-        .map(|(e, c)| if c == cycle { e } else { Vec3::ZERO })
-        .collect();
+    let (mut irradiance, specular) = receivers.finish();
     // The paper has only emitting surfaces; lights that are no surface are
     // sampled for the first bounce as in the smooth transport.
     let delivered = if unshot.emission {
@@ -88,14 +59,84 @@ pub(super) fn push_paper(
     };
     Unshot {
         irradiance,
-        specular: specular
-            .into_iter()
-            .map(|v| v.into_iter().map(Half3::new).collect())
-            .collect(),
+        specular,
         emission: false,
         mirrored_emission: false,
         delivered,
         statics: unshot.statics.clone(),
+    }
+}
+
+/// Each element's `|cos|` between its normal and its subfield's direction
+/// (at least 1e-3): a deposit's power over the element's projected cell.
+fn element_cosines(geo: &FieldGeometry) -> Vec<f32> {
+    let elements = &geo.elements;
+    (0..elements.len())
+        .map(|e| {
+            elements.normal[e]
+                .dot(geo.directions.get(elements.subfield[e] as usize).w)
+                .abs()
+                .max(1e-3)
+        })
+        .collect()
+}
+
+/// What a cycle of the push deposits: per element, an accumulator and the
+/// cycle it was last written in (the paper's cycle-number trick instead of
+/// a reset pass), and per specular slot its radiance.
+struct Receivers {
+    accumulator: Vec<(Vec3, u32)>,
+    specular: Vec<Vec<Vec3>>,
+    cycle: u32,
+}
+
+impl Receivers {
+    /// Nothing deposited yet in `cycle`.
+    fn new(geo: &FieldGeometry, unshot: &Unshot, cycle: u32) -> Self {
+        Receivers {
+            accumulator: vec![(Vec3::ZERO, u32::MAX); geo.elements.len()],
+            specular: unshot
+                .specular
+                .iter()
+                .map(|s| vec![Vec3::ZERO; s.len()])
+                .collect(),
+            cycle,
+        }
+    }
+
+    /// Adds one deposit.
+    fn add(&mut self, deposit: PaperDeposit) {
+        match deposit {
+            PaperDeposit::Diffuse { element, power } => {
+                let acc = &mut self.accumulator[element as usize];
+                if acc.1 != self.cycle {
+                    *acc = (Vec3::ZERO, self.cycle); // the cycle-number trick
+                }
+                acc.0 += power;
+            }
+            PaperDeposit::Specular {
+                subfield,
+                slot,
+                radiance,
+            } => self.specular[subfield as usize][slot as usize] += radiance,
+        }
+    }
+
+    /// The irradiance per element (zero where nothing arrived this cycle)
+    /// and the specular radiance per slot, in half floats.
+    fn finish(self) -> (Vec<Vec3>, Vec<Vec<Half3>>) {
+        let cycle = self.cycle;
+        let irradiance = self
+            .accumulator
+            .into_iter()
+            .map(|(e, c)| if c == cycle { e } else { Vec3::ZERO })
+            .collect();
+        let specular = self
+            .specular
+            .into_iter()
+            .map(|v| v.into_iter().map(Half3::new).collect())
+            .collect();
+        (irradiance, specular)
     }
 }
 
@@ -232,59 +273,96 @@ pub(super) fn paper_deposits(
             }
             // Specular: into the ray nearest the reflected direction (or a cone).
             if material.is_specular() {
-                let prim_id = sub.primitive(r);
-                let (x, n) = geo.surface_at(k, i, j, r);
-                let back = -geo.leaving(k, s);
-                // The coat's reflectance at the angle of arrival (the
-                // reflected direction makes the same angle).
-                let flipped = geo.primitives[prim_id as usize].flipped;
-                let ks = geo
-                    .material_at(prim_id, x)
-                    .specular_on(back.dot(n).abs(), flipped);
-                let mut deposit = |out_dir: Vec3, share: Vec3, prim_id: u32| {
-                    let o = geo.directions.nearest(out_dir);
-                    let k2 = o.index as usize;
-                    let (i2, j2) = geo.nearest_cell(k2, x);
-                    let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
-                    if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
-                        let sub2 = &geo.subfields[k2];
-                        let along_plus = !o.flipped;
-                        if sub2.along_w(t2) == along_plus {
-                            let dw2 = geo.directions.get(k2).weight;
-                            // Power-preserving: L' dw' = ks L dw.
-                            out.push(PaperDeposit::Specular {
-                                subfield: k2 as u32,
-                                slot: slots[k2].get(t2),
-                                radiance: share * l * (dir.weight / dw2),
-                            });
-                        }
-                    }
+                let arriving = Arriving {
+                    k,
+                    cell: (i, j),
+                    from: s,
+                    at: r,
+                    radiance: l,
                 };
-                if material.is_glossy() {
-                    let count = params.glossy_samples.max(1);
-                    let seed = hash(k as u32 ^ hash(r as u32));
-                    for d in glossy_directions(n, back, material.glossiness, count, seed) {
-                        deposit(d, ks / count as f32, prim_id);
-                    }
-                } else {
-                    deposit(2.0 * back.dot(n) * n - back, ks, prim_id);
-                }
-                // Glass passes the rest on into the ray of its refracted
-                // direction at the other side of its surface (its twin);
-                // the radiance grows by the index ratio squared going in.
-                let twin = geo.twins[prim_id as usize];
-                if let (Some(glass), true) =
-                    (material.glass(), twin != crate::field::primitive::NO_TWIN)
-                {
-                    if let Some((far, factor)) = glass.transmitted(back, n, flipped) {
-                        // `factor` is the gathering direction's (over the
-                        // gain); pushed, the light gains it going in.
-                        let gain = glass.radiance_gain(flipped);
-                        deposit(far, factor * (gain * gain), twin);
-                    }
-                }
+                specular_deposits(geo, params, slots, &arriving, &mut out);
             }
         }
     }
     out
+}
+
+/// Unshot radiance arriving along a ray of subfield `k`: from its
+/// T-intersection `from` at `at`, on ray `cell`.
+struct Arriving {
+    k: usize,
+    cell: (i32, i32),
+    from: usize,
+    at: usize,
+    radiance: Vec3,
+}
+
+/// The deposits of a specular receiver: into the rays nearest its mirrored
+/// direction (a glossy lobe's directions) and, through glass, its refracted
+/// direction at its twin, each power-preserving (`L' dw' = ks L dw`).
+fn specular_deposits(
+    geo: &FieldGeometry,
+    params: &PropagationParams,
+    slots: &[Slots],
+    arriving: &Arriving,
+    out: &mut Vec<PaperDeposit>,
+) {
+    let Arriving {
+        k,
+        cell: (i, j),
+        from: s,
+        at: r,
+        radiance: l,
+    } = *arriving;
+    let sub = &geo.subfields[k];
+    let dir = geo.directions.get(k);
+    let material = geo.material_of(sub.prim(r));
+    let prim_id = sub.primitive(r);
+    let (x, n) = geo.surface_at(k, i, j, r);
+    let back = -geo.leaving(k, s);
+    // The coat's reflectance at the angle of arrival (the reflected
+    // direction makes the same angle).
+    let flipped = geo.primitives[prim_id as usize].flipped;
+    let ks = geo
+        .material_at(prim_id, x)
+        .specular_on(back.dot(n).abs(), flipped);
+    let mut deposit = |out_dir: Vec3, share: Vec3, prim_id: u32| {
+        let o = geo.directions.nearest(out_dir);
+        let k2 = o.index as usize;
+        let (i2, j2) = geo.nearest_cell(k2, x);
+        let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
+        if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
+            let sub2 = &geo.subfields[k2];
+            let along_plus = !o.flipped;
+            if sub2.along_w(t2) == along_plus {
+                let dw2 = geo.directions.get(k2).weight;
+                out.push(PaperDeposit::Specular {
+                    subfield: k2 as u32,
+                    slot: slots[k2].get(t2),
+                    radiance: share * l * (dir.weight / dw2),
+                });
+            }
+        }
+    };
+    if material.is_glossy() {
+        let count = params.glossy_samples.max(1);
+        let seed = hash(k as u32 ^ hash(r as u32));
+        for d in glossy_directions(n, back, material.glossiness, count, seed) {
+            deposit(d, ks / count as f32, prim_id);
+        }
+    } else {
+        deposit(2.0 * back.dot(n) * n - back, ks, prim_id);
+    }
+    // Glass passes the rest on into the ray of its refracted direction at
+    // the other side of its surface (its twin); the radiance grows by the
+    // index ratio squared going in.
+    let twin = geo.twins[prim_id as usize];
+    if let (Some(glass), true) = (material.glass(), twin != crate::field::primitive::NO_TWIN) {
+        if let Some((far, factor)) = glass.transmitted(back, n, flipped) {
+            // `factor` is the gathering direction's (over the gain);
+            // pushed, the light gains it going in.
+            let gain = glass.radiance_gain(flipped);
+            deposit(far, factor * (gain * gain), twin);
+        }
+    }
 }

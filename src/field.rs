@@ -31,7 +31,7 @@ pub use elements::{bilinear_footprint, Elements};
 use geometry::*;
 pub use geometry::{
     element_directions_of, estimate_tints, planes_of, spheres_of, surfaces_of, FieldGeometry,
-    SurfaceHit, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
+    GeometryParts, SurfaceHit, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
 };
 pub use raster::rasterise_subfield;
 pub use rims::Rims;

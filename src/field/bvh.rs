@@ -358,42 +358,10 @@ fn build_node(
         if !(extent[axis] > 0.0) || depth >= SAH_DEPTH {
             continue;
         }
-        let mut counts = [0usize; BINS];
-        let mut boxes = [(Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)); BINS];
-        for &i in order.iter() {
-            let b = bin_of(axis, centers[i as usize]);
-            counts[b] += 1;
-            boxes[b].0 = boxes[b].0.min(bounds[i as usize].0);
-            boxes[b].1 = boxes[b].1.max(bounds[i as usize].1);
-        }
-        // Sweep from the right to get the cost of every right part.
-        let mut right_cost = [0.0f32; BINS];
-        let (mut rlo, mut rhi, mut rn) = (
-            Vec3::splat(f32::INFINITY),
-            Vec3::splat(f32::NEG_INFINITY),
-            0usize,
-        );
-        for b in (1..BINS).rev() {
-            rlo = rlo.min(boxes[b].0);
-            rhi = rhi.max(boxes[b].1);
-            rn += counts[b];
-            right_cost[b] = rn as f32 * surface_area(rlo, rhi);
-        }
-        let (mut llo, mut lhi, mut ln) = (
-            Vec3::splat(f32::INFINITY),
-            Vec3::splat(f32::NEG_INFINITY),
-            0usize,
-        );
-        for b in 0..BINS - 1 {
-            llo = llo.min(boxes[b].0);
-            lhi = lhi.max(boxes[b].1);
-            ln += counts[b];
-            if ln == 0 || ln == order.len() {
-                continue;
-            }
-            let cost = ln as f32 * surface_area(llo, lhi) + right_cost[b + 1];
+        let bins = BinnedAxis::of(order, bounds, |i| bin_of(axis, centers[i as usize]));
+        if let Some((cost, split)) = bins.cheapest_split(order.len()) {
             if best.is_none_or(|(c, _, _)| cost < c) {
-                best = Some((cost, axis, b + 1));
+                best = Some((cost, axis, split));
             }
         }
     }
@@ -415,6 +383,66 @@ fn build_node(
     nodes[index as usize].count = 0;
     nodes[index as usize].offset = right_index;
     index
+}
+
+/// The primitives of a node binned along one axis by their centres: a
+/// count and a bounding box per bin.
+struct BinnedAxis {
+    counts: [usize; BINS],
+    boxes: [(Vec3, Vec3); BINS],
+}
+
+impl BinnedAxis {
+    /// Bins the primitives of `order` by `bin_of`.
+    fn of(order: &[u32], bounds: &[(Vec3, Vec3)], bin_of: impl Fn(u32) -> usize) -> Self {
+        let mut counts = [0usize; BINS];
+        let mut boxes = [(Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)); BINS];
+        for &i in order {
+            let b = bin_of(i);
+            counts[b] += 1;
+            boxes[b].0 = boxes[b].0.min(bounds[i as usize].0);
+            boxes[b].1 = boxes[b].1.max(bounds[i as usize].1);
+        }
+        BinnedAxis { counts, boxes }
+    }
+
+    /// The surface-area cost of the cheapest split between bins and the
+    /// first bin on its right (the first such split wins a tie); `None`
+    /// where every split leaves a side empty (of `total` primitives).
+    fn cheapest_split(&self, total: usize) -> Option<(f32, usize)> {
+        // Sweep from the right to get the cost of every right part.
+        let mut right_cost = [0.0f32; BINS];
+        let (mut rlo, mut rhi, mut rn) = (
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+            0usize,
+        );
+        for b in (1..BINS).rev() {
+            rlo = rlo.min(self.boxes[b].0);
+            rhi = rhi.max(self.boxes[b].1);
+            rn += self.counts[b];
+            right_cost[b] = rn as f32 * surface_area(rlo, rhi);
+        }
+        let (mut llo, mut lhi, mut ln) = (
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+            0usize,
+        );
+        let mut best: Option<(f32, usize)> = None;
+        for b in 0..BINS - 1 {
+            llo = llo.min(self.boxes[b].0);
+            lhi = lhi.max(self.boxes[b].1);
+            ln += self.counts[b];
+            if ln == 0 || ln == total {
+                continue;
+            }
+            let cost = ln as f32 * surface_area(llo, lhi) + right_cost[b + 1];
+            if best.is_none_or(|(c, _)| cost < c) {
+                best = Some((cost, b + 1));
+            }
+        }
+        best
+    }
 }
 
 /// Stable partition: elements satisfying `pred` first; returns their count.

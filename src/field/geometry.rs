@@ -55,6 +55,27 @@ pub struct FieldGeometry {
     pub lights: crate::scene::lights::Lights,
 }
 
+/// What a field's geometry is made of; the rest is derived from it
+/// ([`FieldGeometry::assemble`]).
+pub struct GeometryParts {
+    /// The field's parameters.
+    pub params: FieldParams,
+    /// The grid of every subfield.
+    pub grid: Grid,
+    /// The hemicube's directions, one subfield each.
+    pub directions: DirectionSet,
+    /// The scene's primitives.
+    pub primitives: Vec<Primitive>,
+    /// The objects' materials.
+    pub materials: Vec<Material>,
+    /// The subfields.
+    pub subfields: Vec<Subfield>,
+    /// The diffuse elements (none before linking).
+    pub elements: Elements,
+    /// The lights that are no surface.
+    pub lights: crate::scene::lights::Lights,
+}
+
 impl FieldGeometry {
     /// The subfield holding the elements of primitive `prim` around `p`.
     #[inline]
@@ -190,7 +211,38 @@ impl FieldGeometry {
             })
             .collect();
         let materials = crate::field::primitive::materials_of(scene);
-        let mut geometry = FieldGeometry {
+        let mut geometry = FieldGeometry::assemble(GeometryParts {
+            params,
+            grid,
+            directions,
+            primitives,
+            materials,
+            subfields,
+            elements: Elements::default(),
+            lights: scene.lights.clone(),
+        });
+        geometry.link_elements(progress);
+        let textures = textures::FieldTextures::of_scene(scene, &geometry.primitives);
+        geometry.attach_textures(textures);
+        geometry
+    }
+
+    /// The geometry of `parts`, with the tables derived from its primitives
+    /// (element directions, surfaces, planes, spheres, mesh adjacency, glass
+    /// twins, emitters) and no textures: what a build and a field file both
+    /// hold.
+    pub fn assemble(parts: GeometryParts) -> Self {
+        let GeometryParts {
+            params,
+            grid,
+            directions,
+            primitives,
+            materials,
+            subfields,
+            elements,
+            lights,
+        } = parts;
+        FieldGeometry {
             params,
             grid,
             element_directions: element_directions_of(&primitives, &directions),
@@ -205,14 +257,10 @@ impl FieldGeometry {
             primitives,
             materials,
             subfields,
-            elements: Elements::default(),
+            elements,
             textures: Default::default(),
-            lights: scene.lights.clone(),
-        };
-        geometry.link_elements(progress);
-        let textures = textures::FieldTextures::of_scene(scene, &geometry.primitives);
-        geometry.attach_textures(textures);
-        geometry
+            lights,
+        }
     }
 
     /// Whether stored ray `(i, j)` of subfield `k` lies beside a surface's

@@ -3,6 +3,9 @@
 //! [`LightField`](super::LightField), every refusal naming the file and what is wrong.
 
 use super::*;
+use crate::field::textures::FieldTextures;
+use crate::field::GeometryParts;
+use crate::scene::lights::Lights;
 
 /// Reads a field of `size` bytes from `src`: magic, version and trailer
 /// first, then one streaming pass that parses and checksums; the result is
@@ -91,33 +94,8 @@ pub(super) fn parse<R: std::io::Read + Send>(
     let (subfields, specular, slots) =
         read_subfields(r, &header, &directions, &primitives, &materials)?;
     let (elements, irradiance) = read_elements(r)?;
-    let textures = if version >= 3 {
-        let len = r.u32()? as usize;
-        let bytes = r.take(len)?;
-        textures::decode(&bytes, materials.len(), primitives.len())?
-    } else {
-        Default::default()
-    };
-    let lights = if version >= 4 {
-        let len = r.u32()? as usize;
-        lights::decode(&r.take(len)?)?
-    } else {
-        Default::default()
-    };
-    let tints: u64 = subfields.iter().map(|s| s.len() as u64).sum();
-    if header.tints != tints {
-        return Err(format!(
-            "header says {} T-intersections, the subfields hold {tints}",
-            header.tints
-        ));
-    }
-    if header.elements != elements.len() as u64 {
-        return Err(format!(
-            "header says {} elements, the file holds {}",
-            header.elements,
-            elements.len()
-        ));
-    }
+    let (textures, lights) = read_textures_and_lights(r, version, &materials, &primitives)?;
+    check_counts(&header, &subfields, &elements)?;
     let grid = Grid::new(
         Vec3::from_array(header.grid_center),
         header.grid_radius,
@@ -132,25 +110,16 @@ pub(super) fn parse<R: std::io::Read + Send>(
         &directions,
         primitives.len(),
     )?;
-    let mut geometry = FieldGeometry {
+    let mut geometry = FieldGeometry::assemble(GeometryParts {
         params,
         grid,
-        element_directions: crate::field::element_directions_of(&primitives, &directions),
         directions,
-        surfaces: crate::field::surfaces_of(&primitives),
-        rims: crate::field::Rims::new(subfields.len()),
-        planes: crate::field::planes_of(&primitives),
-        spheres: crate::field::spheres_of(&primitives),
-        mesh: crate::field::primitive::mesh_triangles_of(&primitives),
-        twins: crate::field::primitive::twins_of(&primitives),
-        emitters: crate::field::primitive::emitters_of(&primitives, &materials),
         primitives,
         materials,
         subfields,
         elements,
-        textures: Default::default(),
         lights,
-    };
+    });
     geometry.attach_textures(textures);
     Ok(LightField::new(
         geometry,
@@ -162,6 +131,53 @@ pub(super) fn parse<R: std::io::Read + Send>(
         views,
         header.build,
     ))
+}
+
+/// The textures section (format 3 on) and the lights section (4 on).
+fn read_textures_and_lights<R: std::io::Read + Send>(
+    r: &mut Reader<R>,
+    version: u32,
+    materials: &[Material],
+    primitives: &[Primitive],
+) -> Result<(FieldTextures, Lights), String> {
+    let textures = if version >= 3 {
+        let len = r.u32()? as usize;
+        let bytes = r.take(len)?;
+        textures::decode(&bytes, materials.len(), primitives.len())?
+    } else {
+        Default::default()
+    };
+    let lights = if version >= 4 {
+        let len = r.u32()? as usize;
+        lights::decode(&r.take(len)?)?
+    } else {
+        Default::default()
+    };
+    Ok((textures, lights))
+}
+
+/// Refuses a file whose header's counts of T-intersections and elements
+/// differ from what its sections hold.
+fn check_counts(
+    header: &Header,
+    subfields: &[Subfield],
+    elements: &Elements,
+) -> Result<(), String> {
+    let tints: u64 = subfields.iter().map(|s| s.len() as u64).sum();
+    if header.tints != tints {
+        return Err(format!(
+            "header says {} T-intersections, the subfields hold {tints}",
+            header.tints
+        ));
+    }
+    if header.elements != elements.len() as u64 {
+        return Err(format!(
+            "header says {} elements, the file holds {}",
+            header.elements,
+            elements.len()
+        ));
+    }
+    Ok(())
 }
 
 /// The JSON header, with the field's parameters and bounding sphere checked.
@@ -383,19 +399,7 @@ pub(super) fn read_subfields<R: std::io::Read + Send>(
     }
     // A small compressed stream can state a huge field: refuse one that
     // cannot fit before decoding any of it, and decode no more than stated.
-    let need = header
-        .tints
-        .saturating_mul(crate::field::FIELD_BYTES_PER_TINT);
-    if let Some(available) = crate::memory::available_memory() {
-        if need > available {
-            return Err(format!(
-                "it states {} T-intersections, about {} MiB to load, more than the {} MiB available",
-                header.tints,
-                need >> 20,
-                available >> 20
-            ));
-        }
-    }
+    refuse_unloadable(header)?;
     let mut stated: u64 = 0;
     let specular_prim: Vec<bool> = primitives
         .iter()
@@ -419,29 +423,7 @@ pub(super) fn read_subfields<R: std::io::Read + Send>(
             let specular_prim = &specular_prim;
             let radius = header.grid_radius;
             scope.spawn(move |_| {
-                let result = crate::fieldfile::codec::decode(&blob, rect, len, radius)
-                    .and_then(|(sub, spec)| {
-                        if let Some(p) = sub
-                            .max_prim_id()
-                            .filter(|&p| p as usize >= specular_prim.len())
-                        {
-                            return Err(format!(
-                                "T-intersection refers to primitive {p} of {}",
-                                specular_prim.len()
-                            ));
-                        }
-                        let slots = Slots::from_mask(
-                            sub.prim_mask(|p| specular_prim[(p & !SAME) as usize]),
-                        );
-                        if slots.len() != spec.len() {
-                            return Err(format!(
-                                "{} specular values for {} specular T-intersections",
-                                spec.len(),
-                                slots.len()
-                            ));
-                        }
-                        Ok((sub, spec, slots))
-                    })
+                let result = decode_subfield(&blob, rect, len, radius, specular_prim)
                     .map_err(|e| format!("subfield {k}: {e}"));
                 if let Ok(mut slot) = out.lock() {
                     *slot = Some(result);
@@ -461,6 +443,57 @@ pub(super) fn read_subfields<R: std::io::Read + Send>(
         slots.push(slot);
     }
     Ok((subfields, specular, slots))
+}
+
+/// Refuses a field whose stated T-intersections would not fit in the
+/// memory available, before any of it is decoded.
+fn refuse_unloadable(header: &Header) -> Result<(), String> {
+    let need = header
+        .tints
+        .saturating_mul(crate::field::FIELD_BYTES_PER_TINT);
+    if let Some(available) = crate::memory::available_memory() {
+        if need > available {
+            return Err(format!(
+                "it states {} T-intersections, about {} MiB to load, more than the {} MiB available",
+                header.tints,
+                need >> 20,
+                available >> 20
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// One subfield decoded from its compressed `blob` (rectangle `rect`, `len`
+/// T-intersections), with its specular slots (`specular_prim`: which
+/// primitives are specular), checked against the primitives and the
+/// specular values stored.
+fn decode_subfield(
+    blob: &[u8],
+    rect: Rect,
+    len: usize,
+    radius: f32,
+    specular_prim: &[bool],
+) -> Result<Decoded, String> {
+    let (sub, spec) = crate::fieldfile::codec::decode(blob, rect, len, radius)?;
+    if let Some(p) = sub
+        .max_prim_id()
+        .filter(|&p| p as usize >= specular_prim.len())
+    {
+        return Err(format!(
+            "T-intersection refers to primitive {p} of {}",
+            specular_prim.len()
+        ));
+    }
+    let slots = Slots::from_mask(sub.prim_mask(|p| specular_prim[(p & !SAME) as usize]));
+    if slots.len() != spec.len() {
+        return Err(format!(
+            "{} specular values for {} specular T-intersections",
+            spec.len(),
+            slots.len()
+        ));
+    }
+    Ok((sub, spec, slots))
 }
 
 /// A subfield's rectangle (inside the `n x n` grid) and T-intersection count.

@@ -542,12 +542,10 @@ pub(super) fn planar_sample(
 mod tests {
     use super::*;
 
-    /// A small sphere light seen in a flat mirror lights the floor as its
-    /// image would: `ks pi L (r/d)^2 cos` (the irradiance of a sphere of
-    /// radiance `L` and radius `r` at distance `d`, angle `cos` to the
-    /// normal); where the line to the image passes beside the mirror, not at all.
-    #[test]
-    fn an_emitter_seen_in_a_flat_mirror_lights_as_its_image() {
+    /// A floor, a strip of flat mirror at x = 1 (facing -x), a small sphere
+    /// light of radiance `radiance` at `center`, and a tiny mirror out of
+    /// the way.
+    fn floor_mirror_and_light(center: Vec3, radius: f32, radiance: f32) -> crate::scene::Scene {
         use crate::scene::{Material, Object, Scene, Shape};
         let object = |shape, material| Object {
             name: "o".into(),
@@ -555,8 +553,7 @@ mod tests {
             material,
             two_sided: false,
         };
-        let (center, radius, radiance) = (Vec3::new(0.5, 0.5, 0.0), 0.05, 10.0);
-        let scene = Scene::new(
+        Scene::new(
             vec![
                 object(
                     Shape::Rectangle {
@@ -603,7 +600,17 @@ mod tests {
             ],
             vec![],
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    /// A small sphere light seen in a flat mirror lights the floor as its
+    /// image would: `ks pi L (r/d)^2 cos` (the irradiance of a sphere of
+    /// radiance `L` and radius `r` at distance `d`, angle `cos` to the
+    /// normal); where the line to the image passes beside the mirror, not at all.
+    #[test]
+    fn an_emitter_seen_in_a_flat_mirror_lights_as_its_image() {
+        let (center, radius, radiance) = (Vec3::new(0.5, 0.5, 0.0), 0.05, 10.0);
+        let scene = floor_mirror_and_light(center, radius, radiance);
         let geo = FieldGeometry::build(&scene, crate::field::FieldParams { n: 40, m: 4 }, &|_| {});
         let bvh = crate::field::bvh::Bvh::build(&scene);
         let rays = crate::build::BvhRays {

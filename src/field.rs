@@ -37,17 +37,6 @@ pub use raster::rasterise_subfield;
 pub use rims::Rims;
 pub use subfield::{PrimIndex, Subfield, BLOCK};
 
-/// Depth tolerance, for cell size `h`, of a look-up of a surface's
-/// T-intersection near a point when the ray meets the surface at `cos` to
-/// its normal (the surface's depth changes by up to `h tan` across a cell;
-/// grazing angles count as 0.05): the one form the transport and the eye
-/// share.
-#[inline]
-pub fn depth_tolerance(h: f32, cos: f32) -> f32 {
-    let c = cos.abs().max(0.05);
-    h * (1.0 + (1.0 - c * c).sqrt() / c)
-}
-
 /// `floor` as an integer without a libm call (the hot look-ups use it),
 /// clamped to +-1e9 (far outside any grid), so that a neighbour `i +- 1`
 /// never overflows; NaN gives 0.

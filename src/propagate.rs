@@ -29,9 +29,10 @@ pub mod distributed;
 
 use crate::field::directions::Oriented;
 use crate::field::primitive::PrimKind;
-use crate::field::{depth_tolerance, FieldGeometry, NO_ELEMENT, SAME};
+use crate::field::{FieldGeometry, NO_ELEMENT, SAME};
 use crate::sampling::{frame, glossy_directions, hash, sample_2d};
 use crate::scene::Coat;
+use crate::tolerance::depth_tolerance;
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;

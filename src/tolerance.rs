@@ -1,7 +1,8 @@
 //! The pipeline's numerical tolerances, named in one place: how far a ray
 //! leaving a surface is lifted off it, how far short of a light a shadow
-//! ray stops, when two hits along a ray tie, how far beyond its edges a
-//! triangle still counts, and when two planes are one.
+//! ray stops, how deep a look-up of a surface along a ray reaches, when two
+//! hits along a ray tie, how far beyond its edges a triangle still counts,
+//! and when two planes are one.
 //!
 //! Each is larger than the rounding it absorbs and smaller than any feature
 //! of a scene it could hide; lengths are relative to the scene's bounding
@@ -26,6 +27,20 @@ pub const SHADOW_SHORTFALL: f32 = 1e-3;
 #[inline]
 pub fn short_of_light(dist: f32) -> f32 {
     dist * (1.0 - SHADOW_SHORTFALL)
+}
+
+/// The cosine below which a look-up's depth tolerance stops growing
+/// ([`depth_tolerance`]): grazing angles count as this one.
+pub const GRAZING_DEPTH_COS: f32 = 0.05;
+
+/// Depth tolerance, for cell size `h`, of a look-up of a surface's
+/// T-intersection near a point when the ray meets the surface at `cos` to
+/// its normal (the surface's depth changes by up to `h tan` across a cell):
+/// the one form the transport and the eye share.
+#[inline]
+pub fn depth_tolerance(h: f32, cos: f32) -> f32 {
+    let c = cos.abs().max(GRAZING_DEPTH_COS);
+    h * (1.0 + (1.0 - c * c).sqrt() / c)
 }
 
 /// Two hits along one eye ray closer than this (in scene units) are at the

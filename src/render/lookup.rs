@@ -53,7 +53,7 @@ pub(super) fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) ->
     let sub = &geo.subfields[k];
     let n = geo.normal_at(prim, p);
     let cos = n.dot(dir.w).abs().max(0.05);
-    let tol = crate::field::depth_tolerance(grid.h, cos) * 1.5;
+    let tol = crate::tolerance::depth_tolerance(grid.h, cos) * 1.5;
     // The bilinear footprint of `p` (as `FieldGeometry::bilinear_cells`) and
     // its depth, found once for the four look-ups.
     let f = grid.to_frame(dir, p);
@@ -96,7 +96,7 @@ pub fn stored_radiance(field: &LightField, p: Vec3, prim: u32, out: Vec3) -> Vec
     let geo = &field.geometry;
     let n = geo.normal_at(prim, p);
     let cos = out.dot(n).abs().max(0.05);
-    let tol = crate::field::depth_tolerance(geo.grid.h, cos) * 1.5;
+    let tol = crate::tolerance::depth_tolerance(geo.grid.h, cos) * 1.5;
     let mut sum = Vec3::ZERO;
     let mut weight = 0.0;
     for (o, wd) in geo.directions.neighbours(out) {

@@ -206,99 +206,19 @@ impl CameraPath {
         file: &str,
         defaults: Option<&View>,
     ) -> Result<CameraPath, PathError> {
-        let path_err = |message: String| PathError::Path {
-            file: file.to_string(),
-            message,
-        };
-        if let Some(fps) = spec.fps {
-            if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
-                return Err(path_err(format!("fps {fps} must lie in (0, 1000]")));
-            }
-        }
-        for (what, v) in [("width", spec.width), ("height", spec.height)] {
-            if let Some(v) = v {
-                if v == 0 || v > 16384 {
-                    return Err(path_err(format!("{what} {v} must lie in 1..=16384")));
-                }
-            }
-        }
-        if spec.keyframes.is_empty() {
-            return Err(path_err(
-                "\"keyframes\" is empty: a path needs at least one key frame".into(),
-            ));
-        }
-        let mut up = defaults.map_or(Vec3::Y, |v| v.up);
-        let mut fov = defaults.map_or(40.0, |v| v.fov_deg);
-        let mut aperture = defaults.map_or(0.0, |v| v.aperture_radius);
+        check_path_values(spec, file)?;
+        let mut inherited = Inherited::from_view(defaults);
         let mut keys: Vec<KeyFrame> = Vec::with_capacity(spec.keyframes.len());
         for (index, k) in spec.keyframes.iter().enumerate() {
-            let err = |message: String| PathError::KeyFrame {
-                file: file.to_string(),
-                index,
-                time: k.time,
-                message,
-            };
-            if !k.time.is_finite() || k.time < 0.0 {
-                return Err(err("time must be a finite number >= 0".into()));
-            }
-            if let Some(prev) = keys.last() {
-                if k.time <= prev.time {
-                    return Err(err(format!(
-                        "time must be later than the previous key frame's ({})",
-                        prev.time
-                    )));
+            let key = key_frame(k, keys.last(), &mut inherited).map_err(|message| {
+                PathError::KeyFrame {
+                    file: file.to_string(),
+                    index,
+                    time: k.time,
+                    message,
                 }
-            }
-            let eye = vec3(k.eye);
-            let look_at = vec3(k.look_at);
-            if !eye.is_finite() {
-                return Err(err("eye is not finite".into()));
-            }
-            if !look_at.is_finite() {
-                return Err(err("look_at is not finite".into()));
-            }
-            let dir = look_at - eye;
-            if dir.length() < 1e-6 {
-                return Err(err("look_at must differ from eye".into()));
-            }
-            if let Some(u) = k.up {
-                let u = vec3(u);
-                if !u.is_finite() || u.length() < 1e-6 {
-                    return Err(err("up must be a finite non-zero vector".into()));
-                }
-                up = u.normalize();
-            }
-            if dir.normalize().cross(up).length() < 1e-3 {
-                return Err(err(
-                    "up is parallel to the viewing direction (look_at - eye)".into(),
-                ));
-            }
-            if let Some(f) = k.fov {
-                if !(f > 0.0 && f < 180.0) {
-                    return Err(err(format!("fov {f} must lie in (0, 180) degrees")));
-                }
-                fov = f;
-            }
-            if let Some(a) = k.aperture {
-                if !(a.is_finite() && a >= 0.0) {
-                    return Err(err(format!("aperture {a} must be >= 0")));
-                }
-                aperture = a;
-            }
-            let focus_distance = match k.focus_distance {
-                Some(d) if d.is_finite() && d > 0.0 => d,
-                Some(d) => return Err(err(format!("focus_distance {d} must be > 0"))),
-                None => dir.length(),
-            };
-            keys.push(KeyFrame {
-                time: k.time,
-                eye,
-                look_at,
-                up,
-                fov,
-                aperture,
-                focus_distance,
-            });
+            })?;
+            keys.push(key);
         }
         Ok(CameraPath {
             fps: spec.fps,
@@ -395,6 +315,145 @@ impl CameraPath {
             focus_distance,
         }
     }
+}
+
+/// Checks the values of a path file that belong to no key frame: frames per
+/// second, film size, and that there is a key frame at all.
+fn check_path_values(spec: &PathFile, file: &str) -> Result<(), PathError> {
+    let path_err = |message: String| PathError::Path {
+        file: file.to_string(),
+        message,
+    };
+    if let Some(fps) = spec.fps {
+        if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
+            return Err(path_err(format!("fps {fps} must lie in (0, 1000]")));
+        }
+    }
+    for (what, v) in [("width", spec.width), ("height", spec.height)] {
+        if let Some(v) = v {
+            if v == 0 || v > 16384 {
+                return Err(path_err(format!("{what} {v} must lie in 1..=16384")));
+            }
+        }
+    }
+    if spec.keyframes.is_empty() {
+        return Err(path_err(
+            "\"keyframes\" is empty: a path needs at least one key frame".into(),
+        ));
+    }
+    Ok(())
+}
+
+/// The values a key frame inherits from the one before it (the first, from
+/// the field's view).
+struct Inherited {
+    /// Up vector (unit).
+    up: Vec3,
+    /// Horizontal field of view in degrees.
+    fov: f32,
+    /// Aperture radius.
+    aperture: f32,
+}
+
+impl Inherited {
+    /// What the first key frame inherits: `defaults`' up vector, field of view
+    /// and aperture, else +y, 40 degrees and a pinhole.
+    fn from_view(defaults: Option<&View>) -> Inherited {
+        Inherited {
+            up: defaults.map_or(Vec3::Y, |v| v.up),
+            fov: defaults.map_or(40.0, |v| v.fov_deg),
+            aperture: defaults.map_or(0.0, |v| v.aperture_radius),
+        }
+    }
+}
+
+/// Validates key frame `k` after `prev` and fills in what it leaves out from
+/// `inherited`, which then holds its values; the error says what is wrong.
+fn key_frame(
+    k: &KeyFrameSpec,
+    prev: Option<&KeyFrame>,
+    inherited: &mut Inherited,
+) -> Result<KeyFrame, String> {
+    check_key_time(k.time, prev)?;
+    let (eye, look_at) = eye_and_look_at(k)?;
+    let dir = look_at - eye;
+    inherited.up = key_up(k.up, inherited.up, dir)?;
+    if let Some(f) = k.fov {
+        if !(f > 0.0 && f < 180.0) {
+            return Err(format!("fov {f} must lie in (0, 180) degrees"));
+        }
+        inherited.fov = f;
+    }
+    if let Some(a) = k.aperture {
+        if !(a.is_finite() && a >= 0.0) {
+            return Err(format!("aperture {a} must be >= 0"));
+        }
+        inherited.aperture = a;
+    }
+    let focus_distance = match k.focus_distance {
+        Some(d) if d.is_finite() && d > 0.0 => d,
+        Some(d) => return Err(format!("focus_distance {d} must be > 0")),
+        None => dir.length(),
+    };
+    Ok(KeyFrame {
+        time: k.time,
+        eye,
+        look_at,
+        up: inherited.up,
+        fov: inherited.fov,
+        aperture: inherited.aperture,
+        focus_distance,
+    })
+}
+
+/// Checks that a key frame's `time` is finite, not negative, and later than
+/// the previous key frame's.
+fn check_key_time(time: f64, prev: Option<&KeyFrame>) -> Result<(), String> {
+    if !time.is_finite() || time < 0.0 {
+        return Err("time must be a finite number >= 0".into());
+    }
+    if let Some(prev) = prev {
+        if time <= prev.time {
+            return Err(format!(
+                "time must be later than the previous key frame's ({})",
+                prev.time
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A key frame's eye and point looked at, checked to be finite and apart.
+fn eye_and_look_at(k: &KeyFrameSpec) -> Result<(Vec3, Vec3), String> {
+    let eye = vec3(k.eye);
+    let look_at = vec3(k.look_at);
+    if !eye.is_finite() {
+        return Err("eye is not finite".into());
+    }
+    if !look_at.is_finite() {
+        return Err("look_at is not finite".into());
+    }
+    if (look_at - eye).length() < 1e-6 {
+        return Err("look_at must differ from eye".into());
+    }
+    Ok((eye, look_at))
+}
+
+/// A key frame's unit up vector: its own (`given`), else the one before it
+/// (`inherited`); checked not to be parallel to the viewing direction `dir`.
+fn key_up(given: Option<[f32; 3]>, inherited: Vec3, dir: Vec3) -> Result<Vec3, String> {
+    let mut up = inherited;
+    if let Some(u) = given {
+        let u = vec3(u);
+        if !u.is_finite() || u.length() < 1e-6 {
+            return Err("up must be a finite non-zero vector".into());
+        }
+        up = u.normalize();
+    }
+    if dir.normalize().cross(up).length() < 1e-3 {
+        return Err("up is parallel to the viewing direction (look_at - eye)".into());
+    }
+    Ok(up)
 }
 
 fn sample_of(k: &KeyFrame, eye: Vec3, look_at: Vec3, up: Vec3) -> CameraSample {

@@ -191,7 +191,19 @@ pub fn parse_vec3(s: &str) -> Result<Vec3, String> {
 
 /// The view `opts` choose among `views`, moved and changed as they say.
 pub fn choose_view(views: &[View], opts: &CameraOptions) -> Result<View> {
-    let mut view = match &opts.view {
+    let mut view = starting_view(views, opts)?;
+    if opts.eye.is_some() || opts.look_at.is_some() || opts.up.is_some() {
+        view = moved_view(&view, opts)?;
+    }
+    apply_lens_options(&mut view, opts)?;
+    apply_film_size(&mut view, opts)?;
+    Ok(view)
+}
+
+/// The view `--view` names (by name or index), else the field's first; a
+/// default one where the field has none but `--eye` is given.
+fn starting_view(views: &[View], opts: &CameraOptions) -> Result<View> {
+    Ok(match &opts.view {
         Some(name) => {
             let by_name = views.iter().find(|v| &v.name == name);
             let by_index = name.parse::<usize>().ok().and_then(|i| views.get(i));
@@ -214,40 +226,47 @@ pub fn choose_view(views: &[View], opts: &CameraOptions) -> Result<View> {
             }
             None => bail!("the field has no views; give --eye and --look-at"),
         },
-    };
-    if opts.eye.is_some() || opts.look_at.is_some() || opts.up.is_some() {
-        let eye = opts.eye.unwrap_or(view.origin);
-        let target = opts.look_at.unwrap_or(eye + view.forward);
-        let up = opts.up.unwrap_or(view.up);
-        if (target - eye).length() < 1e-6 {
-            bail!("--look-at must differ from the eye position");
-        }
-        if (target - eye)
-            .normalize()
-            .cross(up.normalize_or_zero())
-            .length()
-            < 1e-4
-        {
-            bail!("--up must not be parallel to the viewing direction");
-        }
-        let mut moved = View::look_at(
-            &view.name,
-            eye,
-            target,
-            up,
-            view.fov_deg,
-            view.width,
-            view.height,
-        );
-        moved.fov_axis = view.fov_axis;
-        moved.aperture_radius = view.aperture_radius;
-        moved.focus_distance = if opts.look_at.is_some() {
-            (target - eye).length()
-        } else {
-            view.focus_distance
-        };
-        view = moved;
+    })
+}
+
+/// `view` moved to `--eye`, turned to `--look-at` and `--up` (each defaulting
+/// to the view's own), keeping its lens; looking at a point focuses on it.
+fn moved_view(view: &View, opts: &CameraOptions) -> Result<View> {
+    let eye = opts.eye.unwrap_or(view.origin);
+    let target = opts.look_at.unwrap_or(eye + view.forward);
+    let up = opts.up.unwrap_or(view.up);
+    if (target - eye).length() < 1e-6 {
+        bail!("--look-at must differ from the eye position");
     }
+    if (target - eye)
+        .normalize()
+        .cross(up.normalize_or_zero())
+        .length()
+        < 1e-4
+    {
+        bail!("--up must not be parallel to the viewing direction");
+    }
+    let mut moved = View::look_at(
+        &view.name,
+        eye,
+        target,
+        up,
+        view.fov_deg,
+        view.width,
+        view.height,
+    );
+    moved.fov_axis = view.fov_axis;
+    moved.aperture_radius = view.aperture_radius;
+    moved.focus_distance = if opts.look_at.is_some() {
+        (target - eye).length()
+    } else {
+        view.focus_distance
+    };
+    Ok(moved)
+}
+
+/// Sets the field of view, aperture and focus distance `opts` give, each checked.
+fn apply_lens_options(view: &mut View, opts: &CameraOptions) -> Result<()> {
     if let Some(f) = opts.fov {
         if !(f > 0.0 && f < 180.0) {
             bail!("--fov {f} must lie in (0, 180) degrees");
@@ -267,20 +286,31 @@ pub fn choose_view(views: &[View], opts: &CameraOptions) -> Result<View> {
         }
         view.focus_distance = d;
     }
-    for (name, value) in [("--width", opts.width), ("--height", opts.height)] {
-        if let Some(v) = value {
-            if v == 0 || v > 16384 {
-                bail!("{name} {v} must lie in 1..=16384");
-            }
-        }
-    }
+    Ok(())
+}
+
+/// Sets the film size `--width` and `--height` give, both checked first.
+fn apply_film_size(view: &mut View, opts: &CameraOptions) -> Result<()> {
+    check_film_size(opts.width, opts.height)?;
     if let Some(w) = opts.width {
         view.width = w;
     }
     if let Some(h) = opts.height {
         view.height = h;
     }
-    Ok(view)
+    Ok(())
+}
+
+/// Checks the `--width` and `--height` given: each in 1..=16384 pixels.
+pub fn check_film_size(width: Option<u32>, height: Option<u32>) -> Result<()> {
+    for (name, value) in [("--width", width), ("--height", height)] {
+        if let Some(v) = value {
+            if v == 0 || v > 16384 {
+                bail!("{name} {v} must lie in 1..=16384");
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The render settings `look` asks for.

@@ -10,6 +10,7 @@ use std::process::Command;
 use std::time::Instant;
 use vlf::fieldfile::LightField;
 use vlf::render::{render, Reconstruction, RenderSettings};
+use vlf::scene::View;
 use vlf::viewer::path::{CameraPath, PathError};
 
 /// Options of `vlf walk`.
@@ -52,42 +53,13 @@ pub struct WalkArgs {
 /// Runs `vlf walk`.
 pub fn run(args: &WalkArgs) -> Result<()> {
     crate::cli::set_threads(args.threads)?;
-    if let Some(fps) = args.fps {
-        if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
-            bail!("--fps {fps} must lie in (0, 1000]");
-        }
-    }
-    for (name, value) in [("--width", args.width), ("--height", args.height)] {
-        if let Some(v) = value {
-            if v == 0 || v > 16384 {
-                bail!("{name} {v} must lie in 1..=16384");
-            }
-        }
-    }
-    if !args.exposure.is_finite() {
-        bail!("--exposure must be finite");
-    }
-    // Catch unreadable or malformed path files before the (possibly large) field
-    // is loaded; key frames are checked against the field's view below.
-    if let Err(e) = CameraPath::load(&args.path, None) {
-        if !matches!(e, PathError::KeyFrame { .. }) {
-            return Err(e.into());
-        }
-    }
+    check_options(args)?;
+    check_path_file(&args.path)?;
     let field = LightField::load(&args.field)?;
     let first_view = field.views.first();
     let path = CameraPath::load(&args.path, first_view)?;
     let fps = args.fps.or(path.fps).unwrap_or(30.0);
-    let width = args
-        .width
-        .or(path.width)
-        .or(first_view.map(|v| v.width))
-        .unwrap_or(320);
-    let height = args
-        .height
-        .or(path.height)
-        .or(first_view.map(|v| v.height))
-        .unwrap_or(240);
+    let (width, height) = film_size(args, &path, first_view);
     let times = path.frame_times(fps);
     if times.is_empty() {
         bail!(
@@ -95,13 +67,7 @@ pub fn run(args: &WalkArgs) -> Result<()> {
             args.path.display()
         );
     }
-    let have_ffmpeg = args.video.is_some() && ffmpeg_found();
-    if args.video.is_some() && !have_ffmpeg {
-        eprintln!(
-            "warning: ffmpeg not found, so no video will be made: install it (apt-get install ffmpeg); \
-             rendering the PNG frames only"
-        );
-    }
+    warn_without_ffmpeg(args);
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("creating {}", args.output.display()))?;
     let digits = (times.len().saturating_sub(1)).to_string().len().max(4);
@@ -119,27 +85,111 @@ pub fn run(args: &WalkArgs) -> Result<()> {
         settings.reconstruction
     );
     let start = Instant::now();
-    let mut frame_seconds = Vec::with_capacity(times.len());
-    for (i, &t) in times.iter().enumerate() {
-        let view = path.sample(t).view(&format!("frame{i}"), width, height);
-        let begin = Instant::now();
-        let image = render(&field, &view, &settings);
-        let secs = begin.elapsed().as_secs_f64();
-        frame_seconds.push(secs);
-        let out = args.output.join(format!("frame_{i:0digits$}.png"));
-        image.exposed(args.exposure).save(&out)?;
-        println!(
-            "frame {i:0digits$}  t = {t:7.3} s  {:8.2} ms  {}",
-            secs * 1e3,
-            out.display()
-        );
-    }
+    let frames = Frames {
+        field: &field,
+        path: &path,
+        settings: &settings,
+        width,
+        height,
+        digits,
+    };
+    let frame_seconds = frames.render_all(&times, args)?;
     print_walk_summary(&frame_seconds, start.elapsed().as_secs_f64());
     println!("wrote {}", args.output.display());
     if let Some(video) = &args.video {
         encode_video(&args.output, digits, times.len(), fps, video)?;
     }
     Ok(())
+}
+
+/// Checks the options that need no file: frames per second, film size and exposure.
+fn check_options(args: &WalkArgs) -> Result<()> {
+    if let Some(fps) = args.fps {
+        if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
+            bail!("--fps {fps} must lie in (0, 1000]");
+        }
+    }
+    super::render::check_film_size(args.width, args.height)?;
+    if !args.exposure.is_finite() {
+        bail!("--exposure must be finite");
+    }
+    Ok(())
+}
+
+/// Catches unreadable or malformed path files before the (possibly large)
+/// field is loaded; key frames are checked against the field's view later.
+fn check_path_file(path: &Path) -> Result<()> {
+    if let Err(e) = CameraPath::load(path, None) {
+        if !matches!(e, PathError::KeyFrame { .. }) {
+            return Err(e.into());
+        }
+    }
+    Ok(())
+}
+
+/// The frame size: the command line's, else the path file's, else the
+/// field's first view's, else 320x240.
+fn film_size(args: &WalkArgs, path: &CameraPath, first_view: Option<&View>) -> (u32, u32) {
+    let width = args
+        .width
+        .or(path.width)
+        .or(first_view.map(|v| v.width))
+        .unwrap_or(320);
+    let height = args
+        .height
+        .or(path.height)
+        .or(first_view.map(|v| v.height))
+        .unwrap_or(240);
+    (width, height)
+}
+
+/// Warns when a video is asked for but ffmpeg is missing (the frames are still made).
+fn warn_without_ffmpeg(args: &WalkArgs) {
+    let have_ffmpeg = args.video.is_some() && ffmpeg_found();
+    if args.video.is_some() && !have_ffmpeg {
+        eprintln!(
+            "warning: ffmpeg not found, so no video will be made: install it (apt-get install ffmpeg); \
+             rendering the PNG frames only"
+        );
+    }
+}
+
+/// What every frame of a walk shares: the field, the path, the settings,
+/// the film size and the digits of the frame numbers.
+struct Frames<'a> {
+    field: &'a LightField,
+    path: &'a CameraPath,
+    settings: &'a RenderSettings,
+    width: u32,
+    height: u32,
+    digits: usize,
+}
+
+impl Frames<'_> {
+    /// Renders and writes the frame at each of `times` into `args.output`,
+    /// printing a line for each; their render times in seconds.
+    fn render_all(&self, times: &[f64], args: &WalkArgs) -> Result<Vec<f64>> {
+        let digits = self.digits;
+        let mut frame_seconds = Vec::with_capacity(times.len());
+        for (i, &t) in times.iter().enumerate() {
+            let view = self
+                .path
+                .sample(t)
+                .view(&format!("frame{i}"), self.width, self.height);
+            let begin = Instant::now();
+            let image = render(self.field, &view, self.settings);
+            let secs = begin.elapsed().as_secs_f64();
+            frame_seconds.push(secs);
+            let out = args.output.join(format!("frame_{i:0digits$}.png"));
+            image.exposed(args.exposure).save(&out)?;
+            println!(
+                "frame {i:0digits$}  t = {t:7.3} s  {:8.2} ms  {}",
+                secs * 1e3,
+                out.display()
+            );
+        }
+        Ok(frame_seconds)
+    }
 }
 
 /// The frame times' summary `vlf walk` prints: their total, the wall time

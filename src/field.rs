@@ -13,12 +13,8 @@ pub mod directions;
 pub mod maps;
 pub mod primitive;
 
-use crate::field::directions::{Direction, DirectionSet};
-use crate::field::primitive::{primitives_of, PrimKind, Primitive};
-use crate::scene::{Material, Scene};
-use glam::{Vec2, Vec3};
-use rayon::prelude::*;
-use std::ops::Range;
+use crate::field::directions::Direction;
+use glam::Vec3;
 
 mod elements;
 mod geometry;
@@ -26,9 +22,7 @@ mod raster;
 mod rims;
 mod subfield;
 pub mod textures;
-use elements::*;
 pub use elements::{bilinear_footprint, Elements};
-use geometry::*;
 pub use geometry::{
     element_directions_of, estimate_tints, planes_of, spheres_of, surfaces_of, FieldGeometry,
     GeometryParts, SurfaceHit, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
@@ -128,6 +122,7 @@ impl Grid {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scene::{Material, Scene};
     use crate::scene::{Mesh, Object, Shape};
 
     fn object(shape: Shape) -> Object {

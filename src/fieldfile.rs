@@ -10,17 +10,12 @@
 
 pub mod codec;
 
-use crate::atomic_write::write_atomically_with;
-use crate::field::directions::DirectionSet;
 use crate::field::maps::IrradianceMaps;
-use crate::field::primitive::{PrimKind, Primitive};
-use crate::field::{Elements, FieldGeometry, FieldParams, Grid, Subfield, NO_ELEMENT, SAME};
-use crate::propagate::{CycleReport, Half3, Radiance, Slots};
-use crate::scene::{Coat, FovAxis, Material, View};
+use crate::field::{FieldGeometry, NO_ELEMENT};
+use crate::propagate::{CycleReport, Radiance};
+use crate::scene::View;
 use glam::Vec3;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -33,7 +28,9 @@ mod write;
 use read::read_field;
 use thiserror::Error;
 pub use write::save_parts;
-use write::*;
+use write::{
+    write_elements, write_materials, write_primitives, write_subfields, write_views, CrcWriter,
+};
 
 /// File magic.
 pub const MAGIC: &[u8; 8] = b"VLFFIELD";

@@ -27,15 +27,8 @@
 #[cfg(feature = "mpi")]
 pub mod distributed;
 
-use crate::field::directions::Oriented;
-use crate::field::primitive::PrimKind;
-use crate::field::{FieldGeometry, NO_ELEMENT, SAME};
-use crate::sampling::{frame, glossy_directions, hash, sample_2d};
-use crate::scene::Coat;
-use crate::tolerance::depth_tolerance;
+use crate::field::FieldGeometry;
 use glam::Vec3;
-use rayon::prelude::*;
-use std::f32::consts::PI;
 
 mod caustics;
 mod direct;
@@ -47,15 +40,12 @@ mod specular;
 mod statics;
 mod storage;
 
-use direct::*;
 pub use direct::{sample_emitter, sampled_direct, sampled_mirrored};
 pub use driver::{propagate, Propagation};
-use gather::*;
-use paper::*;
+
 pub use share::{Alone, Share};
-use specular::*;
-use statics::*;
-use storage::*;
+use statics::Statics;
+
 pub use storage::{propagation_bytes, specular_slots, Half3, Radiance, Slots};
 
 /// Marks a T-intersection without specular storage.

@@ -27,17 +27,9 @@
 
 pub mod coverage;
 
-use crate::field::{bilinear_footprint, FieldGeometry, SurfaceHit, NO_ELEMENT};
 use crate::fieldfile::LightField;
 use crate::image::Image;
-use crate::propagate::sample_emitter;
-use crate::sampling::{concentric_disk, glossy_direction, hash, sample_2d};
 use crate::scene::View;
-use crate::tolerance::HIT_TIE;
-use glam::{Vec2, Vec3};
-use march::march_counting;
-use rayon::prelude::*;
-use walk::walk_to_crossing;
 
 mod anchors;
 mod cells;
@@ -50,17 +42,13 @@ mod shading;
 mod walk;
 
 pub use anchors::nearest_radiance;
-use anchors::*;
 pub use frame::{first_surfaces, render_counted};
 pub use hits::march;
-use hits::*;
-use lookup::*;
+
 pub use lookup::{
     interpolated_irradiance, interpolated_radiance, irradiance_maps, searched_irradiance,
     stored_radiance,
 };
-use paper_lens::*;
-use shading::*;
 
 /// How an image is formed from the field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -196,10 +184,14 @@ impl Tally {
 
 #[cfg(test)]
 mod tests {
+    use super::anchors::Bounce;
+    use super::shading::shade;
     use super::*;
     use crate::build::{build_field, BuildHooks};
     use crate::field::FieldParams;
+    use crate::field::SurfaceHit;
     use crate::propagate::PropagationParams;
+    use glam::Vec3;
 
     #[test]
     fn a_bounce_from_where_two_walls_meet_meets_the_other_wall() {

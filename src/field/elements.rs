@@ -2,7 +2,12 @@
 //! normal, the tables that find them on a plane, and their bilinear
 //! footprint.
 
-use super::*;
+use super::directions::DirectionSet;
+use super::geometry::surface_of;
+use super::primitive::Primitive;
+use super::subfield::Subfield;
+use super::{floor_i32, Grid, NO_ELEMENT};
+use glam::{Vec2, Vec3};
 
 /// The diffuse elements: T-intersections that lie on the ray nearest to the
 /// surface normal at their point. Each stands for a patch of about

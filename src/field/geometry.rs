@@ -2,7 +2,19 @@
 //! primitives and their surfaces, the diffuse elements and their links,
 //! the memory a build of it needs, and the look-ups from points to cells.
 
-use super::*;
+use super::directions::DirectionSet;
+use super::elements::{
+    bilinear_footprint, find_element, planar_element_tables, ElementTable, Elements,
+};
+use super::primitive::{primitives_of, PrimKind, Primitive};
+use super::raster::rasterise_subfield;
+use super::rims::Rims;
+use super::subfield::Subfield;
+use super::{floor_i32, textures, FieldParams, Grid, NO_ELEMENT, SAME};
+use crate::scene::{Material, Scene};
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+use std::ops::Range;
 
 /// The field's geometry: directions, grid, primitives, subfields and elements.
 #[derive(Debug, Clone)]

@@ -1,7 +1,11 @@
 //! The rasteriser: each primitive drawn into a subfield's ray grid by 2D
 //! scan conversion, its T-intersections sorted by depth along each ray.
 
-use super::*;
+use super::directions::Direction;
+use super::primitive::{PrimKind, Primitive};
+use super::subfield::Subfield;
+use super::{Grid, SAME};
+use glam::{Vec2, Vec3};
 
 /// Maps an f32 to a u32 whose unsigned order is the float order.
 #[inline]

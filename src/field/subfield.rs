@@ -2,7 +2,8 @@
 //! their depth-sorted T-intersections (quantised depth, primitive, element
 //! link), the depth-range blocks, and the look-ups along a ray.
 
-use super::*;
+use super::{NO_ELEMENT, SAME};
+use std::ops::Range;
 
 /// One parallel subfield: the rays of one direction that can meet the scene.
 ///

@@ -2,10 +2,20 @@
 //! section parsed and checked (geometry, links, elements) into a
 //! [`LightField`](super::LightField), every refusal naming the file and what is wrong.
 
-use super::*;
+use super::{
+    lights, textures, FieldFileError, Header, LightField, MAGIC, OLDEST_VERSION, TRAILER_MAGIC,
+    VERSION,
+};
+use crate::field::directions::DirectionSet;
+use crate::field::primitive::{PrimKind, Primitive};
 use crate::field::textures::FieldTextures;
-use crate::field::GeometryParts;
+use crate::field::{
+    Elements, FieldGeometry, FieldParams, GeometryParts, Grid, Subfield, NO_ELEMENT, SAME,
+};
+use crate::propagate::{Half3, Radiance, Slots};
 use crate::scene::lights::Lights;
+use crate::scene::{Coat, FovAxis, Material, View};
+use glam::Vec3;
 
 /// Reads a field of `size` bytes from `src`: magic, version and trailer
 /// first, then one streaming pass that parses and checksums; the result is

@@ -1,7 +1,16 @@
 //! Writing a field file: the sections in order through a CRC-32 writer,
 //! then the trailer.
 
-use super::*;
+use super::{BuildInfo, FieldFileError, LightField, TRAILER_MAGIC};
+use crate::atomic_write::write_atomically_with;
+use crate::field::primitive::{PrimKind, Primitive};
+use crate::field::{Elements, FieldGeometry, Subfield};
+use crate::propagate::{Half3, Radiance};
+use crate::scene::{Coat, FovAxis, Material, View};
+use glam::Vec3;
+use rayon::prelude::*;
+use std::io::Write;
+use std::path::Path;
 
 /// Writes a field given by its parts to `path` through a temporary file
 /// (what [`LightField::save`] does, without the eye's derived tables: build

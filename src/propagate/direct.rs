@@ -2,7 +2,15 @@
 //! to the emitters and the lights that are no surface, and the emitters'
 //! images in flat mirrors.
 
-use super::*;
+use super::share::Share;
+use super::statics::Statics;
+use super::{share, PropagationParams, SceneRays};
+use crate::field::primitive::PrimKind;
+use crate::field::FieldGeometry;
+use crate::sampling::{hash, sample_2d};
+use crate::scene::Coat;
+use glam::Vec3;
+use rayon::prelude::*;
 
 /// [`sampled_direct`] with the elements split between the processes of
 /// `share` (each element's value is independent of the others).
@@ -541,6 +549,7 @@ pub(super) fn planar_sample(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f32::consts::PI;
 
     /// A floor, a strip of flat mirror at x = 1 (facing -x), a small sphere
     /// light of radiance `radiance` at `center`, and a tiny mirror out of

@@ -2,9 +2,13 @@
 //! its energy books (absorbed power summed at the receivers, independently
 //! of what was shot), and the state's exact encoding for checkpoints.
 
+use super::gather::gather_smooth;
+use super::paper::push_paper;
+use super::statics::statics_of;
+use super::storage::{add_half3, sum_half3};
 use super::{
-    add_half3, gather_smooth, push_paper, statics_of, sum_half3, Alone, CycleReport, Half3,
-    NextCycle, PropagationParams, Radiance, SceneRays, Share, Slots, Transport, Unshot,
+    Alone, CycleReport, Half3, NextCycle, PropagationParams, Radiance, SceneRays, Share, Slots,
+    Transport, Unshot,
 };
 use crate::field::FieldGeometry;
 use glam::Vec3;

@@ -1,7 +1,23 @@
 //! The smooth transport's gather: each diffuse element collects the unshot
 //! radiance arriving along every direction of the set through its point.
 
-use super::*;
+use super::direct::{
+    is_flat_mirror, lights_direct, mirror_samples, sampled_direct_shared, sampled_flat_mirrors,
+    sampled_mirrored, FirstBounce, MIRROR_PAIRS,
+};
+use super::share::Share;
+use super::specular::{complete_chunks, specular_pull};
+use super::statics::unshot_out_but;
+use super::storage::Slots;
+use super::{
+    caustics, share, DirectLighting, NextCycle, PropagationParams, SceneRays, Transport, Unshot,
+    CHUNKS,
+};
+use crate::field::directions::Oriented;
+use crate::field::{FieldGeometry, SAME};
+use crate::tolerance::depth_tolerance;
+use glam::Vec3;
+use rayon::prelude::*;
 
 /// Whether the partner `p` of `t` faces back towards `t` (light arrives at its front).
 #[inline]

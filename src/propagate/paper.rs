@@ -1,7 +1,17 @@
 //! The paper's push: every ray carrying unshot radiance deposits its power
 //! into the receiving element and the rays of its reflected directions.
 
-use super::*;
+use super::direct::lights_direct;
+use super::gather::faces_back;
+use super::share::Share;
+use super::statics::unshot_out;
+use super::storage::{Half3, Slots};
+use super::{PropagationParams, SceneRays, Unshot, CHUNKS};
+use crate::field::{FieldGeometry, NO_ELEMENT};
+use crate::sampling::{glossy_directions, hash};
+use crate::tolerance::depth_tolerance;
+use glam::Vec3;
+use rayon::prelude::*;
 
 /// The paper's push, one cycle: sequential so that scattered deposits are
 /// deterministic.

@@ -1,7 +1,18 @@
 //! The specular pull: each mirror, glossy or glass T-intersection takes
 //! what arrives along its mirrored (refracted, lobe's) directions.
 
-use super::*;
+use super::direct::bounding_sphere;
+use super::gather::arriving;
+use super::share::Share;
+use super::statics::{mirror_arriving, slotted};
+use super::storage::{Half3, Slots};
+use super::{share, PropagationParams, SceneRays, Unshot, CONE_SAMPLES};
+use crate::field::FieldGeometry;
+use crate::sampling::{frame, glossy_directions, hash, sample_2d};
+use crate::tolerance::depth_tolerance;
+use glam::Vec3;
+use rayon::prelude::*;
+use std::f32::consts::PI;
 
 /// Specular (and glossy) pull: every specular T-intersection copies `ks`
 /// times the radiance arriving from its mirrored direction(s).

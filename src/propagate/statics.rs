@@ -2,7 +2,15 @@
 //! first: each T-intersection's shade, each specular slot's sources (the
 //! slot its mirrored ray reads, glass's two), étendues and emission.
 
-use super::*;
+use super::gather::arriving_source;
+use super::storage::{Half3, Slots};
+use super::{Shade, Unshot, CHUNKS, NO_SLOT};
+use crate::field::{FieldGeometry, NO_ELEMENT};
+use crate::scene::Coat;
+use crate::tolerance::depth_tolerance;
+use glam::Vec3;
+use rayon::prelude::*;
+use std::f32::consts::PI;
 
 /// What never changes between cycles: per-primitive shading, the étendue
 /// (`sum h^2 dw`) each element's outgoing radiance is carried on, the slots

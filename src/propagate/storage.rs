@@ -2,7 +2,11 @@
 //! RGB triples, the specular slots of a subfield's T-intersections, the
 //! propagated radiance, and what they cost.
 
-use super::*;
+use super::statics::GlassSources;
+use super::{CHUNKS, NO_SLOT};
+use crate::field::FieldGeometry;
+use glam::Vec3;
+use rayon::prelude::*;
 
 /// The propagated radiance of a field.
 #[derive(Debug, Clone, Default, PartialEq)]

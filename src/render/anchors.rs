@@ -1,7 +1,11 @@
 //! Anchors: the surfaces neighbouring pixels met, and the look-up of a
 //! pixel's radiance from the nearest anchors on the same surface.
 
-use super::*;
+use super::hits::{meet_surface, plane_distance};
+use crate::field::{FieldGeometry, SurfaceHit};
+use crate::fieldfile::LightField;
+use crate::tolerance::HIT_TIE;
+use glam::Vec3;
 
 /// What an anchor pixel's march found.
 pub(super) struct Anchor {

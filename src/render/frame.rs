@@ -2,7 +2,21 @@
 //! surfaces, the anchored reconstruction of the image from them, and the
 //! smoothing of edges and shadows across neighbouring pixels.
 
-use super::*;
+use super::anchors::{
+    anchors_around, anchors_met_around, nearest_among, nearest_radiance, Anchor, Bounce, Met,
+};
+use super::hits::{march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
+use super::lookup::{escaped_from_eye, interpolated_radiance};
+use super::paper_lens::render_paper_lens;
+use super::shading::shade;
+use super::{march, FrameCounts, Reconstruction, RenderSettings, Tally, MARCH_COUNTS};
+use crate::field::{FieldGeometry, SurfaceHit};
+use crate::fieldfile::LightField;
+use crate::image::Image;
+use crate::sampling::{concentric_disk, hash, sample_2d};
+use crate::scene::View;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
 
 /// [`render`], also counting what its marches did (zero for the nearest
 /// look-up and the paper's lens, which do not march).

@@ -2,7 +2,12 @@
 //! surface a ray leaves, and the exact meeting with a sampled primitive or
 //! the mesh triangle its walk reaches.
 
-use super::*;
+use super::anchors::Met;
+use super::march::march_counting;
+use super::walk::walk_to_crossing;
+use super::{FrameCounts, MARCH_COUNTS};
+use crate::field::{FieldGeometry, SurfaceHit};
+use glam::Vec3;
 
 /// Finds the first surface along ray `(o, d)` (unit `d`) beyond `t_min` by
 /// marching through the cells of the nearest subfield and meeting each

@@ -1,7 +1,13 @@
 //! Reading the stored light at a surface point: irradiance from the
 //! elements (or a surface's irradiance map) and radiance along a ray.
 
-use super::*;
+use super::anchors::Bounce;
+use super::hits::{march_in, surface_epsilon, NO_PRIM};
+use super::shading::shade;
+use super::RenderSettings;
+use crate::field::{bilinear_footprint, FieldGeometry, NO_ELEMENT};
+use crate::fieldfile::LightField;
+use glam::{Vec2, Vec3};
 
 /// Irradiance at `p` on primitive `prim`, interpolated bilinearly over the
 /// elements of the subfield nearest the normal (read from the surface's

@@ -8,9 +8,11 @@
 //! and ties ([`March::consider`]), and the repair at a rectangle's edge
 //! ([`nearer_beside`]).
 
+use super::anchors::Met;
 use super::cells::CellWalk;
+use super::hits::{front_normal, meet, meet_surface};
 use super::walk::walk_to_crossing;
-use super::{front_normal, meet, meet_surface, FrameCounts, Met};
+use super::FrameCounts;
 use crate::field::directions::Direction;
 use crate::field::{floor_i32, FieldGeometry, Grid, Subfield, SurfaceHit};
 use crate::tolerance::{HIT_TIE, TRIANGLE_MARGIN};

@@ -2,7 +2,13 @@
 //! subfield, each ray striking it refracted through the subfield's focal
 //! point onto the image plane.
 
-use super::*;
+use super::RenderSettings;
+use crate::field::FieldGeometry;
+use crate::fieldfile::LightField;
+use crate::image::Image;
+use crate::scene::View;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
 
 /// The paper's eye: rasterise the lens into every subfield, refract each ray
 /// that strikes it through the thin lens onto the image plane.

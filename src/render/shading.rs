@@ -2,7 +2,17 @@
 //! and the lights that are no surface, and ideal mirrors and glass followed
 //! through the field.
 
-use super::*;
+use super::anchors::{nearest_among, Bounce};
+use super::hits::{
+    front_normal, left_behind, march_in, march_met, surface_epsilon, UNKNOWN_SUBFIELD,
+};
+use super::lookup::{irradiance_from, radiance_along, stored_radiance};
+use super::{march, RenderSettings};
+use crate::field::{FieldGeometry, SurfaceHit};
+use crate::fieldfile::LightField;
+use crate::propagate::sample_emitter;
+use crate::sampling::{glossy_direction, hash, sample_2d};
+use glam::Vec3;
 
 /// The density in solid angle with which [`glossy_direction`] samples
 /// direction `wi` of the lobe (Beckmann roughness `alpha`) around the mirror

@@ -1,7 +1,7 @@
 //! A camera: pinhole or thin lens, its frame, field of view and film, and
 //! the rays it sends through a pixel.
 
-use super::*;
+use glam::Vec3;
 
 /// Which image axis the field of view is measured along (Mitsuba's `fov_axis`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

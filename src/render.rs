@@ -134,6 +134,9 @@ pub struct FrameCounts {
     /// anchors' marches met, one per pixel where the anchors agree on one
     /// surface, more where a silhouette passes between them.
     pub among_tests: u64,
+    /// Mesh triangles the marches' walks visited (from a triangle the field
+    /// sampled to the one the ray crosses, [`walk`]).
+    pub walk_steps: u64,
 }
 
 impl FrameCounts {
@@ -144,6 +147,7 @@ impl FrameCounts {
         self.tests += o.tests;
         self.met_pixels += o.met_pixels;
         self.among_tests += o.among_tests;
+        self.walk_steps += o.walk_steps;
     }
 }
 
@@ -157,6 +161,7 @@ thread_local! {
             tests: 0,
             met_pixels: 0,
             among_tests: 0,
+            walk_steps: 0,
         })
     };
 }

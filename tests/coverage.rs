@@ -218,6 +218,13 @@ fn shared_scenes_are_seen_as_ray_casting_sees_them() {
             .expect("shared scene loads");
         let field = build(&loaded.scene, 120, 10);
         let view = field.views[0].clone();
+        let (_, counts) = vlf::render::render_counted(&field, &view, &RenderSettings::default());
+        eprintln!("{name}: {counts:?}");
+        // The dense knot is walked (measured at this n: about 8 triangles
+        // per march), the room's crate and mirror mesh less.
+        if name == "knot_box" {
+            assert!(counts.walk_steps > counts.marches, "{counts:?}");
+        }
         for (c, every) in both_frames(&field, &view).iter().zip([true, false]) {
             eprintln!("{name}, march every pixel {every}: {c:?}");
             assert!(

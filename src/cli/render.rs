@@ -136,14 +136,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             println!(
                 "marches per frame: {} ({} of {} pixels met among their anchors' primitives, \
                  {:.2} primitives met exactly per pixel between anchors); per march: {:.1} cells, \
-                 {:.1} samples read, {:.1} met exactly",
+                 {:.1} samples read, {:.1} met exactly, {:.1} mesh triangles walked",
                 counts.marches,
                 counts.met_pixels,
                 pixels,
                 counts.among_tests as f64 / (pixels - anchors).max(1) as f64,
                 per(counts.cells),
                 per(counts.samples),
-                per(counts.tests)
+                per(counts.tests),
+                per(counts.walk_steps)
             );
         }
         let bvh = vlf::field::bvh::Bvh::from_primitives(&field.geometry.primitives);

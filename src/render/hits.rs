@@ -134,7 +134,7 @@ pub(super) fn meet_surface(
     if plane_distance(geo, prim, o, d).is_some_and(|t| t > t_max + geo.grid.h) {
         return None;
     }
-    walk_to_crossing(geo, prim, o, d).filter(|&(_, t)| t > t_min && t < t_max)
+    walk_to_crossing(geo, prim, o, d, &mut 0).filter(|&(_, t)| t > t_min && t < t_max)
 }
 
 /// Where ray `(o, d)` meets primitive `prim` first in `(t_min, t_max)`

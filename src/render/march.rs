@@ -80,6 +80,7 @@ pub(super) fn march_counting(
             None => cells.step(),
         }
     }
+    work.walk_steps += march.walk_steps;
     (march.finish(met), k)
 }
 
@@ -145,6 +146,8 @@ struct March<'a> {
     /// The nearest meeting with a rectangle's plane refused just beyond its
     /// edges: its distance and point.
     edge_miss: Option<(f32, Vec3)>,
+    /// Mesh triangles its walks visited.
+    walk_steps: u64,
 }
 
 impl<'a> March<'a> {
@@ -190,6 +193,7 @@ impl<'a> March<'a> {
             refused: 0,
             best_beyond_edge: false,
             edge_miss: None,
+            walk_steps: 0,
         }
     }
 
@@ -528,7 +532,7 @@ impl<'a> March<'a> {
         if self.best.as_ref().is_some_and(|b| th > b.t + h) {
             return None;
         }
-        let (found, t) = walk_to_crossing(self.geo, prim, self.o, self.d)?;
+        let (found, t) = walk_to_crossing(self.geo, prim, self.o, self.d, &mut self.walk_steps)?;
         if found == self.leaving {
             return None;
         }

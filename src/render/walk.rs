@@ -20,15 +20,17 @@ const WALK_STEPS: usize = 32;
 /// straight back: the ray passes between two triangles' planes, beside a
 /// fold or silhouette), where the ray runs parallel to a plane, or after
 /// [`WALK_STEPS`] triangles. The ray's parameter is not bounded: callers
-/// check it.
+/// check it. The triangles visited are added to `steps`.
 pub(super) fn walk_to_crossing(
     geo: &FieldGeometry,
     start: u32,
     o: Vec3,
     d: Vec3,
+    steps: &mut u64,
 ) -> Option<(u32, f32)> {
     let (mut current, mut previous) = (start, NO_NEIGHBOUR);
     for _ in 0..WALK_STEPS {
+        *steps += 1;
         let triangle = &geo.mesh[current as usize];
         let [a, b, c] = triangle.corners;
         // The plane through the corners, its normal unnormalised.

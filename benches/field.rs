@@ -7,7 +7,7 @@ use vlf::build::{build_field, BuildHooks, BvhRays};
 use vlf::field::bvh::Bvh;
 use vlf::field::directions::DirectionSet;
 use vlf::field::primitive::primitives_of;
-use vlf::field::{rasterise_subfield, FieldGeometry, FieldParams, Grid};
+use vlf::field::{planar_normals, rasterise_subfield, FieldGeometry, FieldParams, Grid};
 use vlf::propagate::{propagate, DirectLighting, PropagationParams};
 use vlf::render::{render, Reconstruction, RenderSettings};
 
@@ -18,9 +18,18 @@ fn rasterise(c: &mut Criterion) {
     let dirs = DirectionSet::hemicube(16);
     let prims = primitives_of(&scene);
     let bounds = scene.bounds();
+    let normals = planar_normals(&prims);
     let oblique = dirs.len() / 3;
     c.bench_function("rasterise one subfield (demo, n=300)", |b| {
-        b.iter(|| black_box(rasterise_subfield(&grid, dirs.get(oblique), &prims, bounds)))
+        b.iter(|| {
+            black_box(rasterise_subfield(
+                &grid,
+                dirs.get(oblique),
+                &prims,
+                &normals,
+                bounds,
+            ))
+        })
     });
 }
 

@@ -27,7 +27,7 @@ pub use geometry::{
     element_directions_of, estimate_tints, planes_of, spheres_of, surfaces_of, FieldGeometry,
     GeometryParts, SurfaceHit, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
 };
-pub use raster::rasterise_subfield;
+pub use raster::{planar_normals, rasterise_subfield};
 pub use rims::Rims;
 pub use subfield::{PrimIndex, Subfield, BLOCK};
 

@@ -119,18 +119,22 @@ pub(super) fn planar_element_tables(
 }
 
 /// Searches the 3x3 cells around `p` in the subfield nearest the normal (then
-/// its neighbouring directions) for the closest element of the same object side.
+/// its neighbouring directions) for the closest element of the same surface
+/// (object side): `surfaces` gives each primitive's, `nearest` the subfield
+/// nearest the normal where the primitive is planar (its element
+/// direction), else `None` and the normal at `p` tells.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn find_element(
     grid: &Grid,
     dirs: &DirectionSet,
-    prims: &[Primitive],
+    prim: &Primitive,
+    surfaces: &[u32],
+    nearest: Option<u32>,
     subfields: &[Subfield],
     own_ids: &[Vec<u32>],
-    prim_id: u32,
     p: Vec3,
 ) -> u32 {
-    let prim = &prims[prim_id as usize];
-    let n = prim.geometric_normal(p);
+    let surface = surface_of(prim);
     let limit = 3.0 * grid.h;
     let search = |k: usize| -> u32 {
         let dir = dirs.get(k);
@@ -145,9 +149,7 @@ pub(super) fn find_element(
             let Some(range) = sub.ray(ci, cj) else { return };
             for t in range {
                 let id = own_ids[k][t];
-                if id != NO_ELEMENT
-                    && surface_of(&prims[sub.primitive(t) as usize]) == surface_of(prim)
-                {
+                if id != NO_ELEMENT && surfaces[sub.primitive(t) as usize] == surface {
                     let d2 = (grid.point(dir, ci, cj, sub.depth(t)) - p).length_squared();
                     if d2 < best.1 {
                         *best = (id, d2);
@@ -169,12 +171,14 @@ pub(super) fn find_element(
         }
         best.0
     };
-    let nearest = dirs.nearest(n).index;
+    // (A planar primitive's normal is the same everywhere: its element
+    // direction is the direction nearest it.)
+    let nearest = nearest.unwrap_or_else(|| dirs.nearest(prim.geometric_normal(p)).index);
     let found = search(nearest as usize);
     if found != NO_ELEMENT {
         return found;
     }
-    for (o, _) in dirs.neighbours(n) {
+    for (o, _) in dirs.neighbours(prim.geometric_normal(p)) {
         if o.index != nearest {
             let found = search(o.index as usize);
             if found != NO_ELEMENT {

@@ -7,7 +7,7 @@ use super::elements::{
     bilinear_footprint, find_element, planar_element_tables, ElementTable, Elements,
 };
 use super::primitive::{primitives_of, PrimKind, Primitive};
-use super::raster::rasterise_subfield;
+use super::raster::{planar_normals, rasterise_subfield};
 use super::rims::Rims;
 use super::subfield::Subfield;
 use super::{floor_i32, textures, FieldParams, Grid, NO_ELEMENT, SAME};
@@ -212,12 +212,13 @@ impl FieldGeometry {
         let directions = DirectionSet::hemicube(params.m);
         let primitives = primitives_of(scene);
         let bounds = scene.bounds();
+        let normals = planar_normals(&primitives);
         let subfields: Vec<Subfield> = directions
             .directions()
             .par_iter()
             .map(|dir| {
                 // Depths as the file stores them: a field read back is the field built.
-                let sub = rasterise_subfield(&grid, dir, &primitives, bounds);
+                let sub = rasterise_subfield(&grid, dir, &primitives, &normals, bounds);
                 progress(1);
                 sub
             })
@@ -523,13 +524,15 @@ impl Linking<'_> {
                 }
                 let p = grid.point(dir, i, j, sub.depth(t));
                 link[t] = self.in_table(id, p).unwrap_or_else(|| {
+                    let planar = geo.element_directions[id as usize];
                     find_element(
                         &grid,
                         dirs,
-                        &geo.primitives,
+                        &geo.primitives[id as usize],
+                        &geo.surfaces,
+                        (planar != u32::MAX).then_some(planar),
                         &geo.subfields,
                         self.own_ids,
-                        id,
                         p,
                     )
                 });

@@ -4,7 +4,7 @@
 use super::directions::Direction;
 use super::primitive::{PrimKind, Primitive};
 use super::subfield::Subfield;
-use super::{Grid, SAME};
+use super::{floor_i32, Grid, SAME};
 use glam::{Vec2, Vec3};
 
 /// Maps an f32 to a u32 whose unsigned order is the float order.
@@ -18,11 +18,27 @@ pub(super) fn ordered_bits(z: f32) -> u32 {
     }
 }
 
-/// Rasterises all primitives into the subfield of direction `dir`.
+/// The geometric normal of each planar primitive (zero for spheres): what
+/// tells the rasteriser which way a flat surface faces in every subfield,
+/// found once for all of them.
+pub fn planar_normals(prims: &[Primitive]) -> Vec<Vec3> {
+    prims
+        .iter()
+        .map(|prim| match prim.kind {
+            PrimKind::Sphere { .. } => Vec3::ZERO,
+            PrimKind::Quad { origin, .. } => prim.geometric_normal(origin),
+            PrimKind::Triangle { corners, .. } => prim.geometric_normal(corners[0]),
+        })
+        .collect()
+}
+
+/// Rasterises all primitives into the subfield of direction `dir`;
+/// `normals` are their [`planar_normals`].
 pub fn rasterise_subfield(
     grid: &Grid,
     dir: &Direction,
     prims: &[Primitive],
+    normals: &[Vec3],
     bounds: (Vec3, Vec3),
 ) -> Subfield {
     // The stored rectangle: the projection of the scene's bounding box.
@@ -54,8 +70,8 @@ pub fn rasterise_subfield(
         cols,
         entries: Vec::new(),
     };
-    for (id, prim) in prims.iter().enumerate() {
-        raster.primitive(dir, id as u32, prim);
+    for (id, (prim, &normal)) in prims.iter().zip(normals).enumerate() {
+        raster.primitive(dir, id as u32, prim, normal);
     }
     let unsorted = raster.entries;
     let mut offsets = vec![0u32; (cols * rows) as usize + 1];
@@ -124,12 +140,15 @@ impl Raster<'_> {
 
     /// Cell range `[a, b]` whose centres lie in `[lo, hi]`, clipped to the rectangle.
     pub(super) fn span(&self, lo: f32, hi: f32, first: i32, last: i32) -> (i32, i32) {
-        let a = (self.grid.cell_coord(lo) - 0.5).ceil() as i32;
-        let b = (self.grid.cell_coord(hi) - 0.5).floor() as i32;
+        // (`floor_i32`, not `f32::floor`: the library call the baseline
+        // x86-64 target makes of it was a tenth of a dense mesh's
+        // rasterisation; the clipping below makes their ranges' ends agree.)
+        let a = -floor_i32(0.5 - self.grid.cell_coord(lo));
+        let b = floor_i32(self.grid.cell_coord(hi) - 0.5);
         (a.max(first), b.min(last))
     }
 
-    pub(super) fn primitive(&mut self, dir: &Direction, id: u32, prim: &Primitive) {
+    pub(super) fn primitive(&mut self, dir: &Direction, id: u32, prim: &Primitive, normal: Vec3) {
         match prim.kind {
             PrimKind::Sphere { center, radius } => {
                 let c = self.grid.to_frame(dir, center);
@@ -155,8 +174,7 @@ impl Raster<'_> {
                 edge_u,
                 edge_v,
             } => {
-                let n = prim.geometric_normal(origin);
-                let bit = if n.dot(dir.w) > 0.0 { SAME } else { 0 };
+                let bit = if normal.dot(dir.w) > 0.0 { SAME } else { 0 };
                 let p = [
                     origin,
                     origin + edge_u,
@@ -168,9 +186,19 @@ impl Raster<'_> {
                 self.triangle(id | bit, [p[0], p[2], p[3]]);
             }
             PrimKind::Triangle { corners, .. } => {
-                let n = prim.geometric_normal(corners[0]);
-                let bit = if n.dot(dir.w) > 0.0 { SAME } else { 0 };
-                self.triangle(id | bit, corners.map(|q| self.grid.to_frame(dir, q)));
+                // Where the triangle is drawn first, its depths after: most
+                // of a dense mesh's triangles hold no ray's centre.
+                let q = corners.map(|c| c - self.grid.center);
+                let xy = q.map(|q| Vec2::new(q.dot(dir.a), q.dot(dir.b)));
+                let (lo, hi) = (xy[0].min(xy[1]).min(xy[2]), xy[0].max(xy[1]).max(xy[2]));
+                let (ia, ib) = self.span(lo.x, hi.x, self.i0, self.i1);
+                let (ja, jb) = self.span(lo.y, hi.y, self.j0, self.j1);
+                if ia > ib || ja > jb {
+                    return;
+                }
+                let bit = if normal.dot(dir.w) > 0.0 { SAME } else { 0 };
+                let v = [0, 1, 2].map(|c| xy[c].extend(q[c].dot(dir.w)));
+                self.triangle(id | bit, v);
             }
         }
     }
@@ -180,6 +208,15 @@ impl Raster<'_> {
     /// opposite values in its two triangles, and a centre exactly on an edge
     /// belongs to the triangle for which the edge is "top-left".
     pub(super) fn triangle(&mut self, prim: u32, v: [Vec3; 3]) {
+        let lo = v[0].min(v[1]).min(v[2]);
+        let hi = v[0].max(v[1]).max(v[2]);
+        let (ia, ib) = self.span(lo.x, hi.x, self.i0, self.i1);
+        let (ja, jb) = self.span(lo.y, hi.y, self.j0, self.j1);
+        if ia > ib || ja > jb {
+            // No ray's centre within its bounds: a triangle smaller than a
+            // cell (a dense mesh's) usually, drawn without further set-up.
+            return;
+        }
         let mut v = v;
         let area = cross2(v[1] - v[0], v[2] - v[0]);
         if area == 0.0 || !area.is_finite() {
@@ -189,10 +226,6 @@ impl Raster<'_> {
             v.swap(1, 2);
         }
         let area = area.abs();
-        let lo = v[0].min(v[1]).min(v[2]);
-        let hi = v[0].max(v[1]).max(v[2]);
-        let (ia, ib) = self.span(lo.x, hi.x, self.i0, self.i1);
-        let (ja, jb) = self.span(lo.y, hi.y, self.j0, self.j1);
         let edges = [(v[1], v[2]), (v[2], v[0]), (v[0], v[1])];
         let top_left = edges.map(|(a, b)| {
             let d = b - a;
@@ -237,5 +270,71 @@ pub(super) fn edge_function(a: Vec3, b: Vec3, s: f32, t: f32) -> f32 {
         -f
     } else {
         f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Raster, Vec3};
+    use crate::field::Grid;
+
+    fn raster(grid: &Grid) -> Raster<'_> {
+        let n = grid.n as i32;
+        Raster {
+            grid,
+            i0: 0,
+            j0: 0,
+            i1: n - 1,
+            j1: n - 1,
+            cols: grid.n,
+            entries: Vec::new(),
+        }
+    }
+
+    proptest::proptest! {
+        /// The cells whose centres lie in `[lo, hi]` are those the library's
+        /// `ceil` and `floor` give, to the cell (bounds on a centre, and far
+        /// outside the grid, included).
+        #[test]
+        fn a_span_is_the_cells_whose_centres_it_holds(
+            lo in -3.0f32..3.0,
+            width in 0.0f32..1.5,
+            n in 1u32..400,
+        ) {
+            let grid = Grid::new(Vec3::ZERO, 1.0, n);
+            let r = raster(&grid);
+            let last = n as i32 - 1;
+            let by_library = |lo: f32, hi: f32| {
+                let a = ((grid.cell_coord(lo) - 0.5).ceil() as i32).max(0);
+                let b = ((grid.cell_coord(hi) - 0.5).floor() as i32).min(last);
+                (a, b)
+            };
+            proptest::prop_assert_eq!(r.span(lo, lo + width, 0, last), by_library(lo, lo + width));
+            // Bounds on a centre (up to its rounding).
+            let c = grid.cell_centre((n / 2) as i32);
+            proptest::prop_assert_eq!(r.span(c, c, 0, last), by_library(c, c));
+        }
+    }
+
+    /// A triangle between four rays' centres (smaller than a cell) holds
+    /// none; moved over a centre, it holds that one at its depth there.
+    #[test]
+    fn a_triangle_smaller_than_a_cell_holds_only_a_centre_it_covers() {
+        let grid = Grid::new(Vec3::ZERO, 1.0, 10);
+        let mut r = raster(&grid);
+        let c = grid.cell_centre(4);
+        let h = grid.h;
+        let between = [
+            Vec3::new(c + 0.1 * h, c + 0.1 * h, 0.5),
+            Vec3::new(c + 0.4 * h, c + 0.1 * h, 0.5),
+            Vec3::new(c + 0.1 * h, c + 0.4 * h, 0.5),
+        ];
+        r.triangle(7, between);
+        assert!(r.entries.is_empty());
+        let over = between.map(|v| v - Vec3::new(0.2 * h, 0.2 * h, 0.0));
+        r.triangle(7, over);
+        assert_eq!(r.entries.len(), 1);
+        assert_eq!(r.entries[0].1, 7);
+        assert_eq!(r.entries[0].0 >> 32, 4 * 10 + 4);
     }
 }

@@ -33,6 +33,7 @@ use crate::scene::View;
 
 mod anchors;
 mod cells;
+mod defocus;
 mod frame;
 mod hits;
 mod lookup;
@@ -60,6 +61,23 @@ pub enum Reconstruction {
     Interpolated,
     /// The paper's eye: a thin lens rasterised into the subfields and an image plane.
     Lens,
+}
+
+/// How the default (interpolated) eye forms a thin lens's depth of field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ThinLens {
+    /// Every lens sample's ray marched through the field and shaded (16
+    /// per pixel unless [`RenderSettings::samples`] says otherwise).
+    #[default]
+    Sampled,
+    /// Each lens sample's ray followed across the pinhole frame of the same
+    /// view by its depth, taking the radiance of the pixel it meets, and
+    /// marched through the field only where it passes behind a jump in
+    /// depth (what the lens sees and the pinhole cannot) or meets an edge
+    /// pixel; in-focus pixels keep the pinhole frame's radiance. The same
+    /// FLIP as sampled on the thin-lens scenes at 2.5-5x less time, but
+    /// still 4-6x a pinhole frame (docs/performance.md, "Thin lens").
+    Traced,
 }
 
 /// Per-frame settings; none of them needs a rebuild.
@@ -91,6 +109,8 @@ pub struct RenderSettings {
     /// asks for it ([`crate::fieldfile::BuildInfo::hide_emitters`]) is
     /// rendered so whatever this says.
     pub hide_emitters: bool,
+    /// How a view with an aperture is formed by the interpolated eye.
+    pub thin_lens: ThinLens,
 }
 
 impl Default for RenderSettings {
@@ -104,6 +124,7 @@ impl Default for RenderSettings {
             march_every_pixel: false,
             edge_samples: 4,
             hide_emitters: false,
+            thin_lens: ThinLens::Sampled,
         }
     }
 }

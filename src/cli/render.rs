@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 use vlf::build::peak_resident_bytes;
 use vlf::fieldfile::LightField;
-use vlf::render::{render, Reconstruction, RenderSettings};
+use vlf::render::{render, Reconstruction, RenderSettings, ThinLens};
 use vlf::scene::View;
 
 #[derive(Args, Debug, Clone)]
@@ -72,6 +72,12 @@ pub struct LookOptions {
     /// it is rendered so without this).
     #[arg(long)]
     pub hide_emitters: bool,
+    /// How the interpolated eye forms a thin lens's depth of field: every
+    /// lens ray marched and shaded (sampled, 16 a pixel, default) or each
+    /// lens ray followed across the pinhole frame by its depth and marched
+    /// only behind edges (traced: same FLIP, 2.5-5x faster).
+    #[arg(long, value_enum, default_value_t = ThinLens::Sampled)]
+    pub thin_lens: ThinLens,
 }
 
 #[derive(Args, Debug)]
@@ -322,6 +328,7 @@ pub fn settings_of(look: &LookOptions) -> RenderSettings {
         march_every_pixel: look.march_every_pixel,
         edge_samples: look.edge_samples,
         hide_emitters: look.hide_emitters,
+        thin_lens: look.thin_lens,
         ..RenderSettings::default()
     }
 }

@@ -5,11 +5,12 @@
 use super::anchors::{
     anchors_around, anchors_met_around, nearest_among, nearest_radiance, Anchor, Bounce, Met,
 };
+use super::defocus::render_defocused;
 use super::hits::{march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
 use super::lookup::{escaped_from_eye, interpolated_radiance};
 use super::paper_lens::render_paper_lens;
 use super::shading::shade;
-use super::{march, FrameCounts, Reconstruction, RenderSettings, Tally, MARCH_COUNTS};
+use super::{march, FrameCounts, Reconstruction, RenderSettings, Tally, ThinLens, MARCH_COUNTS};
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
 use crate::image::Image;
@@ -98,6 +99,14 @@ pub(super) fn render_pixels(
     {
         return render_anchored(field, view, settings, tally, false).0;
     }
+    if samples > 1
+        && view.aperture_radius > 0.0
+        && settings.thin_lens == ThinLens::Traced
+        && settings.reconstruction == Reconstruction::Interpolated
+        && !settings.march_every_pixel
+    {
+        return render_defocused(field, view, settings, tally, samples);
+    }
     let camera = view.rays();
     let mut img = Image::new(w, h);
     img.pixels
@@ -169,6 +178,26 @@ pub(super) fn render_anchored(
     tally: &Tally,
     record: bool,
 ) -> (Image, Vec<Option<SurfaceHit>>) {
+    let (centre, seen) = render_anchored_layers(field, view, settings, tally);
+    (centre.smoothed, if record { seen } else { Vec::new() })
+}
+
+/// The default frame's image before and after its edges are smoothed.
+pub(super) struct AnchoredFrame {
+    /// Each pixel's centre ray alone.
+    pub(super) centre: Image,
+    /// With the pixels on an edge averaged over more rays ([`smooth_edges`]).
+    pub(super) smoothed: Image,
+}
+
+/// [`render_anchored`]'s images, before and after smoothing edges, and the
+/// first surface each pixel's centre ray met.
+pub(super) fn render_anchored_layers(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    tally: &Tally,
+) -> (AnchoredFrame, Vec<Option<SurfaceHit>>) {
     let frame = Frame {
         field,
         settings,
@@ -193,6 +222,7 @@ pub(super) fn render_anchored(
         pixels.copy_from_slice(&row.radiance);
         seen.extend_from_slice(&row.seen);
     }
+    let centre = img.clone();
     smooth_edges(
         field,
         view,
@@ -202,7 +232,11 @@ pub(super) fn render_anchored(
         &mut img,
         tally,
     );
-    (img, if record { seen } else { Vec::new() })
+    let layers = AnchoredFrame {
+        centre,
+        smoothed: img,
+    };
+    (layers, seen)
 }
 
 /// What the default frame's passes share: the field, the settings, the

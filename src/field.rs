@@ -20,6 +20,8 @@ mod elements;
 mod geometry;
 mod raster;
 mod rims;
+pub mod specular;
+mod store;
 mod subfield;
 pub mod textures;
 pub use elements::{bilinear_footprint, Elements};
@@ -29,6 +31,7 @@ pub use geometry::{
 };
 pub use raster::rasterise_subfield;
 pub use rims::Rims;
+pub use store::{CacheStats, LazySubfields, SubRef, SubfieldData, SubfieldHead, SubfieldSource};
 pub use subfield::{PrimIndex, Subfield, BLOCK};
 
 /// `floor` as an integer without a libm call (the hot look-ups use it),

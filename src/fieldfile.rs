@@ -11,7 +11,7 @@
 pub mod codec;
 
 use crate::field::maps::IrradianceMaps;
-use crate::field::{FieldGeometry, NO_ELEMENT};
+use crate::field::{FieldGeometry, LazySubfields, NO_ELEMENT};
 use crate::propagate::{CycleReport, Radiance};
 use crate::scene::View;
 use glam::Vec3;
@@ -20,6 +20,7 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 mod block;
+mod lazy;
 pub mod lights;
 mod read;
 pub mod textures;
@@ -201,7 +202,7 @@ impl LightField {
     /// Total outgoing radiance of T-intersection `t` of subfield `k`.
     #[inline]
     pub fn radiance_out(&self, k: usize, t: usize) -> Vec3 {
-        let sub = &self.geometry.subfields[k];
+        let sub = self.geometry.subfield(k);
         let m = self.geometry.material_of(sub.prim(t));
         let mut l = m.emission;
         // Only diffuse surfaces are linked, only specular ones have slots.
@@ -214,9 +215,14 @@ impl LightField {
             }
         }
         if m.is_specular() {
-            let slot = self.radiance.slots[k].get(t);
+            // (A subfield read from the file carries its own.)
+            let (slots, specular) = match sub.data() {
+                Some(data) => (&data.slots, &data.specular),
+                None => (&self.radiance.slots[k], &self.radiance.specular[k]),
+            };
+            let slot = slots.get(t);
             if slot != crate::propagate::NO_SLOT {
-                l += self.radiance.specular[k][slot as usize].get();
+                l += specular[slot as usize].get();
             }
         }
         l
@@ -230,6 +236,9 @@ impl LightField {
     /// The field's arrays in memory by part, in bytes.
     pub fn memory_parts(&self) -> Vec<(&'static str, u64)> {
         let g = &self.geometry;
+        if let Some(lazy) = &g.lazy {
+            return self.lazy_memory_parts(lazy);
+        }
         let mut sub = [0u64; 5];
         for s in &g.subfields {
             for (total, b) in sub.iter_mut().zip(s.byte_parts()) {
@@ -243,9 +252,7 @@ impl LightField {
             .iter()
             .map(|s| std::mem::size_of_val(s.as_slice()) as u64)
             .sum();
-        // Per element: subfield, tint, prim (u32), position, normal (Vec3), irradiance (Vec3).
-        let elements = g.elements.len() as u64 * (3 * 4 + 3 * 12);
-        vec![
+        let mut parts = vec![
             ("ray starts", sub[0]),
             ("depths", sub[1]),
             ("primitives", sub[2]),
@@ -253,20 +260,49 @@ impl LightField {
             ("depth blocks", sub[4]),
             ("specular slots", slots),
             ("specular radiance", spec),
+        ];
+        parts.extend(self.whole_memory_parts());
+        parts
+    }
+
+    /// The parts in memory of a field read on first use: the subfields the
+    /// cache holds (with their specular radiance), and what is held whole.
+    fn lazy_memory_parts(&self, lazy: &LazySubfields) -> Vec<(&'static str, u64)> {
+        let mut parts = vec![("subfields cached", lazy.stats().held)];
+        parts.extend(self.whole_memory_parts());
+        parts
+    }
+
+    /// The parts held whole however the subfields are: elements,
+    /// irradiance maps and textures (where there are any).
+    fn whole_memory_parts(&self) -> Vec<(&'static str, u64)> {
+        let g = &self.geometry;
+        // Per element: subfield, tint, prim (u32), position, normal (Vec3), irradiance (Vec3).
+        let elements = g.elements.len() as u64 * (3 * 4 + 3 * 12);
+        let mut parts = vec![
             ("elements", elements),
             (
                 "irradiance maps",
                 self.maps.get().map_or(0, IrradianceMaps::bytes),
             ),
-            ("textures", g.textures.bytes()),
-        ]
-        .into_iter()
-        .filter(|&(name, bytes)| name != "textures" || bytes > 0)
-        .collect()
+        ];
+        if g.textures.bytes() > 0 {
+            parts.push(("textures", g.textures.bytes()));
+        }
+        parts
     }
 
-    /// Writes the field to `path` through a temporary file.
+    /// Writes the field to `path` through a temporary file (a field read
+    /// on first use is refused: copy its file instead).
     pub fn save(&self, path: &Path) -> Result<(), FieldFileError> {
+        if self.geometry.lazy.is_some() {
+            return Err(FieldFileError::Io {
+                path: path.display().to_string(),
+                source: std::io::Error::other(
+                    "this field is read from its file on first use and is not saved again",
+                ),
+            });
+        }
         save_parts(
             path,
             &self.geometry,
@@ -315,18 +351,58 @@ impl LightField {
     /// Reads a field file, checking magic, version, length and checksum before
     /// parsing, and every index after.
     pub fn load(path: &Path) -> Result<LightField, FieldFileError> {
-        let name = path.display().to_string();
-        let io = |source| FieldFileError::Io {
-            path: name.clone(),
-            source,
-        };
-        let file = std::fs::File::open(path).map_err(io)?;
-        let size = file.metadata().map_err(io)?.len();
+        let (file, size, name) = open_file(path)?;
         read_field(file, size, &name)
+    }
+
+    /// Reads a field file as [`Self::load`] does where its subfields fit in
+    /// `budget` bytes (about 10 per T-intersection the header states);
+    /// else reads everything but the subfields, checks the checksum and
+    /// every subfield (each decoded, checked and dropped), and decodes the
+    /// subfields again on first use into a cache of at most `budget` bytes
+    /// ([`FieldGeometry::lazy`]). The images are the same either way.
+    pub fn load_within(path: &Path, budget: u64) -> Result<LightField, FieldFileError> {
+        let fits = lazy::stated_tints(path)
+            .is_none_or(|t| t.saturating_mul(crate::field::FIELD_BYTES_PER_TINT) <= budget);
+        if fits {
+            return Self::load(path);
+        }
+        Self::load_lazily(path, budget)
+    }
+
+    /// Reads a field file with its subfields decoded on first use into a
+    /// cache of at most `budget` bytes, whatever its size (see
+    /// [`Self::load_within`]).
+    pub fn load_lazily(path: &Path, budget: u64) -> Result<LightField, FieldFileError> {
+        let (file, size, name) = open_file(path)?;
+        lazy::read_field_lazy(file, size, &name, budget)
+    }
+
+    /// The first failure to read a subfield of a field read on first use
+    /// (its file changed or became unreadable after it was loaded), naming
+    /// the file and the subfield: a frame rendered after one is not to be
+    /// trusted.
+    pub fn read_error(&self) -> Option<String> {
+        self.geometry
+            .lazy
+            .as_ref()
+            .and_then(|lazy| lazy.error().map(str::to_string))
     }
 
     /// Parses a field from the bytes of a file named `name` (for messages).
     pub fn from_bytes(bytes: &[u8], name: &str) -> Result<LightField, FieldFileError> {
         read_field(std::io::Cursor::new(bytes), bytes.len() as u64, name)
     }
+}
+
+/// The file at `path` opened, its size and its name for messages.
+fn open_file(path: &Path) -> Result<(std::fs::File, u64, String), FieldFileError> {
+    let name = path.display().to_string();
+    let io = |source| FieldFileError::Io {
+        path: name.clone(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let size = file.metadata().map_err(io)?.len();
+    Ok((file, size, name))
 }

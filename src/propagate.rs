@@ -46,10 +46,8 @@ pub use driver::{propagate, Propagation};
 pub use share::{Alone, Share};
 use statics::Statics;
 
-pub use storage::{propagation_bytes, specular_slots, Half3, Radiance, Slots};
-
-/// Marks a T-intersection without specular storage.
-pub const NO_SLOT: u32 = u32::MAX;
+pub use crate::field::specular::{Half3, Slots, NO_SLOT};
+pub use storage::{propagation_bytes, specular_slots, Radiance};
 /// Directions are processed in this many fixed chunks, each with its own
 /// accumulation buffer, summed in order: the result is independent of the
 /// number of threads.

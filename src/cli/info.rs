@@ -5,7 +5,6 @@ use anyhow::Result;
 use clap::Args;
 use glam::Vec3;
 use std::path::{Path, PathBuf};
-use vlf::fieldfile::LightField;
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
@@ -15,7 +14,7 @@ pub struct InfoArgs {
 
 /// Prints what field file `path` holds.
 pub fn run(path: &Path) -> Result<()> {
-    let field = LightField::load(path)?;
+    let field = super::render::load_field(path, None)?;
     let g = &field.geometry;
     let b = &field.build;
     println!("field file: {}", path.display());

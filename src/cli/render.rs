@@ -94,82 +94,152 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Memory for the field's subfields (e.g. 512M, 2G): a field whose
+    /// subfields need more is read from its file a subfield at a time, on
+    /// first use, into a cache of this size (default: three quarters of
+    /// the memory this process may still take, its cgroup's limit and
+    /// `prlimit --data` included).
+    #[arg(long, value_name = "SIZE", value_parser = super::units::parse_size)]
+    pub memory_budget: Option<u64>,
+    /// Read the subfields from the file on first use whatever the budget
+    /// (into a cache of the budget's size).
+    #[arg(long)]
+    pub lazy: bool,
+}
+
+/// The field file at `path`, its subfields read on first use where they
+/// need more than `budget` bytes (default: [`default_budget`]).
+pub fn load_field(path: &std::path::Path, budget: Option<u64>) -> Result<LightField> {
+    Ok(LightField::load_within(
+        path,
+        budget.unwrap_or_else(default_budget),
+    )?)
+}
+
+/// Three quarters of the memory this process may still take (all of it,
+/// so every field is held whole, where that is unknown).
+pub fn default_budget() -> u64 {
+    vlf::memory::memory_headroom().map_or(u64::MAX, |m| m / 4 * 3)
+}
+
+/// Fails with the first subfield that could not be read (naming the file
+/// and the subfield), where one failed after the field was loaded.
+pub fn check_read(field: &LightField) -> Result<()> {
+    match field.read_error() {
+        Some(e) => bail!("{e} (found when it was first read, after the file was loaded)"),
+        None => Ok(()),
+    }
 }
 
 /// Runs `vlf render`.
 pub fn run(args: &RenderArgs) -> Result<()> {
     super::set_threads(args.threads)?;
     let start = Instant::now();
-    let field = LightField::load(&args.field)?;
+    let field = match args.lazy {
+        false => load_field(&args.field, args.memory_budget)?,
+        true => LightField::load_lazily(
+            &args.field,
+            args.memory_budget.unwrap_or_else(default_budget),
+        )?,
+    };
     let load_seconds = start.elapsed().as_secs_f64();
     let view = choose_view(&field.views, &args.camera)?;
     let settings = settings_of(&args.look);
     let start = Instant::now();
     let image = render(&field, &view, &settings);
     let first = start.elapsed().as_secs_f64();
+    check_read(&field)?;
     image
         .exposed(args.look.exposure)
         .save(&args.output)
         .with_context(|| "writing the image")?;
     if args.stats {
-        let frames = args.frames.max(1);
-        let start = Instant::now();
-        for _ in 0..frames {
-            std::hint::black_box(render(&field, &view, &settings));
-        }
-        let per = start.elapsed().as_secs_f64() / frames as f64;
-        println!("load: {:.3} s", load_seconds);
-        println!("first frame: {:.2} ms", first * 1e3);
-        println!(
-            "frame: {:.2} ms over {frames} frames ({:.1} frames/s), {}x{}, {:?}",
-            per * 1e3,
-            1.0 / per,
-            view.width,
-            view.height,
-            settings.reconstruction
-        );
-        let (_, counts) = vlf::render::render_counted(&field, &view, &settings);
-        if counts.marches > 0 {
-            let per = |v: u64| v as f64 / counts.marches as f64;
-            let pixels = view.width as u64 * view.height as u64;
-            let anchors = view.width.div_ceil(2) as u64 * view.height.div_ceil(2) as u64;
-            println!(
-                "marches per frame: {} ({} of {} pixels met among their anchors' primitives, \
-                 {:.2} primitives met exactly per pixel between anchors); per march: {:.1} cells, \
-                 {:.1} samples read, {:.1} met exactly",
-                counts.marches,
-                counts.met_pixels,
-                pixels,
-                counts.among_tests as f64 / (pixels - anchors).max(1) as f64,
-                per(counts.cells),
-                per(counts.samples),
-                per(counts.tests)
-            );
-        }
-        let bvh = vlf::field::bvh::Bvh::from_primitives(&field.geometry.primitives);
-        if let Some(c) = vlf::render::coverage::coverage(&field, &bvh, &view, &settings) {
-            println!(
-                "coverage against exact ray casting: {} of {} pixels agree ({:.2}%); \
-                 {} see through to a surface behind, {} see one in front, {} another \
-                 object at the same depth",
-                c.agree,
-                c.pixels,
-                100.0 * c.agreement(),
-                c.behind,
-                c.in_front,
-                c.other_object
-            );
-            if !c.behind_pixels.is_empty() {
-                println!("  pixels that see through (x, y): {:?}", c.behind_pixels);
-            }
-        }
-        println!("field in memory: {}", human_bytes(field.memory_bytes()));
-        println!(
-            "peak resident memory: {}",
-            human_bytes(peak_resident_bytes())
-        );
+        print_stats(args, &field, &view, &settings, (load_seconds, first))?;
     }
     println!("wrote {}", args.output.display());
+    Ok(())
+}
+
+/// What `--stats` prints: load and frame times, what a frame marched, its
+/// coverage against exact ray casting, memory, and the subfield cache.
+fn print_stats(
+    args: &RenderArgs,
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    (load_seconds, first): (f64, f64),
+) -> Result<()> {
+    let frames = args.frames.max(1);
+    let start = Instant::now();
+    for _ in 0..frames {
+        std::hint::black_box(render(field, view, settings));
+    }
+    let per = start.elapsed().as_secs_f64() / frames as f64;
+    println!("load: {:.3} s", load_seconds);
+    println!("first frame: {:.2} ms", first * 1e3);
+    println!(
+        "frame: {:.2} ms over {frames} frames ({:.1} frames/s), {}x{}, {:?}",
+        per * 1e3,
+        1.0 / per,
+        view.width,
+        view.height,
+        settings.reconstruction
+    );
+    let (_, counts) = vlf::render::render_counted(field, view, settings);
+    if counts.marches > 0 {
+        let per = |v: u64| v as f64 / counts.marches as f64;
+        let pixels = view.width as u64 * view.height as u64;
+        let anchors = view.width.div_ceil(2) as u64 * view.height.div_ceil(2) as u64;
+        println!(
+            "marches per frame: {} ({} of {} pixels met among their anchors' primitives, \
+             {:.2} primitives met exactly per pixel between anchors); per march: {:.1} cells, \
+             {:.1} samples read, {:.1} met exactly",
+            counts.marches,
+            counts.met_pixels,
+            pixels,
+            counts.among_tests as f64 / (pixels - anchors).max(1) as f64,
+            per(counts.cells),
+            per(counts.samples),
+            per(counts.tests)
+        );
+    }
+    let bvh = vlf::field::bvh::Bvh::from_primitives(&field.geometry.primitives);
+    if let Some(c) = vlf::render::coverage::coverage(field, &bvh, view, settings) {
+        println!(
+            "coverage against exact ray casting: {} of {} pixels agree ({:.2}%); \
+             {} see through to a surface behind, {} see one in front, {} another \
+             object at the same depth",
+            c.agree,
+            c.pixels,
+            100.0 * c.agreement(),
+            c.behind,
+            c.in_front,
+            c.other_object
+        );
+        if !c.behind_pixels.is_empty() {
+            println!("  pixels that see through (x, y): {:?}", c.behind_pixels);
+        }
+    }
+    check_read(field)?;
+    println!("field in memory: {}", human_bytes(field.memory_bytes()));
+    if let Some(lazy) = &field.geometry.lazy {
+        let s = lazy.stats();
+        println!(
+            "subfields read on first use: {} of {} decoded ({} decodes, {} dropped), \
+             cache holds {} (peak {}) of a {} budget",
+            s.distinct,
+            s.subfields,
+            s.decodes,
+            s.evictions,
+            human_bytes(s.held),
+            human_bytes(s.peak),
+            human_bytes(s.budget)
+        );
+    }
+    println!(
+        "peak resident memory: {}",
+        human_bytes(peak_resident_bytes())
+    );
     Ok(())
 }
 

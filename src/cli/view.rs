@@ -193,7 +193,7 @@ fn window_input(window: &Window, dt: f32, last_mouse: &mut Option<(f32, f32)>) -
 pub fn run(args: &ViewArgs) -> Result<()> {
     require_display()?;
     check_args(args)?;
-    let field = LightField::load(&args.field)?;
+    let field = super::render::load_field(&args.field, None)?;
     let mut viewer = viewer_for(args, &field)?;
     let (w, h) = (viewer.width() as usize, viewer.height() as usize);
     let mut window = open_window(args, w, h)?;

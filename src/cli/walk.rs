@@ -55,7 +55,7 @@ pub fn run(args: &WalkArgs) -> Result<()> {
     crate::cli::set_threads(args.threads)?;
     check_options(args)?;
     check_path_file(&args.path)?;
-    let field = LightField::load(&args.field)?;
+    let field = super::render::load_field(&args.field, None)?;
     let first_view = field.views.first();
     let path = CameraPath::load(&args.path, first_view)?;
     let fps = args.fps.or(path.fps).unwrap_or(30.0);

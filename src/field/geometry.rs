@@ -9,12 +9,14 @@ use super::elements::{
 use super::primitive::{primitives_of, PrimKind, Primitive};
 use super::raster::rasterise_subfield;
 use super::rims::Rims;
+use super::store::{LazySubfields, SubRef};
 use super::subfield::Subfield;
 use super::{floor_i32, textures, FieldParams, Grid, NO_ELEMENT, SAME};
 use crate::scene::{Material, Scene};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::ops::Range;
+use std::sync::Arc;
 
 /// The field's geometry: directions, grid, primitives, subfields and elements.
 #[derive(Debug, Clone)]
@@ -29,8 +31,14 @@ pub struct FieldGeometry {
     pub primitives: Vec<Primitive>,
     /// Materials, indexed by object id.
     pub materials: Vec<Material>,
-    /// One subfield per direction.
+    /// One subfield per direction, held in memory: every subfield of a
+    /// build and of a loaded field that fits, none of a field read on first
+    /// use ([`Self::lazy`]). Read them through [`Self::subfield`].
     pub subfields: Vec<Subfield>,
+    /// The subfields of a field read from its file on first use, into a
+    /// cache bounded by a memory budget (`None`: all are held in
+    /// [`Self::subfields`]).
+    pub lazy: Option<Arc<LazySubfields>>,
     /// The diffuse elements.
     pub elements: Elements,
     /// Per primitive, its surface: object and side (`object << 1 | flipped`).
@@ -269,6 +277,7 @@ impl FieldGeometry {
             primitives,
             materials,
             subfields,
+            lazy: None,
             elements,
             textures: Default::default(),
             lights,
@@ -279,28 +288,60 @@ impl FieldGeometry {
     /// edge (see [`Rims`]).
     #[inline]
     pub fn is_rim(&self, k: usize, i: i32, j: i32) -> bool {
-        self.rims
-            .is_rim(k, &self.subfields[k], &self.surfaces, i, j)
+        let sub = self.subfield(k);
+        match sub.data() {
+            Some(data) => data.is_rim(&self.surfaces, i, j),
+            None => self.rims.is_rim(k, &sub, &self.surfaces, i, j),
+        }
     }
 
-    /// Total number of T-intersections.
+    /// Subfield `k`: one held in memory, or read from the field's file
+    /// through its cache ([`Self::lazy`]).
+    #[inline(always)]
+    pub fn subfield(&self, k: usize) -> SubRef<'_> {
+        match &self.lazy {
+            None => SubRef::Held(&self.subfields[k]),
+            Some(lazy) => SubRef::Read(lazy.get(k)),
+        }
+    }
+
+    /// Number of subfields (one per direction).
+    pub fn subfield_count(&self) -> usize {
+        self.lazy
+            .as_ref()
+            .map_or(self.subfields.len(), |lazy| lazy.len())
+    }
+
+    /// Total number of T-intersections (of a field read on first use: as
+    /// its file states them, checked on load).
     pub fn tint_count(&self) -> u64 {
-        self.subfields.iter().map(|s| s.len() as u64).sum()
+        match &self.lazy {
+            None => self.subfields.iter().map(|s| s.len() as u64).sum(),
+            Some(lazy) => lazy.heads().iter().map(|h| h.len as u64).sum(),
+        }
     }
 
     /// Total number of stored rays.
     pub fn ray_count(&self) -> u64 {
-        self.subfields
-            .iter()
-            .map(|s| (s.cols * s.rows) as u64)
-            .sum()
+        match &self.lazy {
+            None => self
+                .subfields
+                .iter()
+                .map(|s| (s.cols * s.rows) as u64)
+                .sum(),
+            Some(lazy) => lazy
+                .heads()
+                .iter()
+                .map(|h| h.cols as u64 * h.rows as u64)
+                .sum(),
+        }
     }
 
     /// The world point of T-intersection `t` of ray `(i, j)` in subfield `k`.
     #[inline]
     pub fn tint_point(&self, k: usize, i: i32, j: i32, t: usize) -> Vec3 {
         self.grid
-            .point(self.directions.get(k), i, j, self.subfields[k].depth(t))
+            .point(self.directions.get(k), i, j, self.subfield(k).depth(t))
     }
 
     /// The direction light leaving T-intersection `t` of subfield `k` travels
@@ -308,7 +349,7 @@ impl FieldGeometry {
     #[inline]
     pub fn leaving(&self, k: usize, t: usize) -> Vec3 {
         let w = self.directions.get(k).w;
-        if self.subfields[k].along_w(t) {
+        if self.subfield(k).along_w(t) {
             w
         } else {
             -w
@@ -319,7 +360,7 @@ impl FieldGeometry {
     #[inline]
     pub fn surface_at(&self, k: usize, i: i32, j: i32, t: usize) -> (Vec3, Vec3) {
         let x = self.tint_point(k, i, j, t);
-        let prim = &self.primitives[self.subfields[k].primitive(t) as usize];
+        let prim = &self.primitives[self.subfield(k).primitive(t) as usize];
         (x, prim.shading_normal(x))
     }
 
@@ -435,10 +476,10 @@ impl FieldGeometry {
         prim: u32,
         tolerance: f32,
     ) -> Option<usize> {
-        let sub = &self.subfields[k];
+        let sub = self.subfield(k);
         let range = sub.ray(i, j)?;
         let z = (p - self.grid.center).dot(self.directions.get(k).w);
-        self.tint_at_depth(sub, range, z, prim, tolerance)
+        self.tint_at_depth(&sub, range, z, prim, tolerance)
     }
 
     /// The T-intersection of primitive-side `prim`'s surface in `range` (one

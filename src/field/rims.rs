@@ -26,17 +26,32 @@ impl Rims {
     /// first use. `false` outside the stored rectangle.
     #[inline]
     pub fn is_rim(&self, k: usize, sub: &Subfield, surfaces: &[u32], i: i32, j: i32) -> bool {
-        let (ci, cj) = (i - sub.i0, j - sub.j0);
-        if ci < 0 || cj < 0 || ci >= sub.cols as i32 || cj >= sub.rows as i32 {
-            return false;
+        match self.0.get(k) {
+            Some(cell) => rim_at(cell, sub, surfaces, i, j),
+            // (Every stored ray, where no bits are kept.)
+            None => sub.ray(i, j).is_some(),
         }
-        let bits = match self.0.get(k) {
-            Some(cell) => cell.get_or_init(|| rim_bits(sub, surfaces)),
-            None => return true,
-        };
-        let r = cj as usize * sub.cols as usize + ci as usize;
-        bits[r >> 6] & (1 << (r & 63)) != 0
     }
+}
+
+/// Whether stored ray `(i, j)` of `sub` is a rim, its bits kept in `cell`
+/// (found from `surfaces` on first use). `false` outside the stored
+/// rectangle.
+#[inline]
+pub(super) fn rim_at(
+    cell: &OnceLock<Vec<u64>>,
+    sub: &Subfield,
+    surfaces: &[u32],
+    i: i32,
+    j: i32,
+) -> bool {
+    let (ci, cj) = (i - sub.i0, j - sub.j0);
+    if ci < 0 || cj < 0 || ci >= sub.cols as i32 || cj >= sub.rows as i32 {
+        return false;
+    }
+    let bits = cell.get_or_init(|| rim_bits(sub, surfaces));
+    let r = cj as usize * sub.cols as usize + ci as usize;
+    bits[r >> 6] & (1 << (r & 63)) != 0
 }
 
 /// Distinct surfaces a ray may hold before it counts as a rim anyway.

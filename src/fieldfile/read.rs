@@ -21,15 +21,39 @@ use glam::Vec3;
 /// first, then one streaming pass that parses and checksums; the result is
 /// returned only if the checksum matches, so a damaged file is never half-read.
 pub(super) fn read_field<R: std::io::Read + std::io::Seek + Send>(
-    mut src: R,
+    src: R,
     size: u64,
     name: &str,
 ) -> Result<LightField, FieldFileError> {
-    use std::io::{Read, SeekFrom};
-    let damaged = |problem: &str| FieldFileError::Damaged {
+    let (mut r, version, crc) = open_frame(src, size, name)?;
+    let parsed = parse(&mut r, version);
+    let complete = r.remaining == 0;
+    check_rest(r, crc, name)?;
+    let field = parsed.map_err(|p| damaged(name, &p))?;
+    if !complete {
+        return Err(damaged(name, "trailing bytes after the last section"));
+    }
+    Ok(field)
+}
+
+/// The refusal of file `name` as damaged, saying what is wrong.
+pub(super) fn damaged(name: &str, problem: &str) -> FieldFileError {
+    FieldFileError::Damaged {
         path: name.to_string(),
         problem: problem.to_string(),
-    };
+    }
+}
+
+/// Checks the magic, the version and the trailer of a field of `size`
+/// bytes, and returns a reader positioned after the flags (checksumming
+/// what it reads), the version and the checksum the trailer states.
+pub(super) fn open_frame<R: std::io::Read + std::io::Seek>(
+    mut src: R,
+    size: u64,
+    name: &str,
+) -> Result<(Reader<R>, u32, u32), FieldFileError> {
+    use std::io::SeekFrom;
+    let damaged = |problem: &str| damaged(name, problem);
     let io = |source| FieldFileError::Io {
         path: name.to_string(),
         source,
@@ -63,27 +87,39 @@ pub(super) fn read_field<R: std::io::Read + std::io::Seek + Send>(
     src.seek(SeekFrom::Start(16)).map_err(io)?;
     let mut hasher = crc32fast::Hasher::new();
     hasher.update(&head);
-    let mut r = Reader {
+    let r = Reader {
         src: std::io::BufReader::with_capacity(1 << 20, src),
         crc: hasher,
         remaining: len - 16,
+        end: len,
     };
-    let parsed = parse(&mut r, version);
-    // The checksum decides first: a parse error in a damaged file is damage.
-    let complete = r.remaining == 0;
-    if parsed.is_err() || complete {
-        let mut rest = Vec::new();
-        let _ = (&mut r.src).take(r.remaining).read_to_end(&mut rest);
-        r.crc.update(&rest);
-        if r.crc.clone().finalize() != crc {
-            return Err(damaged("checksum mismatch"));
+    Ok((r, version, crc))
+}
+
+/// After the sections were parsed (successfully or not): checksums the
+/// bytes left and compares with `crc`. The checksum decides first: a parse
+/// error in a damaged file is damage.
+pub(super) fn check_rest<R: std::io::Read>(
+    mut r: Reader<R>,
+    crc: u32,
+    name: &str,
+) -> Result<(), FieldFileError> {
+    use std::io::Read;
+    let mut rest = [0u8; 1 << 16];
+    loop {
+        let want = r.remaining.min(rest.len() as u64) as usize;
+        match r.src.read(&mut rest[..want]) {
+            Ok(got) if got > 0 => {
+                r.crc.update(&rest[..got]);
+                r.remaining -= got as u64;
+            }
+            _ => break,
         }
     }
-    let field = parsed.map_err(|p| damaged(&p))?;
-    if !complete {
-        return Err(damaged("trailing bytes after the last section"));
+    if r.crc.finalize() != crc {
+        return Err(damaged(name, "checksum mismatch"));
     }
-    Ok(field)
+    Ok(())
 }
 
 /// Parses the sections after the version and flags, checking every count,
@@ -105,7 +141,8 @@ pub(super) fn parse<R: std::io::Read + Send>(
         read_subfields(r, &header, &directions, &primitives, &materials)?;
     let (elements, irradiance) = read_elements(r)?;
     let (textures, lights) = read_textures_and_lights(r, version, &materials, &primitives)?;
-    check_counts(&header, &subfields, &elements)?;
+    let tints: u64 = subfields.iter().map(|s| s.len() as u64).sum();
+    check_counts(&header, tints, &elements)?;
     let grid = Grid::new(
         Vec3::from_array(header.grid_center),
         header.grid_radius,
@@ -144,7 +181,7 @@ pub(super) fn parse<R: std::io::Read + Send>(
 }
 
 /// The textures section (format 3 on) and the lights section (4 on).
-fn read_textures_and_lights<R: std::io::Read + Send>(
+pub(super) fn read_textures_and_lights<R: std::io::Read + Send>(
     r: &mut Reader<R>,
     version: u32,
     materials: &[Material],
@@ -168,12 +205,7 @@ fn read_textures_and_lights<R: std::io::Read + Send>(
 
 /// Refuses a file whose header's counts of T-intersections and elements
 /// differ from what its sections hold.
-fn check_counts(
-    header: &Header,
-    subfields: &[Subfield],
-    elements: &Elements,
-) -> Result<(), String> {
-    let tints: u64 = subfields.iter().map(|s| s.len() as u64).sum();
+pub(super) fn check_counts(header: &Header, tints: u64, elements: &Elements) -> Result<(), String> {
     if header.tints != tints {
         return Err(format!(
             "header says {} T-intersections, the subfields hold {tints}",
@@ -419,15 +451,7 @@ pub(super) fn read_subfields<R: std::io::Read + Send>(
         (0..count).map(|_| std::sync::Mutex::new(None)).collect();
     rayon::scope(|scope| -> Result<(), String> {
         for (k, out) in decoded.iter().enumerate() {
-            let (rect, len) =
-                read_subfield_head(r, header.n).map_err(|e| format!("subfield {k}: {e}"))?;
-            stated += len as u64;
-            if stated > header.tints {
-                return Err(format!(
-                    "subfield {k}: the subfields state more than the header's {} T-intersections",
-                    header.tints
-                ));
-            }
+            let (rect, len) = read_counted_head(r, header, k, &mut stated)?;
             let size = r.u32()? as usize;
             let blob = r.take(size)?;
             let specular_prim = &specular_prim;
@@ -478,7 +502,7 @@ fn refuse_unloadable(header: &Header) -> Result<(), String> {
 /// T-intersections), with its specular slots (`specular_prim`: which
 /// primitives are specular), checked against the primitives and the
 /// specular values stored.
-fn decode_subfield(
+pub(super) fn decode_subfield(
     blob: &[u8],
     rect: Rect,
     len: usize,
@@ -504,6 +528,25 @@ fn decode_subfield(
         ));
     }
     Ok((sub, spec, slots))
+}
+
+/// Subfield `k`'s head ([`read_subfield_head`]), its T-intersections added
+/// to `stated`, which may not pass the header's count.
+pub(super) fn read_counted_head<R: std::io::Read>(
+    r: &mut Reader<R>,
+    header: &Header,
+    k: usize,
+    stated: &mut u64,
+) -> Result<(Rect, usize), String> {
+    let (rect, len) = read_subfield_head(r, header.n).map_err(|e| format!("subfield {k}: {e}"))?;
+    *stated += len as u64;
+    if *stated > header.tints {
+        return Err(format!(
+            "subfield {k}: the subfields state more than the header's {} T-intersections",
+            header.tints
+        ));
+    }
+    Ok((rect, len))
 }
 
 /// A subfield's rectangle (inside the `n x n` grid) and T-intersection count.
@@ -574,38 +617,54 @@ pub(super) fn check_elements(
     directions: &DirectionSet,
     prim_count: usize,
 ) -> Result<(), String> {
-    for (i, light) in irradiance.iter().enumerate() {
-        let fail = |what: String| format!("element {i}: {what}");
+    for i in 0..irradiance.len() {
         let k = e.subfield[i] as usize;
         let sub = subfields
             .get(k)
-            .ok_or_else(|| fail(format!("in subfield {k} of {}", subfields.len())))?;
-        let t = e.tint[i] as usize;
-        let (ci, cj) = sub.ray_of(t).ok_or_else(|| {
-            fail(format!(
-                "T-intersection {t} of {} in subfield {k}",
-                sub.len()
-            ))
-        })?;
-        let prim = e.prim[i];
-        if prim as usize >= prim_count {
-            return Err(fail(format!("primitive {prim} of {prim_count}")));
-        }
-        if sub.primitive(t) != prim || sub.element(t) != i as u32 {
-            return Err(fail(format!(
-                "names primitive {prim}, its T-intersection {t} lies on {} and reads element {}",
-                sub.primitive(t),
-                sub.element(t)
-            )));
-        }
-        let (p, n) = (e.position[i], e.normal[i]);
-        if !(p.is_finite() && n.is_finite() && light.is_finite()) {
-            return Err(fail("position, normal or irradiance is not finite".into()));
-        }
-        let at = grid.point(directions.get(k), ci, cj, sub.depth(t));
-        if (p - at).length() > grid.h {
-            return Err(fail(format!("lies at {p}, its T-intersection at {at}")));
-        }
+            .ok_or_else(|| format!("element {i}: in subfield {k} of {}", subfields.len()))?;
+        check_element(e, irradiance, i, sub, grid, directions, prim_count)?;
+    }
+    Ok(())
+}
+
+/// [`check_elements`] for element `i`, which lies in subfield `sub`.
+pub(super) fn check_element(
+    e: &Elements,
+    irradiance: &[Vec3],
+    i: usize,
+    sub: &Subfield,
+    grid: &Grid,
+    directions: &DirectionSet,
+    prim_count: usize,
+) -> Result<(), String> {
+    let light = &irradiance[i];
+    let k = e.subfield[i] as usize;
+    let fail = |what: String| format!("element {i}: {what}");
+    let t = e.tint[i] as usize;
+    let (ci, cj) = sub.ray_of(t).ok_or_else(|| {
+        fail(format!(
+            "T-intersection {t} of {} in subfield {k}",
+            sub.len()
+        ))
+    })?;
+    let prim = e.prim[i];
+    if prim as usize >= prim_count {
+        return Err(fail(format!("primitive {prim} of {prim_count}")));
+    }
+    if sub.primitive(t) != prim || sub.element(t) != i as u32 {
+        return Err(fail(format!(
+            "names primitive {prim}, its T-intersection {t} lies on {} and reads element {}",
+            sub.primitive(t),
+            sub.element(t)
+        )));
+    }
+    let (p, n) = (e.position[i], e.normal[i]);
+    if !(p.is_finite() && n.is_finite() && light.is_finite()) {
+        return Err(fail("position, normal or irradiance is not finite".into()));
+    }
+    let at = grid.point(directions.get(k), ci, cj, sub.depth(t));
+    if (p - at).length() > grid.h {
+        return Err(fail(format!("lies at {p}, its T-intersection at {at}")));
     }
     Ok(())
 }
@@ -614,6 +673,8 @@ pub(super) struct Reader<R: std::io::Read> {
     pub(super) src: std::io::BufReader<R>,
     pub(super) crc: crc32fast::Hasher,
     pub(super) remaining: u64,
+    /// Where the payload ends (the trailer's offset in the file).
+    pub(super) end: u64,
 }
 
 impl<R: std::io::Read> Reader<R> {
@@ -631,6 +692,10 @@ impl<R: std::io::Read> Reader<R> {
         self.crc.update(buf);
         self.remaining -= buf.len() as u64;
         Ok(())
+    }
+    /// The offset in the file of the next byte to read.
+    pub(super) fn position(&self) -> u64 {
+        self.end - self.remaining
     }
     /// How many of `count` values of at least `bytes` bytes each the
     /// remaining bytes can hold: a bound for an allocation ahead of them.

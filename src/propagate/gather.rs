@@ -8,12 +8,12 @@ use super::direct::{
 use super::share::Share;
 use super::specular::{complete_chunks, specular_pull};
 use super::statics::unshot_out_but;
-use super::storage::Slots;
 use super::{
     caustics, share, DirectLighting, NextCycle, PropagationParams, SceneRays, Transport, Unshot,
     CHUNKS,
 };
 use crate::field::directions::Oriented;
+use crate::field::specular::Slots;
 use crate::field::{FieldGeometry, SAME};
 use crate::tolerance::depth_tolerance;
 use glam::Vec3;

@@ -3,8 +3,8 @@
 //! slot its mirrored ray reads, glass's two), étendues and emission.
 
 use super::gather::arriving_source;
-use super::storage::{Half3, Slots};
 use super::{Shade, Unshot, CHUNKS, NO_SLOT};
+use crate::field::specular::{Half3, Slots};
 use crate::field::{FieldGeometry, NO_ELEMENT};
 use crate::scene::Coat;
 use crate::tolerance::depth_tolerance;

@@ -196,7 +196,7 @@ pub fn nearest_radiance(field: &LightField, o: Vec3, d: Vec3) -> Vec3 {
     let z = (o - geo.grid.center).dot(w);
     let cross = o - d * (z / d.dot(w));
     let (i, j) = geo.nearest_cell(k, cross);
-    let sub = &geo.subfields[k];
+    let sub = geo.subfield(k);
     let Some(range) = sub.ray(i, j) else {
         return geo.lights.escaped(d);
     };

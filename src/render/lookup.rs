@@ -56,7 +56,7 @@ pub(super) fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) ->
     let geo = &field.geometry;
     let grid = &geo.grid;
     let dir = geo.directions.get(k);
-    let sub = &geo.subfields[k];
+    let sub = geo.subfield(k);
     let n = geo.normal_at(prim, p);
     let cos = n.dot(dir.w).abs().max(0.05);
     let tol = crate::tolerance::depth_tolerance(grid.h, cos) * 1.5;
@@ -75,7 +75,7 @@ pub(super) fn irradiance_in(field: &LightField, p: Vec3, prim: u32, k: usize) ->
         }
         if let Some(t) = sub
             .ray(i, j)
-            .and_then(|r| geo.tint_at_depth(sub, r, f.z, prim, tol))
+            .and_then(|r| geo.tint_at_depth(&sub, r, f.z, prim, tol))
         {
             let e = sub.element(t);
             if e != NO_ELEMENT {
@@ -116,7 +116,7 @@ pub fn stored_radiance(field: &LightField, p: Vec3, prim: u32, out: Vec3) -> Vec
                 continue;
             }
             if let Some(t) = geo.tint_near(k, i, j, p, prim, tol) {
-                if geo.subfields[k].along_w(t) == want_same {
+                if geo.subfield(k).along_w(t) == want_same {
                     sum += field.radiance_out(k, t) * (wd * wr);
                     weight += wd * wr;
                 }

@@ -14,7 +14,7 @@ use super::hits::{front_normal, meet, meet_surface};
 use super::walk::walk_to_crossing;
 use super::FrameCounts;
 use crate::field::directions::Direction;
-use crate::field::{floor_i32, FieldGeometry, Grid, Subfield, SurfaceHit};
+use crate::field::{floor_i32, FieldGeometry, Grid, SubRef, SurfaceHit};
 use crate::tolerance::{HIT_TIE, TRIANGLE_MARGIN};
 use glam::{Vec2, Vec3};
 
@@ -113,7 +113,7 @@ struct March<'a> {
     geo: &'a FieldGeometry,
     k: usize,
     dir: &'a Direction,
-    sub: &'a Subfield,
+    sub: SubRef<'a>,
     o: Vec3,
     d: Vec3,
     t_min: f32,
@@ -158,13 +158,13 @@ impl<'a> March<'a> {
         cells: &CellWalk,
     ) -> Self {
         let grid = &geo.grid;
-        let sub = &geo.subfields[k];
+        let sub = geo.subfield(k);
         let margin = 2.0 * grid.h;
         March {
             geo,
             k,
             dir: geo.directions.get(k),
-            sub,
+            sub: sub.clone(),
             o,
             d,
             t_min,
@@ -647,7 +647,7 @@ fn nearer_beside(
 ) -> Option<SurfaceHit> {
     let grid = &geo.grid;
     let dir = geo.directions.get(k);
-    let sub = &geo.subfields[k];
+    let sub = geo.subfield(k);
     let f = grid.to_frame(dir, p);
     let (i, j) = (
         floor_i32(grid.cell_coord(f.x)),

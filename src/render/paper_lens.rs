@@ -23,7 +23,7 @@ pub(super) fn render_paper_lens(
     // Fixed chunks of subfields, each with its own partial image, summed in
     // order: the same bytes for any number of threads.
     pub(super) const CHUNKS: usize = 16;
-    let k_count = geo.subfields.len();
+    let k_count = geo.subfield_count();
     let chunk_len = k_count.div_ceil(CHUNKS);
     let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
         .into_par_iter()
@@ -116,7 +116,7 @@ impl<'a> PaperLens<'a> {
         let (view, centre, right, half) = (self.view, self.view.origin, self.right, self.half);
         let (w, h, v, focal) = (self.w, self.h, self.v, self.focal);
         let dir = geo.directions.get(k);
-        let sub = &geo.subfields[k];
+        let sub = geo.subfield(k);
         let travel = if flipped { -dir.w } else { dir.w };
         let cos = -travel.dot(view.forward);
         if cos <= 1e-3 {

@@ -1,0 +1,171 @@
+//! A field read from its file on first use (`LightField::load_within` with a
+//! budget smaller than its subfields): the same images as the field held
+//! whole, the cache within its budget, and a block damaged after the load
+//! reported, naming the file and the subfield.
+
+mod common;
+
+use vlf::build::{build_field, BuildHooks};
+use vlf::field::FieldParams;
+use vlf::fieldfile::LightField;
+use vlf::propagate::PropagationParams;
+use vlf::render::{render, Reconstruction, RenderSettings};
+
+/// The demo at `n`, `m`, saved to `dir`: its path and the bytes of its
+/// largest subfield decoded.
+fn saved_demo(dir: &std::path::Path, n: u32, m: u32) -> (std::path::PathBuf, u64) {
+    let field = build_field(
+        &vlf::mitsuba::demo_scene(),
+        "demo",
+        FieldParams { n, m },
+        &PropagationParams::default(),
+        &mut BuildHooks {
+            phase: &mut |_, _| {},
+            tick: &|_| {},
+            cycle: &mut |_| {},
+        },
+    );
+    let path = dir.join("demo.vlf");
+    field.save(&path).expect("save");
+    let g = &field.geometry;
+    let largest = (0..g.subfield_count())
+        .map(|k| {
+            let sub = g.subfield(k);
+            sub.byte_parts().iter().sum::<usize>() as u64
+                + field.radiance.slots[k].bytes() as u64
+                + 6 * field.radiance.specular[k].len() as u64
+                + (sub.cols as u64 * sub.rows as u64) / 8
+        })
+        .max()
+        .expect("subfields");
+    (path, largest)
+}
+
+fn settings(reconstruction: Reconstruction, march_every_pixel: bool) -> RenderSettings {
+    RenderSettings {
+        reconstruction,
+        march_every_pixel,
+        ..RenderSettings::default()
+    }
+}
+
+/// Room for three subfields: every frame reads more than that, so the cache
+/// drops and decodes again, and every image is the held field's to the bit.
+#[test]
+fn a_field_read_on_first_use_renders_the_same_images_within_its_budget() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, largest) = saved_demo(dir.path(), 64, 6);
+    let whole = LightField::load(&path).expect("loads");
+    let budget = 3 * largest;
+    let lazy = LightField::load_within(&path, budget).expect("loads lazily");
+    let cache = lazy.geometry.lazy.as_ref().expect("read on first use");
+    assert!(whole.geometry.lazy.is_none());
+    assert_eq!(lazy.geometry.tint_count(), whole.geometry.tint_count());
+    assert_eq!(lazy.geometry.ray_count(), whole.geometry.ray_count());
+    assert_eq!(
+        cache.stats().decodes,
+        0,
+        "nothing decoded on load but to check"
+    );
+    let mut view = whole.views[0].clone();
+    (view.width, view.height) = (96, 96);
+    for s in [
+        settings(Reconstruction::Interpolated, false),
+        settings(Reconstruction::Interpolated, true),
+        settings(Reconstruction::Nearest, false),
+        settings(Reconstruction::Lens, false),
+    ] {
+        let a = render(&whole, &view, &s);
+        let b = render(&lazy, &view, &s);
+        assert!(a == b, "{:?}: the images differ", s.reconstruction);
+    }
+    assert!(lazy.read_error().is_none());
+    let stats = cache.stats();
+    let count = lazy.geometry.subfield_count() as u64;
+    assert!(stats.evictions > 0 && stats.decodes > stats.distinct as u64);
+    assert!(
+        stats.held <= budget && stats.peak <= budget + largest,
+        "{stats:?}"
+    );
+    assert!(stats.distinct as u64 <= count);
+    // A budget the subfields fit in holds them whole, as `load` does.
+    let held = LightField::load_within(&path, u64::MAX).expect("loads");
+    assert!(held.geometry.lazy.is_none());
+}
+
+/// A frame reads only the subfields it needs: a narrow view of the box's
+/// back wall decodes fewer subfields than the field has.
+#[test]
+fn a_frame_decodes_only_the_subfields_it_reads() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, largest) = saved_demo(dir.path(), 48, 6);
+    let lazy = LightField::load_lazily(&path, 1000 * largest).expect("loads lazily");
+    let mut view = lazy.views[0].clone();
+    (view.width, view.height, view.fov_deg) = (32, 32, 5.0);
+    let s = RenderSettings {
+        reconstruction: Reconstruction::Nearest,
+        ..RenderSettings::default()
+    };
+    render(&lazy, &view, &s);
+    let stats = lazy.geometry.lazy.as_ref().expect("lazy").stats();
+    assert!(
+        stats.distinct > 0 && stats.distinct < stats.subfields / 4,
+        "{stats:?}"
+    );
+}
+
+/// A block changed after the load is found when it is first read: the
+/// frame completes, and the field reports the file and the subfield; the
+/// load of the changed file refuses it by its checksum.
+#[test]
+fn a_block_damaged_after_the_load_is_reported_naming_file_and_subfield() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, largest) = saved_demo(dir.path(), 48, 5);
+    let lazy = LightField::load_within(&path, 2 * largest).expect("loads lazily");
+    assert!(lazy.geometry.lazy.is_some());
+    let mut bytes = std::fs::read(&path).expect("read");
+    // The subfields' blocks are most of the file: damage the middle of it.
+    let at = bytes.len() / 2;
+    for b in &mut bytes[at..at + 64] {
+        *b ^= 0x5A;
+    }
+    std::fs::write(&path, &bytes).expect("write");
+    let mut view = lazy.views[0].clone();
+    (view.width, view.height) = (64, 64);
+    render(&lazy, &view, &RenderSettings::default());
+    let e = lazy.read_error().expect("the damage is found");
+    let name = path.display().to_string();
+    assert!(
+        e.starts_with(&format!("{name}: damaged field file: subfield ")),
+        "{e}"
+    );
+    let again = LightField::load_within(&path, 2 * largest).unwrap_err();
+    assert!(again.to_string().contains("checksum mismatch"), "{again}");
+}
+
+/// A file damaged with a valid checksum is refused on load, read on first
+/// use as when read whole: at every place tried, both refuse it (or both
+/// load it), and neither panics.
+#[test]
+fn a_damaged_block_is_refused_on_load_as_the_full_read_refuses_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, largest) = saved_demo(dir.path(), 40, 4);
+    let good = std::fs::read(&path).expect("read");
+    let mut refused = 0;
+    for i in 1..40 {
+        let mut b = good.clone();
+        let at = b.len() * i / 40;
+        b[at] ^= 0xA5;
+        let damaged = dir.path().join(format!("d{i}.vlf"));
+        std::fs::write(&damaged, common::field_bytes::restamp(b)).expect("write");
+        let whole = LightField::load(&damaged);
+        let lazy = LightField::load_lazily(&damaged, 2 * largest);
+        assert_eq!(whole.is_ok(), lazy.is_ok(), "byte {at}");
+        if let Err(e) = lazy {
+            let e = e.to_string();
+            assert!(e.contains("damaged field file"), "{e}");
+            refused += 1;
+        }
+    }
+    assert!(refused > 20, "only {refused} of 39 refused");
+}

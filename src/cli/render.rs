@@ -96,9 +96,9 @@ pub struct RenderArgs {
     pub threads: Option<usize>,
     /// Memory for the field's subfields (e.g. 512M, 2G): a field whose
     /// subfields need more is read from its file a subfield at a time, on
-    /// first use, into a cache of this size (default: three quarters of
-    /// the memory this process may still take, its cgroup's limit and
-    /// `prlimit --data` included).
+    /// first use, into a cache of this size (default: half the memory this
+    /// process may still take, its cgroup's limit and `prlimit --data`
+    /// included).
     #[arg(long, value_name = "SIZE", value_parser = super::units::parse_size)]
     pub memory_budget: Option<u64>,
     /// Read the subfields from the file on first use whatever the budget
@@ -116,10 +116,11 @@ pub fn load_field(path: &std::path::Path, budget: Option<u64>) -> Result<LightFi
     )?)
 }
 
-/// Three quarters of the memory this process may still take (all of it,
-/// so every field is held whole, where that is unknown).
+/// Half the memory this process may still take (all of it, so every field
+/// is held whole, where that is unknown): under heavy churn the resident
+/// set was measured at up to twice the cache's budget (docs/scale.md).
 pub fn default_budget() -> u64 {
-    vlf::memory::memory_headroom().map_or(u64::MAX, |m| m / 4 * 3)
+    vlf::memory::memory_headroom().map_or(u64::MAX, |m| m / 2)
 }
 
 /// Fails with the first subfield that could not be read (naming the file

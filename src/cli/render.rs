@@ -192,25 +192,7 @@ fn print_stats(
         view.height,
         settings.reconstruction
     );
-    let (_, counts) = vlf::render::render_counted(field, view, settings);
-    if counts.marches > 0 {
-        let per = |v: u64| v as f64 / counts.marches as f64;
-        let pixels = view.width as u64 * view.height as u64;
-        let anchors = view.width.div_ceil(2) as u64 * view.height.div_ceil(2) as u64;
-        println!(
-            "marches per frame: {} ({} of {} pixels met among their anchors' primitives, \
-             {:.2} primitives met exactly per pixel between anchors); per march: {:.1} cells, \
-             {:.1} samples read, {:.1} met exactly, {:.1} mesh triangles walked",
-            counts.marches,
-            counts.met_pixels,
-            pixels,
-            counts.among_tests as f64 / (pixels - anchors).max(1) as f64,
-            per(counts.cells),
-            per(counts.samples),
-            per(counts.tests),
-            per(counts.walk_steps)
-        );
-    }
+    print_marches(field, view, settings);
     let bvh = vlf::field::bvh::Bvh::from_primitives(&field.geometry.primitives);
     if let Some(c) = vlf::render::coverage::coverage(field, &bvh, view, settings) {
         println!(
@@ -249,6 +231,30 @@ fn print_stats(
         human_bytes(peak_resident_bytes())
     );
     Ok(())
+}
+
+/// What one frame's marches did (nothing where it marched nothing).
+fn print_marches(field: &LightField, view: &View, settings: &RenderSettings) {
+    let (_, counts) = vlf::render::render_counted(field, view, settings);
+    if counts.marches == 0 {
+        return;
+    }
+    let per = |v: u64| v as f64 / counts.marches as f64;
+    let pixels = view.width as u64 * view.height as u64;
+    let anchors = view.width.div_ceil(2) as u64 * view.height.div_ceil(2) as u64;
+    println!(
+        "marches per frame: {} ({} of {} pixels met among their anchors' primitives, \
+             {:.2} primitives met exactly per pixel between anchors); per march: {:.1} cells, \
+             {:.1} samples read, {:.1} met exactly, {:.1} mesh triangles walked",
+        counts.marches,
+        counts.met_pixels,
+        pixels,
+        counts.among_tests as f64 / (pixels - anchors).max(1) as f64,
+        per(counts.cells),
+        per(counts.samples),
+        per(counts.tests),
+        per(counts.walk_steps)
+    );
 }
 
 /// The three numbers of `x,y,z`, each finite.

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Mitsuba 3's FLIP-against-time curve on paper_a_front, measured on this machine.
+"""Mitsuba 3's FLIP-against-time curve on paper_a_front (or --scene), measured on this machine.
 
 Installs `mitsuba` from PyPI into /tmp/mitsuba-venv if it is missing, renders
 ../shared/scenes/paper_a_front.xml with the `llvm_ad_rgb` variant if it works
@@ -11,10 +11,16 @@ renders, default 2, since the machine is shared), compares each EXR with
 spp, seconds and FLIP.
 
     python3 scripts/mitsuba_curve.py [--spp 4,16,64,128] [--reach FLIP] [--repeats 2] [--json OUT.json]
+                                     [--scene S.xml --ref R.exr] [--fidelity]
+
+--scene/--ref render another scene against its reference (default the demo);
+--fidelity scores with ../shared/tools/fidelity.py in the venv instead of
+`vlf compare` (the yardstick scripts/headline.py uses for every curve).
 
 --reach F keeps doubling the sample count past the list (up to --max-spp,
 default 1024) until FLIP <= F, so that the curve brackets a given FLIP.
 Environment: VLF (the vlf binary, default target/release/vlf),
+MITSUBA_VENV (the venv to use or install into, default /tmp/mitsuba-venv),
 MITSUBA_VARIANT (force a variant), WORK (scratch folder, default /tmp/vlf-mitsuba).
 Exit status 2 when mitsuba cannot be installed or run here.
 """
@@ -30,7 +36,7 @@ import time
 REPO = os.path.abspath(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 SCENE = "../shared/scenes/paper_a_front.xml"
 REF = "../shared/refs/paper_a_front.exr"
-VENV = "/tmp/mitsuba-venv"
+VENV = os.environ.get("MITSUBA_VENV", "/tmp/mitsuba-venv")
 VPY = os.path.join(VENV, "bin", "python")
 
 
@@ -78,8 +84,8 @@ def ensure_mitsuba():
     return has()
 
 
-def render(variant, spp, out):
-    p = subprocess.run([VPY, os.path.abspath(__file__), "--worker", variant, str(spp), out, SCENE],
+def render(variant, spp, out, scene=SCENE):
+    p = subprocess.run([VPY, os.path.abspath(__file__), "--worker", variant, str(spp), out, scene],
                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     m = re.search(r"seconds=([\d.]+)", p.stdout)
     if p.returncode != 0 or not m:
@@ -89,8 +95,9 @@ def render(variant, spp, out):
     return float(m.group(1)), None
 
 
-def compare(vlf, exr):
-    p = subprocess.run([vlf, "compare", REF, exr], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+def compare(vlf, exr, ref=REF, fidelity=False):
+    cmd = [VPY, os.path.join(REPO, "..", "shared", "tools", "fidelity.py"), ref, exr] if fidelity else [vlf, "compare", ref, exr]
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     m = re.search(r"rmse=(\S+)\s+relmse=(\S+)\s+flip=(\S+)", p.stdout.strip().splitlines()[-1] if p.stdout.strip() else "")
     return (float(m.group(1)), float(m.group(2)), float(m.group(3))) if m else None
 
@@ -104,6 +111,10 @@ def main():
     ap.add_argument("--reach", type=float, default=None)
     ap.add_argument("--max-spp", type=int, default=1024)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--scene", default=SCENE)
+    ap.add_argument("--ref", default=REF)
+    ap.add_argument("--fidelity", action="store_true",
+                    help="score with ../shared/tools/fidelity.py (in the venv) instead of vlf compare")
     ap.add_argument("--repeats", type=int, default=2,
                     help="renders per sample count; the fastest is kept (the machine is shared)")
     a = ap.parse_args()
@@ -111,7 +122,8 @@ def main():
     vlf = os.path.abspath(os.environ.get("VLF", os.path.join(REPO, "target", "release", "vlf")))
     work = os.environ.get("WORK", "/tmp/vlf-mitsuba")
     os.makedirs(work, exist_ok=True)
-    result = {"scene": SCENE, "ok": False, "points": []}
+    result = {"scene": a.scene, "reference": a.ref, "ok": False, "points": [],
+              "scorer": "fidelity.py" if a.fidelity else "vlf compare"}
 
     def finish(code):
         if a.json:
@@ -129,7 +141,7 @@ def main():
     variants = [os.environ["MITSUBA_VARIANT"]] if os.environ.get("MITSUBA_VARIANT") else ["llvm_ad_rgb", "scalar_rgb"]
     variant = None
     for v in variants:
-        secs, err = render(v, 1, os.path.join(work, "probe_%s.exr" % v))
+        secs, err = render(v, 1, os.path.join(work, "probe_%s.exr" % v), a.scene)
         if secs is not None:
             variant = v
             break
@@ -146,10 +158,11 @@ def main():
     i = 0
     while i < len(spps):
         spp = spps[i]
-        out = os.path.join(work, "mitsuba_%s_%dspp.exr" % (variant, spp))
+        out = os.path.join(work, "mitsuba_%s_%s_%dspp.exr" % (
+            os.path.splitext(os.path.basename(a.scene))[0], variant, spp))
         times, err = [], None
         for _ in range(max(1, a.repeats)):
-            t, err = render(variant, spp, out)
+            t, err = render(variant, spp, out, a.scene)
             if t is None:
                 break
             times.append(t)
@@ -158,7 +171,7 @@ def main():
             log("%d spp failed: %s" % (spp, err))
             result.setdefault("failures", {})[str(spp)] = err
         else:
-            c = compare(vlf, out)
+            c = compare(vlf, out, a.ref, a.fidelity)
             pt = {"spp": spp, "seconds": secs, "all_seconds": times}
             if c:
                 pt.update({"rmse": c[0], "relmse": c[1], "flip": c[2]})
@@ -170,7 +183,7 @@ def main():
     result["ok"] = bool(result["points"])
     result["repeats"] = a.repeats
     print("variant %s, mitsuba %s, %s, 300x300 (render time only, scene load excluded; fastest of %d)"
-          % (variant, result["mitsuba_version"], SCENE, a.repeats))
+          % (variant, result["mitsuba_version"], a.scene, a.repeats))
     print("%6s %10s %8s" % ("spp", "seconds", "FLIP"))
     for p in result["points"]:
         print("%6d %10.2f %8s" % (p["spp"], p["seconds"], "%.4f" % p["flip"] if "flip" in p else "n/a"))

@@ -31,6 +31,11 @@ turn), PROFILE_FRAMES=400 (frames of each profiled, with perf where it is
 installed; SKIP_PROFILE=1 skips it), SKIP_CACHEGRIND=1 (skips counting the
 complexity frames with valgrind's cachegrind, run where it is installed), FRAMES=20, REPEATS=3, VLF=path (else cargo build --release), NO_CARGO=1,
 WORK=/tmp/vlf-performance, DOC_ONLY=1 (rewrite the doc from results.json).
+
+Against the denoised path tracer on every public scene (issue 18 point 5):
+scripts/headline.py, run at the end of a full run (SKIP_HEADLINE=1 skips it)
+or alone with HEADLINE_ONLY=1, which updates only its section of the doc and
+docs/images/performance/headline.json (its environment: see its docstring).
 """
 
 import datetime
@@ -391,6 +396,10 @@ def time_to_reach(points, flip):
 
 def main():
     os.chdir(REPO)
+    if os.environ.get("HEADLINE_ONLY"):
+        import headline
+        headline.main()
+        return
     if os.environ.get("DOC_ONLY"):
         with open(RESULTS) as f:
             write_doc(json.load(f))
@@ -551,6 +560,9 @@ def main():
     save()
     write_doc(res)
     log("wrote %s (%.0f s)" % (DOC, res["total_s"]))
+    if not os.environ.get("SKIP_HEADLINE"):
+        import headline
+        headline.main()
 
 
 def f1(v, spec=".1f", unit=""):
@@ -965,6 +977,12 @@ def write_doc(r):
                                        rn.get("stats_lines", [])) + "\n```")
     else:
         L.append("The n = %d, m = %d build failed: %s\n" % (N, M, head.get("error", "")))
+    try:  # the headline section (scripts/headline.py) from its own JSON, kept across rewrites
+        import headline
+        with open(headline.JSON) as f:
+            L.append("\n" + headline.section(json.load(f)))
+    except (OSError, ValueError):
+        pass
     with open(DOC, "w") as f:
         f.write("\n".join(L).rstrip() + "\n")
 

@@ -60,6 +60,7 @@ TOOLS = "../shared/tools"
 JSON = os.path.join(perf.IMG_DIR, "headline.json")
 TITLE = "## Against the denoised path tracer (issue 18 point 5)"
 TARGET_RATIO = 1000
+ENV_KEYS = ("SCENES", "SETTING", "FRAMES", "VLF_ROUNDS", "PLAIN_MAX_SPP", "PLAIN_REPEATS", "DENOISE_MAX_SPP")
 
 
 def log(msg):
@@ -273,7 +274,7 @@ def main():
            "plain_repeats": int(os.environ.get("PLAIN_REPEATS", "1")),
            "mitsuba_version": perf.sh("%s -c 'import mitsuba; print(mitsuba.__version__)'" % py),
            "pyoidn_version": perf.sh("%s -m pip show pyoidn 2>/dev/null | sed -n 's/^Version: //p'" % py),
-           "command": ("SCENES=%s " % os.environ["SCENES"] if os.environ.get("SCENES") else "") +
+           "command": "".join("%s=%s " % (k, os.environ[k]) for k in ENV_KEYS if os.environ.get(k)) +
            "python3 scripts/headline.py",
            "scenes": {k: v for k, v in old.get("scenes", {}).items() if k not in names},
            "order": names}
@@ -281,7 +282,8 @@ def main():
     started = time.monotonic()
     for name in names:
         res["scenes"][name] = run_scene(name, vlf, venv, py, work, n, m, frames, rounds)
-        res["scenes"][name]["machine_git"] = res["machine"]["git"]
+        res["scenes"][name]["run"] = {"date": res["machine"]["date"], "git": res["machine"]["git"],
+                                      "command": res["command"]}
         res["total_s"] = time.monotonic() - started
         with open(JSON, "w") as f:
             json.dump(res, f, indent=1)
@@ -373,9 +375,13 @@ def section(r):
             if pts:
                 rows.append("%s %s" % (label, ", ".join("%d: %.2f s %.4f" % (p["spp"], p["seconds"], p["flip"])
                                                          for p in pts if p.get("flip") is not None)))
-        v = s.get("vlf", {})
-        L.append("- `%s` (vlf frames %s ms): %s" % (name, ", ".join("%.1f" % x if x else "n/a" for x in
-                                                                    v.get("all_frame_ms", [])), "; ".join(rows)))
+        v, run = s.get("vlf", {}), s.get("run", {})
+        other = (" [from an earlier run: %s, `%s`, 1-minute load %.1f]" % (run.get("date"), run.get("command"),
+                                                                            s.get("loadavg_start", 0))
+                 if run and run.get("date") != mc["date"] else " [1-minute load %.1f]" % s.get("loadavg_start", 0))
+        L.append("- `%s`%s (vlf frames %s ms): %s" % (name, other, ", ".join("%.1f" % x if x else "n/a" for x in
+                                                                            v.get("all_frame_ms", [])),
+                                                     "; ".join(rows)))
     L.append("\nRaw numbers: `docs/images/performance/headline.json`.\n")
     return "\n".join(L)
 

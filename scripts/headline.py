@@ -161,10 +161,12 @@ def denoised_curve(py, scene, ref, flip):
 
 
 def reach(points, flip):
-    """(seconds, kind, spp bracket): the time to reach `flip`, log time against log FLIP.
-    kind: 'interpolated'; 'at most' (the first point is already at or below); 'extrapolated'
-    (beyond the last point, from the last two; None when the last two do not fall)."""
-    pts = sorted([p for p in points if p.get("flip") is not None], key=lambda p: p["seconds"])
+    """(seconds, kind, spp bracket): the time to reach `flip`, log time against log FLIP between the two
+    sample counts that bracket it (points in order of spp, so that a noisy time cannot reorder them).
+    kind: 'interpolated'; 'at most' (the first point is already at or below); 'extrapolated' (beyond
+    the last point: the spp that log FLIP against log spp of the last two points gives, at the last
+    point's seconds per spp; None when the last two do not fall)."""
+    pts = sorted([p for p in points if p.get("flip") is not None], key=lambda p: p["spp"])
     if not pts or flip is None:
         return None, None, None
     if pts[0]["flip"] <= flip:
@@ -176,9 +178,9 @@ def reach(points, flip):
                 "interpolated", [a["spp"], b["spp"]]
     if len(pts) >= 2 and pts[-1]["flip"] < pts[-2]["flip"]:
         a, b = pts[-2], pts[-1]
-        slope = (math.log(b["seconds"]) - math.log(a["seconds"])) / (math.log(b["flip"]) - math.log(a["flip"]))
-        return math.exp(math.log(b["seconds"]) + slope * (math.log(flip) - math.log(b["flip"]))), \
-            "extrapolated", [b["spp"]]
+        slope = (math.log(b["spp"]) - math.log(a["spp"])) / (math.log(b["flip"]) - math.log(a["flip"]))
+        spp = math.exp(math.log(b["spp"]) + slope * (math.log(flip) - math.log(b["flip"])))
+        return b["seconds"] * spp / b["spp"], "extrapolated", [b["spp"], spp]
     return None, "not reached", [pts[-1]["spp"]]
 
 
@@ -250,7 +252,12 @@ def main():
     os.chdir(REPO)
     if os.environ.get("DOC_ONLY"):
         with open(JSON) as f:
-            update_doc(json.load(f))
+            r = json.load(f)
+        for s in r["scenes"].values():
+            verdicts(s)
+        with open(JSON, "w") as f:
+            json.dump(r, f, indent=1)
+        update_doc(r)
         return
     venv, py = venv_python()
     work = os.environ.get("WORK", "/tmp/vlf-headline")
@@ -304,7 +311,7 @@ def reach_cell(c):
     if kind == "at most":
         return "<= %s (already at %d spp)" % (fmt_s(secs), spp[0])
     if kind == "extrapolated":
-        return "~%s extrapolated (not reached up to %d spp)" % (fmt_s(secs), spp[0])
+        return "~%s extrapolated (~%.0f spp; not reached up to %d spp)" % (fmt_s(secs), spp[1], spp[0])
     return "not reached up to %s spp" % (spp[0] if spp else c.get("max_spp"))
 
 
@@ -336,8 +343,9 @@ def section(r):
              "(`../shared/tools/mitsuba_oidn_curve.py`: albedo and normal guides, a path integrator with "
              "`max_depth` -1, time = render + denoise, 1, 2, 4, ... spp, stopped at the first count at or below "
              "vlf's FLIP). The time to vlf's FLIP is interpolated in log time against log FLIP between the "
-             "bracketing counts; where the curve stops above vlf's FLIP it is extrapolated from its last two "
-             "points and marked so. Ratio = that time / vlf's frame time; views to pay back = build s / "
+             "bracketing counts; where the curve stops above vlf's FLIP, the spp it would need is extrapolated "
+             "from its last two points (log FLIP against log spp), at the last point's seconds per spp, and "
+             "marked so. Ratio = that time / vlf's frame time; views to pay back = build s / "
              "(path tracer s per view - vlf frame s), rounded up.\n" % (
                  r["setting"][0], r["setting"][1], r["frames"], r["vlf_rounds"]))
     L.append("| scene | vlf FLIP | vlf frame ms | build s (peak MiB) | plain Mitsuba to vlf's FLIP | ratio | "

@@ -5,7 +5,7 @@
 
 mod common;
 
-use vlf::build::{build_field, BuildHooks};
+use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::propagate::PropagationParams;
@@ -14,16 +14,11 @@ use vlf::render::{render, Reconstruction, RenderSettings};
 /// The demo at `n`, `m`, saved to `dir`: its path and the bytes of its
 /// largest subfield decoded.
 fn saved_demo(dir: &std::path::Path, n: u32, m: u32) -> (std::path::PathBuf, u64) {
-    let field = build_field(
+    let field = build_field_quietly(
         &vlf::mitsuba::demo_scene(),
         "demo",
         FieldParams { n, m },
         &PropagationParams::default(),
-        &mut BuildHooks {
-            phase: &mut |_, _| {},
-            tick: &|_| {},
-            cycle: &mut |_| {},
-        },
     );
     let path = dir.join("demo.vlf");
     field.save(&path).expect("save");

@@ -4,7 +4,7 @@
 //! frame marches a bounded share of what the sampled lens marches.
 
 use glam::Vec3;
-use vlf::build::{build_field, BuildHooks};
+use vlf::build::build_field_quietly;
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::image::Image;
@@ -13,16 +13,11 @@ use vlf::render::{render, render_counted, RenderSettings, ThinLens};
 use vlf::scene::{Material, Object, Scene, Shape, View};
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field(
+    build_field_quietly(
         scene,
         "test",
         FieldParams { n, m },
         &PropagationParams::default(),
-        &mut BuildHooks {
-            phase: &mut |_, _| {},
-            tick: &|_| {},
-            cycle: &mut |_| {},
-        },
     )
 }
 

@@ -190,15 +190,12 @@ impl Raster<'_> {
                 // of a dense mesh's triangles hold no ray's centre.
                 let q = corners.map(|c| c - self.grid.center);
                 let xy = q.map(|q| Vec2::new(q.dot(dir.a), q.dot(dir.b)));
-                let (lo, hi) = (xy[0].min(xy[1]).min(xy[2]), xy[0].max(xy[1]).max(xy[2]));
-                let (ia, ib) = self.span(lo.x, hi.x, self.i0, self.i1);
-                let (ja, jb) = self.span(lo.y, hi.y, self.j0, self.j1);
-                if ia > ib || ja > jb {
+                let Some(cells) = self.cells_of(xy) else {
                     return;
-                }
+                };
                 let bit = if normal.dot(dir.w) > 0.0 { SAME } else { 0 };
                 let v = [0, 1, 2].map(|c| xy[c].extend(q[c].dot(dir.w)));
-                self.triangle(id | bit, v);
+                self.triangle_in(id | bit, v, cells);
             }
         }
     }
@@ -208,15 +205,24 @@ impl Raster<'_> {
     /// opposite values in its two triangles, and a centre exactly on an edge
     /// belongs to the triangle for which the edge is "top-left".
     pub(super) fn triangle(&mut self, prim: u32, v: [Vec3; 3]) {
-        let lo = v[0].min(v[1]).min(v[2]);
-        let hi = v[0].max(v[1]).max(v[2]);
+        if let Some(cells) = self.cells_of([0, 1, 2].map(|c| v[c].truncate())) {
+            self.triangle_in(prim, v, cells);
+        }
+    }
+
+    /// The cells `(ia, ib, ja, jb)` whose centres lie within the bounds of
+    /// the projected corners `xy`; `None` where none does (a triangle
+    /// smaller than a cell, a dense mesh's, usually).
+    #[inline]
+    fn cells_of(&self, xy: [Vec2; 3]) -> Option<(i32, i32, i32, i32)> {
+        let (lo, hi) = (xy[0].min(xy[1]).min(xy[2]), xy[0].max(xy[1]).max(xy[2]));
         let (ia, ib) = self.span(lo.x, hi.x, self.i0, self.i1);
         let (ja, jb) = self.span(lo.y, hi.y, self.j0, self.j1);
-        if ia > ib || ja > jb {
-            // No ray's centre within its bounds: a triangle smaller than a
-            // cell (a dense mesh's) usually, drawn without further set-up.
-            return;
-        }
+        (ia <= ib && ja <= jb).then_some((ia, ib, ja, jb))
+    }
+
+    /// [`Self::triangle`] over `cells`, its [`Self::cells_of`].
+    fn triangle_in(&mut self, prim: u32, v: [Vec3; 3], (ia, ib, ja, jb): (i32, i32, i32, i32)) {
         let mut v = v;
         let area = cross2(v[1] - v[0], v[2] - v[0]);
         if area == 0.0 || !area.is_finite() {

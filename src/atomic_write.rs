@@ -12,13 +12,18 @@ fn unfinished() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
     UNFINISHED.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Removes the temporary files of every write still in progress (called on
-/// SIGINT or SIGTERM before the process exits). A write that has already
-/// been renamed into place is complete and stays.
+/// Removes the temporary files of every write still in progress, and keeps
+/// any other from starting or finishing: called on SIGINT or SIGTERM right
+/// before the process exits. A write that has already been renamed into
+/// place is complete and stays; one that starts after this blocks until the
+/// process is gone, so it cannot create a temporary file that outlives it.
 pub fn remove_unfinished() {
-    for tmp in unfinished().drain(..) {
+    let mut pending = unfinished();
+    for tmp in pending.drain(..) {
         let _ = std::fs::remove_file(tmp);
     }
+    // The lock is never released: the process is about to exit.
+    std::mem::forget(pending);
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same directory,
@@ -39,9 +44,18 @@ pub fn write_atomically_with(
     tmp_name.push(file_name);
     tmp_name.push(format!(".{}.tmp", std::process::id()));
     let tmp = path.with_file_name(tmp_name);
-    unfinished().push(tmp.clone());
+    // Created and noted under the lock: an interrupt either comes first (and
+    // this write never starts) or finds the file to remove.
+    let created = {
+        let mut pending = unfinished();
+        let created = std::fs::File::create(&tmp);
+        if created.is_ok() {
+            pending.push(tmp.clone());
+        }
+        created
+    };
     let result = (|| {
-        let mut writer = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
+        let mut writer = std::io::BufWriter::new(created?);
         fill(&mut writer)?;
         let file = writer.into_inner().map_err(|e| e.into_error())?;
         file.sync_all()?;

@@ -28,7 +28,7 @@ mod worker;
 pub use camera::Camera;
 pub use controls::{Action, Control, Input, ViewerConfig};
 pub use display::{draw_text_block, reconstruction_name};
-pub use frame::{render_request, Frame, FrameRequest, FrameStats};
+pub use frame::{render_request, Frame, FrameRequest, FrameStats, Showing, StatsLine};
 pub use worker::RenderWorker;
 
 use crate::image::Image;

@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use vlf::fieldfile::LightField;
 use vlf::render::{Reconstruction, RenderSettings};
-use vlf::viewer::{Action, Control, Input, RenderWorker, Viewer, ViewerConfig};
+use vlf::viewer::{Action, Control, Input, RenderWorker, Showing, StatsLine, Viewer, ViewerConfig};
 
 /// Options of `vlf view`.
 #[derive(clap::Args, Debug)]
@@ -50,6 +50,10 @@ pub struct ViewArgs {
     /// Close the window after this many seconds (for scripts), printing the frame statistics.
     #[arg(long)]
     pub quit_after: Option<f32>,
+    /// Print a line to stderr once a second: frames shown per second, their
+    /// render time and resolution, and whether the camera is moving.
+    #[arg(long)]
+    pub stats: bool,
     /// Worker threads for rendering (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -193,11 +197,11 @@ fn window_input(window: &Window, dt: f32, last_mouse: &mut Option<(f32, f32)>) -
 pub fn run(args: &ViewArgs) -> Result<()> {
     require_display()?;
     check_args(args)?;
-    let field = super::render::load_field(&args.field, None)?;
+    let field = Arc::new(super::render::load_field(&args.field, None)?);
     let mut viewer = viewer_for(args, &field)?;
     let (w, h) = (viewer.width() as usize, viewer.height() as usize);
     let mut window = open_window(args, w, h)?;
-    let worker = RenderWorker::spawn(Arc::new(field)).context("starting the render thread")?;
+    let worker = RenderWorker::spawn(field.clone()).context("starting the render thread")?;
     eprintln!(
         "vlf view: {}x{}; WASD/arrows move, drag with the left mouse button to look, Q/E down/up, \
          Z/X zoom, C/V aperture, F/G focus, -/= exposure, R reconstruction, P screenshot, Esc quits",
@@ -209,6 +213,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     let mut last_mouse: Option<(f32, f32)> = None;
     let mut buffer = Vec::new();
     let mut shots = 0u32;
+    let mut stats_line = StatsLine::new(&viewer.stats, 0.0);
     while window.is_open() {
         let now = Instant::now();
         let dt = (now - last).as_secs_f32();
@@ -222,6 +227,12 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             break;
         }
         exchange_frames(&worker, &mut viewer)?;
+        // A subfield read on first use that failed leaves a hole in the
+        // frame: stop, naming the file and the subfield.
+        super::render::check_read(&field)?;
+        if args.stats {
+            report_stats(&mut stats_line, &viewer, started.elapsed().as_secs_f64());
+        }
         if let Some(image) = viewer.take_screenshot() {
             save_screenshot(&image, &args.screenshot_dir, &mut shots);
         }
@@ -237,6 +248,20 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     drop(worker);
     print_summary(&viewer, started.elapsed());
     Ok(())
+}
+
+/// Prints `vlf view --stats`' line when a second has passed since the last.
+fn report_stats(line: &mut StatsLine, viewer: &Viewer, now: f64) {
+    let showing = Showing {
+        window: (viewer.width(), viewer.height()),
+        frame: viewer
+            .latest()
+            .map(|f| (f.request.view.width, f.request.view.height)),
+        moving: viewer.is_moving(),
+    };
+    if let Some(report) = line.report(&viewer.stats, now, showing) {
+        eprintln!("{report}");
+    }
 }
 
 /// Refuses to start without a display server to open a window on.

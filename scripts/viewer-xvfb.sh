@@ -9,7 +9,10 @@
 #   HEIGHT  window height (default 360)
 #   OUT     screenshot file (default docs/images/viewer.png)
 #   SECONDS_TOTAL  how long the viewer runs (default 12)
-#   VIEW_ARGS      more options for `vlf view` (e.g. "--budget-ms 20 --reconstruction lens")
+#   VIEW_ARGS      more options for `vlf view` (e.g. "--budget-ms 20 --reconstruction lens";
+#                  "--stats --budget-ms 100000" reports, once a second, the frame rate while
+#                  moving at full resolution)
+#   MOVE_SECONDS   how long the forward key is held (default 0.8)
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -20,6 +23,7 @@ OUT=${OUT:-$ROOT/docs/images/viewer.png}
 FIELD=${FIELD:-$ROOT/target/vlf-demo/demo.vlf}
 SECONDS_TOTAL=${SECONDS_TOTAL:-12}
 VIEW_ARGS=${VIEW_ARGS:-}
+MOVE_SECONDS=${MOVE_SECONDS:-0.8}
 VLF=$ROOT/target/release/vlf
 
 say() { echo "viewer-xvfb: $*" >&2; }
@@ -96,7 +100,7 @@ if command -v xdotool >/dev/null; then
     if [ -n "$WID" ]; then
         xdotool windowfocus "$WID" 2>/dev/null || true
         xdotool mousemove --window "$WID" $((WIDTH / 2)) $((HEIGHT / 2))
-        xdotool keydown w; sleep 0.8; xdotool keyup w
+        xdotool keydown w; sleep "$MOVE_SECONDS"; xdotool keyup w
         xdotool mousedown 1
         for _ in $(seq 10); do xdotool mousemove_relative -- -3 1; sleep 0.05; done
         xdotool mouseup 1

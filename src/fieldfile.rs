@@ -69,6 +69,15 @@ pub enum FieldFileError {
         /// Version supported.
         expected: u32,
     },
+    /// A field read on first use whose largest subfield alone needs more
+    /// memory than the budget given for it.
+    #[error("{path}: {problem}")]
+    Budget {
+        /// File.
+        path: String,
+        /// What does not fit.
+        problem: String,
+    },
     /// Truncated or corrupted.
     #[error("{path}: damaged field file: {problem}")]
     Damaged {

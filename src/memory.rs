@@ -2,6 +2,21 @@
 //! (Linux; elsewhere unknown): the figures the build's estimate, its refusal
 //! and the loader's size check are made against.
 
+/// `b` bytes in B, KiB, MiB or GiB.
+pub fn human_bytes(b: u64) -> String {
+    if b < 1024 {
+        return format!("{b} B");
+    }
+    let b = b as f64;
+    if b >= 1024.0 * 1024.0 * 1024.0 {
+        format!("{:.2} GiB", b / (1024.0 * 1024.0 * 1024.0))
+    } else if b >= 1024.0 * 1024.0 {
+        format!("{:.1} MiB", b / (1024.0 * 1024.0))
+    } else {
+        format!("{:.1} KiB", b / 1024.0)
+    }
+}
+
 /// Memory the system reports as available, in bytes (None if unknown).
 pub fn available_memory() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;

@@ -164,3 +164,28 @@ fn a_damaged_block_is_refused_on_load_as_the_full_read_refuses_it() {
     }
     assert!(refused > 20, "only {refused} of 39 refused");
 }
+
+/// A budget below the largest subfield is refused before any block is
+/// decoded, as a budget too small (saying what it needs), not as damage.
+#[test]
+fn a_budget_below_the_largest_subfield_is_refused_saying_what_it_needs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (path, _) = saved_demo(dir.path(), 40, 4);
+    let err = match LightField::load_lazily(&path, 100) {
+        Ok(_) => panic!("a 100-byte budget is not refused"),
+        Err(e) => e.to_string(),
+    };
+    assert!(!err.contains("damaged"), "{err}");
+    assert!(err.contains("a memory budget of 100 B"), "{err}");
+    assert!(err.contains("cannot hold its largest subfield"), "{err}");
+    assert!(err.contains(&path.display().to_string()), "{err}");
+    // The figure it names is enough.
+    let needs = err
+        .split("it needs at least ")
+        .nth(1)
+        .and_then(|rest| rest.split(" KiB").next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .expect("the size it needs, in KiB");
+    let enough = (needs * 1024.0).ceil() as u64 + 1024;
+    assert!(LightField::load_lazily(&path, enough).is_ok(), "{err}");
+}

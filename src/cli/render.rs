@@ -319,17 +319,6 @@ fn moved_view(view: &View, opts: &CameraOptions) -> Result<View> {
     let eye = opts.eye.unwrap_or(view.origin);
     let target = opts.look_at.unwrap_or(eye + view.forward);
     let up = opts.up.unwrap_or(view.up);
-    if (target - eye).length() < 1e-6 {
-        bail!("--look-at must differ from the eye position");
-    }
-    if (target - eye)
-        .normalize()
-        .cross(up.normalize_or_zero())
-        .length()
-        < 1e-4
-    {
-        bail!("--up must not be parallel to the viewing direction");
-    }
     let mut moved = View::look_at(
         &view.name,
         eye,
@@ -339,6 +328,13 @@ fn moved_view(view: &View, opts: &CameraOptions) -> Result<View> {
         view.width,
         view.height,
     );
+    if moved.focus_distance < 1e-6 * eye.abs().max_element().max(1.0) {
+        bail!("--look-at must differ from the eye position");
+    }
+    let up_unit = (up / up.abs().max_element().max(f32::MIN_POSITIVE)).normalize_or_zero();
+    if moved.forward.cross(up_unit).length() < 1e-4 || moved.up == Vec3::ZERO {
+        bail!("--up must not be parallel to the viewing direction");
+    }
     moved.fov_axis = view.fov_axis;
     moved.aperture_radius = view.aperture_radius;
     moved.focus_distance = if opts.look_at.is_some() {

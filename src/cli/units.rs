@@ -2,17 +2,7 @@
 
 use glam::Vec3;
 
-/// `b` bytes in KiB, MiB or GiB.
-pub fn human_bytes(b: u64) -> String {
-    let b = b as f64;
-    if b >= 1024.0 * 1024.0 * 1024.0 {
-        format!("{:.2} GiB", b / (1024.0 * 1024.0 * 1024.0))
-    } else if b >= 1024.0 * 1024.0 {
-        format!("{:.1} MiB", b / (1024.0 * 1024.0))
-    } else {
-        format!("{:.1} KiB", b / 1024.0)
-    }
-}
+pub use vlf::memory::human_bytes;
 
 /// An RGB triple in fixed columns.
 pub fn fmt_rgb(v: Vec3) -> String {

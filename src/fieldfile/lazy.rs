@@ -125,12 +125,31 @@ pub(super) fn read_field_lazy(
         source,
     };
     let (mut r, version, crc) = open_frame(file.try_clone().map_err(io)?, size, name)?;
-    let skimmed = skim(&mut r, version, budget);
+    let skimmed = skim(&mut r, version);
     let complete = r.remaining == 0;
     check_rest(r, crc, name)?;
     let s = skimmed.map_err(|p| damaged(name, &p))?;
     if !complete {
         return Err(damaged(name, "trailing bytes after the last section"));
+    }
+    // Before any block is decoded: the cache must hold the largest.
+    if let Some((k, block)) = s.blocks.iter().enumerate().max_by_key(|(_, b)| b.len) {
+        let need = block.len as u64 * FIELD_BYTES_PER_TINT;
+        if need > budget {
+            return Err(FieldFileError::Budget {
+                path: name.to_string(),
+                problem: format!(
+                    "a memory budget of {} cannot hold its largest subfield ({k}: {} \
+                     T-intersections, about {} decoded); it needs at least {} (`vlf render \
+                     --memory-budget`; a frame reads several subfields, so a few times that \
+                     keeps it fast)",
+                    crate::memory::human_bytes(budget),
+                    block.len,
+                    crate::memory::human_bytes(need),
+                    crate::memory::human_bytes(need),
+                ),
+            });
+        }
     }
     let source = FileSource {
         name: name.to_string(),
@@ -180,12 +199,12 @@ pub(super) fn read_field_lazy(
 
 /// The sections after the version and flags, checked as the full read
 /// checks them, with the subfields' blocks located but not decoded.
-fn skim<R: Read + Send>(r: &mut Reader<R>, version: u32, budget: u64) -> Result<Skimmed, String> {
+fn skim<R: Read + Send>(r: &mut Reader<R>, version: u32) -> Result<Skimmed, String> {
     let header = read_header(r)?;
     let materials = read_materials(r, version)?;
     let primitives = read_primitives(r, materials.len())?;
     let views = read_views(r)?;
-    let blocks = skim_subfields(r, &header, budget)?;
+    let blocks = skim_subfields(r, &header)?;
     let (elements, irradiance) = read_elements(r)?;
     let (textures, lights) = read_textures_and_lights(r, version, &materials, &primitives)?;
     let tints: u64 = blocks.iter().map(|b| b.len as u64).sum();
@@ -204,12 +223,10 @@ fn skim<R: Read + Send>(r: &mut Reader<R>, version: u32, budget: u64) -> Result<
 }
 
 /// Each subfield's head and where its block lies, the block read through
-/// the checksum and hashed on its own; a subfield stating more than the
-/// budget can hold is refused.
+/// the checksum and hashed on its own.
 fn skim_subfields<R: Read + Send>(
     r: &mut Reader<R>,
     header: &Header,
-    budget: u64,
 ) -> Result<Vec<Block>, String> {
     let count = r.u32()? as usize;
     let expected = DirectionSet::hemicube(header.m).len();
@@ -220,14 +237,6 @@ fn skim_subfields<R: Read + Send>(
     let mut blocks = Vec::with_capacity(count);
     for k in 0..count {
         let (rect, len) = read_counted_head(r, header, k, &mut stated)?;
-        let need = len as u64 * FIELD_BYTES_PER_TINT;
-        if need > budget {
-            return Err(format!(
-                "subfield {k}: it states {len} T-intersections, about {} MiB decoded, more than the memory budget of {} MiB",
-                need >> 20,
-                budget >> 20
-            ));
-        }
         let size = r.u32()? as usize;
         let offset = r.position();
         let blob = r.take(size)?;

@@ -88,8 +88,8 @@ impl View {
         width: u32,
         height: u32,
     ) -> Self {
-        let forward = (target - origin).normalize_or_zero();
-        let up = (up - forward * up.dot(forward)).normalize_or_zero();
+        let (forward, distance) = direction_and_length(target - origin);
+        let (up, _) = direction_and_length(up - forward * up.dot(forward));
         View {
             name: name.to_string(),
             origin,
@@ -100,7 +100,7 @@ impl View {
             width,
             height,
             aperture_radius: 0.0,
-            focus_distance: (target - origin).length(),
+            focus_distance: distance,
         }
     }
 
@@ -201,5 +201,47 @@ impl View {
             ));
         }
         Ok(())
+    }
+}
+
+/// `v`'s unit direction (zero for a zero vector) and length, scaled first
+/// so that a vector of 1e20 or more (whose squared length is infinite in
+/// f32) has them too.
+fn direction_and_length(v: Vec3) -> (Vec3, f32) {
+    let scale = v.abs().max_element();
+    if !(scale > 0.0 && scale.is_finite()) {
+        return (Vec3::ZERO, if scale.is_finite() { 0.0 } else { scale });
+    }
+    let scaled = v / scale;
+    let length = scaled.length();
+    (scaled / length, length * scale)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_far_eye_still_has_a_direction_and_a_distance() {
+        let far = View::look_at(
+            "far",
+            Vec3::new(1e30, 0.0, 0.0),
+            Vec3::ZERO,
+            Vec3::Y,
+            40.0,
+            8,
+            8,
+        );
+        assert!(
+            (far.forward - Vec3::NEG_X).length() < 1e-6,
+            "{:?}",
+            far.forward
+        );
+        assert!((far.up - Vec3::Y).length() < 1e-6, "{:?}", far.up);
+        assert!((far.focus_distance / 1e30 - 1.0).abs() < 1e-6);
+        let (zero, length) = direction_and_length(Vec3::ZERO);
+        assert_eq!((zero, length), (Vec3::ZERO, 0.0));
+        let (d, l) = direction_and_length(Vec3::new(3.0, 4.0, 0.0));
+        assert!((d - Vec3::new(0.6, 0.8, 0.0)).length() < 1e-6 && (l - 5.0).abs() < 1e-6);
     }
 }

@@ -26,6 +26,34 @@ pub fn remove_unfinished() {
     std::mem::forget(pending);
 }
 
+/// Whether a file can be written at `path` later: its folder exists and
+/// `path` is not itself a folder. Checked before long work (a build) so
+/// that it does not fail only at the end; nothing is created.
+pub fn check_destination(path: &Path) -> std::io::Result<()> {
+    use std::io::{Error, ErrorKind};
+    if path.is_dir() {
+        return Err(Error::new(
+            ErrorKind::IsADirectory,
+            "is a folder, not a file",
+        ));
+    }
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    match std::fs::metadata(folder) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(Error::new(
+            ErrorKind::NotADirectory,
+            format!("{} is not a folder", folder.display()),
+        )),
+        Err(e) => Err(Error::new(
+            e.kind(),
+            format!("its folder {}: {e}", folder.display()),
+        )),
+    }
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same directory,
 /// renamed into place only after everything was written and flushed.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
@@ -71,4 +99,28 @@ pub fn write_atomically_with(
         unfinished().retain(|p| p != &tmp);
     }
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_destination_needs_a_folder_and_must_not_be_one() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        assert!(check_destination(&dir.path().join("f.vlf")).is_ok());
+        let folder = check_destination(dir.path()).expect_err("a folder");
+        assert!(folder.to_string().contains("is a folder"), "{folder}");
+        let missing = check_destination(&dir.path().join("no/f.vlf")).expect_err("no folder");
+        assert!(missing.to_string().contains("its folder"), "{missing}");
+        std::fs::write(dir.path().join("plain"), b"x").expect("write");
+        let file = check_destination(&dir.path().join("plain/f.vlf")).expect_err("a file");
+        assert!(file.to_string().contains("is not a folder"), "{file}");
+        assert!(check_destination(Path::new("relative.vlf")).is_ok());
+        assert_eq!(
+            std::fs::read_dir(dir.path()).expect("list").count(),
+            1,
+            "nothing created"
+        );
+    }
 }

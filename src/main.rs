@@ -11,7 +11,7 @@ mod cli {
     pub mod view;
     pub mod walk;
 
-    pub use super::set_threads;
+    pub use super::{error_text, set_threads};
 }
 
 use anyhow::{anyhow, bail, Result};
@@ -51,7 +51,7 @@ fn main() {
     stop_cleanly_on_signals();
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", error_text(&e));
         std::process::exit(1);
     }
 }
@@ -110,6 +110,21 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+/// An error and its causes, each cause added only where the text before
+/// does not already say it (an error whose message quotes its source, as
+/// `path: No such file or directory`, would otherwise say it twice).
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.contains(&cause) {
+            text.push_str(": ");
+            text.push_str(&cause);
+        }
+    }
+    text
+}
+
 /// Starts `threads` worker threads (default: one per core).
 pub fn set_threads(threads: Option<usize>) -> Result<()> {
     if let Some(t) = threads {
@@ -122,4 +137,22 @@ pub fn set_threads(threads: Option<usize>) -> Result<()> {
             .map_err(|e| anyhow!("cannot start {t} threads: {e}"))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_error_quoting_its_source_says_it_once() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "No such file");
+        let quoted = vlf::fieldfile::FieldFileError::Io {
+            path: "a.vlf".into(),
+            source: io,
+        };
+        let e = anyhow::Error::new(quoted).context("loading the field");
+        assert_eq!(error_text(&e), "loading the field: a.vlf: No such file");
+        let plain = anyhow!("inner").context("outer");
+        assert_eq!(error_text(&plain), "outer: inner");
+    }
 }

@@ -2,7 +2,7 @@
 //! progress bars, the memory check, checkpoints and resumption.
 
 use super::units::{fmt_rgb, human_bytes, parse_size};
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -42,9 +42,10 @@ pub fn run(args: &BuildArgs) -> Result<()> {
         match &result {
             Err(e) => {
                 eprintln!(
-                    "error: rank {} of {}: {e:#}; stopping every rank",
+                    "error: rank {} of {}: {}; stopping every rank",
                     mpi.rank(),
-                    mpi.ranks()
+                    mpi.ranks(),
+                    super::error_text(e)
                 );
                 mpi.abort(1);
             }
@@ -79,6 +80,8 @@ fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
         bail!("--checkpoint and --resume are not supported with more than one MPI rank ({count})");
     }
     super::set_threads(args.field.threads)?;
+    vlf::atomic_write::check_destination(&args.output)
+        .with_context(|| format!("cannot write the field to {}", args.output.display()))?;
     let loaded = mitsuba::load_file(
         &args.scene,
         &LoadOptions {

@@ -356,7 +356,7 @@ fn save_screenshot(image: &vlf::image::Image, dir: &Path, shots: &mut u32) {
             Ok(()) => println!("screenshot: {}", path.display()),
             Err(e) => eprintln!("screenshot failed: {e}"),
         },
-        Err(e) => eprintln!("screenshot failed: {e:#}"),
+        Err(e) => eprintln!("screenshot failed: {}", super::error_text(&e)),
     }
 }
 

@@ -205,7 +205,15 @@ pub fn build_field_resumable(
             let k = crate::field::directions::DirectionSet::hemicube(params.m).len() as u64;
             (hooks.phase)("rasterise + link", 2 * k);
             let start = Instant::now();
-            let geometry = FieldGeometry::build(scene, params, hooks.tick);
+            // Each process holds only its own subfields where the
+            // propagation's look-ups across them are exchanged (see
+            // `partitionable`); else every process holds all of them.
+            let holders: &dyn Share = if partitionable(scene, prop) {
+                share
+            } else {
+                &Alone
+            };
+            let geometry = FieldGeometry::build_shared(scene, params, hooks.tick, holders);
             let seconds = start.elapsed().as_secs_f64();
             if let Some(c) = checkpoint {
                 (hooks.phase)("checkpoint", 0);
@@ -216,7 +224,8 @@ pub fn build_field_resumable(
     };
     let bvh = Bvh::build(scene);
     let rays = BvhRays { bvh: &bvh, scene };
-    let (mut state, seconds_before) = state.unwrap_or_else(|| (Propagation::start(&geometry), 0.0));
+    let (mut state, seconds_before) =
+        state.unwrap_or_else(|| (Propagation::start_shared(&geometry, share), 0.0));
     let start = Instant::now();
     let steps = crate::propagate::cycle_steps(&geometry);
     while !state.finished() {
@@ -246,6 +255,24 @@ pub fn build_field_resumable(
             hide_emitters: false,
         },
     ))
+}
+
+/// Whether the processes of a build of `scene` by `prop` may each hold only
+/// their own subfields: what the propagation reads of other processes'
+/// subfields is then resolved once and exchanged (the sources of ideal
+/// mirrors and glass, the paper's specular deposits). A glossy lobe's
+/// samples after the first bounce, and the first bounce read off the
+/// field by the smooth transport, are looked up anew each cycle, so those
+/// builds keep every subfield on every process.
+pub fn partitionable(scene: &Scene, prop: &PropagationParams) -> bool {
+    use crate::propagate::{DirectLighting, Transport};
+    match prop.transport {
+        Transport::Paper => true,
+        Transport::Smooth => {
+            prop.direct == DirectLighting::Sampled
+                && !scene.objects.iter().any(|o| o.material.is_glossy())
+        }
+    }
 }
 
 /// Exact scene queries through a BVH.

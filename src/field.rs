@@ -18,6 +18,7 @@ use glam::Vec3;
 
 mod elements;
 mod geometry;
+pub mod partition;
 mod raster;
 mod rims;
 pub mod specular;

@@ -318,6 +318,7 @@ impl LightField {
         radiance: &Radiance,
         views: &[View],
         build: &BuildInfo,
+        share: &dyn crate::propagate::Share,
     ) -> std::io::Result<()> {
         w.bytes(MAGIC)?;
         w.u32(VERSION)?;
@@ -337,7 +338,13 @@ impl LightField {
         write_materials(w, &g.materials)?;
         write_primitives(w, &g.primitives)?;
         write_views(w, views)?;
-        write_subfields(w, &g.subfields, &radiance.specular)?;
+        match g.partition {
+            None => write_subfields(w, &g.subfields, &radiance.specular)?,
+            Some(_) => {
+                w.u32(g.subfields.len() as u32)?;
+                write::subfield_batches(g, &radiance.specular, share, &mut |b| w.bytes(b))?;
+            }
+        }
         write_elements(w, &g.elements, &radiance.irradiance)?;
         let textures = textures::encode(&g.textures);
         w.u32(textures.len() as u32)?;
@@ -346,6 +353,31 @@ impl LightField {
         w.u32(lights.len() as u32)?;
         w.bytes(&lights)?;
         Ok(())
+    }
+
+    /// [`Self::save`] by all the processes of `share` together, for a
+    /// field whose subfields they hold parts of (see
+    /// [`FieldGeometry::partition`]): process 0 writes the file (a field
+    /// held whole is written by process 0 alone).
+    pub fn save_shared(
+        &self,
+        path: &Path,
+        share: &dyn crate::propagate::Share,
+    ) -> Result<(), FieldFileError> {
+        if self.geometry.partition.is_none() {
+            return match share.rank() {
+                0 => self.save(path),
+                _ => Ok(()),
+            };
+        }
+        write::save_parts_shared(
+            path,
+            &self.geometry,
+            &self.radiance,
+            &self.views,
+            &self.build,
+            share,
+        )
     }
 
     /// Reads a field file, checking magic, version, length and checksum before

@@ -35,6 +35,7 @@ mod direct;
 mod driver;
 mod gather;
 mod paper;
+mod remote;
 pub mod share;
 mod specular;
 mod statics;
@@ -51,7 +52,7 @@ pub use storage::{propagation_bytes, specular_slots, Radiance};
 /// Directions are processed in this many fixed chunks, each with its own
 /// accumulation buffer, summed in order: the result is independent of the
 /// number of threads.
-const CHUNKS: usize = 4;
+pub const CHUNKS: usize = 4;
 /// Samples of the cone of a direction cell when prefiltering reflected emission.
 const CONE_SAMPLES: u32 = 16;
 
@@ -184,6 +185,26 @@ struct Unshot {
     /// that made this (zero after the first): what they shot, for the books.
     delivered: Vec3,
     statics: std::sync::Arc<Statics>,
+    /// In a partitioned build, the unshot radiance of the specular slots of
+    /// [`Statics::remote`] (other processes' subfields), in its order.
+    remote: Vec<Half3>,
+}
+
+impl Unshot {
+    /// The unshot radiance of global specular slot `g` (from
+    /// [`Self::remote`] where another process holds its subfield).
+    #[inline]
+    fn specular_slot(&self, geo: &FieldGeometry, g: u32) -> Vec3 {
+        let st = &self.statics;
+        let (k2, s2) = st.locate(g);
+        if geo.holds(k2) {
+            self.specular[k2][s2].get()
+        } else {
+            st.remote
+                .binary_search(&g)
+                .map_or(Vec3::ZERO, |i| self.remote[i].get())
+        }
+    }
 }
 
 /// What the hot loops need of a primitive's material, in one cache line.

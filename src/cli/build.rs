@@ -125,6 +125,12 @@ fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
             field.radiance.slots.iter().map(|s| s.len()).sum::<usize>()
         );
     }
+    if field.geometry.partition.is_some() {
+        // Each rank holds its own subfields: rank 0 writes the file as
+        // the others send theirs.
+        save_field_shared(&field, &args.output, args.field.stats, ranks.share)?;
+        return Ok(());
+    }
     if rank != 0 {
         // Every rank holds the same field: rank 0 writes it.
         return Ok(());
@@ -246,6 +252,32 @@ pub fn save_field(field: &LightField, path: &Path, stats: bool) -> Result<()> {
         );
     }
     println!("wrote {} ({})", path.display(), human_bytes(size));
+    Ok(())
+}
+
+/// [`save_field`] by every rank of a partitioned build (rank 0 writes and
+/// reports; with `stats` every rank prints its peak with saving).
+fn save_field_shared(
+    field: &LightField,
+    path: &Path,
+    stats: bool,
+    share: &dyn vlf::propagate::Share,
+) -> Result<()> {
+    let start = Instant::now();
+    field.save_shared(path, share)?;
+    if stats {
+        eprintln!(
+            "rank {} of {}: saved in {:.2} s; peak resident with saving {}",
+            share.rank(),
+            share.ranks(),
+            start.elapsed().as_secs_f64(),
+            human_bytes(peak_resident_bytes())
+        );
+    }
+    if share.rank() == 0 {
+        let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        println!("wrote {} ({})", path.display(), human_bytes(size));
+    }
     Ok(())
 }
 

@@ -134,11 +134,70 @@ pub(super) fn find_element(
     own_ids: &[Vec<u32>],
     p: Vec3,
 ) -> u32 {
+    let look = ElementSearch {
+        grid,
+        dirs,
+        surfaces,
+        subfields,
+        own_ids,
+    };
     let surface = surface_of(prim);
-    let limit = 3.0 * grid.h;
-    let search = |k: usize| -> u32 {
-        let dir = dirs.get(k);
-        let sub = &subfields[k];
+    // (A planar primitive's normal is the same everywhere: its element
+    // direction is the direction nearest it.)
+    let nearest = nearest.unwrap_or_else(|| dirs.nearest(prim.geometric_normal(p)).index);
+    let found = look.search(nearest as usize, surface, p);
+    if found != NO_ELEMENT {
+        return found;
+    }
+    for (o, _) in dirs.neighbours(prim.geometric_normal(p)) {
+        if o.index != nearest {
+            let found = look.search(o.index as usize, surface, p);
+            if found != NO_ELEMENT {
+                return found;
+            }
+        }
+    }
+    NO_ELEMENT
+}
+
+/// The subfields [`find_element`] searches for the element of `prim` at
+/// `p`, in its order (the nearest first, then its neighbours; at most 5).
+pub(super) fn element_search_order(
+    dirs: &DirectionSet,
+    prim: &Primitive,
+    nearest: Option<u32>,
+    p: Vec3,
+) -> Vec<u32> {
+    let nearest = nearest.unwrap_or_else(|| dirs.nearest(prim.geometric_normal(p)).index);
+    let mut order = vec![nearest];
+    for (o, _) in dirs.neighbours(prim.geometric_normal(p)) {
+        if o.index != nearest {
+            order.push(o.index);
+        }
+    }
+    order
+}
+
+/// What [`find_element`] searches: the grid, the directions, each
+/// primitive's surface, the subfields and their own elements.
+pub(super) struct ElementSearch<'a> {
+    pub(super) grid: &'a Grid,
+    pub(super) dirs: &'a DirectionSet,
+    pub(super) surfaces: &'a [u32],
+    pub(super) subfields: &'a [Subfield],
+    pub(super) own_ids: &'a [Vec<u32>],
+}
+
+impl ElementSearch<'_> {
+    /// The element of `surface` nearest `p` among the 3x3 rays around it in
+    /// subfield `k` (within 3 cells; the nearest ray's alone when it holds
+    /// one within a cell), or [`NO_ELEMENT`].
+    #[inline]
+    pub(super) fn search(&self, k: usize, surface: u32, p: Vec3) -> u32 {
+        let grid = self.grid;
+        let limit = 3.0 * grid.h;
+        let dir = self.dirs.get(k);
+        let sub = &self.subfields[k];
         let f = grid.to_frame(dir, p);
         let (ci, cj) = (
             floor_i32(grid.cell_coord(f.x)),
@@ -148,8 +207,8 @@ pub(super) fn find_element(
         let consider = |ci: i32, cj: i32, best: &mut (u32, f32)| {
             let Some(range) = sub.ray(ci, cj) else { return };
             for t in range {
-                let id = own_ids[k][t];
-                if id != NO_ELEMENT && surfaces[sub.primitive(t) as usize] == surface {
+                let id = self.own_ids[k][t];
+                if id != NO_ELEMENT && self.surfaces[sub.primitive(t) as usize] == surface {
                     let d2 = (grid.point(dir, ci, cj, sub.depth(t)) - p).length_squared();
                     if d2 < best.1 {
                         *best = (id, d2);
@@ -170,21 +229,5 @@ pub(super) fn find_element(
             }
         }
         best.0
-    };
-    // (A planar primitive's normal is the same everywhere: its element
-    // direction is the direction nearest it.)
-    let nearest = nearest.unwrap_or_else(|| dirs.nearest(prim.geometric_normal(p)).index);
-    let found = search(nearest as usize);
-    if found != NO_ELEMENT {
-        return found;
     }
-    for (o, _) in dirs.neighbours(prim.geometric_normal(p)) {
-        if o.index != nearest {
-            let found = search(o.index as usize);
-            if found != NO_ELEMENT {
-                return found;
-            }
-        }
-    }
-    NO_ELEMENT
 }

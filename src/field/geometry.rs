@@ -39,6 +39,10 @@ pub struct FieldGeometry {
     /// cache bounded by a memory budget (`None`: all are held in
     /// [`Self::subfields`]).
     pub lazy: Option<Arc<LazySubfields>>,
+    /// The subfields' split between the processes of an MPI build (`None`:
+    /// this process holds them all); a subfield another process holds is
+    /// empty here.
+    pub partition: Option<Arc<super::partition::Partition>>,
     /// The diffuse elements.
     pub elements: Elements,
     /// Per primitive, its surface: object and side (`object << 1 | flipped`).
@@ -215,16 +219,42 @@ impl FieldGeometry {
     /// T-intersection to its element. `progress` is called once per subfield
     /// rasterised and once per subfield linked.
     pub fn build(scene: &Scene, params: FieldParams, progress: &(dyn Fn(u64) + Sync)) -> Self {
+        Self::build_shared(scene, params, progress, &crate::propagate::Alone)
+    }
+
+    /// [`Self::build`] by all the processes of `share` together: with more
+    /// than one, each rasterises and links only the subfields it holds
+    /// ([`super::partition::Partition::by_chunks`]) and every one holds
+    /// every element; the subfields held have the bytes one process's have.
+    pub fn build_shared(
+        scene: &Scene,
+        params: FieldParams,
+        progress: &(dyn Fn(u64) + Sync),
+        share: &dyn crate::propagate::Share,
+    ) -> Self {
         let (center, radius) = scene.bounding_sphere();
         let grid = Grid::new(center, radius, params.n);
         let directions = DirectionSet::hemicube(params.m);
+        let partition = (share.ranks() > 1).then(|| {
+            super::partition::Partition::by_chunks(
+                directions.len(),
+                crate::propagate::CHUNKS,
+                share.rank(),
+                share.ranks(),
+            )
+        });
         let primitives = primitives_of(scene);
         let bounds = scene.bounds();
         let normals = planar_normals(&primitives);
         let subfields: Vec<Subfield> = directions
             .directions()
             .par_iter()
-            .map(|dir| {
+            .enumerate()
+            .map(|(k, dir)| {
+                if partition.as_ref().is_some_and(|p| !p.holds(k)) {
+                    progress(1);
+                    return Subfield::default();
+                }
                 // Depths as the file stores them: a field read back is the field built.
                 let sub = rasterise_subfield(&grid, dir, &primitives, &normals, bounds);
                 progress(1);
@@ -242,10 +272,26 @@ impl FieldGeometry {
             elements: Elements::default(),
             lights: scene.lights.clone(),
         });
-        geometry.link_elements(progress);
+        if let Some(mut partition) = partition {
+            let held: u64 = geometry.subfields.iter().map(|s| s.len() as u64).sum();
+            partition.tints =
+                crate::propagate::share::gather_words(share, &[held as u32, (held >> 32) as u32])
+                    .iter()
+                    .map(|w| w[0] as u64 | (w[1] as u64) << 32)
+                    .sum();
+            geometry.partition = Some(Arc::new(partition));
+        }
+        geometry.link_elements(progress, share);
         let textures = textures::FieldTextures::of_scene(scene, &geometry.primitives);
         geometry.attach_textures(textures);
         geometry
+    }
+
+    /// Whether this process holds subfield `k` (every one but in a
+    /// partitioned build, see [`Self::partition`]).
+    #[inline]
+    pub fn holds(&self, k: usize) -> bool {
+        self.partition.as_ref().is_none_or(|p| p.holds(k))
     }
 
     /// The geometry of `parts`, with the tables derived from its primitives
@@ -279,6 +325,7 @@ impl FieldGeometry {
             materials,
             subfields,
             lazy: None,
+            partition: None,
             elements,
             textures: Default::default(),
             lights,
@@ -316,6 +363,10 @@ impl FieldGeometry {
     /// Total number of T-intersections (of a field read on first use: as
     /// its file states them, checked on load).
     pub fn tint_count(&self) -> u64 {
+        if let Some(part) = &self.partition {
+            // (All processes' together.)
+            return part.tints;
+        }
         match &self.lazy {
             None => self.subfields.iter().map(|s| s.len() as u64).sum(),
             Some(lazy) => lazy.heads().iter().map(|h| h.len as u64).sum(),
@@ -373,14 +424,21 @@ impl FieldGeometry {
 
     /// Finds the elements (pass 1) and links every T-intersection to the
     /// element nearest its point on the same surface side (pass 2).
-    pub(super) fn link_elements(&mut self, progress: &(dyn Fn(u64) + Sync)) {
+    pub(super) fn link_elements(
+        &mut self,
+        progress: &(dyn Fn(u64) + Sync),
+        share: &dyn crate::propagate::Share,
+    ) {
         // Only diffuse surfaces receive irradiance: only they get elements.
         let diffuse: Vec<bool> = self
             .primitives
             .iter()
             .map(|p| self.materials[p.object as usize].kd != Vec3::ZERO)
             .collect();
-        let (elements, own_ids) = self.own_elements(&diffuse);
+        let (elements, own_ids) = match self.partition {
+            None => self.own_elements(&diffuse),
+            Some(_) => self.own_elements_shared(&diffuse, share),
+        };
         // A planar primitive's elements all lie in one subfield, one per cell:
         // a table by cell finds most links without searching the rays.
         let tables = planar_element_tables(
@@ -398,14 +456,17 @@ impl FieldGeometry {
             positions: &elements.position,
         };
         // Pass 2: every T-intersection finds its element.
-        let links: Vec<Vec<u32>> = (0..self.subfields.len())
-            .into_par_iter()
-            .map(|k| {
-                let link = linking.links_of(k);
-                progress(1);
-                link
-            })
-            .collect();
+        let links: Vec<Vec<u32>> = match self.partition {
+            Some(_) => self.links_shared(&linking, share, progress),
+            None => (0..self.subfields.len())
+                .into_par_iter()
+                .map(|k| {
+                    let link = linking.links_of(k);
+                    progress(1);
+                    link
+                })
+                .collect(),
+        };
         for (sub, link) in self.subfields.iter_mut().zip(links) {
             sub.set_element_links(link);
         }
@@ -417,7 +478,7 @@ impl FieldGeometry {
     /// the elements (planar primitives have one normal, so one element
     /// direction); with, per subfield, each T-intersection's element or
     /// [`NO_ELEMENT`].
-    fn own_elements(&self, diffuse: &[bool]) -> (Elements, Vec<Vec<u32>>) {
+    pub(super) fn own_elements(&self, diffuse: &[bool]) -> (Elements, Vec<Vec<u32>>) {
         let (grid, dirs, prims) = (self.grid, &self.directions, &self.primitives);
         let own: Vec<Vec<(u32, Vec3, Vec3)>> = self
             .subfields
@@ -536,12 +597,12 @@ impl FieldGeometry {
 
 /// What pass 2 of [`FieldGeometry::link_elements`] reads: which primitives
 /// are diffuse, the elements of pass 1 and the planar primitives' tables.
-struct Linking<'a> {
-    geo: &'a FieldGeometry,
-    diffuse: &'a [bool],
-    own_ids: &'a [Vec<u32>],
-    tables: &'a [Option<ElementTable>],
-    positions: &'a [Vec3],
+pub(super) struct Linking<'a> {
+    pub(super) geo: &'a FieldGeometry,
+    pub(super) diffuse: &'a [bool],
+    pub(super) own_ids: &'a [Vec<u32>],
+    pub(super) tables: &'a [Option<ElementTable>],
+    pub(super) positions: &'a [Vec3],
 }
 
 impl Linking<'_> {
@@ -585,7 +646,7 @@ impl Linking<'_> {
     /// A planar primitive's element for point `p` from its table: the
     /// search's first answer when the nearest ray holds this primitive's
     /// element within a cell.
-    fn in_table(&self, id: u32, p: Vec3) -> Option<u32> {
+    pub(super) fn in_table(&self, id: u32, p: Vec3) -> Option<u32> {
         let geo = self.geo;
         let grid = geo.grid;
         let table = self.tables[id as usize].as_ref()?;

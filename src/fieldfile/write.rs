@@ -22,6 +22,34 @@ pub fn save_parts(
     views: &[View],
     build: &BuildInfo,
 ) -> Result<(), FieldFileError> {
+    save_parts_shared(
+        path,
+        geometry,
+        radiance,
+        views,
+        build,
+        &crate::propagate::Alone,
+    )
+}
+
+/// [`save_parts`] of a geometry the processes of `share` hold parts of
+/// (see [`FieldGeometry::partition`]), called by all of them: process 0
+/// writes the file, receiving the others' subfields already encoded, a
+/// batch at a time in file order, so that no process holds the whole
+/// field; the others only send theirs.
+pub fn save_parts_shared(
+    path: &Path,
+    geometry: &FieldGeometry,
+    radiance: &Radiance,
+    views: &[View],
+    build: &BuildInfo,
+    share: &dyn crate::propagate::Share,
+) -> Result<(), FieldFileError> {
+    if geometry.partition.is_some() && share.rank() != 0 {
+        subfield_batches(geometry, &radiance.specular, share, &mut |_| Ok(()))
+            .expect("sending writes nothing");
+        return Ok(());
+    }
     let name = path.display().to_string();
     write_atomically_with(path, |file| {
         let mut w = CrcWriter {
@@ -29,7 +57,7 @@ pub fn save_parts(
             crc: crc32fast::Hasher::new(),
             len: 0,
         };
-        LightField::write_payload(&mut w, geometry, radiance, views, build)?;
+        LightField::write_payload(&mut w, geometry, radiance, views, build, share)?;
         let crc = w.crc.clone().finalize();
         let len = w.len;
         let file = w.inner;
@@ -180,6 +208,57 @@ pub(super) fn write_subfields(
             w.u32(s.len() as u32)?;
             w.u32(blob.len() as u32)?;
             w.bytes(blob)?;
+        }
+    }
+    Ok(())
+}
+
+/// One subfield's record in the subfields section: its rectangle,
+/// T-intersection count, the compressed arrays' length and the arrays.
+fn subfield_record(s: &Subfield, spec: &[Half3]) -> Vec<u8> {
+    let blob = crate::fieldfile::codec::encode(s, spec);
+    let mut out = Vec::with_capacity(24 + blob.len());
+    for v in [
+        s.i0 as u32,
+        s.j0 as u32,
+        s.cols,
+        s.rows,
+        s.len() as u32,
+        blob.len() as u32,
+    ] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    out.extend_from_slice(&blob);
+    out
+}
+
+/// The subfields section of a partitioned geometry: every process encodes
+/// the subfields of a batch it holds, and `write` receives every
+/// subfield's record in order, from whichever process holds it.
+pub(super) fn subfield_batches(
+    geometry: &FieldGeometry,
+    specular: &[Vec<Half3>],
+    share: &dyn crate::propagate::Share,
+    write: &mut dyn FnMut(&[u8]) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    pub(super) const BATCH: usize = 32;
+    let part = geometry.partition.as_ref().expect("a partitioned geometry");
+    let count = geometry.subfields.len();
+    for batch in (0..count).collect::<Vec<_>>().chunks(BATCH) {
+        let mine: Vec<Vec<u8>> = batch
+            .par_iter()
+            .filter(|&&k| part.holds(k))
+            .map(|&k| subfield_record(&geometry.subfields[k], &specular[k]))
+            .collect();
+        let all = share.all_gather(&mine.concat());
+        drop(mine);
+        let mut at = vec![0usize; all.len()];
+        for &k in batch {
+            let o = part.owner[k] as usize;
+            let bytes = &all[o][at[o]..];
+            let blob = u32::from_le_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]) as usize;
+            write(&bytes[..24 + blob])?;
+            at[o] += 24 + blob;
         }
     }
     Ok(())

@@ -55,17 +55,24 @@ pub struct Propagation {
 impl Propagation {
     /// The state before cycle 0: only the emission is unshot.
     pub fn start(geo: &FieldGeometry) -> Self {
+        Self::start_shared(geo, &Alone)
+    }
+
+    /// [`Self::start`] by all the processes of `share` together (each
+    /// resolving what its own subfields need of the statics).
+    pub fn start_shared(geo: &FieldGeometry, share: &dyn Share) -> Self {
         let radiance = Radiance::zero(geo);
-        let statics = std::sync::Arc::new(statics_of(geo, &radiance.slots));
+        let statics = std::sync::Arc::new(statics_of(geo, &radiance.slots, share));
         let unshot = Unshot {
             irradiance: radiance.irradiance.clone(),
             specular: radiance.specular.clone(),
             emission: true,
             mirrored_emission: false,
             delivered: Vec3::ZERO,
+            remote: vec![Half3::default(); statics.remote.len()],
             statics,
         };
-        let (shot, escaped) = shot_and_escaped(geo, &unshot);
+        let (shot, escaped) = shot_and_escaped(geo, &unshot, share);
         Propagation {
             radiance,
             unshot,
@@ -135,8 +142,8 @@ impl Propagation {
         // without meeting it is in no book.
         self.shot += next.delivered;
         self.emitted += next.delivered;
-        let (next_shot, next_escaped) = shot_and_escaped(geo, &next);
-        let absorbed = absorbed_at_receivers(geo, &self.radiance.slots, &next);
+        let (next_shot, next_escaped) = shot_and_escaped(geo, &next, share);
+        let absorbed = absorbed_at_receivers(geo, &self.radiance.slots, &next, share);
         let report = CycleReport {
             cycle,
             shot: self.shot,
@@ -392,7 +399,7 @@ impl<'a> Reader<'a> {
 /// Total unshot power `sum L h^2 dw`, and the part of it that leaves the
 /// scene (no partner along the ray), from the static étendues: O(elements +
 /// specular slots) instead of a sweep over every T-intersection.
-fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
+fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot, share: &dyn Share) -> (Vec3, Vec3) {
     let st = &unshot.statics;
     let (mut shot, mut escaped) = if unshot.emission {
         st.emitted
@@ -408,7 +415,7 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
         }
     }
     let h2 = geo.grid.h * geo.grid.h;
-    let per_subfield: Vec<(Vec3, Vec3)> = unshot
+    let per_subfield: Vec<[Vec3; 2]> = unshot
         .specular
         .par_iter()
         .enumerate()
@@ -419,10 +426,10 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
                 .iter()
                 .map(|&s| spec[s as usize].get())
                 .sum();
-            (sum * w, gone * w)
+            [sum * w, gone * w]
         })
         .collect();
-    for (a, b) in per_subfield {
+    for [a, b] in super::remote::complete_per_subfield(geo, share, per_subfield) {
         shot += a;
         escaped += b;
     }
@@ -436,7 +443,12 @@ fn shot_and_escaped(geo: &FieldGeometry, unshot: &Unshot) -> (Vec3, Vec3) {
 /// absorbed `(1 - ks) / ks` times that (glass: with `ks` what it reflects
 /// and transmits together). The element's area is the one the
 /// field carries its light on (its étendue over its hemisphere's `sum |cos| dw`).
-fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot) -> Vec3 {
+fn absorbed_at_receivers(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    received: &Unshot,
+    share: &dyn Share,
+) -> Vec3 {
     let st = &received.statics;
     let mut absorbed = Vec3::ZERO;
     // Per object: a coat's `ks` reflects its mean Fresnel reflectance of uniform light.
@@ -465,7 +477,7 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
         }
     }
     let h2 = geo.grid.h * geo.grid.h;
-    let per_subfield: Vec<Vec3> = received
+    let per_subfield: Vec<[Vec3; 2]> = received
         .specular
         .par_iter()
         .enumerate()
@@ -484,8 +496,12 @@ fn absorbed_at_receivers(geo: &FieldGeometry, slots: &[Slots], received: &Unshot
                 let keep = Vec3::select(ks.cmpgt(Vec3::ZERO), (Vec3::ONE - ks) / ks, Vec3::ZERO);
                 total += keep * spec[slot].get();
             }
-            total * h2 * geo.directions.get(k).weight
+            [total * h2 * geo.directions.get(k).weight, Vec3::ZERO]
         })
         .collect();
-    absorbed + per_subfield.into_iter().sum::<Vec3>()
+    absorbed
+        + super::remote::complete_per_subfield(geo, share, per_subfield)
+            .into_iter()
+            .map(|[a, _]| a)
+            .sum::<Vec3>()
 }

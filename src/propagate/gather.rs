@@ -157,7 +157,7 @@ pub(super) fn gather_smooth(
         (&flat_mirrors, &curved_mirrors),
         &mut irradiance,
     );
-    let specular = specular_pull(
+    let (specular, remote) = specular_pull(
         geo,
         params,
         slots,
@@ -174,6 +174,7 @@ pub(super) fn gather_smooth(
         mirrored_emission: sampled,
         delivered,
         statics: unshot.statics.clone(),
+        remote,
     }
 }
 
@@ -303,7 +304,11 @@ pub(super) fn gather_through_field(
                 .count() as u64
         })
         .collect();
-    let chunk_owner = share::split_by_weight(&chunk_reads, share.ranks());
+    // (A partitioned build's chunks are gathered where their subfields are.)
+    let chunk_owner = match &geo.partition {
+        Some(part) => part.chunk_owner.clone(),
+        None => share::split_by_weight(&chunk_reads, share.ranks()),
+    };
     let rank = share.rank();
     let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
         .into_par_iter()

@@ -43,7 +43,7 @@ pub(super) fn push_paper(
         let mut deposits: Vec<Vec<PaperDeposit>> = batch
             .par_iter()
             .map(|&k| {
-                if k % ranks != rank {
+                if paper_owner(geo, k, ranks) != rank {
                     progress(1);
                     return Vec::new();
                 }
@@ -53,10 +53,10 @@ pub(super) fn push_paper(
             })
             .collect();
         if ranks > 1 {
-            complete_deposits(share, batch, &mut deposits);
+            complete_deposits(geo, share, batch, &mut deposits);
         }
         for deposit in deposits.into_iter().flatten() {
-            receivers.add(deposit);
+            receivers.add(geo, slots, deposit);
         }
     }
     let (mut irradiance, specular) = receivers.finish();
@@ -74,6 +74,16 @@ pub(super) fn push_paper(
         mirrored_emission: false,
         delivered,
         statics: unshot.statics.clone(),
+        remote: Vec::new(),
+    }
+}
+
+/// The process that finds subfield `k`'s deposits: the one holding it in a
+/// partitioned build, else process `k % ranks`.
+fn paper_owner(geo: &FieldGeometry, k: usize, ranks: usize) -> usize {
+    match &geo.partition {
+        Some(part) => part.owner[k] as usize,
+        None => k % ranks,
     }
 }
 
@@ -114,8 +124,18 @@ impl Receivers {
         }
     }
 
-    /// Adds one deposit.
-    fn add(&mut self, deposit: PaperDeposit) {
+    /// Adds one deposit (in a partitioned build, a specular one only where
+    /// this process holds its subfield, finding its slot there first).
+    fn add(&mut self, geo: &FieldGeometry, slots: &[Slots], deposit: PaperDeposit) {
+        let deposit = match deposit {
+            PaperDeposit::Specular { subfield, .. } if !geo.holds(subfield as usize) => return,
+            PaperDeposit::Unresolved(u) if !geo.holds(u.subfield as usize) => return,
+            PaperDeposit::Unresolved(u) => match u.resolve(geo, slots) {
+                Some(d) => d,
+                None => return,
+            },
+            d => d,
+        };
         match deposit {
             PaperDeposit::Diffuse { element, power } => {
                 let acc = &mut self.accumulator[element as usize];
@@ -129,6 +149,7 @@ impl Receivers {
                 slot,
                 radiance,
             } => self.specular[subfield as usize][slot as usize] += radiance,
+            PaperDeposit::Unresolved(_) => {}
         }
     }
 
@@ -151,80 +172,45 @@ impl Receivers {
 }
 
 /// Fills the deposit lists of `batch`'s subfields that other processes of
-/// `share` found (subfield `k` is process `k % ranks`'s).
+/// `share` found (see [`paper_owner`]).
 pub(super) fn complete_deposits(
+    geo: &FieldGeometry,
     share: &dyn Share,
     batch: &[usize],
     deposits: &mut [Vec<PaperDeposit>],
 ) {
     let (rank, ranks) = (share.rank(), share.ranks());
-    // Per list: its length, then 6 words per deposit (kind, index, slot, RGB).
+    // Per list: its length, then per deposit its kind and its words.
     let mut mine: Vec<u32> = Vec::new();
     for (&k, list) in batch.iter().zip(deposits.iter()) {
-        if k % ranks != rank {
+        if paper_owner(geo, k, ranks) != rank {
             continue;
         }
         mine.push(list.len() as u32);
         for d in list {
-            let (kind, index, slot, v) = match *d {
-                PaperDeposit::Diffuse { element, power } => (0, element, 0, power),
-                PaperDeposit::Specular {
-                    subfield,
-                    slot,
-                    radiance,
-                } => (1, subfield, slot, radiance),
-            };
-            mine.extend([
-                kind,
-                index,
-                slot,
-                v.x.to_bits(),
-                v.y.to_bits(),
-                v.z.to_bits(),
-            ]);
+            d.encode(&mut mine);
         }
     }
-    let words: Vec<Vec<u32>> = share
-        .all_gather(bytemuck::cast_slice(&mine))
-        .iter()
-        .map(|bytes| {
-            bytes
-                .chunks_exact(4)
-                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect()
-        })
-        .collect();
+    let words = super::share::gather_words(share, &mine);
     let mut at = vec![0usize; ranks];
     for (&k, list) in batch.iter().zip(deposits.iter_mut()) {
-        let o = k % ranks;
+        let o = paper_owner(geo, k, ranks);
         if o == rank || o >= words.len() {
             continue;
         }
         let words = &words[o];
         let count = words.get(at[o]).copied().unwrap_or(0) as usize;
         at[o] += 1;
-        let records = words.get(at[o]..at[o] + 6 * count).unwrap_or(&[]);
-        at[o] += 6 * count;
         list.clear();
-        list.extend(records.chunks_exact(6).map(|w| {
-            let v = Vec3::new(
-                f32::from_bits(w[3]),
-                f32::from_bits(w[4]),
-                f32::from_bits(w[5]),
-            );
-            if w[0] == 0 {
-                PaperDeposit::Diffuse {
-                    element: w[1],
-                    power: v,
+        for _ in 0..count {
+            match PaperDeposit::decode(words.get(at[o]..).unwrap_or(&[])) {
+                Some((d, used)) => {
+                    list.push(d);
+                    at[o] += used;
                 }
-            } else {
-                PaperDeposit::Specular {
-                    subfield: w[1],
-                    slot: w[2],
-                    radiance: v,
-                }
+                None => break,
             }
-        }));
+        }
     }
 }
 
@@ -243,6 +229,108 @@ pub(super) enum PaperDeposit {
         slot: u32,
         radiance: Vec3,
     },
+    /// Radiance into the ray of a subfield another process holds, its slot
+    /// to be found there (a partitioned build).
+    Unresolved(Unresolved),
+}
+
+/// A specular deposit into subfield `subfield` (another process's) at
+/// `x`, on the T-intersection of primitive side `prim` within `tol` whose
+/// light leaves along the oriented direction (`flipped`: `-w`).
+#[derive(Clone, Copy)]
+pub(super) struct Unresolved {
+    subfield: u32,
+    flipped: bool,
+    x: Vec3,
+    prim: u32,
+    tol: f32,
+    radiance: Vec3,
+}
+
+impl Unresolved {
+    /// The deposit into the slot the one-process push finds (none where it
+    /// finds none), in the subfield this process holds.
+    fn resolve(&self, geo: &FieldGeometry, slots: &[Slots]) -> Option<PaperDeposit> {
+        let k2 = self.subfield as usize;
+        let (i2, j2) = geo.nearest_cell(k2, self.x);
+        let t2 = geo.tint_near(k2, i2, j2, self.x, self.prim, self.tol)?;
+        (geo.subfields[k2].along_w(t2) == !self.flipped).then(|| PaperDeposit::Specular {
+            subfield: self.subfield,
+            slot: slots[k2].get(t2),
+            radiance: self.radiance,
+        })
+    }
+}
+
+fn vec3_words(v: Vec3) -> [u32; 3] {
+    v.to_array().map(f32::to_bits)
+}
+
+fn words_vec3(w: &[u32]) -> Vec3 {
+    Vec3::new(
+        f32::from_bits(w[0]),
+        f32::from_bits(w[1]),
+        f32::from_bits(w[2]),
+    )
+}
+
+impl PaperDeposit {
+    /// Appends the deposit's words: its kind, then its fields.
+    fn encode(&self, out: &mut Vec<u32>) {
+        match *self {
+            PaperDeposit::Diffuse { element, power } => {
+                out.extend([0, element]);
+                out.extend(vec3_words(power));
+            }
+            PaperDeposit::Specular {
+                subfield,
+                slot,
+                radiance,
+            } => {
+                out.extend([1, subfield, slot]);
+                out.extend(vec3_words(radiance));
+            }
+            PaperDeposit::Unresolved(u) => {
+                out.extend([2, u.subfield | (u.flipped as u32) << 31]);
+                out.extend(vec3_words(u.x));
+                out.extend([u.prim, u.tol.to_bits()]);
+                out.extend(vec3_words(u.radiance));
+            }
+        }
+    }
+
+    /// The deposit [`Self::encode`] wrote at the start of `w`, and its words.
+    fn decode(w: &[u32]) -> Option<(PaperDeposit, usize)> {
+        match *w.first()? {
+            0 if w.len() >= 5 => Some((
+                PaperDeposit::Diffuse {
+                    element: w[1],
+                    power: words_vec3(&w[2..5]),
+                },
+                5,
+            )),
+            1 if w.len() >= 6 => Some((
+                PaperDeposit::Specular {
+                    subfield: w[1],
+                    slot: w[2],
+                    radiance: words_vec3(&w[3..6]),
+                },
+                6,
+            )),
+            2 if w.len() >= 10 => Some((
+                PaperDeposit::Unresolved(Unresolved {
+                    subfield: w[1] & !(1 << 31),
+                    flipped: w[1] >> 31 == 1,
+                    x: words_vec3(&w[2..5]),
+                    prim: w[5],
+                    tol: f32::from_bits(w[6]),
+                    radiance: words_vec3(&w[7..10]),
+                }),
+                10,
+            )),
+            _ => None,
+        }
+    }
 }
 
 /// The paper push's deposits from the T-intersections of subfield `k`, in
@@ -339,8 +427,21 @@ fn specular_deposits(
     let mut deposit = |out_dir: Vec3, share: Vec3, prim_id: u32| {
         let o = geo.directions.nearest(out_dir);
         let k2 = o.index as usize;
-        let (i2, j2) = geo.nearest_cell(k2, x);
         let tol = depth_tolerance(geo.grid.h, out_dir.dot(n));
+        if !geo.holds(k2) {
+            // Another process holds the ray: it finds the slot.
+            let dw2 = geo.directions.get(k2).weight;
+            out.push(PaperDeposit::Unresolved(Unresolved {
+                subfield: k2 as u32,
+                flipped: o.flipped,
+                x,
+                prim: prim_id,
+                tol,
+                radiance: share * l * (dir.weight / dw2),
+            }));
+            return;
+        }
+        let (i2, j2) = geo.nearest_cell(k2, x);
         if let Some(t2) = geo.tint_near(k2, i2, j2, x, prim_id, tol) {
             let sub2 = &geo.subfields[k2];
             let along_plus = !o.flipped;

@@ -92,6 +92,21 @@ pub fn complete<T: bytemuck::Pod>(
     }
 }
 
+/// Every process's `mine` as 32-bit words, indexed by process (called by
+/// all processes together).
+pub fn gather_words(share: &dyn Share, mine: &[u32]) -> Vec<Vec<u32>> {
+    let bytes: Vec<u8> = mine.iter().flat_map(|w| w.to_le_bytes()).collect();
+    share
+        .all_gather(&bytes)
+        .iter()
+        .map(|b| {
+            b.chunks_exact(4)
+                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect()
+        })
+        .collect()
+}
+
 /// The contiguous part of `0..count` process `rank` of `ranks` owns.
 pub fn range_of(count: usize, rank: usize, ranks: usize) -> std::ops::Range<usize> {
     let ranks = ranks.max(1);

@@ -26,10 +26,10 @@ pub(super) fn specular_pull(
     mut out_all: Vec<Vec<Half3>>,
     progress: &(dyn Fn(u64) + Sync),
     share: &dyn Share,
-) -> Vec<Vec<Half3>> {
+) -> (Vec<Vec<Half3>>, Vec<Half3>) {
     out_all.resize_with(geo.subfields.len(), Vec::new);
     let lens: Vec<usize> = unshot.specular.iter().map(Vec::len).collect();
-    let owner = pull_owners(params, unshot, share);
+    let owner = pull_owners(geo, params, unshot, share);
     let rank = share.rank();
     let pull = Pull {
         geo,
@@ -53,17 +53,31 @@ pub(super) fn specular_pull(
             pull.subfield(k, out);
         }
     });
+    if geo.partition.is_some() {
+        // Each process keeps its own subfields' and receives only what its
+        // sources read of the others'.
+        let st = &unshot.statics;
+        let remote =
+            super::remote::exchange_specular(geo, share, &st.spec_bases, &st.remote, &|k, s| {
+                out_all[k][s]
+            });
+        return (out_all, remote);
+    }
     share::complete(share, &mut out_all, &lens, &owner);
-    out_all
+    (out_all, Vec::new())
 }
 
 /// Which process pulls each subfield (empty for one process): its work is
 /// about its slots (a glossy slot reads a lobe of directions).
 pub(super) fn pull_owners(
+    geo: &FieldGeometry,
     params: &PropagationParams,
     unshot: &Unshot,
     share: &dyn Share,
 ) -> Vec<usize> {
+    if let Some(part) = &geo.partition {
+        return part.owner.iter().map(|&o| o as usize).collect();
+    }
     if share.ranks() <= 1 {
         return Vec::new();
     }

@@ -3,7 +3,8 @@
 //! slot its mirrored ray reads, glass's two), étendues and emission.
 
 use super::gather::arriving_source;
-use super::{Shade, Unshot, CHUNKS, NO_SLOT};
+use super::{Shade, Share, Unshot, CHUNKS, NO_SLOT};
+use crate::field::directions::Oriented;
 use crate::field::specular::{Half3, Slots};
 use crate::field::{FieldGeometry, NO_ELEMENT};
 use crate::scene::Coat;
@@ -39,6 +40,10 @@ pub(super) struct Statics {
     pub(super) glass: Vec<Vec<GlassSources>>,
     /// Global index of each subfield's first specular slot.
     pub(super) spec_bases: Vec<u32>,
+    /// The global specular slots in other processes' subfields that some
+    /// process's sources read, ascending: their unshot radiance is
+    /// exchanged each cycle (empty without a partition).
+    pub(super) remote: Vec<u32>,
     /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
     pub(super) hemisphere: Vec<f32>,
     /// Per element of a textured field: its albedo over pi (its footprint's
@@ -53,62 +58,154 @@ pub(super) struct Statics {
 /// Per subfield: each ideal mirror slot's source element, the sparse
 /// mirror slots whose source is specular (with its global slot), whether
 /// any slot is looked up each cycle (glossy or glass), and each glass
-/// slot's sources, all resolved once.
+/// slot's sources, all resolved once (in a partitioned build, the sources
+/// in other processes' subfields asked of them, see [`super::remote`]).
 #[allow(clippy::type_complexity)] // the four per-subfield tables of `Statics`
 pub(super) fn slot_sources(
     geo: &FieldGeometry,
     shades: &[Shade],
     slots: &[Slots],
     spec_bases: &[u32],
+    share: &dyn Share,
 ) -> (
     Vec<Vec<u32>>,
     Vec<Vec<(u32, u32)>>,
     Vec<bool>,
     Vec<Vec<GlassSources>>,
 ) {
-    let h = geo.grid.h;
-    // Per subfield: each slot's source element, the sparse specular
-    // sources, whether any slot is looked up each cycle, the glass sources.
-    pub(super) type Sources = ((Vec<u32>, Vec<(u32, u32)>), (bool, Vec<GlassSources>));
-    let resolve = |source| Source::of(geo, shades, slots, spec_bases, source);
-    let sources: Vec<Sources> = geo
-        .subfields
-        .par_iter()
-        .enumerate()
-        .map(|(k, sub)| {
-            let mut elements = Vec::with_capacity(slots[k].len());
-            let mut specular = Vec::new();
-            let mut glossy = false;
-            let mut glass = Vec::new();
-            for (i, j, t, slot) in slotted(sub, &slots[k]) {
-                let prim_id = sub.primitive(t);
-                let material = geo.material_of(prim_id);
-                if material.is_glossy() || material.glass().is_some() {
-                    elements.push(NO_SOURCE);
-                    glossy = true;
-                    if material.glass().is_some() {
-                        glass.push(GlassSources::of(geo, k, (i, j, t), &resolve));
-                    }
-                    continue;
-                }
-                let (x, n) = geo.surface_at(k, i, j, t);
-                let leaving = geo.leaving(k, t);
-                let r = 2.0 * leaving.dot(n) * n - leaving;
-                let o = geo.directions.nearest(r);
-                let source =
-                    arriving_source(geo, o, x, prim_id, depth_tolerance(h, r.dot(n))).flatten();
-                // Resolve the source to what its outgoing light is made of.
-                let source = resolve(source);
-                if source.specular != NO_SOURCE {
-                    specular.push((slot, source.specular));
-                }
-                elements.push(source.element);
-            }
-            ((elements, specular), (glossy, glass))
-        })
-        .collect();
+    // The source of the light arriving along `o` at `x` (primitive side
+    // `prim`, depth tolerance `tol`), resolved to what its light is made of.
+    let answer = |o: Oriented, x: Vec3, prim: u32, tol: f32| {
+        Source::of(
+            geo,
+            shades,
+            slots,
+            spec_bases,
+            arriving_source(geo, o, x, prim, tol).flatten(),
+        )
+    };
+    let sources: Vec<Sources> = match geo.partition {
+        None => (0..geo.subfields.len())
+            .into_par_iter()
+            .map(|k| subfield_sources(geo, slots, k, &|q: Asked| answer(q.o, q.x, q.prim, q.tol)))
+            .collect(),
+        Some(_) => super::remote::sources_shared(geo, slots, share, &answer),
+    };
     let ((mirror, mirror_specular), (glossy_slots, glass)) = sources.into_iter().unzip();
     (mirror, mirror_specular, glossy_slots, glass)
+}
+
+/// Per subfield: each slot's source element, the sparse specular sources,
+/// whether any slot is looked up each cycle, the glass sources.
+pub(super) type Sources = ((Vec<u32>, Vec<(u32, u32)>), (bool, Vec<GlassSources>));
+
+/// A look-up of the source of the light arriving along `o` at `x` on
+/// primitive side `prim` (depth tolerance `tol`), for `target`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Asked {
+    pub(super) target: Target,
+    pub(super) o: Oriented,
+    pub(super) x: Vec3,
+    pub(super) prim: u32,
+    pub(super) tol: f32,
+}
+
+/// Which source of a subfield's [`Sources`] a look-up finds: an ideal
+/// mirror slot's, or glass slot `index`'s reflected or refracted one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Target {
+    /// The ideal mirror slot's.
+    Mirror(u32),
+    /// The glass slot's (its index among the subfield's glass slots) along its mirrored direction.
+    Reflected(u32),
+    /// The glass slot's along its refracted direction at its twin.
+    Refracted(u32),
+}
+
+/// The [`Sources`] of subfield `k`, each source found by `look`.
+pub(super) fn subfield_sources(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    k: usize,
+    look: &dyn Fn(Asked) -> Source,
+) -> Sources {
+    let h = geo.grid.h;
+    let sub = &geo.subfields[k];
+    let mut elements = Vec::with_capacity(slots[k].len());
+    let mut specular = Vec::new();
+    let mut glossy = false;
+    let mut glass = Vec::new();
+    for (i, j, t, slot) in slotted(sub, &slots[k]) {
+        let prim_id = sub.primitive(t);
+        let material = geo.material_of(prim_id);
+        if material.is_glossy() || material.glass().is_some() {
+            elements.push(NO_SOURCE);
+            glossy = true;
+            if material.glass().is_some() {
+                let index = glass.len() as u32;
+                glass.push(GlassSources::of(geo, k, (i, j, t), index, look));
+            }
+            continue;
+        }
+        let (x, n) = geo.surface_at(k, i, j, t);
+        let leaving = geo.leaving(k, t);
+        let r = 2.0 * leaving.dot(n) * n - leaving;
+        // Resolve the source to what its outgoing light is made of.
+        let source = look(Asked {
+            target: Target::Mirror(slot),
+            o: geo.directions.nearest(r),
+            x,
+            prim: prim_id,
+            tol: depth_tolerance(h, r.dot(n)),
+        });
+        if source.specular != NO_SOURCE {
+            specular.push((slot, source.specular));
+        }
+        elements.push(source.element);
+    }
+    ((elements, specular), (glossy, glass))
+}
+
+/// Per chunk of directions: each element's étendue (all, escaping),
+/// emitted power, escaped emission.
+pub(super) type Partial = (Vec<(f32, f32)>, Vec3, Vec3);
+
+/// The chunks' partial sums, each from the process holding the chunk's
+/// subfields (as they are without a partition).
+fn complete_partials(
+    geo: &FieldGeometry,
+    share: &dyn Share,
+    partial: Vec<Partial>,
+    count: usize,
+) -> Vec<Partial> {
+    let Some(part) = geo.partition.as_ref() else {
+        return partial;
+    };
+    let mut flat: Vec<Vec<f32>> = partial
+        .into_iter()
+        .map(|(et, em, es)| {
+            let mut v: Vec<f32> = et.into_iter().flat_map(|(a, b)| [a, b]).collect();
+            v.extend(em.to_array());
+            v.extend(es.to_array());
+            v
+        })
+        .collect();
+    let lens = vec![2 * count + 6; flat.len()];
+    super::share::complete(share, &mut flat, &lens, &part.chunk_owner);
+    flat.into_iter()
+        .map(|v| {
+            let et = v[..2 * count]
+                .chunks_exact(2)
+                .map(|c| (c[0], c[1]))
+                .collect();
+            let at = 2 * count;
+            (
+                et,
+                Vec3::from_slice(&v[at..at + 3]),
+                Vec3::from_slice(&v[at + 3..at + 6]),
+            )
+        })
+        .collect()
 }
 
 /// Each element's étendue (of all its T-intersections, and of those whose
@@ -117,13 +214,13 @@ pub(super) fn slot_sources(
 pub(super) fn etendue_and_emission(
     geo: &FieldGeometry,
     shades: &[Shade],
+    share: &dyn Share,
 ) -> (Vec<(f32, f32)>, (Vec3, Vec3)) {
     let h2 = geo.grid.h * geo.grid.h;
     let count = geo.elements.len();
     let k_count = geo.subfields.len();
     let chunk_len = k_count.div_ceil(CHUNKS);
     // Per chunk: each element's étendue (all, escaping), emitted power, escaped emission.
-    pub(super) type Partial = (Vec<(f32, f32)>, Vec3, Vec3);
     let partial: Vec<Partial> = (0..CHUNKS)
         .into_par_iter()
         .map(|c| {
@@ -153,6 +250,7 @@ pub(super) fn etendue_and_emission(
             (etendue, emitted, escaped)
         })
         .collect();
+    let partial = complete_partials(geo, share, partial, count);
     let mut element_etendue = vec![(0.0f32, 0.0f32); count];
     let mut emitted = (Vec3::ZERO, Vec3::ZERO);
     for (et, em, es) in partial {
@@ -166,7 +264,9 @@ pub(super) fn etendue_and_emission(
     (element_etendue, emitted)
 }
 
-pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
+/// The statics of a propagation over `geo` with specular `slots`, by all
+/// the processes of `share` together (each resolving its own subfields').
+pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots], share: &dyn Share) -> Statics {
     let shades: Vec<Shade> = (0..geo.primitives.len())
         .map(|p| {
             let m = geo.material_of(p as u32);
@@ -179,7 +279,7 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         })
         .collect();
     let k_count = geo.subfields.len();
-    let (element_etendue, emitted) = etendue_and_emission(geo, &shades);
+    let (element_etendue, emitted) = etendue_and_emission(geo, &shades, share);
     let slot_escapes = geo
         .subfields
         .par_iter()
@@ -198,12 +298,24 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         .collect();
     let mut spec_bases = Vec::with_capacity(k_count);
     let mut next = 0u32;
-    for s in slots {
+    for count in super::remote::slot_counts(geo, share, slots) {
         spec_bases.push(next);
-        next += s.len() as u32;
+        next += count;
     }
     let (mirror, mirror_specular, glossy_slots, glass) =
-        slot_sources(geo, &shades, slots, &spec_bases);
+        slot_sources(geo, &shades, slots, &spec_bases, share);
+    let remote = super::remote::remote_slots(
+        geo,
+        share,
+        &spec_bases,
+        mirror_specular.iter().flatten().map(|&(_, g)| g).chain(
+            glass
+                .iter()
+                .flatten()
+                .flat_map(|g| [g.reflected.specular, g.refracted.specular])
+                .filter(|&g| g != NO_SOURCE),
+        ),
+    );
     let hemisphere = geo
         .elements
         .normal
@@ -229,6 +341,7 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots]) -> Statics {
         glossy_slots,
         glass,
         spec_bases,
+        remote,
     }
 }
 
@@ -242,6 +355,12 @@ pub(super) struct Source {
 }
 
 impl Source {
+    /// No source: nothing sends light.
+    pub(super) const NONE: Source = Source {
+        element: NO_SOURCE,
+        specular: NO_SOURCE,
+    };
+
     /// The source T-intersection `p` of subfield `k2` (`None`: nothing).
     pub(super) fn of(
         geo: &FieldGeometry,
@@ -250,10 +369,7 @@ impl Source {
         spec_bases: &[u32],
         source: Option<(usize, usize)>,
     ) -> Source {
-        let mut out = Source {
-            element: NO_SOURCE,
-            specular: NO_SOURCE,
-        };
+        let mut out = Source::NONE;
         if let Some((k2, p)) = source {
             let sub2 = &geo.subfields[k2];
             if shades[sub2.primitive(p) as usize].diffuse {
@@ -279,8 +395,7 @@ impl Source {
                 * unshot.irradiance[self.element as usize];
         }
         if self.specular != NO_SOURCE {
-            let (k2, s2) = st.locate(self.specular);
-            l += unshot.specular[k2][s2].get();
+            l += unshot.specular_slot(geo, self.specular);
         }
         l
     }
@@ -297,39 +412,45 @@ pub(super) struct GlassSources {
 }
 
 impl GlassSources {
-    /// The sources of glass T-intersection `t` of ray `(i, j)` of subfield `k`.
+    /// The sources of glass T-intersection `t` of ray `(i, j)` of subfield
+    /// `k` (its `index`-th glass slot), each found by `look`.
     pub(super) fn of(
         geo: &FieldGeometry,
         k: usize,
         (i, j, t): (i32, i32, usize),
-        resolve: &impl Fn(Option<(usize, usize)>) -> Source,
+        index: u32,
+        look: &dyn Fn(Asked) -> Source,
     ) -> GlassSources {
         let prim_id = geo.subfields[k].primitive(t);
         let (x, n) = geo.surface_at(k, i, j, t);
         let leaving = geo.leaving(k, t);
-        let source_along = |r: Vec3, n: Vec3, prim: u32| {
-            let o = geo.directions.nearest(r);
-            resolve(
-                arriving_source(geo, o, x, prim, depth_tolerance(geo.grid.h, r.dot(n))).flatten(),
-            )
+        let source_along = |r: Vec3, n: Vec3, prim: u32, target: Target| {
+            look(Asked {
+                target,
+                o: geo.directions.nearest(r),
+                x,
+                prim,
+                tol: depth_tolerance(geo.grid.h, r.dot(n)),
+            })
         };
-        let reflected = source_along(2.0 * leaving.dot(n) * n - leaving, n, prim_id);
-        let none = Source {
-            element: NO_SOURCE,
-            specular: NO_SOURCE,
-        };
+        let reflected = source_along(
+            2.0 * leaving.dot(n) * n - leaving,
+            n,
+            prim_id,
+            Target::Reflected(index),
+        );
         let twin = geo.twins[prim_id as usize];
         let glass = geo.material_of(prim_id).glass().copied();
         let flipped = geo.primitives[prim_id as usize].flipped;
         match glass.and_then(|g| g.transmitted_share(leaving, n, flipped)) {
             Some((far, through)) if twin != crate::field::primitive::NO_TWIN => GlassSources {
                 reflected,
-                refracted: source_along(far, -n, twin),
+                refracted: source_along(far, -n, twin, Target::Refracted(index)),
                 through,
             },
             _ => GlassSources {
                 reflected,
-                refracted: none,
+                refracted: Source::NONE,
                 through: 0.0,
             },
         }
@@ -361,8 +482,7 @@ pub(super) fn mirror_arriving(
         *cursor += 1;
     }
     if let Some(&(_, spec)) = sources.get(*cursor).filter(|&&(s, _)| s as usize == slot) {
-        let (k2, s2) = st.locate(spec);
-        l += unshot.specular[k2][s2].get();
+        l += unshot.specular_slot(geo, spec);
     }
     l
 }

@@ -1,0 +1,321 @@
+//! A field's subfields split between the processes of an MPI job: which
+//! process holds (rasterises, links, propagates and writes) which subfield,
+//! and the geometry one process builds of its own subfields, its elements'
+//! links across the others' answered by a collective exchange.
+//!
+//! Subfields are independent in rasterisation; what crosses processes is
+//! the element list (every process holds every element) and the linking's
+//! search of an element's own subfield, which may be another process's.
+
+use super::elements::{element_search_order, ElementSearch, Elements};
+use super::geometry::{surface_of, Linking};
+use super::{FieldGeometry, NO_ELEMENT};
+use crate::propagate::share::{gather_words, split_by_weight};
+use crate::propagate::Share;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Which process holds each subfield.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Partition {
+    /// This process.
+    pub rank: usize,
+    /// The processes.
+    pub ranks: usize,
+    /// Per subfield, the process that holds it.
+    pub owner: Vec<u32>,
+    /// Per chunk of directions of the gathers (`propagate`'s fixed chunks),
+    /// the process that holds its subfields.
+    pub chunk_owner: Vec<usize>,
+    /// T-intersections of all processes' subfields together.
+    pub tints: u64,
+}
+
+impl Partition {
+    /// `count` subfields split in `chunks` contiguous chunks of directions
+    /// (as the gathers split them), whole chunks dealt to `ranks`
+    /// processes in turn of about equal size.
+    pub fn by_chunks(count: usize, chunks: usize, rank: usize, ranks: usize) -> Self {
+        let chunk_len = count.div_ceil(chunks).max(1);
+        let chunk_owner = split_by_weight(&vec![1; chunks], ranks);
+        let owner = (0..count)
+            .map(|k| chunk_owner[(k / chunk_len).min(chunks - 1)] as u32)
+            .collect();
+        Partition {
+            rank,
+            ranks,
+            owner,
+            chunk_owner,
+            tints: 0,
+        }
+    }
+
+    /// Whether this process holds subfield `k`.
+    #[inline]
+    pub fn holds(&self, k: usize) -> bool {
+        self.owner[k] as usize == self.rank
+    }
+}
+
+/// A link the searching process could not finish: T-intersection `t` of
+/// primitive `prim` at `p`, whose search reached a subfield another
+/// process holds at step `from` of [`element_search_order`].
+#[derive(Clone, Copy)]
+struct Pending {
+    t: u32,
+    prim: u32,
+    p: Vec3,
+    from: u32,
+}
+
+/// Subfields linked between two exchanges of unfinished links (bounds the
+/// exchange's memory).
+const LINK_BATCH: usize = 32;
+
+impl FieldGeometry {
+    /// Pass 1 of the linking on a partitioned geometry: each process finds
+    /// the elements of its own subfields, and every process assembles
+    /// every process's in subfield order (the one-process numbering).
+    /// Returns them with each held subfield's own element ids.
+    pub(super) fn own_elements_shared(
+        &self,
+        diffuse: &[bool],
+        share: &dyn Share,
+    ) -> (Elements, Vec<Vec<u32>>) {
+        let (held, own_ids) = self.own_elements(diffuse);
+        // Per held subfield, in order: its count, then per element its
+        // T-intersection, position, normal and primitive (8 words).
+        let part = self.partition.as_ref().expect("a partitioned geometry");
+        let mut mine: Vec<u32> = Vec::new();
+        let mut start = 0;
+        let mut counts = vec![0usize; self.subfields.len()];
+        for &k in &held.subfield {
+            counts[k as usize] += 1;
+        }
+        for (k, &count) in counts.iter().enumerate() {
+            if !part.holds(k) {
+                continue;
+            }
+            mine.push(count as u32);
+            for e in start..start + count {
+                mine.push(held.tint[e]);
+                mine.extend(held.position[e].to_array().map(f32::to_bits));
+                mine.extend(held.normal[e].to_array().map(f32::to_bits));
+                mine.push(held.prim[e]);
+            }
+            start += count;
+        }
+        drop(held);
+        let all = gather_words(share, &mine);
+        drop(mine);
+        let mut at = vec![0usize; all.len()];
+        let mut elements = Elements::default();
+        let mut own_ids = own_ids;
+        for k in 0..self.subfields.len() {
+            let o = part.owner[k] as usize;
+            let words = &all[o];
+            let count = words[at[o]] as usize;
+            at[o] += 1;
+            for w in words[at[o]..at[o] + 8 * count].chunks_exact(8) {
+                let id = elements.len() as u32;
+                if o == part.rank {
+                    own_ids[k][w[0] as usize] = id;
+                }
+                let v = |c: &[u32]| {
+                    Vec3::new(
+                        f32::from_bits(c[0]),
+                        f32::from_bits(c[1]),
+                        f32::from_bits(c[2]),
+                    )
+                };
+                elements.subfield.push(k as u32);
+                elements.tint.push(w[0]);
+                elements.position.push(v(&w[1..4]));
+                elements.normal.push(v(&w[4..7]));
+                elements.prim.push(w[7]);
+            }
+            at[o] += 8 * count;
+        }
+        (elements, own_ids)
+    }
+
+    /// Pass 2 of the linking on a partitioned geometry: each process links
+    /// its own subfields, a batch at a time; the links whose search reaches
+    /// another process's subfield are asked of every process, each answering
+    /// from its own subfields, and the first subfield of the search that
+    /// holds one gives it (the one-process answer).
+    pub(super) fn links_shared(
+        &self,
+        linking: &Linking,
+        share: &dyn Share,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Vec<Vec<u32>> {
+        let part = self.partition.as_ref().expect("a partitioned geometry");
+        let held: Vec<usize> = (0..self.subfields.len())
+            .filter(|&k| part.holds(k))
+            .collect();
+        let rounds = gather_words(share, &[held.len().div_ceil(LINK_BATCH) as u32])
+            .iter()
+            .map(|w| w[0])
+            .max()
+            .unwrap_or(0) as usize;
+        let mut links: Vec<Vec<u32>> = vec![Vec::new(); self.subfields.len()];
+        let mut batches = held.chunks(LINK_BATCH);
+        for _ in 0..rounds {
+            let batch = batches.next().unwrap_or(&[]);
+            let mut found: Vec<(Vec<u32>, Vec<Pending>)> = batch
+                .par_iter()
+                .map(|&k| {
+                    let r = self.links_held(linking, k);
+                    progress(1);
+                    r
+                })
+                .collect();
+            let answers = self.ask_links(linking, share, &found);
+            let mut next = answers.into_iter();
+            for (link, pending) in &mut found {
+                for q in pending.iter() {
+                    link[q.t as usize] = next.next().unwrap_or(NO_ELEMENT);
+                }
+            }
+            for (&k, (link, _)) in batch.iter().zip(found) {
+                links[k] = link;
+            }
+        }
+        progress((self.subfields.len() - held.len()) as u64);
+        links
+    }
+
+    /// The element of every T-intersection of held subfield `k`, with the
+    /// links left unfinished because their search reaches another
+    /// process's subfield.
+    fn links_held(&self, linking: &Linking, k: usize) -> (Vec<u32>, Vec<Pending>) {
+        let part = self.partition.as_ref().expect("a partitioned geometry");
+        let search = self.element_search(linking);
+        let sub = &self.subfields[k];
+        let dir = self.directions.get(k);
+        let mut link = vec![NO_ELEMENT; sub.len()];
+        let mut pending = Vec::new();
+        for (i, j, range) in sub.rays() {
+            for t in range {
+                if linking.own_ids[k][t] != NO_ELEMENT {
+                    link[t] = linking.own_ids[k][t];
+                    continue;
+                }
+                let id = sub.primitive(t);
+                if !linking.diffuse[id as usize] {
+                    continue;
+                }
+                let p = self.grid.point(dir, i, j, sub.depth(t));
+                if let Some(e) = linking.in_table(id, p) {
+                    link[t] = e;
+                    continue;
+                }
+                let prim = &self.primitives[id as usize];
+                let surface = surface_of(prim);
+                let order = element_search_order(&self.directions, prim, self.planar(id), p);
+                for (step, &kk) in order.iter().enumerate() {
+                    if !part.holds(kk as usize) {
+                        pending.push(Pending {
+                            t: t as u32,
+                            prim: id,
+                            p,
+                            from: step as u32,
+                        });
+                        break;
+                    }
+                    let e = search.search(kk as usize, surface, p);
+                    if e != NO_ELEMENT {
+                        link[t] = e;
+                        break;
+                    }
+                }
+            }
+        }
+        (link, pending)
+    }
+
+    /// The element direction of primitive `id` if it is planar.
+    fn planar(&self, id: u32) -> Option<u32> {
+        let planar = self.element_directions[id as usize];
+        (planar != u32::MAX).then_some(planar)
+    }
+
+    /// The search of this process's subfields for elements.
+    fn element_search<'a>(&'a self, linking: &'a Linking) -> ElementSearch<'a> {
+        ElementSearch {
+            grid: &self.grid,
+            dirs: &self.directions,
+            surfaces: &self.surfaces,
+            subfields: &self.subfields,
+            own_ids: linking.own_ids,
+        }
+    }
+
+    /// Every process's unfinished links exchanged and answered: this
+    /// process's answers, in the order of `found`'s pending lists.
+    fn ask_links(
+        &self,
+        linking: &Linking,
+        share: &dyn Share,
+        found: &[(Vec<u32>, Vec<Pending>)],
+    ) -> Vec<u32> {
+        let part = self.partition.as_ref().expect("a partitioned geometry");
+        let mut mine: Vec<u32> = Vec::new();
+        for q in found.iter().flat_map(|(_, p)| p) {
+            mine.push(q.prim);
+            mine.extend(q.p.to_array().map(f32::to_bits));
+            mine.push(q.from);
+        }
+        let asked = gather_words(share, &mine);
+        drop(mine);
+        let search = self.element_search(linking);
+        // Per process's question, in order: the first step of its search
+        // at a subfield this process holds that finds an element, and it.
+        let answers: Vec<Vec<u32>> = asked
+            .par_iter()
+            .map(|words| {
+                let mut out = Vec::with_capacity(words.len() / 5 * 2);
+                for w in words.chunks_exact(5) {
+                    let id = w[0];
+                    let p = Vec3::new(
+                        f32::from_bits(w[1]),
+                        f32::from_bits(w[2]),
+                        f32::from_bits(w[3]),
+                    );
+                    let prim = &self.primitives[id as usize];
+                    let order = element_search_order(&self.directions, prim, self.planar(id), p);
+                    let surface = surface_of(prim);
+                    let hit = order
+                        .iter()
+                        .enumerate()
+                        .skip(w[4] as usize)
+                        .filter(|&(_, &kk)| part.holds(kk as usize))
+                        .map(|(step, &kk)| (step as u32, search.search(kk as usize, surface, p)))
+                        .find(|&(_, e)| e != NO_ELEMENT)
+                        .unwrap_or((u32::MAX, NO_ELEMENT));
+                    out.extend([hit.0, hit.1]);
+                }
+                out
+            })
+            .collect();
+        // This process's questions come after the earlier processes'.
+        let before: usize = asked[..part.rank].iter().map(|w| w.len() / 5).sum();
+        let count = asked[part.rank].len() / 5;
+        drop(asked);
+        let flat: Vec<u32> = answers.concat();
+        drop(answers);
+        let theirs = gather_words(share, &flat);
+        drop(flat);
+        let mut best = vec![(u32::MAX, NO_ELEMENT); count];
+        for words in &theirs {
+            let words = &words[2 * before..2 * (before + count)];
+            for (b, w) in best.iter_mut().zip(words.chunks_exact(2)) {
+                if w[0] < b.0 {
+                    *b = (w[0], w[1]);
+                }
+            }
+        }
+        best.into_iter().map(|(_, e)| e).collect()
+    }
+}

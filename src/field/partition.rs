@@ -111,7 +111,7 @@ impl FieldGeometry {
         let mut at = vec![0usize; all.len()];
         let mut elements = Elements::default();
         let mut own_ids = own_ids;
-        for k in 0..self.subfields.len() {
+        for (k, ids) in own_ids.iter_mut().enumerate() {
             let o = part.owner[k] as usize;
             let words = &all[o];
             let count = words[at[o]] as usize;
@@ -119,7 +119,7 @@ impl FieldGeometry {
             for w in words[at[o]..at[o] + 8 * count].chunks_exact(8) {
                 let id = elements.len() as u32;
                 if o == part.rank {
-                    own_ids[k][w[0] as usize] = id;
+                    ids[w[0] as usize] = id;
                 }
                 let v = |c: &[u32]| {
                     Vec3::new(

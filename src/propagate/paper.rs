@@ -254,7 +254,7 @@ impl Unresolved {
         let k2 = self.subfield as usize;
         let (i2, j2) = geo.nearest_cell(k2, self.x);
         let t2 = geo.tint_near(k2, i2, j2, self.x, self.prim, self.tol)?;
-        (geo.subfields[k2].along_w(t2) == !self.flipped).then(|| PaperDeposit::Specular {
+        (geo.subfields[k2].along_w(t2) != self.flipped).then(|| PaperDeposit::Specular {
             subfield: self.subfield,
             slot: slots[k2].get(t2),
             radiance: self.radiance,

@@ -1,6 +1,7 @@
 //! `vlf build` across MPI ranks (the `mpi` feature): the field built by 1,
-//! 2 and 3 loopback ranks has the bytes of the one-process build, and a
-//! rank that fails stops the job with a clear message and no file.
+//! 2 and 3 loopback ranks has the bytes of the one-process build, each rank
+//! holding only its own subfields where the build allows it, and a rank
+//! that fails stops the job with a clear message and no file.
 //!
 //! Run with `cargo test --release --features mpi --test mpi` (needs
 //! OpenMPI's `mpirun`; `.ci/run` installs it).
@@ -11,8 +12,11 @@ use std::process::{Command, ExitStatus, Stdio};
 
 const VLF: &str = env!("CARGO_BIN_EXE_vlf");
 
-fn scene() -> String {
-    format!("{}/scenes/paper_a_front.xml", env!("CARGO_MANIFEST_DIR"))
+/// The demo scene.
+const DEMO: &str = "scenes/paper_a_front.xml";
+
+fn scene_path(scene: &str) -> String {
+    format!("{}/{scene}", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// `vlf build` of the demo scene at n = 64, m = 6 into `out`, on `ranks`
@@ -20,6 +24,16 @@ fn scene() -> String {
 /// each rank's standard error (mpirun's merged copy can split lines, so
 /// each rank's is read from its own file).
 fn build(ranks: Option<usize>, out: &Path, extra: &[&str]) -> (ExitStatus, Vec<String>) {
+    build_scene(DEMO, ranks, out, extra)
+}
+
+/// [`build`] of `scene` (a path under the repository).
+fn build_scene(
+    scene: &str,
+    ranks: Option<usize>,
+    out: &Path,
+    extra: &[&str],
+) -> (ExitStatus, Vec<String>) {
     let logs = tempfile::tempdir().unwrap();
     let mut cmd = match ranks {
         Some(k) => {
@@ -38,7 +52,7 @@ fn build(ranks: Option<usize>, out: &Path, extra: &[&str]) -> (ExitStatus, Vec<S
         None => Command::new(VLF),
     };
     cmd.arg("build")
-        .arg(scene())
+        .arg(scene_path(scene))
         .args(["-n", "64", "-m", "6", "--reproducible", "--threads", "1"])
         .arg("-o")
         .arg(out)
@@ -67,40 +81,113 @@ fn build(ranks: Option<usize>, out: &Path, extra: &[&str]) -> (ExitStatus, Vec<S
 
 #[test]
 fn ranks_build_the_bytes_of_one_process() {
-    same_bytes_on_ranks(&[]);
+    same_bytes_on_ranks(DEMO, &[], &[1, 2, 3], Held::Own);
 }
 
 #[test]
 fn ranks_push_the_papers_deposits_to_the_bytes_of_one_process() {
-    same_bytes_on_ranks(&["--transport", "paper", "--direct", "field"]);
+    same_bytes_on_ranks(
+        DEMO,
+        &["--transport", "paper", "--direct", "field"],
+        &[1, 2, 3],
+        Held::Own,
+    );
+    same_bytes_on_ranks(DEMO, &["--transport", "paper"], &[2], Held::Own);
 }
 
-/// Builds with `options` alone and on 1, 2 and 3 ranks, and compares.
-fn same_bytes_on_ranks(options: &[&str]) {
+#[test]
+fn glass_an_environment_and_textures_on_ranks_have_the_bytes_of_one_process() {
+    // Glass (its two sources per slot asked across ranks), thin glass, an
+    // environment light and a mirror, textures.
+    same_bytes_on_ranks("tests/data/glass/glass_box.xml", &[], &[2, 3], Held::Own);
+    same_bytes_on_ranks("tests/data/lights/sky.xml", &[], &[2], Held::Own);
+    same_bytes_on_ranks("tests/data/textures/textured_box.xml", &[], &[3], Held::Own);
+}
+
+#[test]
+fn builds_that_look_up_other_subfields_each_cycle_keep_them_all() {
+    // A glossy lobe's samples, and the smooth transport's first bounce read
+    // off the field, are looked up each cycle: every rank holds everything.
+    same_bytes_on_ranks(
+        "tests/data/materials/roughconductor_au.xml",
+        &[],
+        &[2],
+        Held::All,
+    );
+    // (Point and spot lights too.)
+    same_bytes_on_ranks("tests/data/lights/lamps_box.xml", &[], &[2], Held::All);
+    same_bytes_on_ranks(DEMO, &["--direct", "field"], &[2], Held::All);
+}
+
+/// What each rank of a build on several holds of the field.
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Held {
+    /// Its own subfields: together every subfield and T-intersection once.
+    Own,
+    /// Every subfield.
+    All,
+}
+
+/// Builds `scene` with `options` alone and on each count of `ranks`, and
+/// compares the bytes; checks what each rank held.
+fn same_bytes_on_ranks(scene: &str, options: &[&str], ranks: &[usize], held: Held) {
     let dir = tempfile::tempdir().unwrap();
     let alone = dir.path().join("alone.vlf");
-    let (status, stderr) = build(None, &alone, options);
+    let (status, stderr) = build_scene(scene, None, &alone, options);
     assert!(status.success(), "{stderr:?}");
     let expected = std::fs::read(&alone).unwrap();
-    for k in [1, 2, 3] {
+    for &k in ranks {
         let path = dir.path().join(format!("ranks{k}.vlf"));
         let with_stats: Vec<&str> = options.iter().copied().chain(["--stats"]).collect();
-        let (status, stderr) = build(Some(k), &path, &with_stats);
-        assert!(status.success(), "{k} ranks: {stderr:?}");
+        let (status, stderr) = build_scene(scene, Some(k), &path, &with_stats);
+        assert!(status.success(), "{scene}, {k} ranks: {stderr:?}");
         let got = std::fs::read(&path).unwrap();
-        assert_eq!(got.len(), expected.len(), "{k} ranks: file size");
+        assert_eq!(got.len(), expected.len(), "{scene}, {k} ranks: file size");
         let first = got.iter().zip(&expected).position(|(a, b)| a != b);
-        assert_eq!(first, None, "{k} ranks: bytes differ from one process's");
+        assert_eq!(
+            first, None,
+            "{scene}, {k} ranks: bytes differ from one process's"
+        );
         if k > 1 {
-            // Every rank took part and received the others' pieces.
-            for (r, text) in stderr.iter().enumerate() {
-                let line = text
-                    .lines()
-                    .find(|l| l.starts_with(&format!("rank {r} of {k}: peak resident")))
-                    .unwrap_or_else(|| panic!("{k} ranks: rank {r} did not report: {text}"));
-                assert!(!line.contains("received 0 B"), "{line}");
-            }
+            check_ranks(&stderr, k, held, scene);
         }
+    }
+}
+
+/// Every rank of `k` took part, received the others' pieces and held what
+/// `held` says.
+fn check_ranks(stderr: &[String], k: usize, held: Held, scene: &str) {
+    let (mut subfields, mut tints) = (0u64, 0u64);
+    let mut totals = (0u64, 0u64);
+    for (r, text) in stderr.iter().enumerate() {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("rank {r} of {k}: peak resident")))
+            .unwrap_or_else(|| panic!("{scene}, {k} ranks: rank {r} did not report: {text}"));
+        assert!(!line.contains("received 0 B"), "{line}");
+        let numbers = |after: &str| -> (u64, u64) {
+            let rest = &line[line.find(after).unwrap_or_else(|| panic!("{line}")) + after.len()..];
+            let mut words = rest.split_whitespace();
+            let a = words.next().and_then(|w| w.parse().ok());
+            let b = words.nth(1).and_then(|w| w.parse().ok());
+            (a.expect(line), b.expect(line))
+        };
+        let (h, d) = numbers("holds ");
+        let (t, all) = numbers("subfields, ");
+        match held {
+            Held::Own => assert!(h > 0 && h < d && t < all, "{scene}, {k} ranks: {line}"),
+            Held::All => assert!(h == d && t == all, "{scene}, {k} ranks: {line}"),
+        }
+        subfields += h;
+        tints += t;
+        totals = (d, all);
+    }
+    if held == Held::Own {
+        assert_eq!(
+            (subfields, tints),
+            totals,
+            "{scene}, {k} ranks: held once each"
+        );
     }
 }
 

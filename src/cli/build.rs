@@ -117,13 +117,7 @@ fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
     }
     field.build.hide_emitters = loaded.hide_emitters;
     if count > 1 && args.field.stats {
-        eprintln!(
-            "rank {rank} of {count}: peak resident {}, received {} from the other ranks ({} elements, {} specular values)",
-            human_bytes(peak_resident_bytes()),
-            human_bytes((ranks.received)()),
-            field.geometry.elements.len(),
-            field.radiance.slots.iter().map(|s| s.len()).sum::<usize>()
-        );
+        eprintln!("rank {rank} of {count}: {}", rank_line(&field, ranks));
     }
     if field.geometry.partition.is_some() {
         // Each rank holds its own subfields: rank 0 writes the file as
@@ -140,6 +134,26 @@ fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
         c.remove()?;
     }
     Ok(())
+}
+
+/// What `--stats` prints of each rank of a build on several: its peak,
+/// what it received, and what of the field it holds.
+fn rank_line(field: &LightField, ranks: &Ranks) -> String {
+    let g = &field.geometry;
+    let held = (0..g.subfields.len()).filter(|&k| g.holds(k)).count();
+    let held_tints: u64 = g.subfields.iter().map(|s| s.len() as u64).sum();
+    let exchanged = g.partition.as_ref().map_or(0, |p| {
+        p.exchanged_slots.load(std::sync::atomic::Ordering::Relaxed)
+    });
+    format!(
+        "peak resident {}, received {} from the other ranks ({} elements, {} specular values; holds {held} of {} subfields, {held_tints} of {} T-intersections; {exchanged} specular values exchanged each cycle)",
+        human_bytes(peak_resident_bytes()),
+        human_bytes((ranks.received)()),
+        g.elements.len(),
+        field.radiance.slots.iter().map(|s| s.len()).sum::<usize>(),
+        g.subfields.len(),
+        g.tint_count(),
+    )
 }
 
 /// What a Mitsuba `max_depth` of `depth` leaves in the field: cycle 0 is
@@ -430,17 +444,25 @@ pub fn build_with_progress_as(
     let mut bars = PhaseBars::new(shown);
     let tick = bars.ticker();
     let print = bars.printer();
-    let mut phase = |name: &str, len: u64| bars.start(name, len);
-    let mut received_before = 0u64;
+    let received_before = std::cell::Cell::new(0u64);
+    let mut phase = |name: &str, len: u64| {
+        if count > 1 && opts.stats && name == "cycle 1" {
+            // What the ranks exchanged to build the geometry and the statics.
+            let now = (ranks.received)();
+            eprintln!("rank {rank} of {count}: setup received {now} bytes");
+            received_before.set(now);
+        }
+        bars.start(name, len)
+    };
     let mut on_cycle = |r: &CycleReport| {
         if count > 1 && opts.stats {
             let now = (ranks.received)();
             eprintln!(
                 "rank {rank} of {count}: cycle {} received {} bytes",
                 r.cycle,
-                now - received_before
+                now - received_before.get()
             );
-            received_before = now;
+            received_before.set(now);
         }
         if shown {
             print(cycle_line(r));

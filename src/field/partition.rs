@@ -16,7 +16,7 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 /// Which process holds each subfield.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug)]
 pub struct Partition {
     /// This process.
     pub rank: usize,
@@ -29,6 +29,9 @@ pub struct Partition {
     pub chunk_owner: Vec<usize>,
     /// T-intersections of all processes' subfields together.
     pub tints: u64,
+    /// The specular slots whose unshot radiance the processes exchange
+    /// each cycle (set when a propagation starts; for `--stats`).
+    pub exchanged_slots: std::sync::atomic::AtomicU64,
 }
 
 impl Partition {
@@ -47,6 +50,7 @@ impl Partition {
             owner,
             chunk_owner,
             tints: 0,
+            exchanged_slots: Default::default(),
         }
     }
 

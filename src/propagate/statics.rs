@@ -316,6 +316,10 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots], share: &dyn Share
                 .filter(|&g| g != NO_SOURCE),
         ),
     );
+    if let Some(part) = &geo.partition {
+        part.exchanged_slots
+            .store(remote.len() as u64, std::sync::atomic::Ordering::Relaxed);
+    }
     let hemisphere = geo
         .elements
         .normal

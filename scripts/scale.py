@@ -41,6 +41,9 @@ def build(k, n, m, out):
     for text in ranks:
         for r, c, b in re.findall(r"rank (\d+) of \d+: cycle (\d+) received (\d+) bytes", text):
             received.setdefault(int(c), {})[int(r)] = int(b)
+        # What the ranks exchanged before the first cycle (geometry, statics): "setup".
+        for r, b in re.findall(r"rank (\d+) of \d+: setup received (\d+) bytes", text):
+            received.setdefault("setup", {})[int(r)] = int(b)
     err = "".join(ranks)
     m_el = re.search(r"T-intersections, (\d+) elements", err)
     m_t = re.search(r"; (\d+) T-intersections", err)
@@ -68,7 +71,7 @@ def main():
             if k == 1:
                 alone = err
             base = base or wall
-            total = sum(sum(v.values()) for v in rec.values())
+            total = sum(sum(v.values()) for v in rec.values())  # setup and cycles
             mean = total / k if k > 1 else 0
             per_cycle[k] = rec
             print(f"| {k} | {wall:.1f} | {base / wall:.2f} | {mean / 2**20:.1f} MiB |")
@@ -83,18 +86,21 @@ def main():
             base = base or wall
             print(f"| {k} | {n} | {wall:.1f} | {base / wall:.2f} |")
         print("\n## Bytes received per rank per cycle, measured against the model\n")
-        print("| n | m | ranks | elements E | specular slots S | cycle | measured (mean per rank) | model |")
-        print("|---|---|---|---|---|---|---|---|")
+        print("| n | m | ranks | elements E | specular slots S | exchanged slots R | directions D | cycle | measured (mean per rank) | model |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for n, m in [(a.n // 2, a.m), (a.n, a.m), (a.n, a.m + 4)]:
             for k in [2, 3]:
                 _, rec, tints, elems, err = build(k, n, m, os.path.join(d, f"b{n}_{m}_{k}.vlf"))
-                slots = int(re.search(r"(\d+) specular values", err).group(1))
-                for c in sorted(rec)[:3]:
+                # Each rank's own specular values; every rank states R and D.
+                slots = sum(int(x) for x in re.findall(r"(\d+) specular values;", err))
+                exchanged = int(re.search(r"(\d+) specular values exchanged", err).group(1))
+                dirs = int(re.search(r"holds \d+ of (\d+) subfields", err).group(1))
+                for c in ["setup"] + sorted(x for x in rec if x != "setup")[:3]:
                     meas = sum(rec[c].values()) / k
-                    model = model_bytes(c, elems, slots, k)
-                    print(f"| {n} | {m} | {k} | {elems} | {slots} | {c} | {meas:.0f} | {model:.0f} |")
+                    model = "-" if c == "setup" else f"{model_bytes(c, elems, exchanged, dirs, k):.0f}"
+                    print(f"| {n} | {m} | {k} | {elems} | {slots} | {exchanged} | {dirs} | {c} | {meas:.0f} | {model} |")
                 if (n, m, k) == (a.n, a.m, 2):
-                    measured = (n, m, elems, slots)
+                    measured = (n, m, elems, slots, exchanged)
         extrapolate(*measured, alone)
 
 
@@ -107,7 +113,7 @@ def directions_and_tints(n, m):
     return int(g.group(1)), int(g.group(2))
 
 
-def extrapolate(n0, m0, e0, s0, err):
+def extrapolate(n0, m0, e0, s0, r0, err):
     """The model at n = 2000, m = 32 on 16 and 64 nodes (docs/scale.md)."""
     d0, _ = directions_and_tints(n0, m0)
     d1, t1 = directions_and_tints(2000, 32)
@@ -118,35 +124,41 @@ def extrapolate(n0, m0, e0, s0, err):
     grow = (2000 / n0) ** 2 * d1 / d0
     e1 = e0 * (2000 / n0) ** 2
     s1 = s0 * grow
+    r1 = r0 * grow
     bandwidth, latency, cores = 12.5e9, 2e-6, 32
     print(f"\n## Extrapolation to n = 2000, m = 32 ({d1} directions, about {t1:.3g} T-intersections)\n")
     print(f"From n = {n0}, m = {m0}: E = {e0} -> {e1:.3g} elements (n^2), S = {s0} -> {s1:.3g} "
-          f"specular values (n^2 x directions); {work:.3f} s of propagation per cycle there on one "
+          f"specular values and R = {r0} -> {r1:.3g} exchanged ones (n^2 x directions); "
+          f"{work:.3f} s of propagation per cycle there on one "
           f"thread -> {work * grow:.0f} thread-seconds per cycle at n = 2000, m = 32.")
     print(f"Assumed: {bandwidth * 8 / 1e9:.0f} Gb/s per node, {latency * 1e6:.0f} us latency, "
-          f"ring all-gather, {cores} cores per node, the gather split in {CHUNKS} chunks (at most "
-          f"{CHUNKS} nodes share it), the specular pull over all nodes.\n")
-    print("| nodes | received per node per cycle | exchange s per cycle | compute s per cycle, all nodes sharing it | compute s, only 4 sharing the gather |")
+          f"ring all-gather, {cores} cores per node, the subfields held and the gather split in "
+          f"{CHUNKS} chunks (at most {CHUNKS} nodes hold subfields and share the work).\n")
+    print("| nodes | received per node per cycle | exchange s per cycle | field held per node | compute s per cycle, only 4 sharing it |")
     print("|---|---|---|---|---|")
     for k in [16, 64]:
-        b = model_bytes(1, e1, s1, k)
-        # Six collectives a cycle (three arrays, each after its lengths), ring algorithm.
-        t_x = b / bandwidth + 6 * (k - 1) * latency
-        ideal = work * grow / (k * cores)
+        b = model_bytes(1, e1, r1, d1, k)
+        # Four collectives a cycle (chunk sums and found weights, the exchanged
+        # slots, the two books), each after its lengths, ring algorithm.
+        t_x = b / bandwidth + 8 * (k - 1) * latency
         bound = work * grow / (min(k, CHUNKS) * cores)
-        print(f"| {k} | {b / 2**30:.2f} GiB | {t_x:.2f} | {ideal:.1f} | {bound:.1f} |")
+        held = t1 * 10.2 / min(k, CHUNKS)  # 10.2 bytes per T-intersection (the demo)
+        print(f"| {k} | {b / 2**30:.2f} GiB | {t_x:.2f} | {held / 2**30:.0f} GiB | {bound:.1f} |")
 
 
-def model_bytes(cycle, elements, slots, k):
+def model_bytes(cycle, elements, exchanged, directions, k):
     """Mean bytes a rank receives in `cycle` of a smooth, sampled build
     (docs/scale.md): every piece is computed by one rank and all-gathered,
     so a rank receives (1 - 1/K) of each exchanged array on average."""
     share = (k - 1) / k
+    # the specular values others' sources read (8 B each) and the books'
+    # per-subfield sums (2 x 24 B per subfield)
+    common = 8 * exchanged + 48 * directions
     if cycle == 0:
-        # the sampled direct light (12 B per element) and the specular pull (6 B per value)
-        return share * (12 * elements + 6 * slots)
-    # the gather's chunk sums (12 + 4 B per element per chunk) and the specular pull
-    return share * (16 * CHUNKS * elements + 6 * slots)
+        # and the sampled direct light (12 B per element)
+        return share * (12 * elements + common)
+    # and the gather's chunk sums (12 + 4 B per element per chunk)
+    return share * (16 * CHUNKS * elements + common)
 
 
 if __name__ == "__main__":

@@ -213,7 +213,13 @@ pub fn build_field_resumable(
             } else {
                 &Alone
             };
-            let geometry = FieldGeometry::build_shared(scene, params, hooks.tick, holders);
+            let geometry = FieldGeometry::build_shared(
+                scene,
+                params,
+                hooks.tick,
+                holders,
+                crate::propagate::CHUNKS,
+            );
             let seconds = start.elapsed().as_secs_f64();
             if let Some(c) = checkpoint {
                 (hooks.phase)("checkpoint", 0);

@@ -318,7 +318,7 @@ impl LightField {
         radiance: &Radiance,
         views: &[View],
         build: &BuildInfo,
-        share: &dyn crate::propagate::Share,
+        share: &dyn crate::share::Share,
     ) -> std::io::Result<()> {
         w.bytes(MAGIC)?;
         w.u32(VERSION)?;
@@ -362,7 +362,7 @@ impl LightField {
     pub fn save_shared(
         &self,
         path: &Path,
-        share: &dyn crate::propagate::Share,
+        share: &dyn crate::share::Share,
     ) -> Result<(), FieldFileError> {
         if self.geometry.partition.is_none() {
             return match share.rank() {

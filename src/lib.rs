@@ -26,5 +26,6 @@ pub mod reference;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod share;
 pub mod tolerance;
 pub mod viewer;

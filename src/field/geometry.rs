@@ -219,18 +219,20 @@ impl FieldGeometry {
     /// T-intersection to its element. `progress` is called once per subfield
     /// rasterised and once per subfield linked.
     pub fn build(scene: &Scene, params: FieldParams, progress: &(dyn Fn(u64) + Sync)) -> Self {
-        Self::build_shared(scene, params, progress, &crate::propagate::Alone)
+        Self::build_shared(scene, params, progress, &crate::share::Alone, 1)
     }
 
     /// [`Self::build`] by all the processes of `share` together: with more
     /// than one, each rasterises and links only the subfields it holds
-    /// ([`super::partition::Partition::by_chunks`]) and every one holds
+    /// (whole ones of `chunks` contiguous chunks of directions, see
+    /// [`super::partition::Partition::by_chunks`]) and every one holds
     /// every element; the subfields held have the bytes one process's have.
     pub fn build_shared(
         scene: &Scene,
         params: FieldParams,
         progress: &(dyn Fn(u64) + Sync),
-        share: &dyn crate::propagate::Share,
+        share: &dyn crate::share::Share,
+        chunks: usize,
     ) -> Self {
         let (center, radius) = scene.bounding_sphere();
         let grid = Grid::new(center, radius, params.n);
@@ -238,7 +240,7 @@ impl FieldGeometry {
         let partition = (share.ranks() > 1).then(|| {
             super::partition::Partition::by_chunks(
                 directions.len(),
-                crate::propagate::CHUNKS,
+                chunks,
                 share.rank(),
                 share.ranks(),
             )
@@ -275,7 +277,7 @@ impl FieldGeometry {
         if let Some(mut partition) = partition {
             let held: u64 = geometry.subfields.iter().map(|s| s.len() as u64).sum();
             partition.tints =
-                crate::propagate::share::gather_words(share, &[held as u32, (held >> 32) as u32])
+                crate::share::gather_words(share, &[held as u32, (held >> 32) as u32])
                     .iter()
                     .map(|w| w[0] as u64 | (w[1] as u64) << 32)
                     .sum();
@@ -427,7 +429,7 @@ impl FieldGeometry {
     pub(super) fn link_elements(
         &mut self,
         progress: &(dyn Fn(u64) + Sync),
-        share: &dyn crate::propagate::Share,
+        share: &dyn crate::share::Share,
     ) {
         // Only diffuse surfaces receive irradiance: only they get elements.
         let diffuse: Vec<bool> = self

@@ -10,8 +10,7 @@
 use super::elements::{element_search_order, ElementSearch, Elements};
 use super::geometry::{surface_of, Linking};
 use super::{FieldGeometry, NO_ELEMENT};
-use crate::propagate::share::{gather_words, split_by_weight};
-use crate::propagate::Share;
+use crate::share::{gather_words, split_by_weight, Share};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -321,5 +320,33 @@ impl FieldGeometry {
             }
         }
         best.into_iter().map(|(_, e)| e).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn whole_chunks_go_to_each_rank_and_every_subfield_to_one() {
+        // 10 subfields in 4 chunks of 3 (the last of 1).
+        let parts: Vec<Partition> = (0..3).map(|r| Partition::by_chunks(10, 4, r, 3)).collect();
+        assert_eq!(parts[0].chunk_owner, vec![0, 1, 1, 2]);
+        assert_eq!(parts[0].owner, vec![0, 0, 0, 1, 1, 1, 1, 1, 1, 2]);
+        for k in 0..10 {
+            assert_eq!(
+                parts.iter().filter(|p| p.holds(k)).count(),
+                1,
+                "subfield {k}"
+            );
+        }
+        let two = Partition::by_chunks(10, 4, 1, 2);
+        assert_eq!(two.owner, vec![0, 0, 0, 0, 0, 0, 1, 1, 1, 1]);
+        assert!(!two.holds(5) && two.holds(6));
+        // More ranks than chunks: the ranks past the chunks hold nothing.
+        let five: Vec<usize> = (0..10)
+            .map(|k| Partition::by_chunks(10, 4, 0, 5).owner[k] as usize)
+            .collect();
+        assert!(five.iter().all(|&o| o < 4));
     }
 }

@@ -22,14 +22,7 @@ pub fn save_parts(
     views: &[View],
     build: &BuildInfo,
 ) -> Result<(), FieldFileError> {
-    save_parts_shared(
-        path,
-        geometry,
-        radiance,
-        views,
-        build,
-        &crate::propagate::Alone,
-    )
+    save_parts_shared(path, geometry, radiance, views, build, &crate::share::Alone)
 }
 
 /// [`save_parts`] of a geometry the processes of `share` hold parts of
@@ -43,7 +36,7 @@ pub fn save_parts_shared(
     radiance: &Radiance,
     views: &[View],
     build: &BuildInfo,
-    share: &dyn crate::propagate::Share,
+    share: &dyn crate::share::Share,
 ) -> Result<(), FieldFileError> {
     if geometry.partition.is_some() && share.rank() != 0 {
         subfield_batches(geometry, &radiance.specular, share, &mut |_| Ok(()))
@@ -238,7 +231,7 @@ fn subfield_record(s: &Subfield, spec: &[Half3]) -> Vec<u8> {
 pub(super) fn subfield_batches(
     geometry: &FieldGeometry,
     specular: &[Vec<Half3>],
-    share: &dyn crate::propagate::Share,
+    share: &dyn crate::share::Share,
     write: &mut dyn FnMut(&[u8]) -> std::io::Result<()>,
 ) -> std::io::Result<()> {
     pub(super) const BATCH: usize = 32;

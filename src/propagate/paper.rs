@@ -477,3 +477,55 @@ fn specular_deposits(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn deposits_cross_processes_as_they_were() {
+        let v = Vec3::new(0.25, -1.5e-7, 3.0);
+        let deposits = [
+            PaperDeposit::Diffuse {
+                element: 7,
+                power: v,
+            },
+            PaperDeposit::Specular {
+                subfield: 3,
+                slot: 11,
+                radiance: v * 2.0,
+            },
+            PaperDeposit::Unresolved(Unresolved {
+                subfield: 675,
+                flipped: true,
+                x: Vec3::new(-0.5, 0.125, 1.0),
+                prim: 9,
+                tol: 0.01,
+                radiance: v,
+            }),
+        ];
+        let mut words = Vec::new();
+        for d in &deposits {
+            d.encode(&mut words);
+        }
+        let mut at = 0;
+        let mut back = Vec::new();
+        while let Some((d, used)) = PaperDeposit::decode(&words[at..]) {
+            back.push(d);
+            at += used;
+        }
+        assert_eq!(at, words.len());
+        let mut again = Vec::new();
+        for d in &back {
+            d.encode(&mut again);
+        }
+        assert_eq!(again, words);
+        match back[2] {
+            PaperDeposit::Unresolved(u) => {
+                assert!(u.flipped && u.subfield == 675 && u.prim == 9 && u.tol == 0.01)
+            }
+            _ => panic!("an unresolved deposit came back as another kind"),
+        }
+        assert!(PaperDeposit::decode(&words[..4]).is_none());
+    }
+}

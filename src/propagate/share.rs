@@ -4,59 +4,13 @@
 //! so that every process ends each cycle holding the whole unshot state.
 //!
 //! Owns only the split and the packing; the transport is behind [`Share`]
+//! (`crate::share`, re-exported here)
 //! (one process: [`Alone`], which exchanges nothing; MPI: `crate::propagate::distributed`).
 //! Every piece is computed by exactly one process with the code a single
 //! process runs, and pieces are summed in the single process's order, so the
 //! field has the same bytes for any number of processes.
 
-/// What the propagation needs of a set of cooperating processes.
-pub trait Share {
-    /// This process's index, `0..ranks()`.
-    fn rank(&self) -> usize;
-    /// The number of processes.
-    fn ranks(&self) -> usize;
-    /// Every process's `mine`, indexed by process (called by all processes
-    /// together, in the same order).
-    fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>>;
-}
-
-/// One process: owns every piece and exchanges nothing.
-pub struct Alone;
-
-impl Share for Alone {
-    fn rank(&self) -> usize {
-        0
-    }
-    fn ranks(&self) -> usize {
-        1
-    }
-    fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>> {
-        vec![mine.to_vec()]
-    }
-}
-
-/// The owner of each of `weights.len()` pieces when `ranks` processes take
-/// contiguous runs of them of about equal total weight (each process at
-/// least one piece while there are pieces enough).
-pub fn split_by_weight(weights: &[u64], ranks: usize) -> Vec<usize> {
-    let ranks = ranks.max(1);
-    let total = weights.iter().sum::<u64>().max(1) as u128;
-    let mut owner = Vec::with_capacity(weights.len());
-    let (mut before, mut rank) = (0u128, 0usize);
-    for (i, &w) in weights.iter().enumerate() {
-        // The rank whose share this piece's middle falls in; one step at a
-        // time, so no rank is skipped, and sooner when the pieces left are
-        // only enough for one per rank left.
-        let target = ((2 * before + w as u128) * ranks as u128 / (2 * total)) as usize;
-        let left = weights.len() - i;
-        if i > 0 && rank + 1 < ranks && (target > rank || left <= ranks - 1 - rank) {
-            rank += 1;
-        }
-        owner.push(rank);
-        before += w as u128;
-    }
-    owner
-}
+pub use crate::share::{gather_words, split_by_weight, Alone, Share};
 
 /// Fills the pieces of `parts` this process does not own (`owner[i] !=
 /// rank`) with their owners' values: piece `i` has `lens[i]` values. Every
@@ -90,21 +44,6 @@ pub fn complete<T: bytemuck::Pod>(
         part.resize(lens[i], T::zeroed());
         bytemuck::cast_slice_mut::<T, u8>(part)[..from.len()].copy_from_slice(from);
     }
-}
-
-/// Every process's `mine` as 32-bit words, indexed by process (called by
-/// all processes together).
-pub fn gather_words(share: &dyn Share, mine: &[u32]) -> Vec<Vec<u32>> {
-    let bytes: Vec<u8> = mine.iter().flat_map(|w| w.to_le_bytes()).collect();
-    share
-        .all_gather(&bytes)
-        .iter()
-        .map(|b| {
-            b.chunks_exact(4)
-                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect()
-        })
-        .collect()
 }
 
 /// The contiguous part of `0..count` process `rank` of `ranks` owns.

@@ -387,16 +387,25 @@ fn print_build_stats(
 ) {
     let geo = &field.geometry;
     let bytes = field.memory_bytes();
+    // A partitioned build's rank 0 states its own subfields' part.
+    let (whose, tints) = match &geo.partition {
+        None => (String::new(), geo.tint_count()),
+        Some(p) => (
+            format!(" (rank 0 of {}: its own subfields)", p.ranks),
+            geo.subfields.iter().map(|s| s.len() as u64).sum(),
+        ),
+    };
     eprintln!(
-        "stats: rays {}, T-intersections {}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
+        "stats{whose}: rays {}, T-intersections {tints}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
         geo.ray_count(),
-        geo.tint_count(),
         geo.elements.len(),
         human_bytes(bytes),
-        bytes as f64 / geo.tint_count().max(1) as f64,
+        bytes as f64 / tints.max(1) as f64,
         human_bytes(peak_resident_bytes())
     );
-    eprintln!("{}", memory_parts_line(field));
+    if geo.partition.is_none() {
+        eprintln!("{}", memory_parts_line(field));
+    }
     eprintln!(
         "memory estimate: process {}, primitives {}, textures {}, rasterise + link {}, propagation {}",
         human_bytes(parts.process),

@@ -304,22 +304,7 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots], share: &dyn Share
     }
     let (mirror, mirror_specular, glossy_slots, glass) =
         slot_sources(geo, &shades, slots, &spec_bases, share);
-    let remote = super::remote::remote_slots(
-        geo,
-        share,
-        &spec_bases,
-        mirror_specular.iter().flatten().map(|&(_, g)| g).chain(
-            glass
-                .iter()
-                .flatten()
-                .flat_map(|g| [g.reflected.specular, g.refracted.specular])
-                .filter(|&g| g != NO_SOURCE),
-        ),
-    );
-    if let Some(part) = &geo.partition {
-        part.exchanged_slots
-            .store(remote.len() as u64, std::sync::atomic::Ordering::Relaxed);
-    }
+    let remote = exchanged_slots(geo, share, &spec_bases, &mirror_specular, &glass);
     let hemisphere = geo
         .elements
         .normal
@@ -347,6 +332,31 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots], share: &dyn Share
         spec_bases,
         remote,
     }
+}
+
+/// The global specular slots in other processes' subfields whose unshot
+/// radiance some process's mirror and glass sources read, agreed by all
+/// (see [`super::remote::remote_slots`]; empty without a partition).
+fn exchanged_slots(
+    geo: &FieldGeometry,
+    share: &dyn Share,
+    spec_bases: &[u32],
+    mirror_specular: &[Vec<(u32, u32)>],
+    glass: &[Vec<GlassSources>],
+) -> Vec<u32> {
+    let read = mirror_specular.iter().flatten().map(|&(_, g)| g).chain(
+        glass
+            .iter()
+            .flatten()
+            .flat_map(|g| [g.reflected.specular, g.refracted.specular])
+            .filter(|&g| g != NO_SOURCE),
+    );
+    let remote = super::remote::remote_slots(geo, share, spec_bases, read);
+    if let Some(part) = &geo.partition {
+        part.exchanged_slots
+            .store(remote.len() as u64, std::sync::atomic::Ordering::Relaxed);
+    }
+    remote
 }
 
 /// What a slot's light arrives from, resolved to what that light is made

@@ -120,13 +120,13 @@ fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
     }
     field.build.hide_emitters = loaded.hide_emitters;
     if count > 1 && args.field.stats {
-        eprintln!(
-            "rank {rank} of {count}: peak resident {}, received {} from the other ranks ({} elements, {} specular values)",
-            human_bytes(peak_resident_bytes()),
-            human_bytes((ranks.received)()),
-            field.geometry.elements.len(),
-            field.radiance.slots.iter().map(|s| s.len()).sum::<usize>()
-        );
+        eprintln!("rank {rank} of {count}: {}", rank_line(&field, ranks));
+    }
+    if field.geometry.partition.is_some() {
+        // Each rank holds its own subfields: rank 0 writes the file as
+        // the others send theirs.
+        save_field_shared(&field, &args.output, args.field.stats, ranks.share)?;
+        return Ok(());
     }
     if rank != 0 {
         // Every rank holds the same field: rank 0 writes it.
@@ -137,6 +137,26 @@ fn run_as(args: &BuildArgs, ranks: &Ranks) -> Result<()> {
         c.remove()?;
     }
     Ok(())
+}
+
+/// What `--stats` prints of each rank of a build on several: its peak,
+/// what it received, and what of the field it holds.
+fn rank_line(field: &LightField, ranks: &Ranks) -> String {
+    let g = &field.geometry;
+    let held = (0..g.subfields.len()).filter(|&k| g.holds(k)).count();
+    let held_tints: u64 = g.subfields.iter().map(|s| s.len() as u64).sum();
+    let exchanged = g.partition.as_ref().map_or(0, |p| {
+        p.exchanged_slots.load(std::sync::atomic::Ordering::Relaxed)
+    });
+    format!(
+        "peak resident {}, received {} from the other ranks ({} elements, {} specular values; holds {held} of {} subfields, {held_tints} of {} T-intersections; {exchanged} specular values exchanged each cycle)",
+        human_bytes(peak_resident_bytes()),
+        human_bytes((ranks.received)()),
+        g.elements.len(),
+        field.radiance.slots.iter().map(|s| s.len()).sum::<usize>(),
+        g.subfields.len(),
+        g.tint_count(),
+    )
 }
 
 /// What a Mitsuba `max_depth` of `depth` leaves in the field: cycle 0 is
@@ -252,6 +272,32 @@ pub fn save_field(field: &LightField, path: &Path, stats: bool) -> Result<()> {
     Ok(())
 }
 
+/// [`save_field`] by every rank of a partitioned build (rank 0 writes and
+/// reports; with `stats` every rank prints its peak with saving).
+fn save_field_shared(
+    field: &LightField,
+    path: &Path,
+    stats: bool,
+    share: &dyn vlf::propagate::Share,
+) -> Result<()> {
+    let start = Instant::now();
+    field.save_shared(path, share)?;
+    if stats {
+        eprintln!(
+            "rank {} of {}: saved in {:.2} s; peak resident with saving {}",
+            share.rank(),
+            share.ranks(),
+            start.elapsed().as_secs_f64(),
+            human_bytes(peak_resident_bytes())
+        );
+    }
+    if share.rank() == 0 {
+        let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        println!("wrote {} ({})", path.display(), human_bytes(size));
+    }
+    Ok(())
+}
+
 /// The field's memory by part, with bytes per T-intersection for each.
 pub fn memory_parts_line(field: &LightField) -> String {
     let tints = field.geometry.tint_count().max(1) as f64;
@@ -344,16 +390,25 @@ fn print_build_stats(
 ) {
     let geo = &field.geometry;
     let bytes = field.memory_bytes();
+    // A partitioned build's rank 0 states its own subfields' part.
+    let (whose, tints) = match &geo.partition {
+        None => (String::new(), geo.tint_count()),
+        Some(p) => (
+            format!(" (rank 0 of {}: its own subfields)", p.ranks),
+            geo.subfields.iter().map(|s| s.len() as u64).sum(),
+        ),
+    };
     eprintln!(
-        "stats: rays {}, T-intersections {}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
+        "stats{whose}: rays {}, T-intersections {tints}, elements {}, field {} ({:.1} bytes per T-intersection), peak resident {}",
         geo.ray_count(),
-        geo.tint_count(),
         geo.elements.len(),
         human_bytes(bytes),
-        bytes as f64 / geo.tint_count().max(1) as f64,
+        bytes as f64 / tints.max(1) as f64,
         human_bytes(peak_resident_bytes())
     );
-    eprintln!("{}", memory_parts_line(field));
+    if geo.partition.is_none() {
+        eprintln!("{}", memory_parts_line(field));
+    }
     eprintln!(
         "memory estimate: process {}, primitives {}, textures {}, rasterise + link {}, propagation {}",
         human_bytes(parts.process),
@@ -401,17 +456,25 @@ pub fn build_with_progress_as(
     let mut bars = PhaseBars::new(shown);
     let tick = bars.ticker();
     let print = bars.printer();
-    let mut phase = |name: &str, len: u64| bars.start(name, len);
-    let mut received_before = 0u64;
+    let received_before = std::cell::Cell::new(0u64);
+    let mut phase = |name: &str, len: u64| {
+        if count > 1 && opts.stats && name == "cycle 1" {
+            // What the ranks exchanged to build the geometry and the statics.
+            let now = (ranks.received)();
+            eprintln!("rank {rank} of {count}: setup received {now} bytes");
+            received_before.set(now);
+        }
+        bars.start(name, len)
+    };
     let mut on_cycle = |r: &CycleReport| {
         if count > 1 && opts.stats {
             let now = (ranks.received)();
             eprintln!(
                 "rank {rank} of {count}: cycle {} received {} bytes",
                 r.cycle,
-                now - received_before
+                now - received_before.get()
             );
-            received_before = now;
+            received_before.set(now);
         }
         if shown {
             print(cycle_line(r));

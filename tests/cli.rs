@@ -88,6 +88,20 @@ fn bad_input_is_reported_and_exits_non_zero() {
         "{err}"
     );
     assert!(!out.exists(), "no output file after a failed build");
+    // An output path that cannot be written is refused before the build
+    // (the progress of a build never starts), saying it once.
+    let nowhere = dir.path().join("no-such-folder/f.vlf");
+    let (code, _, err) = vlf(&["build", scene, "-o", nowhere.to_str().expect("utf8")]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("cannot write the field to") && err.contains("no-such-folder"),
+        "{err}"
+    );
+    assert!(!err.contains("cycle"), "the build ran first: {err}");
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    let (code, _, err) = vlf(&["build", scene, "-o", dir.path().to_str().expect("utf8")]);
+    assert_ne!(code, 0);
+    assert!(err.contains("is a folder"), "{err}");
     // A damaged field file.
     let junk = dir.path().join("junk.vlf");
     let mut junk_bytes = b"VLFFIELD".to_vec();

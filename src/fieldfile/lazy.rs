@@ -133,24 +133,7 @@ pub(super) fn read_field_lazy(
         return Err(damaged(name, "trailing bytes after the last section"));
     }
     // Before any block is decoded: the cache must hold the largest.
-    if let Some((k, block)) = s.blocks.iter().enumerate().max_by_key(|(_, b)| b.len) {
-        let need = block.len as u64 * FIELD_BYTES_PER_TINT;
-        if need > budget {
-            return Err(FieldFileError::Budget {
-                path: name.to_string(),
-                problem: format!(
-                    "a memory budget of {} cannot hold its largest subfield ({k}: {} \
-                     T-intersections, about {} decoded); it needs at least {} (`vlf render \
-                     --memory-budget`; a frame reads several subfields, so a few times that \
-                     keeps it fast)",
-                    crate::memory::human_bytes(budget),
-                    block.len,
-                    crate::memory::human_bytes(need),
-                    crate::memory::human_bytes(need),
-                ),
-            });
-        }
-    }
+    check_budget(name, &s.blocks, budget)?;
     let source = FileSource {
         name: name.to_string(),
         file,
@@ -195,6 +178,31 @@ pub(super) fn read_field_lazy(
         specular: Vec::new(),
     };
     Ok(LightField::new(geometry, radiance, s.views, s.header.build))
+}
+
+/// Refuses a budget that cannot hold the largest of `blocks`' subfields
+/// decoded, saying what it needs (not a damaged file: a budget too small).
+fn check_budget(name: &str, blocks: &[Block], budget: u64) -> Result<(), FieldFileError> {
+    let Some((k, block)) = blocks.iter().enumerate().max_by_key(|(_, b)| b.len) else {
+        return Ok(());
+    };
+    let need = block.len as u64 * FIELD_BYTES_PER_TINT;
+    if need <= budget {
+        return Ok(());
+    }
+    Err(FieldFileError::Budget {
+        path: name.to_string(),
+        problem: format!(
+            "a memory budget of {} cannot hold its largest subfield ({k}: {} \
+             T-intersections, about {} decoded); it needs at least {} (`vlf render \
+             --memory-budget`; a frame reads several subfields, so a few times that \
+             keeps it fast)",
+            crate::memory::human_bytes(budget),
+            block.len,
+            crate::memory::human_bytes(need),
+            crate::memory::human_bytes(need),
+        ),
+    })
 }
 
 /// The sections after the version and flags, checked as the full read

@@ -18,8 +18,12 @@ pub(super) struct Anchor {
     pub(super) radiance: Vec3,
 }
 
-/// How many primitives a march records meeting.
-pub(super) const MET: usize = 6;
+/// How many primitives a march records meeting (a march keeps a bit per
+/// slot in a `u16`). Among many small objects a march meets seven or more
+/// (1000 spheres: 7.4 on average); a record that overflows cannot stand for
+/// its pixel, so the pixels between anchors and the edge rays march.
+pub(super) const MET: usize = 12;
+const _: () = assert!(MET <= 16);
 
 /// The primitives whose samples a march tested against its ray, in order,
 /// without repeats; `overflow` when there were more than [`MET`]; `hit`

@@ -138,9 +138,9 @@ struct March<'a> {
     stored: (i32, i32, i32, i32),
     /// The nearest hit so far.
     best: Option<SurfaceHit>,
-    /// Per slot of `met`, whether its primitive's meeting was refused for
+    /// Per slot of `met` (a bit each: [`MET`](super::anchors::MET) <= 16), whether its primitive's meeting was refused for
     /// a reason that holds for all its samples.
-    refused: u8,
+    refused: u16,
     /// Whether `best` lies on a rectangle's plane beyond its edges.
     best_beyond_edge: bool,
     /// The nearest meeting with a rectangle's plane refused just beyond its

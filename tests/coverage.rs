@@ -3,11 +3,8 @@
 //! BVH over the same primitives.
 
 use glam::Vec3;
-use vlf::build::build_field_quietly;
 use vlf::field::bvh::Bvh;
-use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
-use vlf::propagate::PropagationParams;
 use vlf::render::coverage::coverage;
 use vlf::render::RenderSettings;
 use vlf::scene::{Material, Mesh, Object, Scene, Shape};
@@ -15,12 +12,7 @@ use vlf::scene::{Material, Mesh, Object, Scene, Shape};
 mod common;
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field_quietly(
-        scene,
-        "test",
-        FieldParams { n, m },
-        &PropagationParams::default(),
-    )
+    common::build(scene, "test", n, m)
 }
 
 /// A torus of `rings x segments` quads (two triangles each), major radius

@@ -34,12 +34,7 @@ fn scene_of(body: &str) -> Scene {
 }
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field_quietly(
-        scene,
-        "glass",
-        FieldParams { n, m },
-        &PropagationParams::default(),
-    )
+    common::build(scene, "glass", n, m)
 }
 
 /// A narrow camera at `origin` looking at the world origin, 16 x 16.

@@ -10,13 +10,10 @@ use common::field_bytes::restamp;
 use glam::Vec3;
 use std::f32::consts::PI;
 use std::path::{Path, PathBuf};
-use vlf::build::build_field_quietly;
-use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::image::Image;
 use vlf::metrics::{compare, Metrics};
 use vlf::mitsuba::{load_file, load_str, LoadOptions};
-use vlf::propagate::PropagationParams;
 use vlf::render::{render, RenderSettings};
 use vlf::scene::Scene;
 
@@ -33,12 +30,7 @@ fn load(name: &str) -> Scene {
 }
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field_quietly(
-        scene,
-        "lights",
-        FieldParams { n, m },
-        &PropagationParams::default(),
-    )
+    common::build(scene, "lights", n, m)
 }
 
 /// The scene's default view at n = 150, m = 10 against its reference.

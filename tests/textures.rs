@@ -6,13 +6,10 @@ mod common;
 
 use common::field_bytes::restamp;
 use std::path::{Path, PathBuf};
-use vlf::build::build_field_quietly;
-use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::image::Image;
 use vlf::metrics::compare;
 use vlf::mitsuba::{load_file, LoadOptions};
-use vlf::propagate::PropagationParams;
 use vlf::render::{render, RenderSettings};
 use vlf::scene::Scene;
 
@@ -29,12 +26,7 @@ fn textured_box() -> Scene {
 }
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field_quietly(
-        scene,
-        "textured_box",
-        FieldParams { n, m },
-        &PropagationParams::default(),
-    )
+    common::build(scene, "textured_box", n, m)
 }
 
 #[test]

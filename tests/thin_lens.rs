@@ -4,21 +4,15 @@
 //! frame marches a bounded share of what the sampled lens marches.
 
 use glam::Vec3;
-use vlf::build::build_field_quietly;
-use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
 use vlf::image::Image;
-use vlf::propagate::PropagationParams;
 use vlf::render::{render, render_counted, RenderSettings, ThinLens};
 use vlf::scene::{Material, Object, Scene, Shape, View};
 
+mod common;
+
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
-    build_field_quietly(
-        scene,
-        "test",
-        FieldParams { n, m },
-        &PropagationParams::default(),
-    )
+    common::build(scene, "test", n, m)
 }
 
 /// A wall at z = -2 facing the eye at the origin: emitting radiance 1 left

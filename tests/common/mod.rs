@@ -10,6 +10,18 @@ pub mod meshes;
 
 use std::path::{Path, PathBuf};
 
+/// `scene` built at `n`, `m` with the default propagation, without
+/// progress output; `name` is the scene name its header records.
+#[allow(dead_code)] // not every test crate builds a field
+pub fn build(scene: &vlf::scene::Scene, name: &str, n: u32, m: u32) -> vlf::fieldfile::LightField {
+    vlf::build::build_field_quietly(
+        scene,
+        name,
+        vlf::field::FieldParams { n, m },
+        &vlf::propagate::PropagationParams::default(),
+    )
+}
+
 /// `RELATIVE` under the shared directory (`../shared`, or `VLF_SHARED`),
 /// which must exist: the calling test fails with the missing path otherwise.
 #[track_caller]

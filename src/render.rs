@@ -34,6 +34,7 @@ use crate::scene::View;
 mod anchors;
 mod cells;
 mod defocus;
+mod edges;
 mod frame;
 mod hits;
 mod lookup;

@@ -8,7 +8,7 @@ use super::elements::{
 };
 use super::primitive::{primitives_of, PrimKind, Primitive};
 use super::raster::{planar_normals, rasterise_subfield};
-use super::rims::Rims;
+use super::rims::{RimBands, Rims};
 use super::store::{LazySubfields, SubRef};
 use super::subfield::Subfield;
 use super::{floor_i32, textures, FieldParams, Grid, NO_ELEMENT, SAME};
@@ -334,14 +334,14 @@ impl FieldGeometry {
         }
     }
 
-    /// Whether stored ray `(i, j)` of subfield `k` lies beside a surface's
-    /// edge (see [`Rims`]).
+    /// At which depths stored ray `(i, j)` of subfield `k` lies beside a
+    /// surface's edge (see [`Rims`]; 0: nowhere).
     #[inline]
-    pub fn is_rim(&self, k: usize, i: i32, j: i32) -> bool {
+    pub fn rim_bands(&self, k: usize, i: i32, j: i32) -> RimBands {
         let sub = self.subfield(k);
         match sub.data() {
-            Some(data) => data.is_rim(&self.surfaces, i, j),
-            None => self.rims.is_rim(k, &sub, &self.surfaces, i, j),
+            Some(data) => data.rim_bands(&self.surfaces, i, j),
+            None => self.rims.bands(k, &sub, &self.surfaces, i, j),
         }
     }
 

@@ -4,7 +4,7 @@
 //! when it is full. A built field, and a loaded one that fits, hold every
 //! subfield as before; both are read through [`SubRef`].
 
-use super::rims::rim_at;
+use super::rims::{bands_at, RimBands, RimMap};
 use super::specular::{Half3, Slots};
 use super::subfield::Subfield;
 use std::ops::Deref;
@@ -22,7 +22,7 @@ pub struct SubfieldData {
     pub slots: Slots,
     /// Its specular radiance, one value per slot.
     pub specular: Vec<Half3>,
-    rims: OnceLock<Vec<u64>>,
+    rims: OnceLock<RimMap>,
 }
 
 impl SubfieldData {
@@ -37,18 +37,22 @@ impl SubfieldData {
     }
 
     /// Bytes it occupies once its rims are found: its arrays, slots,
-    /// specular radiance and a bit per stored ray.
+    /// specular radiance and what its rims are expected to take
+    /// ([`RimMap::expected_bytes`]).
     pub fn bytes(&self) -> u64 {
         let arrays: usize = self.sub.byte_parts().iter().sum();
         let rays = self.sub.cols as u64 * self.sub.rows as u64;
-        arrays as u64 + self.slots.bytes() as u64 + 6 * self.specular.len() as u64 + rays / 8
+        arrays as u64
+            + self.slots.bytes() as u64
+            + 6 * self.specular.len() as u64
+            + RimMap::expected_bytes(rays, self.sub.len() as u64)
     }
 
-    /// Whether stored ray `(i, j)` is a rim (see [`super::Rims`]), its bits
-    /// found from `surfaces` on first use.
+    /// The rim bands of stored ray `(i, j)` (see [`super::Rims`]), found
+    /// from `surfaces` on first use.
     #[inline]
-    pub fn is_rim(&self, surfaces: &[u32], i: i32, j: i32) -> bool {
-        rim_at(&self.rims, &self.sub, surfaces, i, j)
+    pub fn rim_bands(&self, surfaces: &[u32], i: i32, j: i32) -> RimBands {
+        bands_at(&self.rims, &self.sub, surfaces, i, j)
     }
 }
 
@@ -369,7 +373,7 @@ mod tests {
         assert!(c.error().is_none());
         let empty = c.get(3);
         assert!(empty.sub.is_empty() && empty.sub.ray(3, 0).is_none());
-        assert!(!empty.is_rim(&[0], 3, 0));
+        assert_eq!(empty.rim_bands(&[0], 3, 0), 0);
         let e = c.error().expect("recorded");
         assert!(e.contains("f.vlf") && e.contains("subfield 3"), "{e}");
     }

@@ -1,11 +1,10 @@
 //! A frame: each pixel's camera rays through the lens, their first
 //! surfaces, the anchored reconstruction of the image from them, and the
-//! smoothing of edges and shadows across neighbouring pixels.
+//! smoothing of its edges ([`super::edges`]).
 
-use super::anchors::{
-    anchors_around, anchors_met_around, nearest_among, nearest_radiance, Anchor, Bounce, Met,
-};
+use super::anchors::{anchors_around, nearest_among, nearest_radiance, Anchor, Bounce, Met};
 use super::defocus::render_defocused;
+use super::edges::smooth_edges;
 use super::hits::{march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
 use super::lookup::{escaped_from_eye, interpolated_radiance};
 use super::paper_lens::render_paper_lens;
@@ -365,100 +364,4 @@ impl Frame<'_> {
 pub(super) struct PixelRow {
     pub(super) radiance: Vec<Vec3>,
     pub(super) seen: Vec<Option<SurfaceHit>>,
-}
-
-/// How much the luminances of two neighbouring pixels that see different
-/// primitives must differ, relative to the brighter, for both to be
-/// averaged over several rays across the pixel ([`smooth_edges`]).
-pub(super) const EDGE_CONTRAST: f32 = 0.25;
-
-/// How much the luminances of two neighbouring pixels must differ,
-/// relative to the brighter, for both to be averaged over several rays
-/// even where they see one primitive (a shadow's or a shading normal's
-/// terminator within a triangle).
-pub(super) const SHADOW_CONTRAST: f32 = 0.5;
-
-/// Averages each pixel on an edge (a neighbour, left, right, above or
-/// below, sees another primitive or none, and their luminances differ by
-/// more than [`EDGE_CONTRAST`]) over its centre ray and
-/// `settings.edge_samples` more spread over the pixel (stratified), as a
-/// path tracer's pixel filter does: one ray at the centre aliases a
-/// silhouette against what lies behind into a staircase of wrong pixels.
-/// With `anchors` (the default frame), each such ray meets what the four
-/// anchors around it met, as a pixel between anchors does, and is marched
-/// only where that tells nothing (on the demo none are; on `knot_box`, 43%).
-pub(super) fn smooth_edges(
-    field: &LightField,
-    view: &View,
-    settings: &RenderSettings,
-    seen: &[Option<SurfaceHit>],
-    anchors: Option<&[Vec<Anchor>]>,
-    img: &mut Image,
-    tally: &Tally,
-) {
-    let geo = &field.geometry;
-    let t_min = surface_epsilon(geo);
-    let (w, h) = (view.width as usize, view.height as usize);
-    let camera = view.rays();
-    let luminance = |v: Vec3| v.dot(Vec3::new(0.2126, 0.7152, 0.0722));
-    let centre = img.pixels.clone();
-    let prim = |i: usize| seen[i].map(|hit| hit.prim);
-    let edge = |x: usize, y: usize| {
-        let i = y * w + x;
-        let here = luminance(centre[i]);
-        let neighbours = [
-            (x > 0).then(|| i - 1),
-            (x + 1 < w).then(|| i + 1),
-            (y > 0).then(|| i - w),
-            (y + 1 < h).then(|| i + w),
-        ];
-        neighbours.into_iter().flatten().any(|j| {
-            let there = luminance(centre[j]);
-            let contrast = (here - there).abs();
-            (prim(j) != prim(i) && contrast > EDGE_CONTRAST * here.max(there))
-                || contrast > SHADOW_CONTRAST * here.max(there)
-        })
-    };
-    let samples = settings.edge_samples;
-    if samples == 0 {
-        return;
-    }
-    img.pixels
-        .par_chunks_mut(w)
-        .enumerate()
-        .for_each(|(y, row)| {
-            for (x, px) in row.iter_mut().enumerate().filter(|&(x, _)| edge(x, y)) {
-                let seed = hash((y * w + x) as u32);
-                let mut sum = *px;
-                for s in 0..samples {
-                    let (u, v) = sample_2d(s, samples, seed);
-                    let (px, py) = (x as f32 + u, y as f32 + v);
-                    let (o, d) = camera.ray(px, py, Vec2::ZERO);
-                    // As a pixel between anchors: among what the anchors
-                    // around the ray met, else marched.
-                    let among = anchors
-                        .and_then(|anchors| anchors_met_around(anchors, px, py))
-                        .and_then(|met| nearest_among(geo, &met, o, d, t_min, NO_PRIM));
-                    let (hit, k) = match among {
-                        Some(hit) => (hit, UNKNOWN_SUBFIELD),
-                        None => march_in(geo, o, d, t_min, NO_PRIM),
-                    };
-                    sum += match hit {
-                        Some(hit) => shade(
-                            field,
-                            d,
-                            &hit,
-                            k,
-                            0,
-                            settings,
-                            hash(seed ^ s),
-                            Bounce::March,
-                        ),
-                        None => escaped_from_eye(geo, settings, d),
-                    };
-                }
-                *px = sum / (samples + 1) as f32;
-            }
-            tally.flush(0, 0);
-        });
 }

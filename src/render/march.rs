@@ -14,7 +14,7 @@ use super::hits::{front_normal, meet, meet_surface};
 use super::walk::walk_to_crossing;
 use super::FrameCounts;
 use crate::field::directions::Direction;
-use crate::field::{floor_i32, FieldGeometry, Grid, SubRef, SurfaceHit};
+use crate::field::{bands_between, floor_i32, FieldGeometry, Grid, SubRef, SurfaceHit};
 use crate::tolerance::{HIT_TIE, TRIANGLE_MARGIN};
 use glam::{Vec2, Vec3};
 
@@ -251,7 +251,7 @@ impl<'a> March<'a> {
         // neighbouring column's does.
         let columns = match near {
             false => 0,
-            true if self.geo.is_rim(self.k, cell.0, cell.1) => NEIGHBOURHOOD.len(),
+            true if self.rim_here(cell, zlo, zhi) => NEIGHBOURHOOD.len(),
             true => 1,
         };
         // The mesh surfaces the ray's own column holds near its depths: a
@@ -288,6 +288,15 @@ impl<'a> March<'a> {
             }
         }
         jump
+    }
+
+    /// Whether the ray's column `cell` is a rim at the depths `[zlo, zhi]`
+    /// its samples are read at (widened as they are).
+    #[inline]
+    fn rim_here(&self, cell: (i32, i32), zlo: f32, zhi: f32) -> bool {
+        let bands = self.geo.rim_bands(self.k, cell.0, cell.1);
+        let (lo, hi) = (zlo - self.steep_margin, zhi + self.steep_margin);
+        bands != 0 && bands & bands_between(&self.sub, lo, hi) != 0
     }
 
     /// Where the walk may jump to from a cell whose block holds surfaces

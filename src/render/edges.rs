@@ -1,0 +1,265 @@
+//! Edge smoothing of a one-ray-per-pixel frame: the pixels on a silhouette
+//! or a shading edge averaged over more rays across the pixel, their
+//! radiance taken from the pixel centres around them where those see the
+//! same diffuse surface.
+
+use super::anchors::Bounce;
+use super::anchors::{anchors_met_around, nearest_among, Anchor, Met};
+use super::hits::{front_normal, march_in, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
+use super::lookup::escaped_from_eye;
+use super::shading::shade;
+use super::{RenderSettings, Tally};
+use crate::field::{FieldGeometry, SurfaceHit};
+use crate::fieldfile::LightField;
+use crate::image::Image;
+use crate::sampling::{hash, sample_2d};
+use crate::scene::View;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+/// How much the luminances of two neighbouring pixels that see different
+/// primitives must differ, relative to the brighter, for both to be
+/// averaged over several rays across the pixel ([`smooth_edges`]).
+pub(super) const EDGE_CONTRAST: f32 = 0.25;
+
+/// How much the luminances of two neighbouring pixels must differ,
+/// relative to the brighter, for both to be averaged over several rays
+/// even where they see one primitive (a shadow's or a shading normal's
+/// terminator within a triangle).
+pub(super) const SHADOW_CONTRAST: f32 = 0.5;
+
+/// Averages each pixel on an edge (a neighbour, left, right, above or
+/// below, sees another primitive or none, and their luminances differ by
+/// more than [`EDGE_CONTRAST`]; or it sees the same one and they differ by
+/// more than [`SHADOW_CONTRAST`]) over its centre ray and
+/// `settings.edge_samples` more spread over the pixel (stratified), as a
+/// path tracer's pixel filter does: one ray at the centre aliases a
+/// silhouette against what lies behind into a staircase of wrong pixels.
+///
+/// Each ray meets the nearest of what the centre rays of the pixel and its
+/// neighbours met (what the image shows there), else what the anchors
+/// around it met, else it is marched. A ray on a diffuse surface that one
+/// of the four pixel centres around it sees too takes their radiance,
+/// interpolated bilinearly over those that see it, rather than being shaded
+/// anew: a diffuse surface's radiance varies smoothly between pixel
+/// centres except across a shadow's edge, which the interpolation ramps
+/// over a pixel as averaging rays across it does. So the cost of an edge
+/// is that of finding its rays' surfaces (among 1000 spheres, a third of
+/// the pixels lie on an edge, most of them on the shadows' edges).
+pub(super) fn smooth_edges(
+    field: &LightField,
+    view: &View,
+    settings: &RenderSettings,
+    seen: &[Option<SurfaceHit>],
+    anchors: Option<&[Vec<Anchor>]>,
+    img: &mut Image,
+    tally: &Tally,
+) {
+    if settings.edge_samples == 0 {
+        return;
+    }
+    let w = view.width as usize;
+    let centre = img.pixels.clone();
+    let pass = EdgePass {
+        field,
+        settings,
+        camera: view.rays(),
+        t_min: surface_epsilon(&field.geometry),
+        seen,
+        anchors,
+        centre: &centre,
+        w,
+        h: view.height as usize,
+    };
+    img.pixels
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.iter_mut().enumerate() {
+                if pass.on_edge(x, y) {
+                    *px = pass.smoothed(x, y);
+                }
+            }
+            tally.flush(0, 0);
+        });
+}
+
+/// What [`smooth_edges`] reads for every pixel.
+struct EdgePass<'a> {
+    field: &'a LightField,
+    settings: &'a RenderSettings,
+    camera: crate::scene::CameraRays<'a>,
+    t_min: f32,
+    seen: &'a [Option<SurfaceHit>],
+    anchors: Option<&'a [Vec<Anchor>]>,
+    /// Each pixel's centre ray's radiance.
+    centre: &'a [Vec3],
+    w: usize,
+    h: usize,
+}
+
+/// Luminance of linear RGB (Rec. 709).
+fn luminance(v: Vec3) -> f32 {
+    v.dot(Vec3::new(0.2126, 0.7152, 0.0722))
+}
+
+impl EdgePass<'_> {
+    /// Whether pixel `(x, y)` lies on an edge: a neighbour sees another
+    /// primitive (or none) at another luminance, or the same one at a very
+    /// different luminance (a shadow's or a shading normal's terminator).
+    fn on_edge(&self, x: usize, y: usize) -> bool {
+        let (w, h) = (self.w, self.h);
+        let i = y * w + x;
+        let prim = |i: usize| self.seen[i].map(|hit| hit.prim);
+        let here = luminance(self.centre[i]);
+        let neighbours = [
+            (x > 0).then(|| i - 1),
+            (x + 1 < w).then(|| i + 1),
+            (y > 0).then(|| i - w),
+            (y + 1 < h).then(|| i + w),
+        ];
+        neighbours.into_iter().flatten().any(|j| {
+            let there = luminance(self.centre[j]);
+            let contrast = (here - there).abs();
+            (prim(j) != prim(i) && contrast > EDGE_CONTRAST * here.max(there))
+                || contrast > SHADOW_CONTRAST * here.max(there)
+        })
+    }
+
+    /// The radiance of edge pixel `(x, y)`: its centre ray's and
+    /// `edge_samples` more, averaged.
+    fn smoothed(&self, x: usize, y: usize) -> Vec3 {
+        let geo = &self.field.geometry;
+        let i = y * self.w + x;
+        let samples = self.settings.edge_samples;
+        let seed = hash(i as u32);
+        let mut sum = self.centre[i];
+        for s in 0..samples {
+            let (u, v) = sample_2d(s, samples, seed);
+            let (px, py) = (x as f32 + u, y as f32 + v);
+            let (o, d) = self.camera.ray(px, py, Vec2::ZERO);
+            sum += match self.first_hit((x, y), o, d, (px, py)) {
+                (None, _) => escaped_from_eye(geo, self.settings, d),
+                (Some(hit), k) => self
+                    .radiance_from_centres((px, py), &hit)
+                    .unwrap_or_else(|| {
+                        let seed = hash(seed ^ s);
+                        shade(
+                            self.field,
+                            d,
+                            &hit,
+                            k,
+                            0,
+                            self.settings,
+                            seed,
+                            Bounce::March,
+                        )
+                    }),
+            };
+        }
+        sum / (samples + 1) as f32
+    }
+
+    /// The radiance at image point `(px, py)`, whose ray meets `hit`, from
+    /// the centre rays of the four pixels around it that see the same
+    /// smooth surface, weighed bilinearly; `None` where none does, or the
+    /// surface reflects more than diffusely.
+    fn radiance_from_centres(&self, (px, py): (f32, f32), hit: &SurfaceHit) -> Option<Vec3> {
+        let geo = &self.field.geometry;
+        if !shaded_once(geo, hit) {
+            return None;
+        }
+        let (fx, fy) = (px - 0.5, py - 0.5);
+        let (x0, y0) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - x0, fy - y0);
+        let (mut sum, mut weight) = (Vec3::ZERO, 0.0);
+        for (dx, dy, wgt) in [
+            (0, 0, (1.0 - tx) * (1.0 - ty)),
+            (1, 0, tx * (1.0 - ty)),
+            (0, 1, (1.0 - tx) * ty),
+            (1, 1, tx * ty),
+        ] {
+            let (cx, cy) = (x0 as i64 + dx, y0 as i64 + dy);
+            if cx < 0 || cy < 0 || cx >= self.w as i64 || cy >= self.h as i64 || wgt <= 0.0 {
+                continue;
+            }
+            let j = cy as usize * self.w + cx as usize;
+            if self.seen[j].is_some_and(|seen| same_surface(geo, &seen, hit)) {
+                sum += wgt * self.centre[j];
+                weight += wgt;
+            }
+        }
+        (weight > 0.0).then(|| sum / weight)
+    }
+
+    /// The first surface ray `(o, d)` through image point `(px, py)` of
+    /// pixel `(x, y)` meets, and the subfield it was marched in: the
+    /// nearest of the surfaces the centre rays of the pixel and its eight
+    /// neighbours met (what the image shows there), else as for a pixel
+    /// between anchors, among what the anchors around the ray met, else
+    /// marched.
+    fn first_hit(
+        &self,
+        (x, y): (usize, usize),
+        o: Vec3,
+        d: Vec3,
+        (px, py): (f32, f32),
+    ) -> (Option<SurfaceHit>, usize) {
+        let geo = &self.field.geometry;
+        if let Some(hit) = nearest_among(geo, &self.seen_around(x, y), o, d, self.t_min, NO_PRIM) {
+            return (hit, UNKNOWN_SUBFIELD);
+        }
+        let among = self
+            .anchors
+            .and_then(|anchors| anchors_met_around(anchors, px, py))
+            .and_then(|met| nearest_among(geo, &met, o, d, self.t_min, NO_PRIM));
+        match among {
+            Some(hit) => (hit, UNKNOWN_SUBFIELD),
+            None => march_in(geo, o, d, self.t_min, NO_PRIM),
+        }
+    }
+
+    /// The primitives the centre rays of pixel `(x, y)` and its eight
+    /// neighbours met (at most nine, so the record never overflows).
+    fn seen_around(&self, x: usize, y: usize) -> Met {
+        let mut met = Met::default();
+        let (ys, xs) = (
+            y.saturating_sub(1)..(y + 2).min(self.h),
+            x.saturating_sub(1)..(x + 2).min(self.w),
+        );
+        for row in ys {
+            for hit in self.seen[row * self.w + xs.start..row * self.w + xs.end]
+                .iter()
+                .flatten()
+            {
+                met.hit = true;
+                met.add(hit.prim);
+            }
+        }
+        met
+    }
+}
+
+/// Whether the surface of `hit` may be shaded once for all of a pixel's
+/// rays: where its radiance varies slowly across the pixel, on a surface
+/// reflecting only diffusely (a mirror's or a glossy lobe's highlight may
+/// change within a pixel).
+fn shaded_once(geo: &FieldGeometry, hit: &SurfaceHit) -> bool {
+    let object = geo.primitives[hit.prim as usize].object;
+    !geo.materials[object as usize].is_specular()
+}
+
+/// Whether hits `a` and `b` of one pixel's rays lie on one smooth piece of
+/// surface, to be shaded once: one primitive, or one surface's
+/// neighbouring primitives facing the same way at nearly the same depth
+/// (a fine mesh's triangles; not the faces across a crease, nor a fold of
+/// the surface seen in front of itself).
+fn same_surface(geo: &FieldGeometry, a: &SurfaceHit, b: &SurfaceHit) -> bool {
+    if a.prim == b.prim {
+        return true;
+    }
+    let surfaces = &geo.surfaces;
+    surfaces[a.prim as usize] == surfaces[b.prim as usize]
+        && (a.t - b.t).abs() <= 2.0 * geo.grid.h
+        && front_normal(geo, a.prim, a.point).dot(front_normal(geo, b.prim, b.point)) >= 0.95
+}

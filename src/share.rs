@@ -1,7 +1,8 @@
 //! The processes of a build (MPI ranks) as the field and the propagation
 //! see them: the [`Share`] trait (one process: [`Alone`]; MPI:
 //! `crate::propagate::distributed`), the contiguous split of weighted
-//! pieces between them, and the exchange of 32-bit words.
+//! pieces between them, and the exchange of 32-bit words (to every
+//! process, or to each only what is meant for it).
 
 /// What the propagation needs of a set of cooperating processes.
 pub trait Share {
@@ -12,6 +13,11 @@ pub trait Share {
     /// Every process's `mine`, indexed by process (called by all processes
     /// together, in the same order).
     fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>>;
+    /// Sends `to[p]` to process `p` (one entry per process) and returns
+    /// what each process sent this one, indexed by sender: each process
+    /// receives only what is meant for it (called by all processes
+    /// together, in the same order).
+    fn all_to_all(&self, to: &[Vec<u8>]) -> Vec<Vec<u8>>;
 }
 
 /// One process: owns every piece and exchanges nothing.
@@ -26,6 +32,9 @@ impl Share for Alone {
     }
     fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>> {
         vec![mine.to_vec()]
+    }
+    fn all_to_all(&self, to: &[Vec<u8>]) -> Vec<Vec<u8>> {
+        vec![to.first().cloned().unwrap_or_default()]
     }
 }
 
@@ -55,14 +64,31 @@ pub fn split_by_weight(weights: &[u64], ranks: usize) -> Vec<usize> {
 /// Every process's `mine` as 32-bit words, indexed by process (called by
 /// all processes together).
 pub fn gather_words(share: &dyn Share, mine: &[u32]) -> Vec<Vec<u32>> {
-    let bytes: Vec<u8> = mine.iter().flat_map(|w| w.to_le_bytes()).collect();
     share
-        .all_gather(&bytes)
+        .all_gather(&to_bytes(mine))
         .iter()
-        .map(|b| {
-            b.chunks_exact(4)
-                .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect()
-        })
+        .map(|b| to_words(b))
+        .collect()
+}
+
+/// [`Share::all_to_all`] of 32-bit words: `to[p]` goes to process `p`;
+/// what each process sent this one, indexed by sender.
+pub fn exchange_words(share: &dyn Share, to: &[Vec<u32>]) -> Vec<Vec<u32>> {
+    let bytes: Vec<Vec<u8>> = to.iter().map(|w| to_bytes(w)).collect();
+    share
+        .all_to_all(&bytes)
+        .iter()
+        .map(|b| to_words(b))
+        .collect()
+}
+
+fn to_bytes(words: &[u32]) -> Vec<u8> {
+    words.iter().flat_map(|w| w.to_le_bytes()).collect()
+}
+
+fn to_words(bytes: &[u8]) -> Vec<u32> {
+    bytes
+        .chunks_exact(4)
+        .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect()
 }

@@ -1,12 +1,13 @@
 //! The processes of an MPI job (`mpirun -np K vlf build ...`, the `mpi`
 //! feature) as a [`Share`]: MPI is started here, pieces are exchanged with
-//! `MPI_Allgatherv`, and a failing process stops the whole job.
+//! `MPI_Allgatherv` (to every process) or `MPI_Alltoallv` (to each only
+//! what is meant for it), and a failing process stops the whole job.
 //!
 //! Owns the MPI universe and the count of bytes exchanged; what is
 //! exchanged, and in which order it is summed, is `propagate::share`'s.
 
 use crate::propagate::Share;
-use mpi::datatype::PartitionMut;
+use mpi::datatype::{Partition, PartitionMut};
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::{Communicator, CommunicatorCollectives};
 use mpi::Count;
@@ -29,8 +30,9 @@ pub enum MpiError {
     Init,
 }
 
-/// At most this many bytes per process in one `MPI_Allgatherv` (its counts
-/// and displacements are 32-bit): larger pieces go in rounds.
+/// At most this many bytes per process in one `MPI_Allgatherv` or
+/// `MPI_Alltoallv` (their counts and displacements are 32-bit): larger
+/// pieces go in rounds.
 const ROUND_BYTES: u64 = 1 << 28;
 
 impl Mpi {
@@ -128,4 +130,65 @@ impl Share for Mpi {
         self.received.set(self.received.get() + others);
         out
     }
+
+    fn all_to_all(&self, to: &[Vec<u8>]) -> Vec<Vec<u8>> {
+        let ranks = self.ranks();
+        assert_eq!(to.len(), ranks, "one piece per process");
+        let sent: Vec<u64> = to.iter().map(|p| p.len() as u64).collect();
+        let mut lens = vec![0u64; ranks];
+        self.world.all_to_all_into(&sent[..], &mut lens[..]);
+        let mut out: Vec<Vec<u8>> = lens
+            .iter()
+            .map(|&l| Vec::with_capacity(l as usize))
+            .collect();
+        // Both buffers of one round must stay under i32::MAX.
+        let round = ROUND_BYTES.min(i32::MAX as u64 / ranks as u64).max(1);
+        let longest = sent.iter().chain(&lens).max().copied().unwrap_or(0);
+        for r in 0..longest.div_ceil(round) {
+            let from = r * round;
+            let part = |l: u64| l.saturating_sub(from).min(round) as Count;
+            let send_counts: Vec<Count> = sent.iter().map(|&l| part(l)).collect();
+            let recv_counts: Vec<Count> = lens.iter().map(|&l| part(l)).collect();
+            let mut send: Vec<u8> = to
+                .iter()
+                .zip(&send_counts)
+                .flat_map(|(p, &c)| &p[from as usize..from as usize + c as usize])
+                .copied()
+                .collect();
+            let (send_displs, total) = displacements(&send_counts);
+            let (recv_displs, recv_total) = displacements(&recv_counts);
+            debug_assert_eq!(total, send.len());
+            // Never two empty buffers: their dangling pointers are equal,
+            // which OpenMPI refuses as a send buffer that is the receive one.
+            send.push(0);
+            let mut buf = vec![0u8; recv_total + 1];
+            {
+                let send = Partition::new(&send[..], &send_counts[..], &send_displs[..]);
+                let mut recv = PartitionMut::new(&mut buf[..], &recv_counts[..], &recv_displs[..]);
+                self.world.all_to_all_varcount_into(&send, &mut recv);
+            }
+            for (p, piece) in out.iter_mut().enumerate() {
+                let d = recv_displs[p] as usize;
+                piece.extend_from_slice(&buf[d..d + recv_counts[p] as usize]);
+            }
+        }
+        let me = self.rank();
+        let others: u64 = (0..ranks).filter(|&p| p != me).map(|p| lens[p]).sum();
+        self.received.set(self.received.get() + others);
+        out
+    }
+}
+
+/// Each count's displacement in a buffer of the counts in order, and the total.
+fn displacements(counts: &[Count]) -> (Vec<Count>, usize) {
+    let mut at = 0;
+    let displs = counts
+        .iter()
+        .map(|&c| {
+            let d = at;
+            at += c;
+            d
+        })
+        .collect();
+    (displs, at as usize)
 }

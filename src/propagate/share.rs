@@ -10,7 +10,7 @@
 //! process runs, and pieces are summed in the single process's order, so the
 //! field has the same bytes for any number of processes.
 
-pub use crate::share::{gather_words, split_by_weight, Alone, Share};
+pub use crate::share::{exchange_words, gather_words, split_by_weight, Alone, Share};
 
 /// Fills the pieces of `parts` this process does not own (`owner[i] !=
 /// rank`) with their owners' values: piece `i` has `lens[i]` values. Every
@@ -99,6 +99,9 @@ mod tests {
             let r = *self.round.borrow();
             *self.round.borrow_mut() += 1;
             self.rounds.borrow()[r].clone()
+        }
+        fn all_to_all(&self, _to: &[Vec<u8>]) -> Vec<Vec<u8>> {
+            unreachable!("complete exchanges by all-gather alone")
         }
     }
 

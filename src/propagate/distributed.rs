@@ -143,7 +143,9 @@ impl Share for Mpi {
             .collect();
         // Both buffers of one round must stay under i32::MAX.
         let round = ROUND_BYTES.min(i32::MAX as u64 / ranks as u64).max(1);
-        let longest = sent.iter().chain(&lens).max().copied().unwrap_or(0);
+        // Every process takes part in every round: as many as the
+        // longest piece any process sends needs.
+        let longest = self.max_u64(sent.iter().max().copied().unwrap_or(0));
         for r in 0..longest.div_ceil(round) {
             let from = r * round;
             let part = |l: u64| l.saturating_sub(from).min(round) as Count;

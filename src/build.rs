@@ -231,7 +231,7 @@ pub fn build_field_resumable(
     let bvh = Bvh::build(scene);
     let rays = BvhRays { bvh: &bvh, scene };
     let (mut state, seconds_before) =
-        state.unwrap_or_else(|| (Propagation::start_shared(&geometry, share), 0.0));
+        state.unwrap_or_else(|| (Propagation::start_shared(&geometry, prop, share), 0.0));
     let start = Instant::now();
     let steps = crate::propagate::cycle_steps(&geometry);
     while !state.finished() {
@@ -266,18 +266,17 @@ pub fn build_field_resumable(
 /// Whether the processes of a build of `scene` by `prop` may each hold only
 /// their own subfields: what the propagation reads of other processes'
 /// subfields is then resolved once and exchanged (the sources of ideal
-/// mirrors and glass, the paper's specular deposits). A glossy lobe's
-/// samples after the first bounce, and the first bounce read off the
-/// field by the smooth transport, are looked up anew each cycle, so those
-/// builds keep every subfield on every process.
-pub fn partitionable(scene: &Scene, prop: &PropagationParams) -> bool {
+/// mirrors and glass, a glossy lobe's samples that fall in other
+/// processes' subfields, each asked once of the process holding it, and
+/// each cycle the specular values those sources read; the paper's
+/// specular deposits). The first bounce read off the field by the smooth
+/// transport (`--direct field`) looks up any subfield anew in the first
+/// cycle, so that build keeps every subfield on every process.
+pub fn partitionable(_scene: &Scene, prop: &PropagationParams) -> bool {
     use crate::propagate::{DirectLighting, Transport};
     match prop.transport {
         Transport::Paper => true,
-        Transport::Smooth => {
-            prop.direct == DirectLighting::Sampled
-                && !scene.objects.iter().any(|o| o.material.is_glossy())
-        }
+        Transport::Smooth => prop.direct == DirectLighting::Sampled,
     }
 }
 

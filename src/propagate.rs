@@ -34,6 +34,7 @@ mod caustics;
 mod direct;
 mod driver;
 mod gather;
+mod packed;
 mod paper;
 mod remote;
 pub mod share;

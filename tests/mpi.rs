@@ -105,17 +105,23 @@ fn glass_an_environment_and_textures_on_ranks_have_the_bytes_of_one_process() {
 }
 
 #[test]
-fn builds_that_look_up_other_subfields_each_cycle_keep_them_all() {
-    // A glossy lobe's samples, and the smooth transport's first bounce read
-    // off the field, are looked up each cycle: every rank holds everything.
+fn glossy_lobes_on_ranks_have_the_bytes_of_one_process() {
+    // A glossy lobe's samples in other ranks' subfields are asked of their
+    // holders once; each cycle the holders send the values they read.
     same_bytes_on_ranks(
         "tests/data/materials/roughconductor_au.xml",
         &[],
-        &[2],
-        Held::All,
+        &[1, 2, 3],
+        Held::Own,
     );
-    // (Point and spot lights too.)
-    same_bytes_on_ranks("tests/data/lights/lamps_box.xml", &[], &[2], Held::All);
+    // A glossy sphere beside a diffuse one, with point and spot lights.
+    same_bytes_on_ranks("tests/data/lights/lamps_box.xml", &[], &[2], Held::Own);
+}
+
+#[test]
+fn builds_that_look_up_other_subfields_each_cycle_keep_them_all() {
+    // The smooth transport's first bounce read off the field looks up any
+    // subfield: every rank holds everything.
     same_bytes_on_ranks(DEMO, &["--direct", "field"], &[2], Held::All);
 }
 

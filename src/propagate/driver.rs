@@ -55,14 +55,20 @@ pub struct Propagation {
 impl Propagation {
     /// The state before cycle 0: only the emission is unshot.
     pub fn start(geo: &FieldGeometry) -> Self {
-        Self::start_shared(geo, &Alone)
+        Self::start_shared(geo, &PropagationParams::default(), &Alone)
     }
 
     /// [`Self::start`] by all the processes of `share` together (each
-    /// resolving what its own subfields need of the statics).
-    pub fn start_shared(geo: &FieldGeometry, share: &dyn Share) -> Self {
+    /// resolving what its own subfields need of the statics; a partitioned
+    /// build's glossy lobes as `params` sample them).
+    pub fn start_shared(
+        geo: &FieldGeometry,
+        params: &PropagationParams,
+        share: &dyn Share,
+    ) -> Self {
         let radiance = Radiance::zero(geo);
-        let statics = std::sync::Arc::new(statics_of(geo, &radiance.slots, share));
+        let statics = statics_of(geo, &radiance.slots, share, params.glossy_samples);
+        let statics = std::sync::Arc::new(statics);
         let unshot = Unshot {
             irradiance: radiance.irradiance.clone(),
             specular: radiance.specular.clone(),

@@ -1,12 +1,14 @@
 //! What one process of a partitioned build (see
 //! [`crate::field::partition`]) needs of the subfields the others hold:
-//! the sources of its mirror and glass slots that lie in their subfields
-//! (asked once), the unshot specular radiance of the slots such sources are
-//! (exchanged each cycle, only those asked for), and the per-subfield sums
-//! of the energy books and the statics (each summed in one process's order).
+//! the sources of its mirror and glass slots and of its glossy lobes'
+//! samples that lie in their subfields (each asked once of the process
+//! holding it), the unshot specular radiance of the slots such sources are
+//! (sent each cycle by their holders, to each process only what it asked
+//! for), and the per-subfield sums of the energy books and the statics
+//! (each summed in one process's order).
 
-use super::share::{gather_words, Share};
-use super::statics::{subfield_sources, Asked, Source, Sources, Target};
+use super::share::{exchange_words, gather_words, Share};
+use super::statics::{subfield_sources, Asked, Source, Sources};
 use crate::field::directions::Oriented;
 use crate::field::specular::{Half3, Slots};
 use crate::field::FieldGeometry;
@@ -14,8 +16,9 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 /// Subfields whose sources are found between two exchanges of the
-/// look-ups that reach other processes' subfields (bounds its memory).
-const SOURCE_BATCH: usize = 32;
+/// look-ups that reach other processes' subfields (bounds its memory: a
+/// glossy subfield asks about half its lobes' samples).
+const SOURCE_BATCH: usize = 8;
 
 /// Words of one [`Asked`] look-up as exchanged: direction (with its flip
 /// in the top bit), point, primitive and tolerance.
@@ -23,12 +26,15 @@ const ASKED_WORDS: usize = 6;
 
 /// The [`Sources`] of every subfield this process holds (empty for the
 /// others), a batch at a time: look-ups in its own subfields answered
-/// here, the others asked of every process (`answer` finds a source in a
-/// subfield this process holds) and answered by the one holding it.
+/// here, the others sent to the process holding the subfield looked in
+/// (`answer` finds a source in a subfield this process holds) and
+/// answered by it (a glossy lobe of `glossy_samples` samples asks only
+/// about its samples in other processes' subfields).
 pub(super) fn sources_shared(
     geo: &FieldGeometry,
     slots: &[Slots],
     share: &dyn Share,
+    glossy_samples: u32,
     answer: &(dyn Fn(Oriented, Vec3, u32, f32) -> Source + Sync),
 ) -> Vec<Sources> {
     let held: Vec<usize> = (0..geo.subfields.len()).filter(|&k| geo.holds(k)).collect();
@@ -51,7 +57,7 @@ pub(super) fn sources_shared(
                         Source::NONE
                     }
                 };
-                let sources = subfield_sources(geo, slots, k, &look);
+                let sources = subfield_sources(geo, slots, k, glossy_samples, &look);
                 (
                     sources,
                     asked.into_inner().expect("one subfield's look-ups"),
@@ -60,32 +66,18 @@ pub(super) fn sources_shared(
             .collect();
         let all: Vec<&Asked> = found.iter().flat_map(|(_, a)| a).collect();
         let mut answers = ask_sources(geo, share, &all, answer).into_iter();
+        drop(all);
         for (&k, (mut sources, asked)) in batch.iter().zip(found) {
             for q in &asked {
                 let source = answers.next().unwrap_or(Source::NONE);
-                fill_source(&mut sources, q.target, source);
+                sources.fill(q.target, source);
             }
-            // The sparse specular sources ascend by slot.
-            sources.0 .1.sort_unstable_by_key(|&(slot, _)| slot);
+            // The sparse specular sources ascend by slot (by sample).
+            sources.finish();
             out[k] = sources;
         }
     }
     out
-}
-
-/// Puts `source`, found for `target`, into a subfield's `sources`.
-fn fill_source(sources: &mut Sources, target: Target, source: Source) {
-    let ((elements, specular), (_, glass)) = sources;
-    match target {
-        Target::Mirror(slot) => {
-            elements[slot as usize] = source.element;
-            if source.specular != super::statics::NO_SOURCE {
-                specular.push((slot, source.specular));
-            }
-        }
-        Target::Reflected(i) => glass[i as usize].reflected = source,
-        Target::Refracted(i) => glass[i as usize].refracted = source,
-    }
 }
 
 /// The largest of every process's `value`.
@@ -97,64 +89,59 @@ fn max_over(share: &dyn Share, value: u32) -> u32 {
         .unwrap_or(value)
 }
 
-/// Every process's look-ups `asked` exchanged; each process answers
-/// those in subfields it holds; this process's answers, in order.
+/// Each of this process's look-ups `asked` sent to the process holding the
+/// subfield it looks in, which answers it; the answers, in order.
 fn ask_sources(
     geo: &FieldGeometry,
     share: &dyn Share,
     asked: &[&Asked],
     answer: &(dyn Fn(Oriented, Vec3, u32, f32) -> Source + Sync),
 ) -> Vec<Source> {
-    let mut mine = Vec::with_capacity(asked.len() * ASKED_WORDS);
+    let part = geo.partition.as_ref().expect("a partitioned geometry");
+    let holder = |q: &Asked| part.owner[q.o.index as usize] as usize;
+    let mut to = vec![Vec::new(); share.ranks()];
     for q in asked {
+        let mine = &mut to[holder(q)];
         mine.push(q.o.index | (q.o.flipped as u32) << 31);
         mine.extend(q.x.to_array().map(f32::to_bits));
         mine.push(q.prim);
         mine.push(q.tol.to_bits());
     }
-    let questions = gather_words(share, &mine);
-    drop(mine);
-    let rank = share.rank();
-    // Per question of every process, in order: its source where this
-    // process holds the subfield looked in (else none; its holder answers).
-    let replies: Vec<u32> = questions
+    let questions = exchange_words(share, &to);
+    drop(to);
+    // Per process, per question it sent here (all in subfields held
+    // here): its source.
+    let replies: Vec<Vec<u32>> = questions
         .par_iter()
-        .flat_map_iter(|words| words.chunks_exact(ASKED_WORDS))
-        .flat_map_iter(|w| {
-            let o = Oriented {
-                index: w[0] & !(1 << 31),
-                flipped: w[0] >> 31 == 1,
-            };
-            let source = if geo.holds(o.index as usize) {
-                let x = Vec3::new(
-                    f32::from_bits(w[1]),
-                    f32::from_bits(w[2]),
-                    f32::from_bits(w[3]),
-                );
-                answer(o, x, w[4], f32::from_bits(w[5]))
-            } else {
-                Source::NONE
-            };
-            [source.element, source.specular]
+        .map(|words| {
+            words
+                .chunks_exact(ASKED_WORDS)
+                .flat_map(|w| {
+                    let o = Oriented {
+                        index: w[0] & !(1 << 31),
+                        flipped: w[0] >> 31 == 1,
+                    };
+                    let x = Vec3::new(
+                        f32::from_bits(w[1]),
+                        f32::from_bits(w[2]),
+                        f32::from_bits(w[3]),
+                    );
+                    let source = answer(o, x, w[4], f32::from_bits(w[5]));
+                    [source.element, source.specular]
+                })
+                .collect()
         })
         .collect();
-    let before: usize = questions[..rank]
-        .iter()
-        .map(|w| w.len() / ASKED_WORDS)
-        .sum();
-    let count = asked.len();
-    let directions: Vec<usize> = questions[rank]
-        .chunks_exact(ASKED_WORDS)
-        .map(|w| (w[0] & !(1 << 31)) as usize)
-        .collect();
     drop(questions);
-    let theirs = gather_words(share, &replies);
+    let theirs = exchange_words(share, &replies);
     drop(replies);
-    let part = geo.partition.as_ref().expect("a partitioned geometry");
-    (0..count)
+    let mut at = vec![0usize; theirs.len()];
+    asked
+        .iter()
         .map(|q| {
-            let from = &theirs[part.owner[directions[q]] as usize];
-            let w = &from[2 * (before + q)..2 * (before + q) + 2];
+            let o = holder(q);
+            let w = &theirs[o][at[o]..at[o] + 2];
+            at[o] += 2;
             Source {
                 element: w[0],
                 specular: w[1],
@@ -163,51 +150,60 @@ fn ask_sources(
         .collect()
 }
 
-/// The global specular slots whose unshot radiance this process reads
-/// from other processes each cycle, and those every process reads: the
-/// exchanged set, ascending (empty without a partition).
+/// The global specular slots in other processes' subfields whose unshot
+/// radiance this process reads each cycle (of `wanted`), ascending, and
+/// per process the slots of this process's subfields it reads (each
+/// process's list sent to the holders once; empty without a partition).
 pub(super) fn remote_slots(
     geo: &FieldGeometry,
     share: &dyn Share,
     spec_bases: &[u32],
     wanted: impl Iterator<Item = u32>,
-) -> Vec<u32> {
-    if geo.partition.is_none() {
-        return Vec::new();
-    }
-    let owner_of = |g: u32| spec_bases.partition_point(|&b| b <= g) - 1;
-    let mut mine: Vec<u32> = wanted.filter(|&g| !geo.holds(owner_of(g))).collect();
+) -> (Vec<u32>, Vec<Vec<u32>>) {
+    let Some(part) = geo.partition.as_ref() else {
+        return (Vec::new(), Vec::new());
+    };
+    let owner_of = |g: u32| part.owner[spec_bases.partition_point(|&b| b <= g) - 1] as usize;
+    let mut mine: Vec<u32> = wanted.filter(|&g| owner_of(g) != part.rank).collect();
     mine.sort_unstable();
     mine.dedup();
-    let mut all: Vec<u32> = gather_words(share, &mine).concat();
-    all.sort_unstable();
-    all.dedup();
-    all
+    let mut to = vec![Vec::new(); share.ranks()];
+    for &g in &mine {
+        to[owner_of(g)].push(g);
+    }
+    let serve = exchange_words(share, &to);
+    (mine, serve)
 }
 
-/// The unshot radiance of every slot of `wanted` (ascending global slots,
-/// the same on every process), each sent by the process holding it:
-/// `values(k, s)` is slot `s` of held subfield `k`.
+/// The unshot radiance of every slot of `wanted` (this process's
+/// [`remote_slots`], ascending), each sent by the process holding it, as
+/// this process sends the slots of its own subfields each process asked
+/// for (`serve`, per process): `values(k, s)` is slot `s` of held subfield
+/// `k`.
 pub(super) fn exchange_specular(
     geo: &FieldGeometry,
     share: &dyn Share,
     spec_bases: &[u32],
-    wanted: &[u32],
+    (wanted, serve): (&[u32], &[Vec<u32>]),
     values: &dyn Fn(usize, usize) -> Half3,
 ) -> Vec<Half3> {
     let locate = |g: u32| {
         let k = spec_bases.partition_point(|&b| b <= g) - 1;
         (k, (g - spec_bases[k]) as usize)
     };
-    let mut mine: Vec<u32> = Vec::new();
-    for &g in wanted {
-        let (k, s) = locate(g);
-        if geo.holds(k) {
-            let v: [u16; 3] = bytemuck::cast(values(k, s));
-            mine.extend([v[0] as u32 | (v[1] as u32) << 16, v[2] as u32]);
-        }
-    }
-    let all = gather_words(share, &mine);
+    let to: Vec<Vec<u32>> = serve
+        .iter()
+        .map(|slots| {
+            let mut words = Vec::with_capacity(2 * slots.len());
+            for &g in slots {
+                let (k, s) = locate(g);
+                let v: [u16; 3] = bytemuck::cast(values(k, s));
+                words.extend([v[0] as u32 | (v[1] as u32) << 16, v[2] as u32]);
+            }
+            words
+        })
+        .collect();
+    let all = exchange_words(share, &to);
     let part = geo.partition.as_ref().expect("a partitioned geometry");
     let mut at = vec![0usize; all.len()];
     wanted

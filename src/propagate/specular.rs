@@ -57,8 +57,9 @@ pub(super) fn specular_pull(
         // Each process keeps its own subfields' and receives only what its
         // sources read of the others'.
         let st = &unshot.statics;
+        let asked = (&st.remote[..], &st.serve[..]);
         let remote =
-            super::remote::exchange_specular(geo, share, &st.spec_bases, &st.remote, &|k, s| {
+            super::remote::exchange_specular(geo, share, &st.spec_bases, asked, &|k, s| {
                 out_all[k][s]
             });
         return (out_all, remote);
@@ -149,6 +150,7 @@ impl Pull<'_> {
         let sub = &geo.subfields[k];
         let cone = (geo.directions.get(k).weight / PI).sqrt();
         let mut spec_cursor = 0;
+        let mut remote = RemoteCursor::default();
         let mut glass_sources = st.glass[k].iter();
         for (i, j, t, slot) in slotted(sub, &self.slots[k]) {
             let material = geo.material_of(sub.primitive(t));
@@ -178,20 +180,24 @@ impl Pull<'_> {
                 // it twice.
                 continue;
             }
-            out[slot as usize] = Half3::new(self.slot_light(k, (i, j, t), slot as usize, cone));
+            let l = self.slot_light(k, (i, j, t), slot as usize, cone, &mut remote);
+            out[slot as usize] = Half3::new(l);
         }
     }
 
     /// The light leaving T-intersection `t` of ray `(i, j)` of subfield
     /// `k` (specular slot `slot`, direction cell of half-angle `cone`) that
     /// is found by looking it up: a glossy lobe's, a mirror's in the first
-    /// bounce, glass's both ways.
+    /// bounce, glass's both ways. A partitioned build's lobe samples in
+    /// other processes' subfields read the sources resolved once, walked
+    /// by `remote` (slots in order).
     pub(super) fn slot_light(
         &self,
         k: usize,
         (i, j, t): (i32, i32, usize),
         slot: usize,
         cone: f32,
+        remote: &mut RemoteCursor,
     ) -> Vec3 {
         let geo = self.geo;
         let prim_id = geo.subfields[k].primitive(t);
@@ -210,9 +216,16 @@ impl Pull<'_> {
         // counts as dark), or the one mirrored direction.
         let (sum, taken) = if material.is_glossy() {
             let count = self.params.glossy_samples.max(1);
-            let seed = hash(k as u32 ^ hash(t as u32));
-            let sum = glossy_directions(n, leaving, material.glossiness, count, seed)
-                .filter_map(lookup)
+            // Samples in other processes' subfields, after the first bounce.
+            let remote_reads = geo.partition.is_some() && self.sampled_emission.is_none();
+            let sum = lobe_directions(geo, (k, t), n, material.glossiness, count)
+                .filter_map(|r| {
+                    if remote_reads && !geo.holds(geo.directions.nearest(r).index as usize) {
+                        Some(remote.next(geo, self.unshot, k))
+                    } else {
+                        lookup(r)
+                    }
+                })
                 .fold(Vec3::ZERO, |a, l| a + l);
             (sum, count)
         } else {
@@ -258,6 +271,52 @@ impl Pull<'_> {
         let o = geo.directions.nearest(r);
         let tol = depth_tolerance(geo.grid.h, r.dot(n));
         arriving(geo, self.slots, self.unshot, o, at.x, prim_id, tol, &[])
+    }
+}
+
+/// The directions of the `count` samples of the glossy lobe (roughness
+/// `glossiness`) of T-intersection `t` of subfield `k`, about its normal
+/// `n`: the same for the pull and for the sources resolved once.
+#[inline]
+pub(super) fn lobe_directions(
+    geo: &FieldGeometry,
+    (k, t): (usize, usize),
+    n: Vec3,
+    glossiness: f32,
+    count: u32,
+) -> impl Iterator<Item = Vec3> {
+    let seed = hash(k as u32 ^ hash(t as u32));
+    glossy_directions(n, geo.leaving(k, t), glossiness, count.max(1), seed)
+}
+
+/// Where a subfield's pull is among its glossy lobe samples that read
+/// other processes' subfields ([`Statics::glossy`], resolved once).
+///
+/// [`Statics::glossy`]: super::statics::Statics
+#[derive(Default)]
+pub(super) struct RemoteCursor {
+    /// The next sample.
+    at: usize,
+    /// The next of the sparse specular sources.
+    specular: usize,
+}
+
+impl RemoteCursor {
+    /// The unshot light the next such sample of subfield `k` reads.
+    fn next(&mut self, geo: &FieldGeometry, unshot: &Unshot, k: usize) -> Vec3 {
+        let st = &unshot.statics;
+        let i = self.at;
+        self.at += 1;
+        let sparse = &st.glossy_specular[k];
+        while self.specular < sparse.len() && (sparse[self.specular].0 as usize) < i {
+            self.specular += 1;
+        }
+        let specular = match sparse.get(self.specular) {
+            Some(&(s, g)) if s as usize == i => g,
+            _ => super::statics::NO_SOURCE,
+        };
+        let element = st.glossy[k].get(i);
+        super::statics::Source { element, specular }.unshot(geo, unshot)
     }
 }
 

@@ -3,6 +3,7 @@
 //! slot its mirrored ray reads, glass's two), étendues and emission.
 
 use super::gather::arriving_source;
+use super::packed::Packed;
 use super::{Shade, Share, Unshot, CHUNKS, NO_SLOT};
 use crate::field::directions::Oriented;
 use crate::field::specular::{Half3, Slots};
@@ -40,10 +41,21 @@ pub(super) struct Statics {
     pub(super) glass: Vec<Vec<GlassSources>>,
     /// Global index of each subfield's first specular slot.
     pub(super) spec_bases: Vec<u32>,
-    /// The global specular slots in other processes' subfields that some
-    /// process's sources read, ascending: their unshot radiance is
-    /// exchanged each cycle (empty without a partition).
+    /// In a partitioned build, per subfield: the source element of each
+    /// glossy lobe sample that falls in another process's subfield, in
+    /// slot and sample order (see [`Sources::glossy`]), packed.
+    pub(super) glossy: Vec<Packed>,
+    /// Per subfield, ascending by index into `glossy`: the samples whose
+    /// source is specular, with its global specular slot.
+    pub(super) glossy_specular: Vec<Vec<(u32, u32)>>,
+    /// The global specular slots in other processes' subfields that this
+    /// process's sources read, ascending: their unshot radiance is sent to
+    /// it each cycle by their holders (empty without a partition).
     pub(super) remote: Vec<u32>,
+    /// Per process: the global specular slots of this process's subfields
+    /// that it reads ([`Self::remote`] there, in its order), whose unshot
+    /// radiance this process sends it each cycle.
+    pub(super) serve: Vec<Vec<u32>>,
     /// Per element: `sum_k |n . w_k| dw_k` over all directions (about pi).
     pub(super) hemisphere: Vec<f32>,
     /// Per element of a textured field: its albedo over pi (its footprint's
@@ -55,24 +67,16 @@ pub(super) struct Statics {
     pub(super) slot_ks: Vec<Vec<Half3>>,
 }
 
-/// Per subfield: each ideal mirror slot's source element, the sparse
-/// mirror slots whose source is specular (with its global slot), whether
-/// any slot is looked up each cycle (glossy or glass), and each glass
-/// slot's sources, all resolved once (in a partitioned build, the sources
-/// in other processes' subfields asked of them, see [`super::remote`]).
-#[allow(clippy::type_complexity)] // the four per-subfield tables of `Statics`
+/// Every subfield's [`Sources`], all resolved once (in a partitioned
+/// build, the sources in other processes' subfields asked of them, see
+/// [`super::remote`]; `glossy_samples`: a glossy lobe's samples).
 pub(super) fn slot_sources(
     geo: &FieldGeometry,
     shades: &[Shade],
     slots: &[Slots],
     spec_bases: &[u32],
-    share: &dyn Share,
-) -> (
-    Vec<Vec<u32>>,
-    Vec<Vec<(u32, u32)>>,
-    Vec<bool>,
-    Vec<Vec<GlassSources>>,
-) {
+    (share, glossy_samples): (&dyn Share, u32),
+) -> Vec<Sources> {
     // The source of the light arriving along `o` at `x` (primitive side
     // `prim`, depth tolerance `tol`), resolved to what its light is made of.
     let answer = |o: Oriented, x: Vec3, prim: u32, tol: f32| {
@@ -84,20 +88,41 @@ pub(super) fn slot_sources(
             arriving_source(geo, o, x, prim, tol).flatten(),
         )
     };
-    let sources: Vec<Sources> = match geo.partition {
+    match geo.partition {
         None => (0..geo.subfields.len())
             .into_par_iter()
-            .map(|k| subfield_sources(geo, slots, k, &|q: Asked| answer(q.o, q.x, q.prim, q.tol)))
+            .map(|k| {
+                let look = |q: Asked| answer(q.o, q.x, q.prim, q.tol);
+                subfield_sources(geo, slots, k, glossy_samples, &look)
+            })
             .collect(),
-        Some(_) => super::remote::sources_shared(geo, slots, share, &answer),
-    };
-    let ((mirror, mirror_specular), (glossy_slots, glass)) = sources.into_iter().unzip();
-    (mirror, mirror_specular, glossy_slots, glass)
+        Some(_) => super::remote::sources_shared(geo, slots, share, glossy_samples, &answer),
+    }
 }
 
-/// Per subfield: each slot's source element, the sparse specular sources,
-/// whether any slot is looked up each cycle, the glass sources.
-pub(super) type Sources = ((Vec<u32>, Vec<(u32, u32)>), (bool, Vec<GlassSources>));
+/// What a subfield's specular slots read, resolved once.
+#[derive(Default)]
+pub(super) struct Sources {
+    /// Per slot: an ideal mirror's source element ([`NO_SOURCE`] for none,
+    /// or a slot looked up each cycle).
+    pub(super) mirror: Vec<u32>,
+    /// Ascending by slot: the mirror slots whose source is specular, with
+    /// the source's global specular slot.
+    pub(super) mirror_specular: Vec<(u32, u32)>,
+    /// Whether any slot is looked up each cycle (glossy or glass).
+    pub(super) looked_up: bool,
+    /// Per glass slot in slot order: its two sources.
+    pub(super) glass: Vec<GlassSources>,
+    /// In a partitioned build, per glossy lobe sample that falls in
+    /// another process's subfield (in slot and sample order): its
+    /// source's element (while its sources are found; then packed).
+    pub(super) glossy: Vec<u32>,
+    /// `glossy` packed, once every source is found ([`Self::finish`]).
+    pub(super) glossy_packed: Packed,
+    /// Ascending by index into `glossy`: the samples whose source is
+    /// specular, with the source's global specular slot.
+    pub(super) glossy_specular: Vec<(u32, u32)>,
+}
 
 /// A look-up of the source of the light arriving along `o` at `x` on
 /// primitive side `prim` (depth tolerance `tol`), for `target`.
@@ -111,7 +136,8 @@ pub(super) struct Asked {
 }
 
 /// Which source of a subfield's [`Sources`] a look-up finds: an ideal
-/// mirror slot's, or glass slot `index`'s reflected or refracted one.
+/// mirror slot's, glass slot `index`'s reflected or refracted one, or a
+/// glossy lobe's sample in another process's subfield.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Target {
     /// The ideal mirror slot's.
@@ -120,30 +146,69 @@ pub(super) enum Target {
     Reflected(u32),
     /// The glass slot's along its refracted direction at its twin.
     Refracted(u32),
+    /// The glossy lobe sample's (its index in [`Sources::glossy`]).
+    Glossy(u32),
 }
 
-/// The [`Sources`] of subfield `k`, each source found by `look`.
+impl Sources {
+    /// Puts `source`, found for `target`, in its place.
+    pub(super) fn fill(&mut self, target: Target, source: Source) {
+        match target {
+            Target::Mirror(slot) => {
+                self.mirror[slot as usize] = source.element;
+                if source.specular != NO_SOURCE {
+                    self.mirror_specular.push((slot, source.specular));
+                }
+            }
+            Target::Reflected(i) => self.glass[i as usize].reflected = source,
+            Target::Refracted(i) => self.glass[i as usize].refracted = source,
+            Target::Glossy(i) => {
+                self.glossy[i as usize] = source.element;
+                if source.specular != NO_SOURCE {
+                    self.glossy_specular.push((i, source.specular));
+                }
+            }
+        }
+    }
+
+    /// Orders the sparse specular sources (found out of order when some
+    /// were asked of other processes) and packs the glossy samples'.
+    pub(super) fn finish(&mut self) {
+        self.mirror_specular.sort_unstable_by_key(|&(slot, _)| slot);
+        self.glossy_specular.sort_unstable_by_key(|&(i, _)| i);
+        self.glossy_specular.shrink_to_fit();
+        self.glossy_packed = Packed::of(&std::mem::take(&mut self.glossy));
+    }
+}
+
+/// The [`Sources`] of subfield `k`, each source found by `look` (a glossy
+/// lobe of `glossy_samples` samples: only its samples in other processes'
+/// subfields, in a partitioned build).
 pub(super) fn subfield_sources(
     geo: &FieldGeometry,
     slots: &[Slots],
     k: usize,
+    glossy_samples: u32,
     look: &dyn Fn(Asked) -> Source,
 ) -> Sources {
     let h = geo.grid.h;
     let sub = &geo.subfields[k];
-    let mut elements = Vec::with_capacity(slots[k].len());
-    let mut specular = Vec::new();
-    let mut glossy = false;
-    let mut glass = Vec::new();
+    let mut out = Sources {
+        mirror: Vec::with_capacity(slots[k].len()),
+        ..Default::default()
+    };
     for (i, j, t, slot) in slotted(sub, &slots[k]) {
         let prim_id = sub.primitive(t);
         let material = geo.material_of(prim_id);
         if material.is_glossy() || material.glass().is_some() {
-            elements.push(NO_SOURCE);
-            glossy = true;
+            out.mirror.push(NO_SOURCE);
+            out.looked_up = true;
             if material.glass().is_some() {
-                let index = glass.len() as u32;
-                glass.push(GlassSources::of(geo, k, (i, j, t), index, look));
+                let index = out.glass.len() as u32;
+                out.glass
+                    .push(GlassSources::of(geo, k, (i, j, t), index, look));
+            } else if geo.partition.is_some() {
+                remote_lobe(geo, k, (i, j, t), glossy_samples, &mut out, look);
             }
             continue;
         }
@@ -158,12 +223,42 @@ pub(super) fn subfield_sources(
             prim: prim_id,
             tol: depth_tolerance(h, r.dot(n)),
         });
-        if source.specular != NO_SOURCE {
-            specular.push((slot, source.specular));
-        }
-        elements.push(source.element);
+        out.mirror.push(NO_SOURCE);
+        out.fill(Target::Mirror(slot), source);
     }
-    ((elements, specular), (glossy, glass))
+    out
+}
+
+/// The samples of the glossy lobe of T-intersection `t` of ray `(i, j)` of
+/// subfield `k` that fall in other processes' subfields, each looked up by
+/// `look` into `out` (the specular pull reads the rest itself each cycle).
+fn remote_lobe(
+    geo: &FieldGeometry,
+    k: usize,
+    (i, j, t): (i32, i32, usize),
+    glossy_samples: u32,
+    out: &mut Sources,
+    look: &dyn Fn(Asked) -> Source,
+) {
+    let prim = geo.subfields[k].primitive(t);
+    let glossiness = geo.material_of(prim).glossiness;
+    let (x, n) = geo.surface_at(k, i, j, t);
+    for r in super::specular::lobe_directions(geo, (k, t), n, glossiness, glossy_samples) {
+        let o = geo.directions.nearest(r);
+        if geo.holds(o.index as usize) {
+            continue;
+        }
+        let index = out.glossy.len() as u32;
+        out.glossy.push(NO_SOURCE);
+        let source = look(Asked {
+            target: Target::Glossy(index),
+            o,
+            x,
+            prim,
+            tol: depth_tolerance(geo.grid.h, r.dot(n)),
+        });
+        out.fill(Target::Glossy(index), source);
+    }
 }
 
 /// Per chunk of directions: each element's étendue (all, escaping),
@@ -266,7 +361,12 @@ pub(super) fn etendue_and_emission(
 
 /// The statics of a propagation over `geo` with specular `slots`, by all
 /// the processes of `share` together (each resolving its own subfields').
-pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots], share: &dyn Share) -> Statics {
+pub(super) fn statics_of(
+    geo: &FieldGeometry,
+    slots: &[Slots],
+    share: &dyn Share,
+    glossy_samples: u32,
+) -> Statics {
     let shades: Vec<Shade> = (0..geo.primitives.len())
         .map(|p| {
             let m = geo.material_of(p as u32);
@@ -302,9 +402,8 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots], share: &dyn Share
         spec_bases.push(next);
         next += count;
     }
-    let (mirror, mirror_specular, glossy_slots, glass) =
-        slot_sources(geo, &shades, slots, &spec_bases, share);
-    let remote = exchanged_slots(geo, share, &spec_bases, &mirror_specular, &glass);
+    let sources = slot_sources(geo, &shades, slots, &spec_bases, (share, glossy_samples));
+    let (remote, serve) = exchanged_slots(geo, share, &spec_bases, &sources);
     let hemisphere = geo
         .elements
         .normal
@@ -325,38 +424,71 @@ pub(super) fn statics_of(geo: &FieldGeometry, slots: &[Slots], share: &dyn Share
         element_etendue,
         slot_escapes,
         emitted,
-        mirror,
-        mirror_specular,
-        glossy_slots,
-        glass,
         spec_bases,
         remote,
+        serve,
+        ..Statics::of_sources(sources)
     }
 }
 
 /// The global specular slots in other processes' subfields whose unshot
-/// radiance some process's mirror and glass sources read, agreed by all
-/// (see [`super::remote::remote_slots`]; empty without a partition).
+/// radiance this process's mirror, glass and glossy sources read, and per
+/// process those of this process's subfields it reads (see
+/// [`super::remote::remote_slots`]; empty without a partition).
 fn exchanged_slots(
     geo: &FieldGeometry,
     share: &dyn Share,
     spec_bases: &[u32],
-    mirror_specular: &[Vec<(u32, u32)>],
-    glass: &[Vec<GlassSources>],
-) -> Vec<u32> {
-    let read = mirror_specular.iter().flatten().map(|&(_, g)| g).chain(
-        glass
+    sources: &[Sources],
+) -> (Vec<u32>, Vec<Vec<u32>>) {
+    let read = sources.iter().flat_map(|s| {
+        let glass = s
+            .glass
             .iter()
-            .flatten()
             .flat_map(|g| [g.reflected.specular, g.refracted.specular])
-            .filter(|&g| g != NO_SOURCE),
-    );
-    let remote = super::remote::remote_slots(geo, share, spec_bases, read);
+            .filter(|&g| g != NO_SOURCE);
+        let sparse = s.mirror_specular.iter().chain(&s.glossy_specular);
+        sparse.map(|&(_, g)| g).chain(glass)
+    });
+    let (remote, serve) = super::remote::remote_slots(geo, share, spec_bases, read);
     if let Some(part) = &geo.partition {
         part.exchanged_slots
             .store(remote.len() as u64, std::sync::atomic::Ordering::Relaxed);
     }
-    remote
+    (remote, serve)
+}
+
+impl Statics {
+    /// The statics' per-subfield tables of `sources`, the rest empty.
+    fn of_sources(sources: Vec<Sources>) -> Statics {
+        let mut st = Statics {
+            shades: Vec::new(),
+            element_etendue: Vec::new(),
+            slot_escapes: Vec::new(),
+            emitted: (Vec3::ZERO, Vec3::ZERO),
+            mirror: Vec::with_capacity(sources.len()),
+            mirror_specular: Vec::with_capacity(sources.len()),
+            glossy_slots: Vec::with_capacity(sources.len()),
+            glass: Vec::with_capacity(sources.len()),
+            glossy: Vec::with_capacity(sources.len()),
+            glossy_specular: Vec::with_capacity(sources.len()),
+            spec_bases: Vec::new(),
+            remote: Vec::new(),
+            serve: Vec::new(),
+            hemisphere: Vec::new(),
+            element_kd_over_pi: Vec::new(),
+            slot_ks: Vec::new(),
+        };
+        for s in sources {
+            st.mirror.push(s.mirror);
+            st.mirror_specular.push(s.mirror_specular);
+            st.glossy_slots.push(s.looked_up);
+            st.glass.push(s.glass);
+            st.glossy.push(s.glossy_packed);
+            st.glossy_specular.push(s.glossy_specular);
+        }
+        st
+    }
 }
 
 /// What a slot's light arrives from, resolved to what that light is made

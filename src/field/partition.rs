@@ -72,8 +72,9 @@ struct Pending {
 }
 
 /// Subfields linked between two exchanges of unfinished links (bounds the
-/// exchange's memory).
-const LINK_BATCH: usize = 32;
+/// exchange's memory: at 2 ranks about half a subfield's T-intersections
+/// are asked, 20 bytes each, and their pending records held).
+const LINK_BATCH: usize = 8;
 
 impl FieldGeometry {
     /// Pass 1 of the linking on a partitioned geometry: each process finds

@@ -19,7 +19,8 @@ impl Packed {
         let largest = values.iter().map(|&v| stored(v)).max().unwrap_or(0);
         let bits = 64 - largest.leading_zeros();
         let mut words = vec![0u64; (values.len() * bits as usize).div_ceil(64)];
-        for (i, &v) in values.iter().enumerate() {
+        // (All none: no bits, no words.)
+        for (i, &v) in values.iter().enumerate().filter(|_| bits > 0) {
             let bit = i * bits as usize;
             let (w, off) = (bit / 64, bit % 64);
             words[w] |= stored(v) << off;

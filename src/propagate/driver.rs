@@ -60,14 +60,19 @@ impl Propagation {
 
     /// [`Self::start`] by all the processes of `share` together (each
     /// resolving what its own subfields need of the statics; a partitioned
-    /// build's glossy lobes as `params` sample them).
+    /// smooth build's glossy lobes as `params` sample them).
     pub fn start_shared(
         geo: &FieldGeometry,
         params: &PropagationParams,
         share: &dyn Share,
     ) -> Self {
         let radiance = Radiance::zero(geo);
-        let statics = statics_of(geo, &radiance.slots, share, params.glossy_samples);
+        // (The paper's push reads no lobe through the statics.)
+        let lobes = match params.transport {
+            Transport::Smooth => params.glossy_samples,
+            Transport::Paper => 0,
+        };
+        let statics = statics_of(geo, &radiance.slots, share, lobes);
         let statics = std::sync::Arc::new(statics);
         let unshot = Unshot {
             irradiance: radiance.irradiance.clone(),

@@ -183,7 +183,7 @@ impl Sources {
 
 /// The [`Sources`] of subfield `k`, each source found by `look` (a glossy
 /// lobe of `glossy_samples` samples: only its samples in other processes'
-/// subfields, in a partitioned build).
+/// subfields, in a partitioned build; none for 0).
 pub(super) fn subfield_sources(
     geo: &FieldGeometry,
     slots: &[Slots],
@@ -207,7 +207,7 @@ pub(super) fn subfield_sources(
                 let index = out.glass.len() as u32;
                 out.glass
                     .push(GlassSources::of(geo, k, (i, j, t), index, look));
-            } else if geo.partition.is_some() {
+            } else if geo.partition.is_some() && glossy_samples > 0 {
                 remote_lobe(geo, k, (i, j, t), glossy_samples, &mut out, look);
             }
             continue;

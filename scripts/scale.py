@@ -93,7 +93,9 @@ def main():
                 _, rec, tints, elems, err = build(k, n, m, os.path.join(d, f"b{n}_{m}_{k}.vlf"))
                 # Each rank's own specular values; every rank states R and D.
                 slots = sum(int(x) for x in re.findall(r"(\d+) specular values;", err))
-                exchanged = int(re.search(r"(\d+) specular values exchanged", err).group(1))
+                # Each rank's own R_r (what it receives of the others' specular
+                # values each cycle, point-to-point); R: their sum.
+                exchanged = sum(int(x) for x in re.findall(r"(\d+) specular values exchanged", err))
                 dirs = int(re.search(r"holds \d+ of (\d+) subfields", err).group(1))
                 for c in ["setup"] + sorted(x for x in rec if x != "setup")[:3]:
                     meas = sum(rec[c].values()) / k
@@ -149,16 +151,18 @@ def extrapolate(n0, m0, e0, s0, r0, err):
 def model_bytes(cycle, elements, exchanged, directions, k):
     """Mean bytes a rank receives in `cycle` of a smooth, sampled build
     (docs/scale.md): every piece is computed by one rank and all-gathered,
-    so a rank receives (1 - 1/K) of each exchanged array on average."""
+    so a rank receives (1 - 1/K) of each exchanged array on average, but
+    the specular values, which each rank receives only of those its own
+    sources read (`exchanged`: the sum over the ranks, 8 B each)."""
     share = (k - 1) / k
-    # the specular values others' sources read (8 B each) and the books'
-    # per-subfield sums (2 x 24 B per subfield)
-    common = 8 * exchanged + 48 * directions
+    # the books' per-subfield sums (2 x 24 B per subfield)
+    common = 48 * directions
+    specular = 8 * exchanged / k
     if cycle == 0:
         # and the sampled direct light (12 B per element)
-        return share * (12 * elements + common)
+        return share * (12 * elements + common) + specular
     # and the gather's chunk sums (12 + 4 B per element per chunk)
-    return share * (16 * CHUNKS * elements + common)
+    return share * (16 * CHUNKS * elements + common) + specular
 
 
 if __name__ == "__main__":

@@ -116,6 +116,14 @@ fn glossy_lobes_on_ranks_have_the_bytes_of_one_process() {
     );
     // A glossy sphere beside a diffuse one, with point and spot lights.
     same_bytes_on_ranks("tests/data/lights/lamps_box.xml", &[], &[2], Held::Own);
+    // Glossy lobes that see an ideal mirror and a rough panel: the specular
+    // values their samples read in other ranks' subfields, sent each cycle.
+    same_bytes_on_ranks(
+        "tests/data/mpi/glossy_mirror_box.xml",
+        &[],
+        &[2, 3],
+        Held::Own,
+    );
 }
 
 #[test]

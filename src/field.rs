@@ -31,7 +31,7 @@ pub use geometry::{
     GeometryParts, SurfaceHit, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
 };
 pub use raster::{planar_normals, rasterise_subfield};
-pub use rims::{bands_between, RimBands, Rims};
+pub use rims::{bands_between, RimBands, RimMap, Rims};
 pub use store::{CacheStats, LazySubfields, SubRef, SubfieldData, SubfieldHead, SubfieldSource};
 pub use subfield::{PrimIndex, Subfield, BLOCK};
 

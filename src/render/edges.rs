@@ -242,11 +242,12 @@ impl EdgePass<'_> {
 
 /// Whether the surface of `hit` may be shaded once for all of a pixel's
 /// rays: where its radiance varies slowly across the pixel, on a surface
-/// reflecting only diffusely (a mirror's or a glossy lobe's highlight may
-/// change within a pixel).
+/// reflecting only diffusely and untextured (a mirror's or a glossy lobe's
+/// highlight, or a texture's edge, may change within a pixel: a textured
+/// box's FLIP rose from 0.034 to 0.043 with its textures interpolated).
 fn shaded_once(geo: &FieldGeometry, hit: &SurfaceHit) -> bool {
     let object = geo.primitives[hit.prim as usize].object;
-    !geo.materials[object as usize].is_specular()
+    !geo.materials[object as usize].is_specular() && geo.textures.object(object).is_none()
 }
 
 /// Whether hits `a` and `b` of one pixel's rays lie on one smooth piece of

@@ -198,6 +198,12 @@ fn extension(path: &Path) -> String {
         .to_ascii_lowercase()
 }
 
+/// Luminance of linear sRGB (Rec. 709 weights).
+#[inline]
+pub fn luminance(c: Vec3) -> f32 {
+    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
+}
+
 /// The sRGB transfer function of a linear value, clamped to [0, 1].
 pub fn linear_to_srgb(c: f32) -> f32 {
     let c = if c.is_finite() {

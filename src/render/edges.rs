@@ -11,7 +11,7 @@ use super::shading::shade;
 use super::{RenderSettings, Tally};
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
-use crate::image::Image;
+use crate::image::{luminance, Image};
 use crate::sampling::{hash, sample_2d};
 use crate::scene::View;
 use glam::{Vec2, Vec3};
@@ -98,11 +98,6 @@ struct EdgePass<'a> {
     h: usize,
 }
 
-/// Luminance of linear RGB (Rec. 709).
-fn luminance(v: Vec3) -> f32 {
-    v.dot(Vec3::new(0.2126, 0.7152, 0.0722))
-}
-
 impl EdgePass<'_> {
     /// Whether pixel `(x, y)` lies on an edge: a neighbour sees another
     /// primitive (or none) at another luminance, or the same one at a very
@@ -162,11 +157,11 @@ impl EdgePass<'_> {
 
     /// The radiance at image point `(px, py)`, whose ray meets `hit`, from
     /// the centre rays of the four pixels around it that see the same
-    /// smooth surface, weighed bilinearly; `None` where none does, or the
-    /// surface reflects more than diffusely.
+    /// smooth surface, weighed bilinearly; `None` where none does, or where
+    /// the surface's radiance may change within a pixel ([`interpolates`]).
     fn radiance_from_centres(&self, (px, py): (f32, f32), hit: &SurfaceHit) -> Option<Vec3> {
         let geo = &self.field.geometry;
-        if !shaded_once(geo, hit) {
+        if !interpolates(geo, hit) {
             return None;
         }
         let (fx, fy) = (px - 0.5, py - 0.5);
@@ -240,18 +235,18 @@ impl EdgePass<'_> {
     }
 }
 
-/// Whether the surface of `hit` may be shaded once for all of a pixel's
-/// rays: where its radiance varies slowly across the pixel, on a surface
+/// Whether the radiance at `hit` may be interpolated from the pixel centres
+/// around it: where it varies slowly across a pixel, on a surface
 /// reflecting only diffusely and untextured (a mirror's or a glossy lobe's
 /// highlight, or a texture's edge, may change within a pixel: a textured
 /// box's FLIP rose from 0.034 to 0.043 with its textures interpolated).
-fn shaded_once(geo: &FieldGeometry, hit: &SurfaceHit) -> bool {
+fn interpolates(geo: &FieldGeometry, hit: &SurfaceHit) -> bool {
     let object = geo.primitives[hit.prim as usize].object;
     !geo.materials[object as usize].is_specular() && geo.textures.object(object).is_none()
 }
 
-/// Whether hits `a` and `b` of one pixel's rays lie on one smooth piece of
-/// surface, to be shaded once: one primitive, or one surface's
+/// Whether hits `a` and `b` of nearby rays lie on one smooth piece of
+/// surface, whose radiance one may take for the other's: one primitive, or one surface's
 /// neighbouring primitives facing the same way at nearly the same depth
 /// (a fine mesh's triangles; not the faces across a crease, nor a fold of
 /// the surface seen in front of itself).

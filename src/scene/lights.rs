@@ -8,6 +8,7 @@
 //! bounce is always sampled with shadow rays, in both transports, and the
 //! light they bring is then carried through the field like any other.
 
+use crate::image::luminance;
 use crate::sampling::{frame, sample_2d};
 use crate::scene::texture::Bitmap;
 use glam::{Mat3, Vec2, Vec3};
@@ -204,11 +205,6 @@ fn cell_weight(image: &Bitmap, col: usize, row: usize) -> f32 {
     }
     let theta = PI * (row as f32 + 0.5) / h;
     brightest.max(0.0) * theta.sin()
-}
-
-/// Linear sRGB luminance.
-fn luminance(c: Vec3) -> f32 {
-    c.dot(Vec3::new(0.2126, 0.7152, 0.0722))
 }
 
 impl Environment {

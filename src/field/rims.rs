@@ -105,7 +105,8 @@ impl RimMap {
 
     /// Bytes a map of `rays` stored rays holding `len` T-intersections is
     /// expected to take: its bits, and a rim per four T-intersections (at
-    /// most one per ray). Counted over the subfields a default frame reads:
+    /// most one per ray). Counted once (a temporary count, not a command of
+    /// the repository) over the subfields a default frame reads:
     /// 0.035 rims per T-intersection on paper_a_front and 0.041 on knot_box
     /// (n = 300, m = 16), 0.19 among 1000 small spheres (n = 200, m = 12).
     pub fn expected_bytes(rays: u64, len: u64) -> u64 {

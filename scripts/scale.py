@@ -21,7 +21,6 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENE = os.path.join(ROOT, "scenes", "paper_a_front.xml")
 VLF = os.path.join(ROOT, "target", "release", "vlf")
-CHUNKS = 4  # the gather's fixed chunks (src/propagate.rs)
 
 
 def build(k, n, m, out):
@@ -134,17 +133,19 @@ def extrapolate(n0, m0, e0, s0, r0, err):
           f"{work:.3f} s of propagation per cycle there on one "
           f"thread -> {work * grow:.0f} thread-seconds per cycle at n = 2000, m = 32.")
     print(f"Assumed: {bandwidth * 8 / 1e9:.0f} Gb/s per node, {latency * 1e6:.0f} us latency, "
-          f"ring all-gather, {cores} cores per node, the subfields held and the gather split in "
-          f"{CHUNKS} chunks (at most {CHUNKS} nodes hold subfields and share the work).\n")
-    print("| nodes | received per node per cycle | exchange s per cycle | field held per node | compute s per cycle, only 4 sharing it |")
+          f"ring all-gather and all-to-all, {cores} cores per node, each node holding and "
+          f"gathering an equal run of the directions (the gathers' sums are exact, so any "
+          f"split gives the same field), the work spread evenly.\n")
+    print("| nodes | received per node per cycle | exchange s per cycle | field held per node | compute s per cycle |")
     print("|---|---|---|---|---|")
     for k in [16, 64]:
         b = model_bytes(1, e1, r1, d1, k)
-        # Four collectives a cycle (chunk sums and found weights, the exchanged
-        # slots, the two books), each after its lengths, ring algorithm.
+        # Four collectives a cycle (the gather's sums and totals, the
+        # exchanged slots, the two books), each after its lengths, ring
+        # algorithm.
         t_x = b / bandwidth + 8 * (k - 1) * latency
-        bound = work * grow / (min(k, CHUNKS) * cores)
-        held = t1 * 10.2 / min(k, CHUNKS)  # 10.2 bytes per T-intersection (the demo)
+        bound = work * grow / (k * cores)
+        held = t1 * 10.2 / k  # 10.2 bytes per T-intersection (the demo)
         print(f"| {k} | {b / 2**30:.2f} GiB | {t_x:.2f} | {held / 2**30:.0f} GiB | {bound:.1f} |")
 
 
@@ -161,8 +162,10 @@ def model_bytes(cycle, elements, exchanged, directions, k):
     if cycle == 0:
         # and the sampled direct light (12 B per element)
         return share * (12 * elements + common) + specular
-    # and the gather's chunk sums (12 + 4 B per element per chunk)
-    return share * (16 * CHUNKS * elements + common) + specular
+    # and the gather's exact sums: each rank adds its range of the elements'
+    # (four 16-byte values each, all-to-all) and gathers the others' totals
+    # (four 4-byte values each)
+    return share * (80 * elements + common) + specular
 
 
 if __name__ == "__main__":

@@ -100,7 +100,20 @@ pub fn estimate_build_bytes(scene: &Scene, params: FieldParams) -> u64 {
 /// The parts of a build's expected peak, for a process holding `process`
 /// bytes before it starts.
 pub fn estimate_build_parts(scene: &Scene, params: FieldParams, process: u64) -> MemoryEstimate {
-    let tints = estimate_tints(scene, params);
+    estimate_build_parts_held(scene, params, process, 1.0)
+}
+
+/// [`estimate_build_parts`] for one of the processes of a partitioned
+/// build that holds the fraction `held` of the subfields (1 for all): what
+/// grows with the T-intersections scales with it; the primitives, the
+/// elements and the textures every process holds whole.
+pub fn estimate_build_parts_held(
+    scene: &Scene,
+    params: FieldParams,
+    process: u64,
+    held: f64,
+) -> MemoryEstimate {
+    let tints = (estimate_tints(scene, params) as f64 * held.clamp(0.0, 1.0)).ceil() as u64;
     let sided_area =
         |o: &crate::scene::Object| o.shape.area() as f64 * if o.two_sided { 2.0 } else { 1.0 };
     let specular_area: f64 = scene
@@ -213,13 +226,7 @@ pub fn build_field_resumable(
             } else {
                 &Alone
             };
-            let geometry = FieldGeometry::build_shared(
-                scene,
-                params,
-                hooks.tick,
-                holders,
-                crate::propagate::CHUNKS,
-            );
+            let geometry = FieldGeometry::build_shared(scene, params, hooks.tick, holders);
             let seconds = start.elapsed().as_secs_f64();
             if let Some(c) = checkpoint {
                 (hooks.phase)("checkpoint", 0);
@@ -347,4 +354,28 @@ pub fn thin_glass_transmittance(
         }
     }
     Vec3::ZERO
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_process_holding_half_the_subfields_needs_half_of_what_grows_with_them() {
+        let scene = crate::mitsuba::demo_scene();
+        let params = FieldParams { n: 60, m: 6 };
+        let all = estimate_build_parts_held(&scene, params, 0, 1.0);
+        let half = estimate_build_parts_held(&scene, params, 0, 0.5);
+        assert_eq!(all, estimate_build_parts(&scene, params, 0));
+        // The primitives and the process are held whole by every process.
+        assert_eq!(
+            (half.process, half.primitives),
+            (all.process, all.primitives)
+        );
+        let near_half = |a: u64, b: u64| (a as f64 / b as f64 - 0.5).abs() < 0.01;
+        assert!(near_half(half.geometry, all.geometry), "{half:?} {all:?}");
+        // The elements' state is every process's: more than half remains.
+        assert!(half.propagation < all.propagation && 2 * half.propagation > all.propagation);
+        assert!(half.total() < all.total());
+    }
 }

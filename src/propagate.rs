@@ -33,6 +33,7 @@ use glam::Vec3;
 mod caustics;
 mod direct;
 mod driver;
+mod exact;
 mod gather;
 mod packed;
 mod paper;
@@ -50,10 +51,8 @@ use statics::Statics;
 
 pub use crate::field::specular::{Half3, Slots, NO_SLOT};
 pub use storage::{propagation_bytes, specular_slots, Radiance};
-/// Directions are processed in this many fixed chunks, each with its own
-/// accumulation buffer, summed in order: the result is independent of the
-/// number of threads.
-pub const CHUNKS: usize = 4;
+/// Progress ticks of a cycle's gather (beside one per subfield).
+pub const GATHER_STEPS: u64 = 4;
 /// Samples of the cone of a direction cell when prefiltering reflected emission.
 const CONE_SAMPLES: u32 = 16;
 
@@ -159,7 +158,7 @@ pub trait SceneRays: Sync {
 
 /// Progress ticks one propagation cycle reports.
 pub fn cycle_steps(geo: &FieldGeometry) -> u64 {
-    (CHUNKS + geo.subfields.len()) as u64
+    GATHER_STEPS + geo.subfields.len() as u64
 }
 
 /// The cycle a gather computes, and arrays to reuse for its output.

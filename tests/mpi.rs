@@ -51,9 +51,16 @@ fn build_scene(
         }
         None => Command::new(VLF),
     };
+    // n = 64, m = 6 unless `extra` says otherwise.
+    let resolution: &[&str] = if extra.contains(&"-n") {
+        &[]
+    } else {
+        &["-n", "64", "-m", "6"]
+    };
     cmd.arg("build")
         .arg(scene_path(scene))
-        .args(["-n", "64", "-m", "6", "--reproducible", "--threads", "1"])
+        .args(resolution)
+        .args(["--reproducible", "--threads", "1"])
         .arg("-o")
         .arg(out)
         .args(extra)
@@ -81,7 +88,9 @@ fn build_scene(
 
 #[test]
 fn ranks_build_the_bytes_of_one_process() {
-    same_bytes_on_ranks(DEMO, &[], &[1, 2, 3], Held::Own);
+    // Any number of ranks holds its own run of subfields (5: more than the
+    // 4 fixed chunks of directions the gathers once split into).
+    same_bytes_on_ranks(DEMO, &[], &[1, 2, 3, 5], Held::Own);
 }
 
 #[test]
@@ -223,4 +232,39 @@ fn a_failing_rank_stops_the_job_without_a_file() {
         0,
         "files left"
     );
+}
+
+/// The bytes a `needs about X` phrase of `text` states.
+fn stated_need(text: &str) -> f64 {
+    let at = text.find("needs about ").expect(text) + "needs about ".len();
+    let mut words = text[at..].split_whitespace();
+    let value: f64 = words.next().and_then(|w| w.parse().ok()).expect(text);
+    let unit = match words.next().expect(text).trim_end_matches([',', ';']) {
+        "B" => 1.0,
+        "KiB" => 1024.0,
+        "MiB" => 1024.0 * 1024.0,
+        "GiB" => 1024.0 * 1024.0 * 1024.0,
+        other => panic!("unit {other}: {text}"),
+    };
+    value * unit
+}
+
+#[test]
+fn the_memory_check_counts_each_ranks_own_subfields() {
+    // A build refused by --max-memory states what it needs: on 2 ranks
+    // each needs about half of what grows with the subfields.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("never.vlf");
+    let big = ["-n", "400", "-m", "24", "--max-memory", "1M"];
+    let (status, alone) = build(None, &path, &big);
+    assert!(!status.success(), "{alone:?}");
+    let (status, two) = build(Some(2), &path, &big);
+    assert!(!status.success(), "{two:?}");
+    assert!(two[0].contains("per process"), "{two:?}");
+    let (one, each) = (stated_need(&alone[0]), stated_need(&two[0]));
+    assert!(
+        each < 0.6 * one && each > 0.4 * one,
+        "one process {one}, each of 2 {each}: {two:?}"
+    );
+    assert!(!path.exists());
 }

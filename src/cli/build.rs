@@ -10,7 +10,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 use vlf::build::checkpoint::{Checkpoint, Resumed};
 use vlf::build::{
-    available_memory, build_field_resumable, estimate_build_parts, peak_resident_bytes, BuildHooks,
+    available_memory, build_field_resumable, estimate_build_parts_held, peak_resident_bytes,
+    BuildHooks,
 };
 use vlf::field::FieldParams;
 use vlf::fieldfile::LightField;
@@ -325,44 +326,94 @@ pub fn build_with_progress(
 /// The build's memory estimate, printed (by the first rank) and checked
 /// against `--max-memory` and the memory available: a build that will not
 /// fit is refused before anything is allocated, saying how much it needs.
+/// A process of a partitioned build needs its own subfields' share; the
+/// processes on one machine must fit its memory together.
 fn check_memory(
     scene: &Scene,
     params: FieldParams,
+    prop: &vlf::propagate::PropagationParams,
     max_memory: Option<u64>,
-    shown: bool,
+    share: &dyn vlf::propagate::Share,
 ) -> Result<vlf::build::MemoryEstimate> {
-    let parts = estimate_build_parts(scene, params, vlf::build::current_resident_bytes());
-    let need = parts.total();
+    let (rank, ranks) = (share.rank(), share.ranks());
     let k = vlf::field::directions::DirectionSet::hemicube(params.m).len();
-    if shown {
+    let held = if ranks > 1 && vlf::build::partitionable(scene, prop) {
+        // As `FieldGeometry::build_shared` splits them.
+        let primitives = vlf::field::primitive::primitives_of(scene);
+        let specular = vlf::field::specular_primitives(scene, &primitives);
+        let directions = vlf::field::directions::DirectionSet::hemicube(params.m);
+        let weights = vlf::field::partition::subfield_weights(&primitives, &specular, &directions);
+        vlf::field::partition::Partition::by_weight(&weights, rank, ranks).held_share(&weights)
+    } else {
+        1.0
+    };
+    let now = vlf::build::current_resident_bytes();
+    let parts = estimate_build_parts_held(scene, params, now, held);
+    let need = parts.total();
+    let (here, together) = on_this_machine(share, need);
+    if rank == 0 {
+        let whose = if ranks > 1 {
+            format!(" per process (this one; {here} of the {ranks} on this machine need about {} together)", human_bytes(together))
+        } else {
+            String::new()
+        };
         eprintln!(
-        "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {} (holding {} now)",
-        params.n,
-        params.m,
-        vlf::field::estimate_tints(scene, params),
-        human_bytes(need),
-        human_bytes(vlf::build::current_resident_bytes())
-    );
+            "field: n = {}, m = {} ({k} directions), about {} T-intersections; needs about {}{whose} (holding {} now)",
+            params.n,
+            params.m,
+            vlf::field::estimate_tints(scene, params),
+            human_bytes(need),
+            human_bytes(now)
+        );
     }
     if let Some(limit) = max_memory {
         if need > limit {
             bail!(
-                "this build needs about {}, more than --max-memory {}; lower -n or -m",
+                "this build needs about {}{}, more than --max-memory {}; lower -n or -m",
                 human_bytes(need),
+                if ranks > 1 { " per process" } else { "" },
                 human_bytes(limit)
             );
         }
     }
     if let Some(avail) = available_memory() {
-        if need > avail {
+        if together > avail {
+            let (what, fix) = if here > 1 {
+                (
+                    format!(
+                        "the {here} processes on this machine need about {} together",
+                        human_bytes(together)
+                    ),
+                    ", or run the processes on more machines",
+                )
+            } else {
+                (format!("this build needs about {}", human_bytes(need)), "")
+            };
             bail!(
-                "this build needs about {} but only {} is available; lower -n or -m",
-                human_bytes(need),
+                "{what} but only {} is available; lower -n or -m{fix}",
                 human_bytes(avail)
             );
         }
     }
     Ok(parts)
+}
+
+/// How many of the processes of `share` run on this machine (by host
+/// name), and what they `need` together (each process passing its own).
+fn on_this_machine(share: &dyn vlf::propagate::Share, need: u64) -> (usize, u64) {
+    if share.ranks() <= 1 {
+        return (1, need);
+    }
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    let mut mine = need.to_le_bytes().to_vec();
+    mine.extend_from_slice(host.trim().as_bytes());
+    let all = share.all_gather(&mine);
+    let same: Vec<u64> = all
+        .iter()
+        .filter(|b| b.len() >= 8 && b[8..] == mine[8..])
+        .map(|b| u64::from_le_bytes(b[..8].try_into().expect("8 bytes")))
+        .collect();
+    (same.len().max(1), same.iter().sum::<u64>().max(need))
 }
 
 /// One cycle's books as `vlf build` prints them.
@@ -451,7 +502,7 @@ pub fn build_with_progress_as(
     };
     params.check().map_err(|e| anyhow!("{e}"))?;
     let prop = propagation_params(opts)?;
-    let parts = check_memory(scene, params, max_memory, shown)?;
+    let parts = check_memory(scene, params, &prop, max_memory, ranks.share)?;
     let start = Instant::now();
     let mut bars = PhaseBars::new(shown);
     let tick = bars.ticker();

@@ -185,6 +185,14 @@ pub struct SurfaceHit {
     pub prim: u32,
 }
 
+/// Which of `primitives` (of `scene`) are specular.
+pub fn specular_primitives(scene: &Scene, primitives: &[Primitive]) -> Vec<bool> {
+    primitives
+        .iter()
+        .map(|p| scene.objects[p.object as usize].material.is_specular())
+        .collect()
+}
+
 /// A rough upper estimate of the bytes a build of `scene` at `params` needs,
 /// from the surface area (a surface of area `A` meets `A |cos| / h^2` rays per
 /// subfield, `|cos|` averaging 1/2).
@@ -219,33 +227,32 @@ impl FieldGeometry {
     /// T-intersection to its element. `progress` is called once per subfield
     /// rasterised and once per subfield linked.
     pub fn build(scene: &Scene, params: FieldParams, progress: &(dyn Fn(u64) + Sync)) -> Self {
-        Self::build_shared(scene, params, progress, &crate::share::Alone, 1)
+        Self::build_shared(scene, params, progress, &crate::share::Alone)
     }
 
     /// [`Self::build`] by all the processes of `share` together: with more
-    /// than one, each rasterises and links only the subfields it holds
-    /// (whole ones of `chunks` contiguous chunks of directions, see
-    /// [`super::partition::Partition::by_chunks`]) and every one holds
+    /// than one, each rasterises and links only the subfields it holds (a
+    /// contiguous run of directions, see
+    /// [`super::partition::Partition::by_weight`]) and every one holds
     /// every element; the subfields held have the bytes one process's have.
     pub fn build_shared(
         scene: &Scene,
         params: FieldParams,
         progress: &(dyn Fn(u64) + Sync),
         share: &dyn crate::share::Share,
-        chunks: usize,
     ) -> Self {
         let (center, radius) = scene.bounding_sphere();
         let grid = Grid::new(center, radius, params.n);
         let directions = DirectionSet::hemicube(params.m);
-        let partition = (share.ranks() > 1).then(|| {
-            super::partition::Partition::by_chunks(
-                directions.len(),
-                chunks,
-                share.rank(),
-                share.ranks(),
-            )
-        });
         let primitives = primitives_of(scene);
+        let partition = (share.ranks() > 1).then(|| {
+            let weights = super::partition::subfield_weights(
+                &primitives,
+                &specular_primitives(scene, &primitives),
+                &directions,
+            );
+            super::partition::Partition::by_weight(&weights, share.rank(), share.ranks())
+        });
         let bounds = scene.bounds();
         let normals = planar_normals(&primitives);
         let subfields: Vec<Subfield> = directions

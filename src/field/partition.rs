@@ -7,8 +7,10 @@
 //! the element list (every process holds every element) and the linking's
 //! search of an element's own subfield, which may be another process's.
 
+use super::directions::DirectionSet;
 use super::elements::{element_search_order, ElementSearch, Elements};
 use super::geometry::{surface_of, Linking};
+use super::primitive::{PrimKind, Primitive};
 use super::{FieldGeometry, NO_ELEMENT};
 use crate::share::{gather_words, split_by_weight, Share};
 use glam::Vec3;
@@ -23,9 +25,6 @@ pub struct Partition {
     pub ranks: usize,
     /// Per subfield, the process that holds it.
     pub owner: Vec<u32>,
-    /// Per chunk of directions of the gathers (`propagate`'s fixed chunks),
-    /// the process that holds its subfields.
-    pub chunk_owner: Vec<usize>,
     /// T-intersections of all processes' subfields together.
     pub tints: u64,
     /// The specular slots whose unshot radiance the processes exchange
@@ -34,23 +33,32 @@ pub struct Partition {
 }
 
 impl Partition {
-    /// `count` subfields split in `chunks` contiguous chunks of directions
-    /// (as the gathers split them), whole chunks dealt to `ranks`
-    /// processes in turn of about equal size.
-    pub fn by_chunks(count: usize, chunks: usize, rank: usize, ranks: usize) -> Self {
-        let chunk_len = count.div_ceil(chunks).max(1);
-        let chunk_owner = split_by_weight(&vec![1; chunks], ranks);
-        let owner = (0..count)
-            .map(|k| chunk_owner[(k / chunk_len).min(chunks - 1)] as u32)
+    /// The subfields split between `ranks` processes in contiguous runs of
+    /// about equal `weights` (one per subfield, see [`subfield_weights`];
+    /// each process at least one while there are enough). Any split gives
+    /// the same field: the propagation's sums across subfields are exact.
+    pub fn by_weight(weights: &[u64], rank: usize, ranks: usize) -> Self {
+        let owner = split_by_weight(weights, ranks)
+            .into_iter()
+            .map(|o| o as u32)
             .collect();
         Partition {
             rank,
             ranks,
             owner,
-            chunk_owner,
             tints: 0,
             exchanged_slots: Default::default(),
         }
+    }
+
+    /// The share of `weights` this process holds.
+    pub fn held_share(&self, weights: &[u64]) -> f64 {
+        let total: u64 = weights.iter().sum();
+        let mine: u64 = (0..weights.len())
+            .filter(|&k| self.holds(k))
+            .map(|k| weights[k])
+            .sum();
+        mine as f64 / total.max(1) as f64
     }
 
     /// Whether this process holds subfield `k`.
@@ -58,6 +66,53 @@ impl Partition {
     pub fn holds(&self, k: usize) -> bool {
         self.owner[k] as usize == self.rank
     }
+}
+
+/// Bytes a T-intersection of a specular primitive holds beyond a diffuse
+/// one's while a build runs (its radiance three times in half floats and
+/// its mirror source; `propagation_bytes`).
+const SPECULAR_TINT_BYTES: f32 = 22.0;
+
+/// Each subfield's expected memory in a build of `primitives` (`specular`
+/// by primitive), in arbitrary units: per primitive its area seen along
+/// the subfield's direction (T-intersections: a curved one's, half its
+/// area), times the bytes of its T-intersections (10, and
+/// [`SPECULAR_TINT_BYTES`] more for a specular one). What the processes of
+/// a build split evenly.
+pub fn subfield_weights(
+    primitives: &[Primitive],
+    specular: &[bool],
+    directions: &DirectionSet,
+) -> Vec<u64> {
+    directions
+        .directions()
+        .par_iter()
+        .map(|d| {
+            let sum: f32 = primitives
+                .iter()
+                .zip(specular)
+                .map(|(p, &spec)| {
+                    let seen = match p.kind {
+                        PrimKind::Sphere { .. } => 0.5 * p.area(),
+                        PrimKind::Quad { edge_u, edge_v, .. } => {
+                            edge_u.cross(edge_v).dot(d.w).abs()
+                        }
+                        PrimKind::Triangle {
+                            corners: [a, b, c], ..
+                        } => 0.5 * (b - a).cross(c - a).dot(d.w).abs(),
+                    };
+                    seen * if spec {
+                        10.0 + SPECULAR_TINT_BYTES
+                    } else {
+                        10.0
+                    }
+                })
+                .sum();
+            // Units of a millionth of the scene's bounding squared radius
+            // are fine enough; the sum only weighs subfields against each other.
+            (sum as f64 * 1e6).ceil() as u64 + 1
+        })
+        .collect()
 }
 
 /// A link the searching process could not finish: T-intersection `t` of
@@ -329,11 +384,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn whole_chunks_go_to_each_rank_and_every_subfield_to_one() {
-        // 10 subfields in 4 chunks of 3 (the last of 1).
-        let parts: Vec<Partition> = (0..3).map(|r| Partition::by_chunks(10, 4, r, 3)).collect();
-        assert_eq!(parts[0].chunk_owner, vec![0, 1, 1, 2]);
-        assert_eq!(parts[0].owner, vec![0, 0, 0, 1, 1, 1, 1, 1, 1, 2]);
+    fn each_subfield_goes_to_one_rank_in_contiguous_runs() {
+        let even = vec![1; 10];
+        let parts: Vec<Partition> = (0..3).map(|r| Partition::by_weight(&even, r, 3)).collect();
+        assert_eq!(parts[0].owner, vec![0, 0, 0, 1, 1, 1, 1, 2, 2, 2]);
         for k in 0..10 {
             assert_eq!(
                 parts.iter().filter(|p| p.holds(k)).count(),
@@ -341,13 +395,49 @@ mod tests {
                 "subfield {k}"
             );
         }
-        let two = Partition::by_chunks(10, 4, 1, 2);
-        assert_eq!(two.owner, vec![0, 0, 0, 0, 0, 0, 1, 1, 1, 1]);
-        assert!(!two.holds(5) && two.holds(6));
-        // More ranks than chunks: the ranks past the chunks hold nothing.
-        let five: Vec<usize> = (0..10)
-            .map(|k| Partition::by_chunks(10, 4, 0, 5).owner[k] as usize)
-            .collect();
-        assert!(five.iter().all(|&o| o < 4));
+        let two = Partition::by_weight(&even, 1, 2);
+        assert_eq!(two.owner, vec![0, 0, 0, 0, 0, 1, 1, 1, 1, 1]);
+        assert!(!two.holds(4) && two.holds(5));
+        assert_eq!(two.held_share(&even), 0.5);
+        // Heavier subfields, fewer of them.
+        let heavy = Partition::by_weight(&[5, 5, 1, 1, 1, 1, 1, 1, 1, 1], 1, 2);
+        assert_eq!(heavy.owner, vec![0, 0, 1, 1, 1, 1, 1, 1, 1, 1]);
+        // Any number of ranks up to the subfields holds some.
+        let eight = Partition::by_weight(&even, 0, 8);
+        assert_eq!(*eight.owner.iter().max().unwrap(), 7);
+    }
+
+    #[test]
+    fn a_subfield_weighs_what_its_direction_sees() {
+        // A unit square facing +z: seen as its area times |cos| of each
+        // direction to z.
+        let quad = Primitive {
+            object: 0,
+            kind: PrimKind::Quad {
+                origin: glam::Vec3::ZERO,
+                edge_u: glam::Vec3::X,
+                edge_v: glam::Vec3::Y,
+            },
+            flipped: false,
+        };
+        let dirs = DirectionSet::hemicube(4);
+        let w = subfield_weights(&[quad], &[false], &dirs);
+        let along = |k: usize| dirs.get(k).w.z.abs();
+        let (most, least) = (0..dirs.len()).fold((0, 0), |(a, b), k| {
+            (
+                if along(k) > along(a) { k } else { a },
+                if along(k) < along(b) { k } else { b },
+            )
+        });
+        let ratio = w[most] as f32 / w[least] as f32;
+        assert!(along(least) < 0.5, "{}", along(least));
+        assert!(
+            (ratio / (along(most) / along(least)) - 1.0).abs() < 0.01,
+            "{} against {}",
+            w[most],
+            w[least]
+        );
+        // A specular square weighs more.
+        assert!(subfield_weights(&[quad], &[true], &dirs)[most] > 2 * w[most]);
     }
 }

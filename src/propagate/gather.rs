@@ -6,11 +6,11 @@ use super::direct::{
     sampled_mirrored, FirstBounce, MIRROR_PAIRS,
 };
 use super::share::Share;
-use super::specular::{complete_chunks, specular_pull};
+use super::specular::specular_pull;
 use super::statics::unshot_out_but;
 use super::{
-    caustics, share, DirectLighting, NextCycle, PropagationParams, SceneRays, Transport, Unshot,
-    CHUNKS,
+    caustics, exact, share, DirectLighting, NextCycle, PropagationParams, SceneRays, Transport,
+    Unshot, GATHER_STEPS,
 };
 use crate::field::directions::Oriented;
 use crate::field::specular::Slots;
@@ -145,7 +145,7 @@ pub(super) fn gather_smooth(
         };
         gather_through_field(geo, slots, unshot, reads, progress, share)
     } else {
-        progress(CHUNKS as u64);
+        progress(GATHER_STEPS);
         vec![Vec3::ZERO; count]
     };
     let delivered = add_first_bounce(
@@ -280,10 +280,12 @@ pub(super) struct GatherReads<'a> {
 }
 
 /// The irradiance each element gathers of the unshot light arriving along
-/// the field's rays of every direction `reads` names, its chunks of
-/// directions shared between the processes of `share`; directions not read
-/// (the stride) or whose ray misses the element's surface near it are
-/// filled with the mean of the others.
+/// the field's rays of every direction `reads` names, the directions
+/// shared between the processes of `share` (each its own subfields' in a
+/// partitioned build); directions not read (the stride) or whose ray misses
+/// the element's surface near it are filled with the mean of the others.
+/// The sums are exact ([`super::exact`]), so they do not depend on how the
+/// directions are split between processes or threads.
 pub(super) fn gather_through_field(
     geo: &FieldGeometry,
     slots: &[Slots],
@@ -293,52 +295,54 @@ pub(super) fn gather_through_field(
     share: &dyn Share,
 ) -> Vec<Vec3> {
     let count = geo.elements.len();
-    let k_count = geo.directions.len();
-    let chunk_len = k_count.div_ceil(CHUNKS);
-    // Each chunk is gathered by one process, all of it, so its sums are
-    // the one-process sums; the directions it reads are its work.
-    let chunk_reads: Vec<u64> = (0..CHUNKS)
-        .map(|c| {
-            ((c * chunk_len)..((c + 1) * chunk_len).min(k_count))
-                .filter(|k| k % reads.stride == reads.phase)
-                .count() as u64
-        })
+    let read: Vec<usize> = (0..geo.directions.len())
+        .filter(|k| k % reads.stride == reads.phase)
         .collect();
-    // (A partitioned build's chunks are gathered where their subfields are.)
-    let chunk_owner = match &geo.partition {
-        Some(part) => part.chunk_owner.clone(),
-        None => share::split_by_weight(&chunk_reads, share.ranks()),
-    };
-    let rank = share.rank();
-    let partial: Vec<(Vec<Vec3>, Vec<f32>)> = (0..CHUNKS)
-        .into_par_iter()
-        .map(|c| {
-            if chunk_owner[c] != rank {
-                progress(1);
-                return (Vec::new(), Vec::new());
-            }
-            let directions = (c * chunk_len)..((c + 1) * chunk_len).min(k_count);
-            let sums = gather_chunk(geo, slots, unshot, &reads, directions);
-            progress(1);
-            sums
-        })
-        .collect();
-    let partial = complete_chunks(share, partial, count, &chunk_owner);
-    let mut e_sum = vec![Vec3::ZERO; count];
-    let mut found = vec![0.0f32; count];
-    for (es, fs) in &partial {
-        for e in 0..count {
-            e_sum[e] += es[e];
-            found[e] += fs[e];
+    // This process's directions: its own subfields' where it holds only
+    // those, else an equal share of those read.
+    let mine: Vec<usize> = match &geo.partition {
+        Some(part) => read.into_iter().filter(|&k| part.holds(k)).collect(),
+        None => {
+            let owner = share::split_by_weight(&vec![1; read.len()], share.ranks());
+            read.into_iter()
+                .zip(owner)
+                .filter(|&(_, o)| o == share.rank())
+                .map(|(k, _)| k)
+                .collect()
         }
+    };
+    // Per element: the three channels' sums and the weight found.
+    let mut sums = vec![[0i128; 4]; count];
+    // Few blocks, large ones: each block reads every subfield, and a long
+    // run of elements reads each in long runs of its rays.
+    let block = count
+        .div_ceil(BLOCKS_PER_THREAD * rayon::current_num_threads())
+        .max(MIN_ELEMENT_BLOCK);
+    let blocks = count.div_ceil(block).max(1);
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    sums.par_chunks_mut(block)
+        .enumerate()
+        .for_each(|(b, sums)| {
+            gather_block(geo, slots, unshot, &reads, &mine, b * block, sums);
+            // GATHER_STEPS ticks over the blocks.
+            let before = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let ticks = |d: usize| (d * GATHER_STEPS as usize / blocks) as u64;
+            progress(ticks(before + 1) - ticks(before));
+        });
+    if count == 0 {
+        progress(GATHER_STEPS);
     }
+    let totals = exact::totals_across(share, bytemuck::cast_slice(&sums));
+    drop(sums);
     // Directions not read (the stride) or whose ray misses this surface
     // near the point (edges, grazing) are filled with the mean of the others.
     let hemisphere = &unshot.statics.hemisphere;
-    (0..count)
-        .map(|e| {
-            if found[e] > 0.0 {
-                e_sum[e] * (hemisphere[e] / found[e])
+    totals
+        .chunks_exact(4)
+        .zip(hemisphere)
+        .map(|(t, &hemisphere)| {
+            if t[3] > 0.0 {
+                Vec3::new(t[0], t[1], t[2]) * (hemisphere / t[3])
             } else {
                 Vec3::ZERO
             }
@@ -346,26 +350,31 @@ pub(super) fn gather_through_field(
         .collect()
 }
 
-/// One chunk of [`gather_through_field`]: per element, the weighted sum of
-/// the light arriving along `directions` and the weight found.
-pub(super) fn gather_chunk(
+/// Blocks of elements per thread in the gather (a block takes all its
+/// directions, one after another, for its elements; neighbouring elements
+/// read neighbouring rays of each subfield). Any split gives the same sums.
+const BLOCKS_PER_THREAD: usize = 2;
+/// The fewest elements in a block of the gather.
+const MIN_ELEMENT_BLOCK: usize = 1024;
+
+/// [`gather_through_field`] for the elements from `first` on that `sums`
+/// holds: each one's exact sums of the light arriving along `directions`
+/// (three channels) and of the weight found.
+fn gather_block(
     geo: &FieldGeometry,
     slots: &[Slots],
     unshot: &Unshot,
     reads: &GatherReads,
-    directions: std::ops::Range<usize>,
-) -> (Vec<Vec3>, Vec<f32>) {
+    directions: &[usize],
+    first: usize,
+    sums: &mut [[i128; 4]],
+) {
     let elements = &geo.elements;
-    let count = elements.len();
     let h = geo.grid.h;
-    let mut e_sum = vec![Vec3::ZERO; count];
-    let mut found = vec![0.0f32; count];
-    for k in directions {
-        if k % reads.stride != reads.phase {
-            continue;
-        }
+    for &k in directions {
         let dir = geo.directions.get(k);
-        for e in 0..count {
+        for (i, sum) in sums.iter_mut().enumerate() {
+            let e = first + i;
             if !reads.receives[e] {
                 continue;
             }
@@ -379,7 +388,7 @@ pub(super) fn gather_chunk(
             // normal's hemisphere takes in that direction (a smooth
             // mesh's face would have to let it through).
             if reads.faces[e].is_some_and(|face| face.dot(dir.w) * cos <= 0.0) {
-                found[e] += weight;
+                sum[3] += exact::to_fixed(weight);
                 continue;
             }
             let o = Oriented {
@@ -397,10 +406,12 @@ pub(super) fn gather_chunk(
                 tol,
                 reads.no_specular,
             ) {
-                e_sum[e] += l * weight;
-                found[e] += weight;
+                let l = l * weight;
+                sum[0] += exact::to_fixed(l.x);
+                sum[1] += exact::to_fixed(l.y);
+                sum[2] += exact::to_fixed(l.z);
+                sum[3] += exact::to_fixed(weight);
             }
         }
     }
-    (e_sum, found)
 }

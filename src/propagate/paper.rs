@@ -5,7 +5,7 @@ use super::direct::lights_direct;
 use super::gather::faces_back;
 use super::share::Share;
 use super::statics::unshot_out;
-use super::{PropagationParams, SceneRays, Unshot, CHUNKS};
+use super::{PropagationParams, SceneRays, Unshot, GATHER_STEPS};
 use crate::field::specular::{Half3, Slots};
 use crate::field::{FieldGeometry, NO_ELEMENT};
 use crate::sampling::{glossy_directions, hash};
@@ -34,7 +34,7 @@ pub(super) fn push_paper(
     // ray and depth order) does the shooting of every object at once. The
     // deposits of a batch of subfields are found in parallel and added in
     // that order, so the sums are the same whatever the thread count.
-    progress(CHUNKS as u64);
+    progress(GATHER_STEPS);
     let subfields: Vec<usize> = (0..geo.subfields.len()).collect();
     // Between processes, the subfields of each batch are dealt out in turn
     // and every process adds every batch's deposits in the same order.

@@ -1,5 +1,5 @@
 //! How a cycle's work is shared between processes (MPI ranks): which
-//! process computes which gather chunk, which subfields' specular pull and
+//! process gathers which directions, which subfields' specular pull and
 //! which elements' sampled direct light, and how the pieces are completed
 //! so that every process ends each cycle holding the whole unshot state.
 //!
@@ -7,8 +7,9 @@
 //! (`crate::share`, re-exported here)
 //! (one process: [`Alone`], which exchanges nothing; MPI: `crate::propagate::distributed`).
 //! Every piece is computed by exactly one process with the code a single
-//! process runs, and pieces are summed in the single process's order, so the
-//! field has the same bytes for any number of processes.
+//! process runs, and pieces are summed in the single process's order or
+//! exactly ([`super::exact`]), so the field has the same bytes for any
+//! number of processes.
 
 pub use crate::share::{exchange_words, gather_words, split_by_weight, Alone, Share};
 

@@ -356,27 +356,3 @@ pub(super) fn emission_in_cone(
     }
     sum / CONE_SAMPLES as f32
 }
-
-/// The gather's per-chunk sums, each computed by its owner, completed on
-/// every process (one process: as they are).
-pub(super) fn complete_chunks(
-    share: &dyn Share,
-    partial: Vec<(Vec<Vec3>, Vec<f32>)>,
-    count: usize,
-    owner: &[usize],
-) -> Vec<(Vec<Vec3>, Vec<f32>)> {
-    if share.ranks() <= 1 {
-        return partial;
-    }
-    let (mut sums, mut found): (Vec<Vec<[f32; 3]>>, Vec<Vec<f32>>) = partial
-        .into_iter()
-        .map(|(s, f)| (s.into_iter().map(<[f32; 3]>::from).collect(), f))
-        .unzip();
-    let lens = vec![count; owner.len()];
-    share::complete(share, &mut sums, &lens, owner);
-    share::complete(share, &mut found, &lens, owner);
-    sums.into_iter()
-        .zip(found)
-        .map(|(s, f)| (s.into_iter().map(Vec3::from_array).collect(), f))
-        .collect()
-}

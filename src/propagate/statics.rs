@@ -4,7 +4,7 @@
 
 use super::gather::arriving_source;
 use super::packed::Packed;
-use super::{Shade, Share, Unshot, CHUNKS, NO_SLOT};
+use super::{exact, Shade, Share, Unshot, NO_SLOT};
 use crate::field::directions::Oriented;
 use crate::field::specular::{Half3, Slots};
 use crate::field::{FieldGeometry, NO_ELEMENT};
@@ -261,51 +261,11 @@ fn remote_lobe(
     }
 }
 
-/// Per chunk of directions: each element's étendue (all, escaping),
-/// emitted power, escaped emission.
-pub(super) type Partial = (Vec<(f32, f32)>, Vec3, Vec3);
-
-/// The chunks' partial sums, each from the process holding the chunk's
-/// subfields (as they are without a partition).
-fn complete_partials(
-    geo: &FieldGeometry,
-    share: &dyn Share,
-    partial: Vec<Partial>,
-    count: usize,
-) -> Vec<Partial> {
-    let Some(part) = geo.partition.as_ref() else {
-        return partial;
-    };
-    let mut flat: Vec<Vec<f32>> = partial
-        .into_iter()
-        .map(|(et, em, es)| {
-            let mut v: Vec<f32> = et.into_iter().flat_map(|(a, b)| [a, b]).collect();
-            v.extend(em.to_array());
-            v.extend(es.to_array());
-            v
-        })
-        .collect();
-    let lens = vec![2 * count + 6; flat.len()];
-    super::share::complete(share, &mut flat, &lens, &part.chunk_owner);
-    flat.into_iter()
-        .map(|v| {
-            let et = v[..2 * count]
-                .chunks_exact(2)
-                .map(|c| (c[0], c[1]))
-                .collect();
-            let at = 2 * count;
-            (
-                et,
-                Vec3::from_slice(&v[at..at + 3]),
-                Vec3::from_slice(&v[at + 3..at + 6]),
-            )
-        })
-        .collect()
-}
-
 /// Each element's étendue (of all its T-intersections, and of those whose
 /// light leaves the scene) and the emitted power (all, and what escapes at
-/// once), summed over [`CHUNKS`] fixed chunks of directions in order.
+/// once), as exact sums ([`super::exact`]): the same whatever threads and
+/// processes share the subfields (in a partitioned build each process sums
+/// its own and the parts are added across them).
 pub(super) fn etendue_and_emission(
     geo: &FieldGeometry,
     shades: &[Shade],
@@ -313,50 +273,83 @@ pub(super) fn etendue_and_emission(
 ) -> (Vec<(f32, f32)>, (Vec3, Vec3)) {
     let h2 = geo.grid.h * geo.grid.h;
     let count = geo.elements.len();
-    let k_count = geo.subfields.len();
-    let chunk_len = k_count.div_ceil(CHUNKS);
-    // Per chunk: each element's étendue (all, escaping), emitted power, escaped emission.
-    let partial: Vec<Partial> = (0..CHUNKS)
+    let held: Vec<usize> = (0..geo.subfields.len())
+        .filter(|&k| geo.partition.as_ref().is_none_or(|p| p.holds(k)))
+        .collect();
+    // Per element its two étendues, then the emitted power's and the
+    // escaped emission's channels: one accumulator per thread's run of
+    // subfields, added (exactly) after.
+    let len = 2 * count + 6;
+    let runs = rayon::current_num_threads().clamp(1, held.len().max(1));
+    let sums = (0..runs)
         .into_par_iter()
-        .map(|c| {
-            let mut etendue = vec![(0.0f32, 0.0f32); count];
-            let (mut emitted, mut escaped) = (Vec3::ZERO, Vec3::ZERO);
-            for k in (c * chunk_len)..((c + 1) * chunk_len).min(k_count) {
-                let sub = &geo.subfields[k];
-                let w = h2 * geo.directions.get(k).weight;
-                for (_, _, range) in sub.rays() {
-                    for t in range.clone() {
-                        let gone = sub.partner(t, &range).is_none();
-                        let e = sub.element(t);
-                        if e != NO_ELEMENT {
-                            etendue[e as usize].0 += w;
-                            if gone {
-                                etendue[e as usize].1 += w;
-                            }
-                        }
-                        let le = shades[sub.primitive(t) as usize].emission;
-                        emitted += le * w;
-                        if gone {
-                            escaped += le * w;
-                        }
+        .map(|r| {
+            let mut acc = vec![0i128; len];
+            for &k in &held[super::share::range_of(held.len(), r, runs)] {
+                add_etendue_and_emission(geo, shades, k, h2, &mut acc);
+            }
+            acc
+        })
+        .reduce(
+            || vec![0i128; len],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                a
+            },
+        );
+    let totals = if geo.partition.is_some() {
+        exact::totals_across(share, &sums)
+    } else {
+        sums.iter().map(|&v| exact::to_f32(v)).collect()
+    };
+    let element_etendue = totals[..2 * count]
+        .chunks_exact(2)
+        .map(|c| (c[0], c[1]))
+        .collect();
+    let at = 2 * count;
+    let emitted = (
+        Vec3::from_slice(&totals[at..at + 3]),
+        Vec3::from_slice(&totals[at + 3..at + 6]),
+    );
+    (element_etendue, emitted)
+}
+
+/// Subfield `k`'s part of [`etendue_and_emission`], added to `acc` (per
+/// element its étendues, then six channels of emitted and escaped power).
+fn add_etendue_and_emission(
+    geo: &FieldGeometry,
+    shades: &[Shade],
+    k: usize,
+    h2: f32,
+    acc: &mut [i128],
+) {
+    let sub = &geo.subfields[k];
+    let w = h2 * geo.directions.get(k).weight;
+    let w_fixed = exact::to_fixed(w);
+    let at = acc.len() - 6;
+    for (_, _, range) in sub.rays() {
+        for t in range.clone() {
+            let gone = sub.partner(t, &range).is_none();
+            let e = sub.element(t);
+            if e != NO_ELEMENT {
+                acc[2 * e as usize] += w_fixed;
+                if gone {
+                    acc[2 * e as usize + 1] += w_fixed;
+                }
+            }
+            let le = shades[sub.primitive(t) as usize].emission;
+            if le != Vec3::ZERO {
+                let power = le * w;
+                for (c, &p) in power.to_array().iter().enumerate() {
+                    let p = exact::to_fixed(p);
+                    acc[at + c] += p;
+                    if gone {
+                        acc[at + 3 + c] += p;
                     }
                 }
             }
-            (etendue, emitted, escaped)
-        })
-        .collect();
-    let partial = complete_partials(geo, share, partial, count);
-    let mut element_etendue = vec![(0.0f32, 0.0f32); count];
-    let mut emitted = (Vec3::ZERO, Vec3::ZERO);
-    for (et, em, es) in partial {
-        for (a, b) in element_etendue.iter_mut().zip(et) {
-            a.0 += b.0;
-            a.1 += b.1;
         }
-        emitted.0 += em;
-        emitted.1 += es;
     }
-    (element_etendue, emitted)
 }
 
 /// The statics of a propagation over `geo` with specular `slots`, by all

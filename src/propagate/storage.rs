@@ -3,7 +3,6 @@
 //! propagated radiance, and what they cost.
 
 use super::statics::GlassSources;
-use super::CHUNKS;
 use crate::field::specular::{Half3, Slots};
 use crate::field::FieldGeometry;
 use glam::Vec3;
@@ -63,8 +62,8 @@ pub fn propagation_bytes(tints: u64, specular_share: f64, glass_share: f64, elem
     let glass_slot = std::mem::size_of::<GlassSources>() as f64 + 12.0;
     let glass = (glass_slot * glass_share * tints as f64) as u64;
     // Per element: total, unshot and next irradiance, étendue and hemisphere,
-    // and one accumulator (12 + 4 bytes) per gather chunk.
-    let elems = elements * (12 * 3 + 12 + 16 * CHUNKS as u64);
+    // the gather's exact sums (four 16-byte values) and their totals.
+    let elems = elements * (12 * 3 + 12 + 64 + 16);
     slots + specular + glass + elems
 }
 

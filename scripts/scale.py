@@ -108,8 +108,10 @@ def main():
 def directions_and_tints(n, m):
     """The directions and estimated T-intersections `vlf build` states
     before refusing to start (--max-memory 1)."""
-    p = subprocess.run([VLF, "build", SCENE, "-n", str(n), "-m", str(m), "--max-memory", "1",
-                        "-o", "/dev/null/never"], capture_output=True, text=True)
+    with tempfile.TemporaryDirectory() as d:
+        # Refused before anything is written.
+        p = subprocess.run([VLF, "build", SCENE, "-n", str(n), "-m", str(m), "--max-memory", "1",
+                            "-o", os.path.join(d, "never.vlf")], capture_output=True, text=True)
     g = re.search(r"\((\d+) directions\), about (\d+) T-intersections", p.stderr)
     return int(g.group(1)), int(g.group(2))
 

@@ -27,8 +27,8 @@ mod subfield;
 pub mod textures;
 pub use elements::{bilinear_footprint, Elements};
 pub use geometry::{
-    element_directions_of, estimate_tints, planes_of, specular_primitives, spheres_of, surfaces_of,
-    FieldGeometry, GeometryParts, SurfaceHit, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
+    element_directions_of, estimate_tints, planes_of, spheres_of, surfaces_of, FieldGeometry,
+    GeometryParts, SurfaceHit, BUILD_BYTES_PER_TINT, FIELD_BYTES_PER_TINT,
 };
 pub use raster::{planar_normals, rasterise_subfield};
 pub use rims::{bands_between, RimBands, RimMap, Rims};

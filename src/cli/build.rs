@@ -340,10 +340,15 @@ fn check_memory(
     let held = if ranks > 1 && vlf::build::partitionable(scene, prop) {
         // As `FieldGeometry::build_shared` splits them.
         let primitives = vlf::field::primitive::primitives_of(scene);
-        let specular = vlf::field::specular_primitives(scene, &primitives);
         let directions = vlf::field::directions::DirectionSet::hemicube(params.m);
-        let weights = vlf::field::partition::subfield_weights(&primitives, &specular, &directions);
-        vlf::field::partition::Partition::by_weight(&weights, rank, ranks).held_share(&weights)
+        let (part, weights) = vlf::field::partition::Partition::of_scene(
+            scene,
+            &primitives,
+            &directions,
+            rank,
+            ranks,
+        );
+        part.held_share(&weights)
     } else {
         1.0
     };

@@ -246,12 +246,8 @@ impl FieldGeometry {
         let directions = DirectionSet::hemicube(params.m);
         let primitives = primitives_of(scene);
         let partition = (share.ranks() > 1).then(|| {
-            let weights = super::partition::subfield_weights(
-                &primitives,
-                &specular_primitives(scene, &primitives),
-                &directions,
-            );
-            super::partition::Partition::by_weight(&weights, share.rank(), share.ranks())
+            let (ranks, rank) = (share.ranks(), share.rank());
+            super::partition::Partition::of_scene(scene, &primitives, &directions, rank, ranks).0
         });
         let bounds = scene.bounds();
         let normals = planar_normals(&primitives);

@@ -51,6 +51,22 @@ impl Partition {
         }
     }
 
+    /// How the processes of a build of `scene` split its subfields (of
+    /// `directions`; `primitives` as the field flattens the scene): by
+    /// [`subfield_weights`], returned with the weights. The build and the
+    /// memory check before it both split this way.
+    pub fn of_scene(
+        scene: &crate::scene::Scene,
+        primitives: &[Primitive],
+        directions: &DirectionSet,
+        rank: usize,
+        ranks: usize,
+    ) -> (Self, Vec<u64>) {
+        let specular = super::geometry::specular_primitives(scene, primitives);
+        let weights = subfield_weights(primitives, &specular, directions);
+        (Self::by_weight(&weights, rank, ranks), weights)
+    }
+
     /// The share of `weights` this process holds.
     pub fn held_share(&self, weights: &[u64]) -> f64 {
         let total: u64 = weights.iter().sum();

@@ -29,10 +29,7 @@ fn saved_demo(dir: &std::path::Path, n: u32, m: u32) -> (std::path::PathBuf, u64
             sub.byte_parts().iter().sum::<usize>() as u64
                 + field.radiance.slots[k].bytes() as u64
                 + 6 * field.radiance.specular[k].len() as u64
-                + vlf::field::RimMap::expected_bytes(
-                    sub.cols as u64 * sub.rows as u64,
-                    sub.len() as u64,
-                )
+                + vlf::field::RimMap::expected_bytes(sub.cols, sub.rows, sub.len() as u64)
         })
         .max()
         .expect("subfields");

@@ -121,6 +121,46 @@ struct FlatMap {
     texels: Vec<[f32; 4]>,
 }
 
+/// The irradiance `search` finds at each texel of each sphere's map
+/// (`sides[s]` texels a side, row-major), per sphere. The texels are
+/// searched in the order of the subfield each reads (the one nearest its
+/// normal), so that a field read on first use decodes each subfield about
+/// once for all the maps however small its budget; the values do not
+/// depend on the order.
+fn sphere_texels_by_subfield(
+    geo: &FieldGeometry,
+    spheres: &[(u32, Vec3, f32)],
+    sides: &[u32],
+    search: impl Fn(u32, Vec3) -> Vec3 + Sync,
+) -> Vec<Vec<Vec3>> {
+    let point = |s: usize, t: u32| {
+        let (_, center, radius) = spheres[s];
+        let side = sides[s];
+        let e = (Vec2::new((t % side) as f32, (t / side) as f32) + 0.5) * (2.0 / side as f32) - 1.0;
+        center + from_octahedral(e) * radius
+    };
+    let mut order: Vec<(u32, u32, u32)> = (0..spheres.len())
+        .flat_map(|s| (0..sides[s] * sides[s]).map(move |t| (s as u32, t)))
+        .map(|(s, t)| {
+            let k = geo.element_direction(spheres[s as usize].0, point(s as usize, t));
+            (k as u32, s, t)
+        })
+        .collect();
+    order.sort_unstable();
+    let found: Vec<Vec3> = order
+        .par_iter()
+        .map(|&(_, s, t)| search(spheres[s as usize].0, point(s as usize, t)))
+        .collect();
+    let mut texels: Vec<Vec<Vec3>> = sides
+        .iter()
+        .map(|&side| vec![Vec3::ZERO; (side * side) as usize])
+        .collect();
+    for (&(_, s, t), e) in order.iter().zip(found) {
+        texels[s as usize][t as usize] = e;
+    }
+    texels
+}
+
 impl IrradianceMaps {
     /// Maps of every flat surface and diffuse sphere of `geo`, from the
     /// `irradiance` its elements carry, a sphere's texels from `search`ing
@@ -146,28 +186,19 @@ impl IrradianceMaps {
                 _ => None,
             })
             .collect();
-        let texels: Vec<(u32, Vec<Vec3>)> = spheres
-            .par_iter()
-            .map(|&(id, center, radius)| {
-                // About one texel per element: elements lie about a cell
-                // apart, a texel spans about 3.5 / side radians.
-                // (saturating: a sphere of radius 1e30 gets the largest map)
-                let side = ((3.5 * radius / geo.grid.h).ceil() as u32)
+        // About one texel per element: elements lie about a cell apart, a
+        // texel spans about 3.5 / side radians. (saturating: a sphere of
+        // radius 1e30 gets the largest map)
+        let sides: Vec<u32> = spheres
+            .iter()
+            .map(|&(_, _, radius)| {
+                ((3.5 * radius / geo.grid.h).ceil() as u32)
                     .saturating_add(1)
-                    .clamp(2, 512);
-                let texels = (0..side * side)
-                    .map(|t| {
-                        let e = (Vec2::new((t % side) as f32, (t / side) as f32) + 0.5)
-                            * (2.0 / side as f32)
-                            - 1.0;
-                        let p = center + from_octahedral(e) * radius;
-                        search(id, p)
-                    })
-                    .collect();
-                (side, texels)
+                    .clamp(2, 512)
             })
             .collect();
-        for (&(id, center, _), (side, texels)) in spheres.iter().zip(texels) {
+        let texels = sphere_texels_by_subfield(geo, &spheres, &sides, search);
+        for ((&(id, center, _), &side), texels) in spheres.iter().zip(&sides).zip(texels) {
             maps.of_prim[id as usize] = SPHERE_MAP | maps.spheres.len() as u32;
             maps.spheres.push(SphereMap {
                 center,

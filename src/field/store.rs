@@ -41,11 +41,10 @@ impl SubfieldData {
     /// ([`RimMap::expected_bytes`]).
     pub fn bytes(&self) -> u64 {
         let arrays: usize = self.sub.byte_parts().iter().sum();
-        let rays = self.sub.cols as u64 * self.sub.rows as u64;
         arrays as u64
             + self.slots.bytes() as u64
             + 6 * self.specular.len() as u64
-            + RimMap::expected_bytes(rays, self.sub.len() as u64)
+            + RimMap::expected_bytes(self.sub.cols, self.sub.rows, self.sub.len() as u64)
     }
 
     /// The rim bands of stored ray `(i, j)` (see [`super::Rims`]), found

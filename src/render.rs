@@ -39,6 +39,7 @@ mod frame;
 mod hits;
 mod lookup;
 mod march;
+mod order;
 mod paper_lens;
 mod shading;
 mod walk;

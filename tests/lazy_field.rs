@@ -36,6 +36,17 @@ fn saved_demo(dir: &std::path::Path, n: u32, m: u32) -> (std::path::PathBuf, u64
     (path, largest)
 }
 
+/// The most decodes a frame per subfield it reads that
+/// [`a_frame_decodes_each_subfield_about_once_a_pass`] allows the demo's
+/// mirror sphere. Measured on its field and frame (2026-12-25): 2.27 on one
+/// thread and 2.51 on two with the pixels shaded in the order of the
+/// subfields their bounces read; 3.22 and 3.80 in the pixels' own order.
+const MIRROR_BOUND: f64 = 2.9;
+
+/// The same for knot_box: 4.26 and 4.83 in that order, 7.71 and 9.08 in
+/// the pixels' own.
+const MESH_BOUND: f64 = 6.2;
+
 fn settings(reconstruction: Reconstruction, march_every_pixel: bool) -> RenderSettings {
     RenderSettings {
         reconstruction,
@@ -107,6 +118,69 @@ fn a_frame_decodes_only_the_subfields_it_reads() {
         stats.distinct > 0 && stats.distinct < stats.subfields / 4,
         "{stats:?}"
     );
+}
+
+/// Decodes of the second frame of `field` (saved in `dir`) at 160 x 160,
+/// read on first use with room for a quarter of its subfields, per
+/// subfield the frame reads (the first frame also makes the irradiance
+/// maps).
+fn decodes_a_frame_per_subfield(dir: &std::path::Path, field: &LightField) -> f64 {
+    let path = dir.join("field.vlf");
+    field.save(&path).expect("save");
+    let g = &field.geometry;
+    let bytes = |k: usize| {
+        let sub = g.subfield(k);
+        sub.byte_parts().iter().sum::<usize>() as u64
+            + field.radiance.slots[k].bytes() as u64
+            + 6 * field.radiance.specular[k].len() as u64
+    };
+    let total: u64 = (0..g.subfield_count()).map(bytes).sum();
+    let lazy = LightField::load_within(&path, total / 4).expect("loads lazily");
+    let mut view = lazy.views[0].clone();
+    (view.width, view.height) = (160, 160);
+    let s = RenderSettings::default();
+    let cache = lazy.geometry.lazy.as_ref().expect("read on first use");
+    let whole = render(&lazy, &view, &s);
+    let before = cache.stats();
+    assert!(render(&lazy, &view, &s) == whole);
+    let after = cache.stats();
+    assert!(
+        after.evictions > 0,
+        "the budget holds less than a frame reads"
+    );
+    let decodes = after.decodes - before.decodes;
+    decodes as f64 / after.distinct as f64
+}
+
+/// A frame of a field read on first use shades its pixels in the order of
+/// the subfields their first bounce or their elements lie in: with room
+/// for a quarter of the subfields, a mirror sphere's bounces (which
+/// reflect every direction) and the shared knot_box's 200 000
+/// triangles (which face every way, and read their elements in the
+/// subfield nearest their normal) decode each subfield the frame reads about once per pass over
+/// the pixels, not once every few pixels.
+#[test]
+fn a_frame_decodes_each_subfield_about_once_a_pass() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let params = FieldParams { n: 96, m: 8 };
+    let prop = PropagationParams::default();
+    let demo = vlf::mitsuba::demo_scene();
+    let mirror = build_field_quietly(&demo, "demo", params, &prop);
+    let knot = common::shared("scenes/knot_box.xml");
+    let loaded = vlf::mitsuba::load_file(&knot, &vlf::mitsuba::LoadOptions::default())
+        .expect("shared scene loads");
+    let mesh = build_field_quietly(&loaded.scene, "knot_box", params, &prop);
+    for (what, field, bound) in [
+        ("mirror sphere", &mirror, MIRROR_BOUND),
+        ("knot_box's dense mesh", &mesh, MESH_BOUND),
+    ] {
+        let ratio = decodes_a_frame_per_subfield(dir.path(), field);
+        eprintln!("{what}: {ratio:.2} decodes a frame per subfield read");
+        assert!(
+            ratio <= bound,
+            "{what}: {ratio:.2} decodes a frame per subfield read"
+        );
+    }
 }
 
 /// A block changed after the load is found when it is first read: the

@@ -7,6 +7,7 @@ use super::anchors::Bounce;
 use super::anchors::{anchors_met_around, nearest_among, Anchor, Met};
 use super::hits::{front_normal, march_in, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
 use super::lookup::escaped_from_eye;
+use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::shading::shade;
 use super::{RenderSettings, Tally};
 use crate::field::{FieldGeometry, SurfaceHit};
@@ -71,6 +72,29 @@ pub(super) fn smooth_edges(
         w,
         h: view.height as usize,
     };
+    if ordered(&field.geometry) {
+        // The edges first, then their rays in the order of the subfield
+        // their centres' bounces read.
+        let edges: Vec<usize> = (0..seen.len())
+            .into_par_iter()
+            .filter(|&i| pass.on_edge(i % w, i / w))
+            .collect();
+        let keys: Vec<u32> = edges
+            .iter()
+            .map(|&i| {
+                let d = pass.centre_ray(i % w, i / w).1;
+                let k = field.geometry.directions.nearest(d).index as usize;
+                bounce_subfield(&field.geometry, d, &seen[i], k)
+            })
+            .collect();
+        let smoothed = in_key_order(&keys, Sweep::Up, tally, |e| {
+            pass.smoothed(edges[e] % w, edges[e] / w)
+        });
+        for (i, px) in edges.into_iter().zip(smoothed) {
+            img.pixels[i] = px;
+        }
+        return;
+    }
     img.pixels
         .par_chunks_mut(w)
         .enumerate()
@@ -99,9 +123,15 @@ struct EdgePass<'a> {
 }
 
 impl EdgePass<'_> {
+    /// The ray through pixel `(x, y)`'s centre.
+    fn centre_ray(&self, x: usize, y: usize) -> (Vec3, Vec3) {
+        self.camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO)
+    }
+
     /// Whether pixel `(x, y)` lies on an edge: a neighbour sees another
     /// primitive (or none) at another luminance, or the same one at a very
     /// different luminance (a shadow's or a shading normal's terminator).
+    #[inline(always)]
     fn on_edge(&self, x: usize, y: usize) -> bool {
         let (w, h) = (self.w, self.h);
         let i = y * w + x;

@@ -7,6 +7,7 @@ use super::defocus::render_defocused;
 use super::edges::smooth_edges;
 use super::hits::{march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
 use super::lookup::{escaped_from_eye, interpolated_radiance};
+use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::paper_lens::render_paper_lens;
 use super::shading::shade;
 use super::{march, FrameCounts, Reconstruction, RenderSettings, Tally, ThinLens, MARCH_COUNTS};
@@ -207,14 +208,8 @@ pub(super) fn render_anchored_layers(
         tally,
     };
     let (w, h) = (view.width, view.height);
-    let anchors: Vec<Vec<Anchor>> = (0..h.div_ceil(2))
-        .into_par_iter()
-        .map(|b| frame.anchor_row(b))
-        .collect();
-    let rows: Vec<PixelRow> = (0..h)
-        .into_par_iter()
-        .map(|y| frame.pixel_row(y, &anchors))
-        .collect();
+    let anchors = frame.anchor_rows(h.div_ceil(2));
+    let rows = frame.pixel_rows(&anchors);
     let mut img = Image::new(w, h);
     let mut seen = Vec::with_capacity((w * h) as usize);
     for (row, pixels) in rows.iter().zip(img.pixels.chunks_mut(w as usize)) {
@@ -280,6 +275,58 @@ impl Frame<'_> {
         }
     }
 
+    /// The first `rows` rows of anchors ([`Self::anchor_row`]). Where the
+    /// frame is [`ordered`], all are marched first, then shaded in the
+    /// order of the subfield their bounces read.
+    pub(super) fn anchor_rows(&self, rows: u32) -> Vec<Vec<Anchor>> {
+        if !ordered(self.geo()) {
+            return (0..rows)
+                .into_par_iter()
+                .map(|b| self.anchor_row(b))
+                .collect();
+        }
+        let across = self.w.div_ceil(2);
+        let at = |i: usize| (2 * (i as u32 % across), 2 * (i as u32 / across));
+        let marched: Vec<(Option<SurfaceHit>, usize, Met)> = (0..rows)
+            .into_par_iter()
+            .flat_map_iter(|b| {
+                let row: Vec<_> = (0..across)
+                    .map(|a| {
+                        let (o, d) = self.ray(2 * a, 2 * b);
+                        march_met(self.geo(), o, d, self.t_min, NO_PRIM)
+                    })
+                    .collect();
+                self.tally.flush(0, 0);
+                row
+            })
+            .collect();
+        let keys: Vec<u32> = (0..marched.len())
+            .map(|i| {
+                let (x, y) = at(i);
+                let (hit, k, _) = &marched[i];
+                bounce_subfield(self.geo(), self.ray(x, y).1, hit, *k)
+            })
+            .collect();
+        let shaded = in_key_order(&keys, Sweep::Up, self.tally, |i| {
+            let (x, y) = at(i);
+            let (hit, k, _) = marched[i];
+            self.shaded_anchor(x, y, hit, k)
+        });
+        let mut anchors =
+            marched
+                .into_iter()
+                .zip(shaded)
+                .map(|((hit, _, met), (radiance, bounce))| Anchor {
+                    met,
+                    hit,
+                    bounce,
+                    radiance,
+                });
+        (0..rows)
+            .map(|_| anchors.by_ref().take(across as usize).collect())
+            .collect()
+    }
+
     /// Row `b` of anchors: pixels `(2a, 2b)`, marched.
     pub(super) fn anchor_row(&self, b: u32) -> Vec<Anchor> {
         let row = (0..self.w.div_ceil(2))
@@ -287,13 +334,7 @@ impl Frame<'_> {
                 let (x, y) = (2 * a, 2 * b);
                 let (o, d) = self.ray(x, y);
                 let (hit, k, met) = march_met(self.geo(), o, d, self.t_min, NO_PRIM);
-                // Unknown (so pixels between march theirs) unless a
-                // mirror bounce records what it met.
-                let mut bounce = Met {
-                    overflow: true,
-                    ..Met::default()
-                };
-                let radiance = self.shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
+                let (radiance, bounce) = self.shaded_anchor(x, y, hit, k);
                 Anchor {
                     met,
                     hit,
@@ -306,58 +347,162 @@ impl Frame<'_> {
         row
     }
 
-    /// Row `y` of pixels: the anchors' as they are, every other one from
-    /// what its anchors met.
-    pub(super) fn pixel_row(&self, y: u32, anchors: &[Vec<Anchor>]) -> PixelRow {
-        let (geo, w, h) = (self.geo(), self.w, self.h);
-        let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
-        let (mut met_pixels, mut among_tests) = (0, 0);
-        let mut row = PixelRow {
-            radiance: Vec::with_capacity(w as usize),
-            seen: Vec::with_capacity(w as usize),
+    /// The radiance anchor pixel `(x, y)` sees at `hit` (found in subfield
+    /// `k`), and what its mirror bounce met.
+    fn shaded_anchor(&self, x: u32, y: u32, hit: Option<SurfaceHit>, k: usize) -> (Vec3, Met) {
+        let d = self.ray(x, y).1;
+        // Unknown (so pixels between march theirs) unless a mirror bounce
+        // records what it met.
+        let mut bounce = Met {
+            overflow: true,
+            ..Met::default()
         };
-        for x in 0..w {
-            if x.is_multiple_of(2) && y.is_multiple_of(2) {
-                row.radiance.push(anchor(x, y).radiance);
-                row.seen.push(anchor(x, y).hit);
-                continue;
+        let radiance = self.shaded(x, y, d, hit, k, Bounce::Record(&mut bounce));
+        (radiance, bounce)
+    }
+
+    /// Rows `0..h` of pixels ([`Self::pixel_row`]). Where the frame is
+    /// [`ordered`], every row's surfaces are found first, then the pixels
+    /// between anchors shaded in the order of the subfield their bounces
+    /// read.
+    pub(super) fn pixel_rows(&self, anchors: &[Vec<Anchor>]) -> Vec<PixelRow> {
+        if !ordered(self.geo()) {
+            return (0..self.h)
+                .into_par_iter()
+                .map(|y| self.pixel_row(y, anchors))
+                .collect();
+        }
+        let w = self.w as usize;
+        let found: Vec<Option<Found>> = (0..self.h)
+            .into_par_iter()
+            .flat_map_iter(|y| self.row_found(y, anchors))
+            .collect();
+        let keys: Vec<u32> = found
+            .iter()
+            .map(|f| match f {
+                Some(f) => bounce_subfield(self.geo(), f.d, &f.hit, f.k),
+                None => 0,
+            })
+            .collect();
+        let radiance = in_key_order(&keys, Sweep::Down, self.tally, |i| {
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            match &found[i] {
+                Some(f) => self.shaded_found(x, y, f),
+                None => anchors[(y / 2) as usize][(x / 2) as usize].radiance,
             }
-            let (o, d) = self.ray(x, y);
-            let around = anchors_around(&anchor, (x, y), (w, h));
-            let found = around
-                .as_ref()
-                .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
-                .and_then(|met| {
-                    among_tests += met.len as u64;
-                    nearest_among(geo, &met, o, d, self.t_min, NO_PRIM)
-                });
-            let (hit, k) = match found {
-                Some(hit) => {
-                    met_pixels += 1;
-                    (hit, UNKNOWN_SUBFIELD)
+        });
+        (0..self.h as usize)
+            .map(|y| PixelRow {
+                radiance: radiance[y * w..(y + 1) * w].to_vec(),
+                seen: (0..w)
+                    .map(|x| match &found[y * w + x] {
+                        Some(f) => f.hit,
+                        None => anchors[y / 2][x / 2].hit,
+                    })
+                    .collect(),
+            })
+            .collect()
+    }
+
+    /// Row `y` of pixels: the anchors' as they are, every other one from
+    /// what its anchors met, each shaded as soon as its surface is found.
+    pub(super) fn pixel_row(&self, y: u32, anchors: &[Vec<Anchor>]) -> PixelRow {
+        let mut counts = (0, 0);
+        let mut row = PixelRow {
+            radiance: Vec::with_capacity(self.w as usize),
+            seen: Vec::with_capacity(self.w as usize),
+        };
+        for x in 0..self.w {
+            let (radiance, hit) = match self.pixel_found(x, y, anchors, &mut counts) {
+                Some(f) => (self.shaded_found(x, y, &f), f.hit),
+                None => {
+                    let anchor = &anchors[(y / 2) as usize][(x / 2) as usize];
+                    (anchor.radiance, anchor.hit)
                 }
-                None => march_in(geo, o, d, self.t_min, NO_PRIM),
             };
-            // A mirror bounce between bounces off the same primitive
-            // meets what theirs met.
-            let bounce = around
-                .as_ref()
-                .filter(|a| {
-                    hit.is_some()
-                        && a.iter()
-                            .all(|a| a.hit.map(|h| h.prim) == hit.map(|h| h.prim))
-                })
-                .and_then(|a| Met::union(a.iter().map(|a| &a.bounce)));
-            let bounce = match &bounce {
-                Some(met) => Bounce::Among(met),
-                None => Bounce::March,
-            };
-            row.radiance.push(self.shaded(x, y, d, hit, k, bounce));
+            row.radiance.push(radiance);
             row.seen.push(hit);
         }
-        self.tally.flush(met_pixels, among_tests);
+        self.tally.flush(counts.0, counts.1);
         row
     }
+
+    /// The surface each pixel of row `y` sees and how its mirror bounce is
+    /// to find its own ([`Self::pixel_found`]).
+    fn row_found(&self, y: u32, anchors: &[Vec<Anchor>]) -> Vec<Option<Found>> {
+        let mut counts = (0, 0);
+        let row = (0..self.w)
+            .map(|x| self.pixel_found(x, y, anchors, &mut counts))
+            .collect();
+        self.tally.flush(counts.0, counts.1);
+        row
+    }
+
+    /// The surface pixel `(x, y)` sees and how its mirror bounce is to find
+    /// its own (`None` for an anchor, which has both), counting into
+    /// `(met_pixels, among_tests)` the pixels met among their anchors'
+    /// primitives and the primitives tested.
+    #[inline(always)]
+    fn pixel_found(
+        &self,
+        x: u32,
+        y: u32,
+        anchors: &[Vec<Anchor>],
+        (met_pixels, among_tests): &mut (u64, u64),
+    ) -> Option<Found> {
+        if x.is_multiple_of(2) && y.is_multiple_of(2) {
+            return None;
+        }
+        let (geo, w, h) = (self.geo(), self.w, self.h);
+        let anchor = |x: u32, y: u32| &anchors[(y / 2) as usize][(x / 2) as usize];
+        let (o, d) = self.ray(x, y);
+        let around = anchors_around(&anchor, (x, y), (w, h));
+        let found = around
+            .as_ref()
+            .and_then(|a| Met::union(a.iter().map(|a| &a.met)))
+            .and_then(|met| {
+                *among_tests += met.len as u64;
+                nearest_among(geo, &met, o, d, self.t_min, NO_PRIM)
+            });
+        let (hit, k) = match found {
+            Some(hit) => {
+                *met_pixels += 1;
+                (hit, UNKNOWN_SUBFIELD)
+            }
+            None => march_in(geo, o, d, self.t_min, NO_PRIM),
+        };
+        // A mirror bounce between bounces off the same primitive meets what
+        // theirs met.
+        let bounce = around
+            .as_ref()
+            .filter(|a| {
+                hit.is_some()
+                    && a.iter()
+                        .all(|a| a.hit.map(|h| h.prim) == hit.map(|h| h.prim))
+            })
+            .and_then(|a| Met::union(a.iter().map(|a| &a.bounce)));
+        Some(Found { d, hit, k, bounce })
+    }
+
+    /// The radiance pixel `(x, y)` between anchors sees at what it found.
+    fn shaded_found(&self, x: u32, y: u32, f: &Found) -> Vec3 {
+        let bounce = match &f.bounce {
+            Some(met) => Bounce::Among(met),
+            None => Bounce::March,
+        };
+        self.shaded(x, y, f.d, f.hit, f.k, bounce)
+    }
+}
+
+/// What a pixel between anchors found: its surface, the subfield it was
+/// marched in, and what its mirror bounce is to meet its surface among
+/// (`None`: it marches).
+struct Found {
+    /// The pixel's ray direction.
+    d: Vec3,
+    hit: Option<SurfaceHit>,
+    k: usize,
+    bounce: Option<Met>,
 }
 
 /// One row of the default frame's pixels.

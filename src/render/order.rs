@@ -1,6 +1,7 @@
 //! The order a frame of a field read on first use shades its pixels in: by
-//! the subfield each pixel's first bounce reads, so that a cache smaller
-//! than the subfields a frame reads decodes each about once a pass.
+//! the subfield each pixel's shading reads first (its mirror bounce's, or
+//! its elements'), so that a cache smaller than the subfields a frame
+//! reads decodes each about once a pass.
 
 use super::Tally;
 use crate::field::{FieldGeometry, SurfaceHit};

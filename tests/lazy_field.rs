@@ -89,8 +89,11 @@ fn a_field_read_on_first_use_renders_the_same_images_within_its_budget() {
     let stats = cache.stats();
     let count = lazy.geometry.subfield_count() as u64;
     assert!(stats.evictions > 0 && stats.decodes > stats.distinct as u64);
+    // The cache keeps within its budget but for the subfield it has just
+    // decoded and one that another thread was reading at the instant the
+    // clock's hand passed it.
     assert!(
-        stats.held <= budget && stats.peak <= budget + largest,
+        stats.held <= budget + largest && stats.peak <= budget + 2 * largest,
         "{stats:?}"
     );
     assert!(stats.distinct as u64 <= count);

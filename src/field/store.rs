@@ -251,18 +251,22 @@ impl LazySubfields {
 
     /// Counts subfield `k` in, then turns the clock until the cache is
     /// within its budget: a subfield used since the hand last passed is
-    /// spared once; `k` itself, and one being decoded, are never dropped.
+    /// spared once (not on a third turn, which other threads' reads could
+    /// otherwise outpace, setting the bits again as the hand clears them);
+    /// `k` itself, and one being decoded or read at that instant, are never
+    /// dropped.
     fn admit(&self, k: usize) {
         let mut clock = self.clock.lock().unwrap_or_else(|p| p.into_inner());
         clock.held += self.heads[k].bytes;
         self.peak.fetch_max(clock.held, Ordering::Relaxed);
         let count = self.entries.len();
         let mut steps = 0;
-        while clock.held > self.budget && steps < 2 * count {
+        while clock.held > self.budget && steps < 3 * count {
             let j = clock.hand;
             clock.hand = (j + 1) % count;
             steps += 1;
-            if j == k || self.used[j].swap(false, Ordering::Relaxed) {
+            let spared = steps <= 2 * count && self.used[j].swap(false, Ordering::Relaxed);
+            if j == k || spared {
                 continue;
             }
             if let Ok(mut entry) = self.entries[j].try_write() {

@@ -35,6 +35,7 @@ mod anchors;
 mod cells;
 mod defocus;
 mod edges;
+mod exact;
 mod frame;
 mod hits;
 mod lookup;
@@ -82,6 +83,23 @@ pub enum ThinLens {
     Traced,
 }
 
+/// How the interpolated eye finds the first surface along a ray (a pixel's,
+/// a mirror's or glass's bounce, a glossy lobe's sample).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Visibility {
+    /// Cast through a bounding volume hierarchy over the field's primitives
+    /// (built on first use): the surface the ray meets first, exactly, for
+    /// every pixel; the light there is still read from the field.
+    #[default]
+    Exact,
+    /// Marched through the nearest subfield's cells, meeting the primitives
+    /// of the T-intersections near the ray exactly (and walking a dense
+    /// mesh to the triangle the ray crosses); the default frame marches
+    /// every fourth pixel and meets the pixels between among what their
+    /// anchors met. Visibility from the field alone, as the paper's eye.
+    Field,
+}
+
 /// Per-frame settings; none of them needs a rebuild.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderSettings {
@@ -113,22 +131,30 @@ pub struct RenderSettings {
     pub hide_emitters: bool,
     /// How a view with an aperture is formed by the interpolated eye.
     pub thin_lens: ThinLens,
+    /// How the interpolated eye finds the surfaces its rays meet.
+    pub visibility: Visibility,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings {
-            reconstruction: Reconstruction::Interpolated,
-            samples: 0,
-            specular_depth: 2,
-            glossy_samples: 8,
-            paper_lens_cells: 1.0,
-            march_every_pixel: false,
-            edge_samples: 4,
-            hide_emitters: false,
-            thin_lens: ThinLens::Sampled,
-        }
+        Self::DEFAULT
     }
+}
+
+impl RenderSettings {
+    /// The default settings, as a constant.
+    pub const DEFAULT: RenderSettings = RenderSettings {
+        reconstruction: Reconstruction::Interpolated,
+        samples: 0,
+        specular_depth: 2,
+        glossy_samples: 8,
+        paper_lens_cells: 1.0,
+        march_every_pixel: false,
+        edge_samples: 4,
+        hide_emitters: false,
+        thin_lens: ThinLens::Sampled,
+        visibility: Visibility::Exact,
+    };
 }
 
 /// Renders `view` of `field`.
@@ -160,6 +186,8 @@ pub struct FrameCounts {
     /// Mesh triangles the marches' walks visited (from a triangle the field
     /// sampled to the one the ray crosses, [`walk`]).
     pub walk_steps: u64,
+    /// Rays cast through the hierarchy of [`Visibility::Exact`].
+    pub casts: u64,
 }
 
 impl FrameCounts {
@@ -171,6 +199,7 @@ impl FrameCounts {
         self.met_pixels += o.met_pixels;
         self.among_tests += o.among_tests;
         self.walk_steps += o.walk_steps;
+        self.casts += o.casts;
     }
 }
 
@@ -185,6 +214,7 @@ thread_local! {
             met_pixels: 0,
             among_tests: 0,
             walk_steps: 0,
+            casts: 0,
         })
     };
 }

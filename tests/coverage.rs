@@ -6,10 +6,17 @@ use glam::Vec3;
 use vlf::field::bvh::Bvh;
 use vlf::fieldfile::LightField;
 use vlf::render::coverage::coverage;
-use vlf::render::RenderSettings;
+use vlf::render::{RenderSettings, Visibility};
 use vlf::scene::{Material, Mesh, Object, Scene, Shape};
 
 mod common;
+
+/// The default eye with visibility from the field (its march), which these
+/// tests check against ray casting.
+const FIELD: RenderSettings = RenderSettings {
+    visibility: Visibility::Field,
+    ..RenderSettings::DEFAULT
+};
 
 fn build(scene: &Scene, n: u32, m: u32) -> LightField {
     common::build(scene, "test", n, m)
@@ -85,6 +92,7 @@ fn the_eye_sees_a_dense_mesh_as_ray_casting_does() {
     for every in [false, true] {
         let settings = RenderSettings {
             march_every_pixel: every,
+            visibility: Visibility::Field,
             ..RenderSettings::default()
         };
         let c = coverage(&field, &bvh, &view, &settings).expect("the interpolated eye");
@@ -113,7 +121,7 @@ fn coverage_counts_what_ray_casting_sees() {
     view.width = 40;
     view.height = 40;
     let bvh = Bvh::from_primitives(&field.geometry.primitives);
-    let c = coverage(&field, &bvh, &view, &RenderSettings::default()).expect("interpolated");
+    let c = coverage(&field, &bvh, &view, &FIELD).expect("interpolated");
     assert_eq!(c.pixels, 1600);
     assert_eq!(
         c.agree + c.behind + c.in_front + c.other_object,
@@ -122,7 +130,7 @@ fn coverage_counts_what_ray_casting_sees() {
     );
     // An empty BVH: every pixel where the eye sees the box is "in front".
     let empty = Bvh::from_primitives(&[]);
-    let none = coverage(&field, &empty, &view, &RenderSettings::default()).expect("interpolated");
+    let none = coverage(&field, &empty, &view, &FIELD).expect("interpolated");
     assert_eq!(none.in_front, c.pixels - none.agree);
     assert!(none.in_front > 1000, "{none:?}");
     // The nearest look-up finds no surface to compare.
@@ -143,6 +151,7 @@ fn both_frames(
     [true, false].map(|every| {
         let settings = RenderSettings {
             march_every_pixel: every,
+            visibility: Visibility::Field,
             ..RenderSettings::default()
         };
         coverage(field, &bvh, view, &settings).expect("the interpolated eye")
@@ -210,7 +219,7 @@ fn shared_scenes_are_seen_as_ray_casting_sees_them() {
             .expect("shared scene loads");
         let field = build(&loaded.scene, 120, 10);
         let view = field.views[0].clone();
-        let (_, counts) = vlf::render::render_counted(&field, &view, &RenderSettings::default());
+        let (_, counts) = vlf::render::render_counted(&field, &view, &FIELD);
         eprintln!("{name}: {counts:?}");
         // The dense knot is walked (measured at this n: about 8 triangles
         // per march), the room's crate and mirror mesh less.
@@ -229,4 +238,99 @@ fn shared_scenes_are_seen_as_ray_casting_sees_them() {
             );
         }
     }
+}
+
+/// The first surface of each pixel by testing every primitive of the field
+/// (no hierarchy): the nearest crossing beyond the eye's `t_min`, on the
+/// side the ray meets (a two-sided object's flipped copy where it meets the
+/// back).
+fn brute_force(field: &LightField, o: Vec3, d: Vec3, t_min: f32) -> Option<(u32, f32)> {
+    let geo = &field.geometry;
+    let mut best: Option<(u32, f32)> = None;
+    for (p, prim) in geo.primitives.iter().enumerate() {
+        if prim.flipped {
+            continue;
+        }
+        if let Some(t) = prim.intersect(o, d, t_min, best.map_or(f32::INFINITY, |b| b.1)) {
+            best = Some((p as u32, t));
+        }
+    }
+    best.map(|(p, t)| {
+        let twin = geo.twins[p as usize];
+        let back = geo.primitives[p as usize]
+            .geometric_normal(o + d * t)
+            .dot(d)
+            > 0.0;
+        (if back && twin != u32::MAX { twin } else { p }, t)
+    })
+}
+
+/// With exact visibility (the default) every pixel's first surface is the
+/// nearest crossing of its ray with any primitive, on the side it meets:
+/// on a torus of triangles a third of a cell across, on a mesh box's edges
+/// and the back of a two-sided card.
+#[test]
+fn exact_visibility_finds_the_nearest_crossing_of_every_pixel() {
+    let mut scene = dense_mesh_scene(240, 80);
+    scene.objects.push(Object {
+        name: "crate".into(),
+        shape: Shape::Mesh(common::meshes::shared_vertex_box(
+            Vec3::new(0.35, -0.55, 0.1),
+            0.3,
+            0.6,
+            0.3,
+        )),
+        material: Material::diffuse(Vec3::new(0.5, 0.4, 0.3)),
+        two_sided: false,
+    });
+    // A two-sided card turned away from the eye: its back is seen.
+    scene.objects.push(Object {
+        name: "card".into(),
+        shape: Shape::Rectangle {
+            origin: Vec3::new(-0.6, 0.1, 0.4),
+            edge_u: Vec3::Y * 0.3,
+            edge_v: Vec3::X * 0.3,
+        },
+        material: Material::diffuse(Vec3::splat(0.5)),
+        two_sided: true,
+    });
+    let scene = Scene::new(scene.objects, scene.views).expect("valid scene");
+    let field = build(&scene, 60, 4);
+    let mut view = field.views[0].clone();
+    view.width = 120;
+    view.height = 120;
+    let settings = RenderSettings::default();
+    assert_eq!(settings.visibility, Visibility::Exact);
+    let seen = vlf::render::first_surfaces(&field, &view, &settings).expect("interpolated");
+    let camera = view.rays();
+    let t_min = vlf::tolerance::surface_offset(field.geometry.grid.radius);
+    let (mut differ, mut backs) = (0, 0);
+    for (i, eye) in seen.iter().enumerate() {
+        let (x, y) = ((i % 120) as f32 + 0.5, (i / 120) as f32 + 0.5);
+        let (o, d) = camera.ray(x, y, glam::Vec2::ZERO);
+        let exact = brute_force(&field, o, d, t_min);
+        let eye = eye.map(|h| (h.prim, h.t));
+        backs += exact.is_some_and(|(p, _)| field.geometry.primitives[p as usize].flipped) as u32;
+        let same = match (eye, exact) {
+            (None, None) => true,
+            // (Where the ray meets two primitives at one depth, on the line
+            // two walls share, either is right.)
+            (Some((a, s)), Some((b, t))) => {
+                (s - t).abs() <= 1e-5 * t
+                    && (a == b
+                        || field.geometry.twins[b as usize] != a
+                            && field.geometry.primitives[a as usize]
+                                .intersect(o, d, s * (1.0 - 1e-5), s * (1.0 + 1e-5))
+                                .is_some())
+            }
+            _ => false,
+        };
+        if !same {
+            differ += 1;
+            eprintln!("pixel {i}: eye {eye:?}, every primitive {exact:?}");
+        }
+    }
+    assert_eq!(differ, 0, "{differ} pixels differ");
+    // The card's back covers about 0.3 / 4 of the view across and down.
+    assert!(backs > 50, "the card's back is seen at {backs} pixels");
 }

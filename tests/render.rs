@@ -12,7 +12,13 @@ use vlf::fieldfile::LightField;
 use vlf::propagate::PropagationParams;
 use vlf::render::{
     interpolated_irradiance, render, render_counted, searched_irradiance, Reconstruction,
-    RenderSettings,
+    RenderSettings, Visibility,
+};
+
+/// The default eye with visibility from the field (its march and anchors).
+const FIELD: RenderSettings = RenderSettings {
+    visibility: Visibility::Field,
+    ..RenderSettings::DEFAULT
 };
 
 fn build(scene: &vlf::scene::Scene, n: u32, m: u32) -> LightField {
@@ -119,13 +125,13 @@ fn anchored_frame_matches_marching_every_pixel() {
     let mut view = field.views[0].clone();
     view.width = 160;
     view.height = 160;
-    let anchored = render(&field, &view, &RenderSettings::default());
+    let anchored = render(&field, &view, &FIELD);
     let marched = render(
         &field,
         &view,
         &RenderSettings {
             march_every_pixel: true,
-            ..RenderSettings::default()
+            ..FIELD
         },
     );
     let pixels = anchored.pixels.len();
@@ -159,13 +165,19 @@ fn frame_counts_say_what_was_marched() {
     view.height = 48;
     let pixels = 64 * 48;
     let anchors = 32 * 24;
-    let (_, anchored) = render_counted(&field, &view, &RenderSettings::default());
+    let (_, anchored) = render_counted(&field, &view, &FIELD);
     assert!(anchored.marches >= anchors, "{anchored:?}");
     assert!(anchored.met_pixels > 0 && anchored.met_pixels <= pixels - anchors);
     assert!(anchored.cells >= anchored.marches / 2 && anchored.tests > 0);
+    assert_eq!(anchored.casts, 0);
+    // Exact visibility casts every pixel's ray (and the mirror's bounces,
+    // the edges' rays), marching none.
+    let (_, cast) = render_counted(&field, &view, &RenderSettings::default());
+    assert_eq!(cast.marches, 0, "{cast:?}");
+    assert!(cast.casts > pixels, "{cast:?}");
     let every = RenderSettings {
         march_every_pixel: true,
-        ..RenderSettings::default()
+        ..FIELD
     };
     let (_, marched) = render_counted(&field, &view, &every);
     assert_eq!(marched.met_pixels, 0);

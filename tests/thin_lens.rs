@@ -76,9 +76,17 @@ fn a_plane_in_focus_is_left_as_the_pinhole_sees_it() {
         image.pixels, pinhole.pixels,
         "in focus, the traced lens is the pinhole"
     );
-    // The sampled lens is not (it samples each pixel's area anew).
+    // The sampled lens samples each pixel's area anew: in focus, and with
+    // the step on a pixel's boundary, every sample sees what the pixel's
+    // centre sees (visibility is exact), so it agrees with the pinhole.
     let sampled = render(&field, &lens, &RenderSettings::default());
-    assert_ne!(sampled.pixels, pinhole.pixels);
+    let worst = sampled
+        .pixels
+        .iter()
+        .zip(&pinhole.pixels)
+        .map(|(a, b)| (*a - *b).abs().max_element())
+        .fold(0.0f32, f32::max);
+    assert!(worst <= 1e-6, "sampled in focus differs by {worst}");
 }
 
 /// The share of a disk of radius `r` whose centre lies `c` to the right of
@@ -134,8 +142,11 @@ fn a_traced_lens_frame_marches_a_bounded_share_of_the_sampled_one() {
     let mut view = field.views[0].clone();
     (view.width, view.height) = (96, 96);
     view.aperture_radius = 0.05;
-    let marches =
-        |view: &View, settings: &RenderSettings| render_counted(&field, view, settings).1.marches;
+    // Rays that find their surface anew: cast (the default) or marched.
+    let marches = |view: &View, settings: &RenderSettings| {
+        let counts = render_counted(&field, view, settings).1;
+        counts.marches + counts.casts
+    };
     let traced = marches(&view, &traced(0));
     let sampled = marches(&view, &RenderSettings::default());
     let mut pinhole_view = view.clone();

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 use vlf::build::peak_resident_bytes;
 use vlf::fieldfile::LightField;
-use vlf::render::{render, Reconstruction, RenderSettings, ThinLens};
+use vlf::render::{render, Reconstruction, RenderSettings, ThinLens, Visibility};
 use vlf::scene::View;
 
 #[derive(Args, Debug, Clone)]
@@ -78,6 +78,12 @@ pub struct LookOptions {
     /// only behind edges (traced: same FLIP, 2.5-5x faster).
     #[arg(long, value_enum, default_value_t = ThinLens::Sampled)]
     pub thin_lens: ThinLens,
+    /// How the interpolated eye finds the surface each ray meets: cast
+    /// exactly through a hierarchy over the field's primitives (exact,
+    /// default) or marched through the field's subfields, as the paper's
+    /// eye looks rays up (field).
+    #[arg(long, value_enum, default_value_t = Visibility::Exact)]
+    pub visibility: Visibility,
 }
 
 #[derive(Args, Debug)]
@@ -236,6 +242,13 @@ fn print_stats(
 /// What one frame's marches did (nothing where it marched nothing).
 fn print_marches(field: &LightField, view: &View, settings: &RenderSettings) {
     let (_, counts) = vlf::render::render_counted(field, view, settings);
+    if counts.casts > 0 {
+        println!(
+            "rays cast per frame: {} (the hierarchy over the primitives: {})",
+            counts.casts,
+            human_bytes(field.geometry.exact_bvh().memory_bytes() as u64)
+        );
+    }
     if counts.marches == 0 {
         return;
     }
@@ -403,6 +416,7 @@ pub fn settings_of(look: &LookOptions) -> RenderSettings {
         edge_samples: look.edge_samples,
         hide_emitters: look.hide_emitters,
         thin_lens: look.thin_lens,
+        visibility: look.visibility,
         ..RenderSettings::default()
     }
 }

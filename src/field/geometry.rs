@@ -77,6 +77,10 @@ pub struct FieldGeometry {
     /// The lights that are no surface (point, spot, directional, the
     /// environment).
     pub lights: crate::scene::lights::Lights,
+    /// A bounding volume hierarchy over the primitives, built on first use
+    /// ([`Self::exact_bvh`]): what the eye's exact visibility casts rays
+    /// through.
+    pub exact: std::sync::OnceLock<super::bvh::Bvh>,
 }
 
 /// What a field's geometry is made of; the rest is derived from it
@@ -334,7 +338,16 @@ impl FieldGeometry {
             elements,
             textures: Default::default(),
             lights,
+            exact: std::sync::OnceLock::new(),
         }
+    }
+
+    /// The hierarchy over the primitives ([`super::bvh::Bvh::from_primitives`]),
+    /// built by the first caller: a primitive of a two-sided object stands
+    /// for both its sides.
+    pub fn exact_bvh(&self) -> &super::bvh::Bvh {
+        self.exact
+            .get_or_init(|| super::bvh::Bvh::from_primitives(&self.primitives))
     }
 
     /// At which depths stored ray `(i, j)` of subfield `k` lies beside a

@@ -5,11 +5,11 @@
 
 use super::anchors::Bounce;
 use super::anchors::{anchors_met_around, nearest_among, Anchor, Met};
-use super::hits::{front_normal, march_in, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
+use super::hits::{cast, front_normal, march_in, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
 use super::lookup::escaped_from_eye;
 use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::shading::shade;
-use super::{RenderSettings, Tally};
+use super::{RenderSettings, Tally, Visibility};
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
 use crate::image::{luminance, Image};
@@ -222,7 +222,7 @@ impl EdgePass<'_> {
     /// nearest of the surfaces the centre rays of the pixel and its eight
     /// neighbours met (what the image shows there), else as for a pixel
     /// between anchors, among what the anchors around the ray met, else
-    /// marched.
+    /// marched; with [`Visibility::Exact`], cast.
     fn first_hit(
         &self,
         (x, y): (usize, usize),
@@ -231,6 +231,9 @@ impl EdgePass<'_> {
         (px, py): (f32, f32),
     ) -> (Option<SurfaceHit>, usize) {
         let geo = &self.field.geometry;
+        if self.settings.visibility == Visibility::Exact {
+            return (cast(geo, o, d, self.t_min, NO_PRIM), UNKNOWN_SUBFIELD);
+        }
         if let Some(hit) = nearest_among(geo, &self.seen_around(x, y), o, d, self.t_min, NO_PRIM) {
             return (hit, UNKNOWN_SUBFIELD);
         }

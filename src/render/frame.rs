@@ -5,12 +5,15 @@
 use super::anchors::{anchors_around, nearest_among, nearest_radiance, Anchor, Bounce, Met};
 use super::defocus::render_defocused;
 use super::edges::smooth_edges;
-use super::hits::{march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
+use super::exact::render_cast_layers;
+use super::hits::{find, march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
 use super::lookup::{escaped_from_eye, interpolated_radiance};
 use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::paper_lens::render_paper_lens;
 use super::shading::shade;
-use super::{march, FrameCounts, Reconstruction, RenderSettings, Tally, ThinLens, MARCH_COUNTS};
+use super::{
+    FrameCounts, Reconstruction, RenderSettings, Tally, ThinLens, Visibility, MARCH_COUNTS,
+};
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
 use crate::image::Image;
@@ -67,7 +70,7 @@ pub fn first_surfaces(
             .into_par_iter()
             .map(|i| {
                 let (o, d) = camera.ray((i % w) as f32 + 0.5, (i / w) as f32 + 0.5, Vec2::ZERO);
-                march(geo, o, d, t_min)
+                find(geo, settings.visibility, o, d, t_min, NO_PRIM).0
             })
             .collect();
         return Some(hits);
@@ -148,7 +151,7 @@ pub(super) fn render_pixels(
                 let row: Vec<_> = (0..w)
                     .map(|x| {
                         let (o, d) = camera.ray(x as f32 + 0.5, y as f32 + 0.5, Vec2::ZERO);
-                        march(&field.geometry, o, d, t_min)
+                        find(&field.geometry, settings.visibility, o, d, t_min, NO_PRIM).0
                     })
                     .collect();
                 tally.flush(0, 0);
@@ -198,15 +201,10 @@ pub(super) fn render_anchored_layers(
     settings: &RenderSettings,
     tally: &Tally,
 ) -> (AnchoredFrame, Vec<Option<SurfaceHit>>) {
-    let frame = Frame {
-        field,
-        settings,
-        camera: view.rays(),
-        t_min: surface_epsilon(&field.geometry),
-        w: view.width,
-        h: view.height,
-        tally,
-    };
+    if settings.visibility == Visibility::Exact {
+        return render_cast_layers(field, view, settings, tally);
+    }
+    let frame = Frame::new(field, view, settings, tally);
     let (w, h) = (view.width, view.height);
     let anchors = frame.anchor_rows(h.div_ceil(2));
     let rows = frame.pixel_rows(&anchors);
@@ -245,7 +243,25 @@ pub(super) struct Frame<'a> {
     pub(super) tally: &'a Tally,
 }
 
-impl Frame<'_> {
+impl<'a> Frame<'a> {
+    /// The passes' shared state for `view` of `field`.
+    pub(super) fn new(
+        field: &'a LightField,
+        view: &'a View,
+        settings: &'a RenderSettings,
+        tally: &'a Tally,
+    ) -> Self {
+        Frame {
+            field,
+            settings,
+            camera: view.rays(),
+            t_min: surface_epsilon(&field.geometry),
+            w: view.width,
+            h: view.height,
+            tally,
+        }
+    }
+
     pub(super) fn geo(&self) -> &FieldGeometry {
         &self.field.geometry
     }

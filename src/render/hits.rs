@@ -5,7 +5,8 @@
 use super::anchors::Met;
 use super::march::march_counting;
 use super::walk::walk_to_crossing;
-use super::{FrameCounts, MARCH_COUNTS};
+use super::{FrameCounts, Visibility, MARCH_COUNTS};
+use crate::field::primitive::NO_TWIN;
 use crate::field::{FieldGeometry, SurfaceHit};
 use glam::Vec3;
 
@@ -84,6 +85,62 @@ pub(super) fn march_met(
         m.set(c);
     });
     (hit, k, met)
+}
+
+/// The first surface along ray `(o, d)` beyond `t_min` that is not
+/// primitive `leaving`, as `visibility` finds it, and the subfield a march
+/// walked ([`UNKNOWN_SUBFIELD`] for a cast).
+#[inline]
+pub(super) fn find(
+    geo: &FieldGeometry,
+    visibility: Visibility,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    leaving: u32,
+) -> (Option<SurfaceHit>, usize) {
+    match visibility {
+        Visibility::Exact => (cast(geo, o, d, t_min, leaving), UNKNOWN_SUBFIELD),
+        Visibility::Field => march_in(geo, o, d, t_min, leaving),
+    }
+}
+
+/// The first surface along ray `(o, d)` beyond `t_min`, exactly, cast
+/// through [`FieldGeometry::exact_bvh`]: the side of it the ray meets (a
+/// two-sided object's flipped copy where the ray meets its back), never
+/// `leaving`.
+pub(super) fn cast(
+    geo: &FieldGeometry,
+    o: Vec3,
+    d: Vec3,
+    t_min: f32,
+    leaving: u32,
+) -> Option<SurfaceHit> {
+    // The side of `prim` met at `t`.
+    let side = |prim: u32, t: f32| {
+        let twin = geo.twins[prim as usize];
+        if twin != NO_TWIN && front_normal(geo, prim, o + d * t).dot(d) > 0.0 {
+            twin
+        } else {
+            prim
+        }
+    };
+    let found = geo
+        .exact_bvh()
+        .nearest_accepted(o, d, (t_min, f32::INFINITY), |prim, t| {
+            side(prim, t) != leaving
+        });
+    MARCH_COUNTS.with(|m| {
+        let mut c = m.get();
+        c.casts += 1;
+        m.set(c);
+    });
+    let (prim, t) = found?;
+    Some(SurfaceHit {
+        t,
+        point: o + d * t,
+        prim: side(prim, t),
+    })
 }
 
 /// The front normal of primitive `prim` at `p` on it: a plane's, or a

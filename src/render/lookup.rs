@@ -2,7 +2,7 @@
 //! elements (or a surface's irradiance map) and radiance along a ray.
 
 use super::anchors::Bounce;
-use super::hits::{march_in, surface_epsilon, NO_PRIM};
+use super::hits::{find, surface_epsilon, NO_PRIM};
 use super::shading::shade;
 use super::RenderSettings;
 use crate::field::{bilinear_footprint, FieldGeometry, NO_ELEMENT};
@@ -155,7 +155,14 @@ pub(super) fn radiance_along(
     seed: u32,
 ) -> (Vec3, Vec3) {
     let geo = &field.geometry;
-    match march_in(geo, o, d, surface_epsilon(geo), leaving) {
+    match find(
+        geo,
+        settings.visibility,
+        o,
+        d,
+        surface_epsilon(geo),
+        leaving,
+    ) {
         (Some(hit), k_ray) => (
             shade(field, d, &hit, k_ray, depth, settings, seed, Bounce::March),
             geo.material_of(hit.prim).emission,

@@ -4,10 +4,10 @@
 
 use super::anchors::{nearest_among, Bounce};
 use super::hits::{
-    front_normal, left_behind, march_in, march_met, surface_epsilon, UNKNOWN_SUBFIELD,
+    find, front_normal, left_behind, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD,
 };
 use super::lookup::{irradiance_from, radiance_along, stored_radiance};
-use super::{march, RenderSettings};
+use super::{RenderSettings, Visibility};
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
 use crate::propagate::sample_emitter;
@@ -35,8 +35,10 @@ pub(super) fn glossy_density(n: Vec3, view: Vec3, alpha: f32, wi: Vec3) -> f32 {
 /// lobe's own samples (which leave emission out) the estimate is that of
 /// the lobe alone. An emitter sample counts where a march towards it meets
 /// it, or nothing before it.
+#[allow(clippy::too_many_arguments)] // the lobe, its samples and how rays find surfaces
 pub(super) fn glossy_emitters(
     geo: &FieldGeometry,
+    visibility: Visibility,
     origin: Vec3,
     n: Vec3,
     view: Vec3,
@@ -59,7 +61,7 @@ pub(super) fn glossy_emitters(
             if density <= 0.0 {
                 continue;
             }
-            let seen = march(geo, origin, wi, t_min);
+            let (seen, _) = find(geo, visibility, origin, wi, t_min, NO_PRIM);
             let visible = seen.is_none_or(|h| {
                 geo.primitives[h.prim as usize].object == prim.object
                     || h.t >= crate::tolerance::short_of_light(dist)
@@ -80,6 +82,7 @@ pub(super) fn glossy_emitters(
 /// before it.
 pub(super) fn glossy_delta_lights(
     geo: &FieldGeometry,
+    visibility: Visibility,
     origin: Vec3,
     n: Vec3,
     view: Vec3,
@@ -92,7 +95,11 @@ pub(super) fn glossy_delta_lights(
             continue;
         };
         let density = glossy_density(n, view, alpha, wi);
-        if density > 0.0 && march(geo, origin, wi, t_min).is_none_or(|h| h.t >= dist) {
+        if density > 0.0
+            && find(geo, visibility, origin, wi, t_min, NO_PRIM)
+                .0
+                .is_none_or(|h| h.t >= dist)
+        {
             total += e * density;
         }
     }
@@ -269,11 +276,21 @@ pub(super) fn add_glossy_light(
     }
     *l += ks * sum / count as f32;
     if lit {
-        *l += ks * glossy_emitters(geo, origin, n, view, alpha, count, seed);
+        *l += ks
+            * glossy_emitters(
+                geo,
+                settings.visibility,
+                origin,
+                n,
+                view,
+                alpha,
+                count,
+                seed,
+            );
     }
     // A light at a point or at infinity in one direction is met by no lobe
     // sample: its highlight is found directly, at every bounce.
-    *l += ks * glossy_delta_lights(geo, origin, n, view, alpha);
+    *l += ks * glossy_delta_lights(geo, settings.visibility, origin, n, view, alpha);
 }
 
 /// The light an ideal mirror reflects towards the viewer (before `ks`):
@@ -290,7 +307,7 @@ pub(super) fn mirrored_light(
     let r = 2.0 * view.dot(n) * n - view;
     let t_min = surface_epsilon(geo);
     let (hit, k) = match bounce {
-        Bounce::March => march_in(geo, origin, r, t_min, leaving),
+        Bounce::March => find(geo, settings.visibility, origin, r, t_min, leaving),
         Bounce::Record(record) => {
             let (hit, k, met) = march_met(geo, origin, r, t_min, leaving);
             *record = met;
@@ -298,7 +315,7 @@ pub(super) fn mirrored_light(
         }
         Bounce::Among(met) => match nearest_among(geo, met, origin, r, t_min, leaving) {
             Some(hit) => (hit, UNKNOWN_SUBFIELD),
-            None => march_in(geo, origin, r, t_min, leaving),
+            None => find(geo, settings.visibility, origin, r, t_min, leaving),
         },
     };
     let seed = from.seed;

@@ -75,7 +75,7 @@ def main():
     if not os.environ.get("SKIP_SPHERES"):
         for name, (path, _) in complexity_scenes(work).items():
             fields[name] = field_for(vlf, path, 200, 12, work, name + "_n200_m12")
-    results = {k: {"field": v["field"], "build": v} for k, v in fields.items()}
+    results = {k: {"path": v["field"], "build": v} for k, v in fields.items()}
     for r in range(rounds):
         for k in fields:
             for mode in MODES:

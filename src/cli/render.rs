@@ -199,8 +199,9 @@ fn print_stats(
         settings.reconstruction
     );
     print_marches(field, view, settings);
-    let bvh = vlf::field::bvh::Bvh::from_primitives(&field.geometry.primitives);
-    if let Some(c) = vlf::render::coverage::coverage(field, &bvh, view, settings) {
+    // (The hierarchy exact visibility casts through, built once.)
+    let bvh = field.geometry.exact_bvh();
+    if let Some(c) = vlf::render::coverage::coverage(field, bvh, view, settings) {
         println!(
             "coverage against exact ray casting: {} of {} pixels agree ({:.2}%); \
              {} see through to a surface behind, {} see one in front, {} another \

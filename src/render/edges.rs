@@ -222,7 +222,12 @@ impl EdgePass<'_> {
     /// nearest of the surfaces the centre rays of the pixel and its eight
     /// neighbours met (what the image shows there), else as for a pixel
     /// between anchors, among what the anchors around the ray met, else
-    /// marched; with [`Visibility::Exact`], cast.
+    /// marched. With [`Visibility::Exact`] it is cast where the centre rays
+    /// met no surface it meets, or a mesh's triangle (met by a walk over
+    /// the mesh, which costs more than a cast). The centre rays are exact,
+    /// so this misses only a surface that none of the nine centre rays
+    /// around the ray meets and that lies in front of what they meet:
+    /// something under a pixel across between their centres.
     fn first_hit(
         &self,
         (x, y): (usize, usize),
@@ -231,11 +236,18 @@ impl EdgePass<'_> {
         (px, py): (f32, f32),
     ) -> (Option<SurfaceHit>, usize) {
         let geo = &self.field.geometry;
-        if self.settings.visibility == Visibility::Exact {
-            return (cast(geo, o, d, self.t_min, NO_PRIM), UNKNOWN_SUBFIELD);
+        let around = self.seen_around(x, y);
+        let exact = self.settings.visibility == Visibility::Exact;
+        // A mesh's triangles are met by walking its adjacency from them,
+        // which costs more than a cast.
+        let mesh = |p: &u32| !geo.mesh[*p as usize].alone();
+        if !(exact && around.as_slice().iter().any(mesh)) {
+            if let Some(hit) = nearest_among(geo, &around, o, d, self.t_min, NO_PRIM) {
+                return (hit, UNKNOWN_SUBFIELD);
+            }
         }
-        if let Some(hit) = nearest_among(geo, &self.seen_around(x, y), o, d, self.t_min, NO_PRIM) {
-            return (hit, UNKNOWN_SUBFIELD);
+        if exact {
+            return (cast(geo, o, d, self.t_min, NO_PRIM), UNKNOWN_SUBFIELD);
         }
         let among = self
             .anchors

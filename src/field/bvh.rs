@@ -37,35 +37,19 @@ pub struct Hit {
     pub shading_normal: Vec3,
 }
 
-/// One primitive in a form ready for intersection.
-#[derive(Debug, Clone)]
-enum Prim {
-    Sphere {
-        center: Vec3,
-        radius: f32,
-    },
-    /// Parallelogram `origin + s*u + t*v`; also used for nothing else.
-    Rect {
-        origin: Vec3,
-        u: Vec3,
-        v: Vec3,
-        normal: Vec3,
-    },
-    /// Triangle `a + s*e1 + t*e2`, with optional vertex normals.
-    Tri {
-        a: Vec3,
-        e1: Vec3,
-        e2: Vec3,
-        normal: Vec3,
-        vertex_normals: Option<[Vec3; 3]>,
-    },
-}
-
-#[derive(Debug, Clone)]
+/// What a hit reports of the primitive it meets.
+#[derive(Debug, Clone, Copy)]
 struct PrimRef {
-    prim: Prim,
     object: u32,
     primitive: u32,
+}
+
+/// A primitive on its way into the hierarchy: how it is met, what it is,
+/// and a triangle's vertex normals.
+struct Entry {
+    test: Compact,
+    id: PrimRef,
+    normals: Option<[Vec3; 3]>,
 }
 
 /// A node: bounds and either two children (`count == 0`, left child is the
@@ -83,11 +67,14 @@ struct Node {
 #[derive(Debug, Clone)]
 pub struct Bvh {
     nodes: Vec<Node>,
-    prims: Vec<PrimRef>,
-    /// Per entry of `prims`, what the traversal tests: 40 bytes where a
-    /// [`PrimRef`] takes over 100, so that a leaf's primitives share few
-    /// cache lines.
+    /// Per primitive (in the leaves' order), what the traversal tests: 40
+    /// bytes, so that a leaf's primitives share few cache lines.
     tests: Vec<Compact>,
+    /// Per primitive, what a hit reports.
+    refs: Vec<PrimRef>,
+    /// Per primitive, a triangle's vertex normals (zero where it has none);
+    /// empty where no primitive has them.
+    normals: Vec<[Vec3; 3]>,
 }
 
 /// A primitive as the traversal meets it: a triangle `a + s e1 + r e2`, a
@@ -109,26 +96,32 @@ enum CompactKind {
 }
 
 impl Compact {
-    fn of(prim: &Prim) -> Compact {
-        match *prim {
-            Prim::Sphere { center, radius } => Compact {
-                a: center,
-                e1: Vec3::new(radius, 0.0, 0.0),
-                e2: Vec3::ZERO,
-                kind: CompactKind::Sphere,
-            },
-            Prim::Rect { origin, u, v, .. } => Compact {
-                a: origin,
-                e1: u,
-                e2: v,
-                kind: CompactKind::Rect,
-            },
-            Prim::Tri { a, e1, e2, .. } => Compact {
-                a,
-                e1,
-                e2,
-                kind: CompactKind::Tri,
-            },
+    fn sphere(center: Vec3, radius: f32) -> Compact {
+        Compact {
+            a: center,
+            e1: Vec3::new(radius, 0.0, 0.0),
+            e2: Vec3::ZERO,
+            kind: CompactKind::Sphere,
+        }
+    }
+
+    fn flat(a: Vec3, e1: Vec3, e2: Vec3, kind: CompactKind) -> Compact {
+        Compact { a, e1, e2, kind }
+    }
+
+    fn bounds(&self) -> (Vec3, Vec3) {
+        let (a, e1, e2) = (self.a, self.e1, self.e2);
+        match self.kind {
+            CompactKind::Sphere => (a - e1.x, a + e1.x),
+            CompactKind::Rect => {
+                let pts = [a, a + e1, a + e2, a + e1 + e2];
+                pts.iter()
+                    .fold((pts[0], pts[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
+            }
+            CompactKind::Tri => {
+                let (b, c) = (a + e1, a + e2);
+                (a.min(b).min(c), a.max(b).max(c))
+            }
         }
     }
 
@@ -162,55 +155,42 @@ const STACK: usize = SAH_DEPTH + 40;
 impl Bvh {
     /// Builds the hierarchy over every sphere, rectangle and mesh triangle of `scene`.
     pub fn build(scene: &Scene) -> Bvh {
-        let mut prims = Vec::with_capacity(scene.primitive_count());
+        let mut entries = Vec::with_capacity(scene.primitive_count());
         for (o, object) in scene.objects.iter().enumerate() {
-            let object_id = o as u32;
+            let id = |primitive: u32| PrimRef {
+                object: o as u32,
+                primitive,
+            };
             match &object.shape {
-                Shape::Sphere { center, radius } => prims.push(PrimRef {
-                    prim: Prim::Sphere {
-                        center: *center,
-                        radius: *radius,
-                    },
-                    object: object_id,
-                    primitive: 0,
+                Shape::Sphere { center, radius } => entries.push(Entry {
+                    test: Compact::sphere(*center, *radius),
+                    id: id(0),
+                    normals: None,
                 }),
                 Shape::Rectangle {
                     origin,
                     edge_u,
                     edge_v,
-                } => prims.push(PrimRef {
-                    prim: Prim::Rect {
-                        origin: *origin,
-                        u: *edge_u,
-                        v: *edge_v,
-                        normal: edge_u.cross(*edge_v).normalize_or_zero(),
-                    },
-                    object: object_id,
-                    primitive: 0,
+                } => entries.push(Entry {
+                    test: Compact::flat(*origin, *edge_u, *edge_v, CompactKind::Rect),
+                    id: id(0),
+                    normals: None,
                 }),
                 Shape::Mesh(mesh) => {
                     for (t, tri) in mesh.triangles.iter().enumerate() {
                         let [a, b, c] = mesh.corners(t);
-                        let vertex_normals = mesh
-                            .normals
-                            .as_ref()
-                            .map(|n| tri.map(|i| n.get(i as usize).copied().unwrap_or(Vec3::ZERO)));
-                        prims.push(PrimRef {
-                            prim: Prim::Tri {
-                                a,
-                                e1: b - a,
-                                e2: c - a,
-                                normal: (b - a).cross(c - a).normalize_or_zero(),
-                                vertex_normals,
-                            },
-                            object: object_id,
-                            primitive: t as u32,
+                        entries.push(Entry {
+                            test: Compact::flat(a, b - a, c - a, CompactKind::Tri),
+                            id: id(t as u32),
+                            normals: mesh.normals.as_ref().map(|n| {
+                                tri.map(|i| n.get(i as usize).copied().unwrap_or(Vec3::ZERO))
+                            }),
                         });
                     }
                 }
             }
         }
-        Self::from_prims(prims)
+        Self::from_entries(entries)
     }
 
     /// Builds the hierarchy over a field's primitives, once per geometry (a
@@ -218,70 +198,82 @@ impl Bvh {
     /// `object` is the primitive's object and its `primitive` the index of
     /// the primitive in `primitives`.
     pub fn from_primitives(primitives: &[crate::field::primitive::Primitive]) -> Bvh {
+        Self::of_primitives(primitives, true)
+    }
+
+    /// [`Self::from_primitives`] without the triangles' vertex normals (a
+    /// hit's shading normal is its geometric one): what the eye's exact
+    /// visibility casts through, 48 bytes a primitive besides the nodes.
+    pub fn visibility_of(primitives: &[crate::field::primitive::Primitive]) -> Bvh {
+        Self::of_primitives(primitives, false)
+    }
+
+    fn of_primitives(primitives: &[crate::field::primitive::Primitive], normals: bool) -> Bvh {
         use crate::field::primitive::PrimKind;
-        let prims = primitives
+        let entries = primitives
             .iter()
             .enumerate()
             .filter(|(_, p)| !p.flipped)
-            .map(|(index, p)| PrimRef {
-                prim: match p.kind {
-                    PrimKind::Sphere { center, radius } => Prim::Sphere { center, radius },
+            .map(|(index, p)| {
+                let (test, vertex_normals) = match p.kind {
+                    PrimKind::Sphere { center, radius } => (Compact::sphere(center, radius), None),
                     PrimKind::Quad {
                         origin,
                         edge_u,
                         edge_v,
-                    } => Prim::Rect {
-                        origin,
-                        u: edge_u,
-                        v: edge_v,
-                        normal: edge_u.cross(edge_v).normalize_or_zero(),
-                    },
+                    } => (
+                        Compact::flat(origin, edge_u, edge_v, CompactKind::Rect),
+                        None,
+                    ),
                     PrimKind::Triangle {
                         corners: [a, b, c],
-                        normals,
-                    } => Prim::Tri {
-                        a,
-                        e1: b - a,
-                        e2: c - a,
-                        normal: (b - a).cross(c - a).normalize_or_zero(),
-                        vertex_normals: Some(normals),
+                        normals: n,
+                    } => (
+                        Compact::flat(a, b - a, c - a, CompactKind::Tri),
+                        normals.then_some(n),
+                    ),
+                };
+                Entry {
+                    test,
+                    id: PrimRef {
+                        object: p.object,
+                        primitive: index as u32,
                     },
-                },
-                object: p.object,
-                primitive: index as u32,
+                    normals: vertex_normals,
+                }
             })
             .collect();
-        Self::from_prims(prims)
+        Self::from_entries(entries)
     }
 
-    fn from_prims(prims: Vec<PrimRef>) -> Bvh {
-        let bounds: Vec<(Vec3, Vec3)> = prims.iter().map(|p| p.prim.bounds()).collect();
+    fn from_entries(entries: Vec<Entry>) -> Bvh {
+        let bounds: Vec<(Vec3, Vec3)> = entries.iter().map(|e| e.test.bounds()).collect();
         let centers: Vec<Vec3> = bounds.iter().map(|(lo, hi)| 0.5 * (*lo + *hi)).collect();
-        let mut order: Vec<u32> = (0..prims.len() as u32).collect();
-        let mut nodes = Vec::with_capacity(2 * prims.len().max(1));
-        if !prims.is_empty() {
+        let mut order: Vec<u32> = (0..entries.len() as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * entries.len().max(1));
+        if !entries.is_empty() {
             build_node(&mut nodes, &mut order, 0, 0, &bounds, &centers);
         }
-        let mut slots: Vec<Option<PrimRef>> = prims.into_iter().map(Some).collect();
-        let prims: Vec<PrimRef> = order
-            .iter()
-            .map(|&i| {
-                slots[i as usize]
-                    .take()
-                    .expect("each primitive appears once")
-            })
-            .collect();
-        let tests = prims.iter().map(|p| Compact::of(&p.prim)).collect();
+        nodes.shrink_to_fit();
+        let in_order = || order.iter().map(|&i| &entries[i as usize]);
+        let normals = if entries.iter().any(|e| e.normals.is_some()) {
+            in_order()
+                .map(|e| e.normals.unwrap_or([Vec3::ZERO; 3]))
+                .collect()
+        } else {
+            Vec::new()
+        };
         Bvh {
             nodes,
-            prims,
-            tests,
+            tests: in_order().map(|e| e.test).collect(),
+            refs: in_order().map(|e| e.id).collect(),
+            normals,
         }
     }
 
     /// Number of primitives held.
     pub fn primitive_count(&self) -> usize {
-        self.prims.len()
+        self.refs.len()
     }
 
     /// The closest hit along `origin + t * dir` with `0 < t < t_max`, if any.
@@ -301,7 +293,7 @@ impl Bvh {
             },
         );
         let (t, i, s, u) = best?;
-        Some(self.prims[i].hit(origin, dir, t, s, u))
+        Some(self.hit(i, origin, dir, (t, s, u)))
     }
 
     /// The nearest crossing along `origin + t * dir` with `t_min < t <
@@ -321,9 +313,9 @@ impl Bvh {
             origin,
             dir,
             (t_min, &mut t_best),
-            |i, t| accept(self.prims[i].primitive, t),
+            |i, t| accept(self.refs[i].primitive, t),
             |i, t, _, _| {
-                best = Some((self.prims[i].primitive, t));
+                best = Some((self.refs[i].primitive, t));
                 false
             },
         );
@@ -333,8 +325,9 @@ impl Bvh {
     /// Bytes the hierarchy holds.
     pub fn memory_bytes(&self) -> usize {
         self.nodes.capacity() * std::mem::size_of::<Node>()
-            + self.prims.capacity() * std::mem::size_of::<PrimRef>()
             + self.tests.capacity() * std::mem::size_of::<Compact>()
+            + self.refs.capacity() * std::mem::size_of::<PrimRef>()
+            + self.normals.capacity() * std::mem::size_of::<[Vec3; 3]>()
     }
 
     /// Whether anything lies along `origin + t * dir` with `0 < t < t_max`.
@@ -461,49 +454,39 @@ fn slab(node: &Node, origin: Vec3, inv: Vec3, t_max: f32) -> Option<f32> {
     (near <= far * (1.0 + 4.0 * f32::EPSILON)).then_some(near)
 }
 
-impl Prim {
-    fn bounds(&self) -> (Vec3, Vec3) {
-        match *self {
-            Prim::Sphere { center, radius } => (center - radius, center + radius),
-            Prim::Rect { origin, u, v, .. } => {
-                let pts = [origin, origin + u, origin + v, origin + u + v];
-                pts.iter()
-                    .fold((pts[0], pts[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
-            }
-            Prim::Tri { a, e1, e2, .. } => {
-                let (b, c) = (a + e1, a + e2);
-                (a.min(b).min(c), a.max(b).max(c))
-            }
-        }
-    }
-}
-
-impl PrimRef {
-    fn hit(&self, origin: Vec3, dir: Vec3, t: f32, s: f32, u: f32) -> Hit {
+impl Bvh {
+    /// The hit on primitive `i` (in the leaves' order) at `(t, s, u)`.
+    fn hit(&self, i: usize, origin: Vec3, dir: Vec3, (t, s, u): (f32, f32, f32)) -> Hit {
+        let test = &self.tests[i];
         let point = origin + dir * t;
-        let (geometric_normal, shading_normal) = match self.prim {
-            Prim::Sphere { center, .. } => {
-                let n = (point - center).normalize_or_zero();
+        let (geometric_normal, shading_normal) = match test.kind {
+            CompactKind::Sphere => {
+                let n = (point - test.a).normalize_or_zero();
                 (n, n)
             }
-            Prim::Rect { normal, .. } => (normal, normal),
-            Prim::Tri {
-                normal,
-                vertex_normals,
-                ..
-            } => {
-                let shading = vertex_normals
-                    .map(|[na, nb, nc]| (na * (1.0 - s - u) + nb * s + nc * u).normalize_or_zero())
+            CompactKind::Rect => {
+                let n = test.e1.cross(test.e2).normalize_or_zero();
+                (n, n)
+            }
+            CompactKind::Tri => {
+                let normal = test.e1.cross(test.e2).normalize_or_zero();
+                let shading = self
+                    .normals
+                    .get(i)
+                    .map(|[na, nb, nc]| {
+                        (*na * (1.0 - s - u) + *nb * s + *nc * u).normalize_or_zero()
+                    })
                     .filter(|n| *n != Vec3::ZERO)
                     .map(|n| if n.dot(normal) < 0.0 { -n } else { n })
                     .unwrap_or(normal);
                 (normal, shading)
             }
         };
+        let PrimRef { object, primitive } = self.refs[i];
         Hit {
             t,
-            object: self.object,
-            primitive: self.primitive,
+            object,
+            primitive,
             point,
             geometric_normal,
             shading_normal,

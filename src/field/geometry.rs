@@ -342,12 +342,12 @@ impl FieldGeometry {
         }
     }
 
-    /// The hierarchy over the primitives ([`super::bvh::Bvh::from_primitives`]),
+    /// The hierarchy over the primitives ([`super::bvh::Bvh::visibility_of`]),
     /// built by the first caller: a primitive of a two-sided object stands
     /// for both its sides.
     pub fn exact_bvh(&self) -> &super::bvh::Bvh {
         self.exact
-            .get_or_init(|| super::bvh::Bvh::from_primitives(&self.primitives))
+            .get_or_init(|| super::bvh::Bvh::visibility_of(&self.primitives))
     }
 
     /// At which depths stored ray `(i, j)` of subfield `k` lies beside a

@@ -77,10 +77,10 @@ fn test_scene(rng: &mut Lcg) -> Scene {
 fn brute_force(bvh: &Bvh, origin: Vec3, dir: Vec3, t_max: f32) -> Option<Hit> {
     let mut best: Option<Hit> = None;
     let mut t_best = t_max;
-    for p in &bvh.prims {
-        if let Some(c) = Compact::of(&p.prim).intersect(origin, dir, 0.0, t_best) {
+    for (i, test) in bvh.tests.iter().enumerate() {
+        if let Some(c) = test.intersect(origin, dir, 0.0, t_best) {
             t_best = c.t;
-            best = Some(p.hit(origin, dir, c.t, c.s, c.r));
+            best = Some(bvh.hit(i, origin, dir, (c.t, c.s, c.r)));
         }
     }
     best
@@ -142,7 +142,9 @@ fn the_nearest_accepted_crossing_skips_what_is_refused() {
     let mut rng = Lcg(11);
     let scene = test_scene(&mut rng);
     let primitives = crate::field::primitive::primitives_of(&scene);
-    let bvh = Bvh::from_primitives(&primitives);
+    let bvh = Bvh::visibility_of(&primitives);
+    // (Without the vertex normals it holds less.)
+    assert!(bvh.memory_bytes() < Bvh::from_primitives(&primitives).memory_bytes());
     let mut found = 0;
     for i in 0..5_000 {
         let origin = rng.vec(3.0);

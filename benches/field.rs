@@ -1,7 +1,12 @@
 //! Benchmarks of the hot paths: rasterising one subfield, one propagation
-//! cycle and one frame, on the built-in demo scene.
+//! cycle and one frame, on the built-in demo scene, and exact visibility's
+//! casts on it and on a dense mesh.
 
 use criterion::{criterion_group, criterion_main, Criterion};
+
+/// The integration tests' meshes (a torus).
+#[path = "../tests/common/meshes.rs"]
+mod meshes;
 use std::hint::black_box;
 use vlf::build::{build_field, BuildHooks, BvhRays};
 use vlf::field::bvh::Bvh;
@@ -9,7 +14,7 @@ use vlf::field::directions::DirectionSet;
 use vlf::field::primitive::primitives_of;
 use vlf::field::{planar_normals, rasterise_subfield, FieldGeometry, FieldParams, Grid};
 use vlf::propagate::{propagate, DirectLighting, PropagationParams};
-use vlf::render::{render, Reconstruction, RenderSettings};
+use vlf::render::{render, Reconstruction, RenderSettings, Visibility};
 
 fn rasterise(c: &mut Criterion) {
     let scene = vlf::mitsuba::demo_scene();
@@ -85,8 +90,64 @@ fn frame(c: &mut Criterion) {
             b.iter(|| black_box(render(&field, &view, &settings)))
         });
     }
+    // The default eye with visibility from the field's march instead.
+    let marched = RenderSettings {
+        visibility: Visibility::Field,
+        ..RenderSettings::default()
+    };
+    group.bench_function(
+        "300x300 Interpolated, --visibility field (demo, n=150, m=12)",
+        |b| b.iter(|| black_box(render(&field, &view, &marched))),
+    );
     group.finish();
 }
 
-criterion_group!(benches, rasterise, cycle, frame);
+/// Exact visibility's casts: every pixel centre of a 300 x 300 view through
+/// the hierarchy over the primitives of the demo, and of the demo with a
+/// torus of 76 800 triangles (each about a fifth of a ray cell at n = 300).
+fn casts(c: &mut Criterion) {
+    let demo = vlf::mitsuba::demo_scene();
+    let mut dense = demo.objects.clone();
+    dense.push(vlf::scene::Object {
+        name: "torus".into(),
+        shape: vlf::scene::Shape::Mesh(meshes::torus(
+            glam::Vec3::new(-0.1, -0.3, -0.2),
+            0.4,
+            0.15,
+            480,
+            80,
+        )),
+        material: vlf::scene::Material::diffuse(glam::Vec3::splat(0.6)),
+        two_sided: false,
+    });
+    let dense = vlf::scene::Scene::new(dense, demo.views.clone()).expect("valid scene");
+    let mut view = demo.views[0].clone();
+    (view.width, view.height) = (300, 300);
+    let mut group = c.benchmark_group("cast");
+    group.sample_size(20);
+    for (name, scene) in [
+        ("demo", &demo),
+        ("demo + torus of 76 800 triangles", &dense),
+    ] {
+        let bvh = Bvh::visibility_of(&primitives_of(scene));
+        let camera = view.rays();
+        group.bench_function(format!("300x300 pixel centres ({name})"), |b| {
+            b.iter(|| {
+                let mut hits = 0u32;
+                for y in 0..300 {
+                    for x in 0..300 {
+                        let (o, d) = camera.ray(x as f32 + 0.5, y as f32 + 0.5, glam::Vec2::ZERO);
+                        hits += bvh
+                            .nearest_accepted(o, d, (1e-4, f32::INFINITY), |_, _| true)
+                            .is_some() as u32;
+                    }
+                }
+                black_box(hits)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, rasterise, cycle, frame, casts);
 criterion_main!(benches);

@@ -93,7 +93,10 @@ def main():
                 r["scenes"][scene]["build"] = {k: v for k, v in b.items() if k != "stats_lines"}
                 fields[scene] = b["field"]
     # Frames in turn, round by round, each scene's best kept.
-    for mode, extra in (("default", ()), ("march_every_pixel", ("--march-every-pixel",))):
+    # The default eye (exact visibility), and the same frame with visibility
+    # from the field's march (every pixel marched: the march's own cost).
+    for mode, extra in (("default", ()), ("field", ("--visibility", "field")),
+                        ("march_every_pixel", ("--visibility", "field", "--march-every-pixel"))):
         for i in range(rounds):
             for scene in PAIR:
                 d = render_stats(vlf, fields[scene], "interpolated", work, "%s_%s_%d" % (scene, mode, i), frames,
@@ -105,6 +108,7 @@ def main():
     a, b = (r["scenes"][s] for s in PAIR)
     r["frame_ratio"] = b["frame_default"]["frame_ms"] / a["frame_default"]["frame_ms"]
     r["frame_ratio_march"] = b["frame_march_every_pixel"]["frame_ms"] / a["frame_march_every_pixel"]["frame_ms"]
+    r["frame_ratio_field"] = b["frame_field"]["frame_ms"] / a["frame_field"]["frame_ms"]
     r["build_ratio"] = b["build"]["wall_s"] / a["build"]["wall_s"]
     log("knot_box / paper_a_front: frame %.2fx (every pixel marched %.2fx), build %.2fx"
         % (r["frame_ratio"], r["frame_ratio_march"], r["build_ratio"]))
@@ -140,7 +144,9 @@ def write_doc(r):
             RESULTS),
          "`knot_box` is the paper's box with a knot of 200 000 triangles (about a fifth by four fifths of a "
          "cell each at n = 300) in place of the paper's diffuse sphere; `paper_a_front` is the paper's scene. "
-         "Both at n = 300, m = 16, defaults, 300 x 300.\n",
+         "Both at n = 300, m = 16, defaults, 300 x 300. The default frame casts every ray through a hierarchy over "
+         "the field's primitives (exact visibility, [visibility.md](visibility.md)); `--visibility field` marches "
+         "them through the field as before.\n",
          "| | paper_a_front | knot_box | ratio | target |",
          "|---|---|---|---|---|",
          "| build (s) | %.1f | %.1f | %.2fx | <= 1.5x |" % (a["build"]["wall_s"], b["build"]["wall_s"],
@@ -149,7 +155,9 @@ def write_doc(r):
          "| T-intersections | %s | %s | | |" % (a["build"].get("t_intersections"), b["build"].get("t_intersections")),
          "| frame, default (ms) | %.2f | %.2f | %.2fx | <= 1.25x |" % (
              a["frame_default"]["frame_ms"], b["frame_default"]["frame_ms"], r["frame_ratio"]),
-         "| frame, every pixel marched (ms) | %.2f | %.2f | %.2fx | |" % (
+         "| frame, `--visibility field` (ms) | %.2f | %.2f | %.2fx | |" % (
+             a["frame_field"]["frame_ms"], b["frame_field"]["frame_ms"], r["frame_ratio_field"]),
+         "| frame, `--visibility field --march-every-pixel` (ms) | %.2f | %.2f | %.2fx | |" % (
              a["frame_march_every_pixel"]["frame_ms"], b["frame_march_every_pixel"]["frame_ms"],
              r["frame_ratio_march"]),
          "",

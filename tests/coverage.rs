@@ -7,7 +7,7 @@ use vlf::field::bvh::Bvh;
 use vlf::fieldfile::LightField;
 use vlf::render::coverage::coverage;
 use vlf::render::{RenderSettings, Visibility};
-use vlf::scene::{Material, Mesh, Object, Scene, Shape};
+use vlf::scene::{Material, Object, Scene, Shape};
 
 mod common;
 
@@ -22,51 +22,13 @@ fn build(scene: &Scene, n: u32, m: u32) -> LightField {
     common::build(scene, "test", n, m)
 }
 
-/// A torus of `rings x segments` quads (two triangles each), major radius
-/// `big`, minor `small`, around the y axis at `center`, with shared
-/// vertices and no normals.
-fn torus(center: Vec3, big: f32, small: f32, rings: u32, segments: u32) -> Mesh {
-    let tau = std::f32::consts::TAU;
-    let mut positions = Vec::new();
-    for i in 0..rings {
-        let a = tau * i as f32 / rings as f32;
-        for j in 0..segments {
-            let b = tau * j as f32 / segments as f32;
-            let r = big + small * b.cos();
-            positions.push(center + Vec3::new(r * a.cos(), small * b.sin(), r * a.sin()));
-        }
-    }
-    let index = |i: u32, j: u32| (i % rings) * segments + (j % segments);
-    let mut triangles = Vec::new();
-    for i in 0..rings {
-        for j in 0..segments {
-            let (p, q, r, s) = (
-                index(i, j),
-                index(i + 1, j),
-                index(i + 1, j + 1),
-                index(i, j + 1),
-            );
-            // Outward winding.
-            triangles.push([p, s, r]);
-            triangles.push([p, r, q]);
-        }
-    }
-    let mut mesh = Mesh {
-        positions,
-        normals: None,
-        triangles,
-    };
-    mesh.compute_smooth_normals();
-    mesh
-}
-
 /// The demo box with a dense torus in it, seen by the demo's view.
 fn dense_mesh_scene(rings: u32, segments: u32) -> Scene {
     let demo = vlf::mitsuba::demo_scene();
     let mut objects = demo.objects.clone();
     objects.push(Object {
         name: "torus".into(),
-        shape: Shape::Mesh(torus(
+        shape: Shape::Mesh(common::meshes::torus(
             Vec3::new(-0.1, -0.3, -0.2),
             0.4,
             0.15,

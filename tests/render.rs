@@ -85,6 +85,75 @@ fn irradiance_maps_agree_with_the_field_search() {
     );
 }
 
+/// A dense mesh's triangles (each under a cell across) read their
+/// irradiance from the field's search at their corners: at random points of
+/// them it follows the search at the point itself, and a triangle larger
+/// than a cell (the demo's walls are rectangles; here a coarse torus) is
+/// still searched.
+#[test]
+fn small_triangles_read_their_corners_as_the_field_search() {
+    let demo = vlf::mitsuba::demo_scene();
+    let mut objects = demo.objects.clone();
+    let torus = |rings, segments, center| vlf::scene::Object {
+        name: "torus".into(),
+        shape: vlf::scene::Shape::Mesh(common::meshes::torus(center, 0.3, 0.12, rings, segments)),
+        material: vlf::scene::Material::diffuse(Vec3::new(0.7, 0.6, 0.4)),
+        two_sided: false,
+    };
+    // At n = 64 a cell is about 0.05 across: the dense torus's triangles
+    // are under a tenth of that, the coarse one's several cells.
+    objects.push(torus(240, 80, Vec3::new(-0.3, -0.4, -0.2)));
+    objects.push(torus(12, 6, Vec3::new(0.4, 0.3, -0.3)));
+    let scene = vlf::scene::Scene::new(objects, demo.views.clone()).expect("valid scene");
+    let field = build(&scene, 64, 6);
+    let geo = &field.geometry;
+    let (dense, coarse) = (
+        scene.objects.len() as u32 - 2,
+        scene.objects.len() as u32 - 1,
+    );
+    let (mut diff, mut total, mut points, mut coarse_same) = (0.0f64, 0.0f64, 0, true);
+    for (id, prim) in geo.primitives.iter().enumerate() {
+        let PrimKind::Triangle {
+            corners: [a, b, c], ..
+        } = prim.kind
+        else {
+            continue;
+        };
+        if prim.object != dense && prim.object != coarse {
+            continue;
+        }
+        let (u, v) = (uniform(7 * id as u32), uniform(7 * id as u32 + 3));
+        let (u, v) = if u + v > 1.0 {
+            (1.0 - u, 1.0 - v)
+        } else {
+            (u, v)
+        };
+        let p = a + (b - a) * u + (c - a) * v;
+        let mapped = interpolated_irradiance(&field, p, id as u32);
+        let searched = searched_irradiance(&field, p, id as u32);
+        if prim.object == coarse {
+            coarse_same &= mapped == searched;
+            continue;
+        }
+        diff += (mapped - searched).abs().element_sum() as f64;
+        total += searched.element_sum() as f64;
+        points += 1;
+    }
+    assert!(coarse_same, "a triangle larger than a cell is searched");
+    // Every triangle of the dense torus (38 400) reads its corners.
+    let maps = vlf::render::irradiance_maps(&field);
+    assert_eq!(
+        maps.small_triangles(),
+        240 * 80 * 2,
+        "triangles with corner maps"
+    );
+    assert!(points >= 30_000, "only {points} points on the dense torus");
+    let relative = diff / total;
+    eprintln!("small triangles: mean difference {relative:.4} of the searched irradiance");
+    assert!(relative < 0.03, "mean difference {relative}");
+    assert!(total > 0.0);
+}
+
 #[test]
 fn sphere_maps_follow_the_field_search() {
     let field = demo(96, 8);

@@ -37,10 +37,36 @@ pub struct IrradianceMaps {
     /// RGB ([`rgb9e5`], 4 bytes each): a frame's look-ups over many spheres
     /// then touch few cache lines.
     sphere_texels: Vec<u32>,
+    /// Per small triangle ([`TRIANGLE_MAP`]), the irradiance the field's
+    /// search finds at its three corners, in shared-exponent RGB, found
+    /// when a frame first reads the triangle ([`Corners`]).
+    triangles: Vec<Corners>,
+}
+
+/// A small triangle's corner irradiances and whether they are found yet.
+/// Threads that find them at once write the same values (the search is
+/// deterministic), so relaxed order suffices.
+#[derive(Debug, Default)]
+struct Corners {
+    found: std::sync::atomic::AtomicBool,
+    values: [std::sync::atomic::AtomicU32; 3],
+}
+
+impl Clone for Corners {
+    fn clone(&self) -> Self {
+        use std::sync::atomic::{AtomicBool, AtomicU32, Ordering::Relaxed};
+        Corners {
+            found: AtomicBool::new(self.found.load(Relaxed)),
+            values: std::array::from_fn(|i| AtomicU32::new(self.values[i].load(Relaxed))),
+        }
+    }
 }
 
 /// Marks a sphere's map in [`IrradianceMaps::of_prim`].
 const SPHERE_MAP: u32 = 1 << 31;
+
+/// Marks a small triangle's corners in [`IrradianceMaps::of_prim`].
+const TRIANGLE_MAP: u32 = 1 << 30;
 
 /// One sphere's irradiance over the directions from its centre.
 #[derive(Debug, Clone)]
@@ -197,7 +223,7 @@ impl IrradianceMaps {
                     .clamp(2, 512)
             })
             .collect();
-        let texels = sphere_texels_by_subfield(geo, &spheres, &sides, search);
+        let texels = sphere_texels_by_subfield(geo, &spheres, &sides, &search);
         for ((&(id, center, _), &side), texels) in spheres.iter().zip(&sides).zip(texels) {
             maps.of_prim[id as usize] = SPHERE_MAP | maps.spheres.len() as u32;
             maps.spheres.push(SphereMap {
@@ -207,7 +233,34 @@ impl IrradianceMaps {
             });
             maps.sphere_texels.extend(texels.into_iter().map(rgb9e5));
         }
+        maps.add_small_triangles(geo);
         maps
+    }
+
+    /// Corner maps for the diffuse triangles no longer than a cell across
+    /// that have no flat map (a dense curved mesh's): the field's search at
+    /// each corner, found when a frame first reads the triangle and read
+    /// back barycentrically. Such a triangle lies within the cells around
+    /// it, so the corners' bilinear look-ups span what a look-up at any
+    /// point of it reads, and a frame reads three values where it would
+    /// search four rays of a subfield that changes from triangle to
+    /// triangle with their normals.
+    fn add_small_triangles(&mut self, geo: &FieldGeometry) {
+        let h = geo.grid.h;
+        for (id, p) in geo.primitives.iter().enumerate() {
+            if self.of_prim[id] != NO_MAP || geo.materials[p.object as usize].kd == Vec3::ZERO {
+                continue;
+            }
+            if let PrimKind::Triangle {
+                corners: [a, b, c], ..
+            } = p.kind
+            {
+                if (b - a).length().max((c - b).length()).max((a - c).length()) <= h {
+                    self.of_prim[id] = TRIANGLE_MAP | self.triangles.len() as u32;
+                    self.triangles.push(Corners::default());
+                }
+            }
+        }
     }
 
     /// One map per flat surface (a plane whose primitives all keep their
@@ -239,6 +292,7 @@ impl IrradianceMaps {
             maps,
             spheres: Vec::new(),
             sphere_texels: Vec::new(),
+            triangles: Vec::new(),
         }
     }
 
@@ -262,15 +316,65 @@ impl IrradianceMaps {
         top * (1.0 - fy) + bottom * fy
     }
 
-    /// Irradiance at `p` on `prim` from its map, flat or sphere (`None`
-    /// where it has none, or no element lies near `p` on a flat one).
+    /// Irradiance at `p` on `prim` from its map, flat, sphere or a small
+    /// triangle's corners (asking `corners` for the triangle's, and
+    /// `search` for the field's irradiance at a corner the first time)
+    /// (`None` where it has none, or no element lies near `p` on a flat
+    /// one).
     #[inline]
-    pub fn irradiance(&self, prim: u32, p: Vec3) -> Option<Vec3> {
+    pub fn irradiance(
+        &self,
+        prim: u32,
+        p: Vec3,
+        corners: impl FnOnce() -> [Vec3; 3],
+        search: impl Fn(Vec3) -> Vec3,
+    ) -> Option<Vec3> {
         match *self.of_prim.get(prim as usize)? {
             NO_MAP => None,
             m if m & SPHERE_MAP != 0 => Some(self.sphere_at(m & !SPHERE_MAP, p)),
+            m if m & TRIANGLE_MAP != 0 => {
+                Some(self.triangle_at(m & !TRIANGLE_MAP, p, corners(), search))
+            }
             m => self.flat_at(m, p),
         }
+    }
+
+    /// Irradiance at `p` on small triangle `triangle` (corners `[a, b, c]`),
+    /// its corners' (found by `search` on first use) interpolated by `p`'s
+    /// barycentric weights (clamped to the triangle).
+    #[inline]
+    fn triangle_at(
+        &self,
+        triangle: u32,
+        p: Vec3,
+        [a, b, c]: [Vec3; 3],
+        search: impl Fn(Vec3) -> Vec3,
+    ) -> Vec3 {
+        use std::sync::atomic::Ordering::Relaxed;
+        let slot = &self.triangles[triangle as usize];
+        let values = if slot.found.load(Relaxed) {
+            slot.values.each_ref().map(|v| from_rgb9e5(v.load(Relaxed)))
+        } else {
+            let packed = [a, b, c].map(|corner| rgb9e5(search(corner)));
+            for (v, bits) in slot.values.iter().zip(packed) {
+                v.store(bits, Relaxed);
+            }
+            slot.found.store(true, Relaxed);
+            packed.map(from_rgb9e5)
+        };
+        let n = (b - a).cross(c - a);
+        let area = n.length_squared();
+        let weights = [
+            (c - b).cross(p - b).dot(n),
+            (a - c).cross(p - c).dot(n),
+            (b - a).cross(p - a).dot(n),
+        ]
+        .map(|w| (w / area).max(0.0));
+        let sum = weights[0] + weights[1] + weights[2];
+        if !(area > 0.0 && sum > 0.0) {
+            return (values[0] + values[1] + values[2]) / 3.0;
+        }
+        (values[0] * weights[0] + values[1] * weights[1] + values[2] * weights[2]) / sum
     }
 
     /// Irradiance at `p` from flat map `map`, interpolated bilinearly over
@@ -299,6 +403,11 @@ impl IrradianceMaps {
         (weight > 0.0).then(|| sum / weight)
     }
 
+    /// How many small triangles read their corners ([`TRIANGLE_MAP`]).
+    pub fn small_triangles(&self) -> usize {
+        self.triangles.len()
+    }
+
     /// Bytes the maps take in memory.
     pub fn bytes(&self) -> u64 {
         let texels: usize = self.maps.iter().map(|m| m.texels.len()).sum();
@@ -306,6 +415,7 @@ impl IrradianceMaps {
             + self.sphere_texels.len() * std::mem::size_of::<u32>()
             + self.maps.len() * std::mem::size_of::<FlatMap>()
             + self.spheres.len() * std::mem::size_of::<SphereMap>()
+            + self.triangles.len() * std::mem::size_of::<Corners>()
             + self.of_prim.len() * 4) as u64
     }
 }

@@ -44,7 +44,9 @@ pub(super) fn irradiance_from(
     prim: u32,
     k: impl FnOnce() -> usize,
 ) -> Vec3 {
-    match irradiance_maps(field).irradiance(prim, p) {
+    let corners = || field.geometry.mesh[prim as usize].corners;
+    let search = |corner| searched_irradiance(field, corner, prim);
+    match irradiance_maps(field).irradiance(prim, p, corners, search) {
         Some(e) => e,
         None => irradiance_in(field, p, prim, k()),
     }

@@ -33,32 +33,30 @@ pub(super) fn render_cast_layers(
     let w = view.width as usize;
     // Build the hierarchy before the threads ask for it.
     geo.exact_bvh();
-    let seen: Vec<Option<SurfaceHit>> = (0..view.height)
+    // Each pixel's ray direction and what it meets.
+    let (dirs, seen): (Vec<Vec3>, Vec<Option<SurfaceHit>>) = (0..view.height)
         .into_par_iter()
         .flat_map_iter(|y| {
             let row: Vec<_> = (0..view.width)
                 .map(|x| {
                     let (o, d) = frame.ray(x, y);
-                    cast(geo, o, d, frame.t_min, NO_PRIM)
+                    (d, cast(geo, o, d, frame.t_min, NO_PRIM))
                 })
                 .collect();
             tally.flush(0, 0);
             row
         })
-        .collect();
+        .unzip();
     let at = |i: usize| ((i % w) as u32, (i / w) as u32);
     let shaded = |i: usize| {
         let (x, y) = at(i);
-        let d = frame.ray(x, y).1;
-        frame.shaded(x, y, d, seen[i], UNKNOWN_SUBFIELD, Bounce::March)
+        frame.shaded(x, y, dirs[i], seen[i], UNKNOWN_SUBFIELD, Bounce::March)
     };
     let radiance: Vec<Vec3> = if ordered(geo) {
         let keys: Vec<u32> = (0..seen.len())
             .map(|i| {
-                let (x, y) = at(i);
-                let d = frame.ray(x, y).1;
-                let k = geo.directions.nearest(d).index as usize;
-                bounce_subfield(geo, d, &seen[i], k)
+                let k = geo.directions.nearest(dirs[i]).index as usize;
+                bounce_subfield(geo, dirs[i], &seen[i], k)
             })
             .collect();
         in_key_order(&keys, Sweep::Down, tally, shaded)

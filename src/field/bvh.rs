@@ -11,11 +11,13 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod build;
+mod packet;
 
 use crate::intersect::{self, Crossing};
 use crate::scene::{Scene, Shape};
 use build::build_node;
 use glam::Vec3;
+pub use packet::PACKET;
 
 /// The closest intersection of a ray with the scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -358,27 +360,33 @@ impl Bvh {
         origin: Vec3,
         dir: Vec3,
         (t_min, t_best): (f32, &mut f32),
+        accept: impl FnMut(usize, f32) -> bool,
+        on_hit: impl FnMut(usize, f32, f32, f32) -> bool,
+    ) {
+        self.traverse_from(0, origin, dir, (t_min, t_best), accept, on_hit);
+    }
+
+    /// [`Self::traverse`] over the subtree of node `root`.
+    #[inline]
+    fn traverse_from(
+        &self,
+        root: u32,
+        origin: Vec3,
+        dir: Vec3,
+        (t_min, t_best): (f32, &mut f32),
         mut accept: impl FnMut(usize, f32) -> bool,
         mut on_hit: impl FnMut(usize, f32, f32, f32) -> bool,
     ) {
         if self.nodes.is_empty() || !(*t_best > t_min) {
             return;
         }
-        // Keep zero components finite so that flat boxes never give 0 * inf.
-        let safe = |d: f32| {
-            if d.abs() < 1e-30 {
-                1e-30f32.copysign(d)
-            } else {
-                d
-            }
-        };
-        let inv = Vec3::new(safe(dir.x), safe(dir.y), safe(dir.z)).recip();
-        if slab(&self.nodes[0], origin, inv, *t_best).is_none() {
+        let inv = safe_inverse(dir);
+        if slab(&self.nodes[root as usize], origin, inv, *t_best).is_none() {
             return;
         }
         let mut stack = [(0u32, 0f32); STACK];
         let mut top = 0usize;
-        let mut index = 0u32;
+        let mut index = root;
         loop {
             let node = &self.nodes[index as usize];
             if node.count > 0 {
@@ -428,6 +436,20 @@ impl Bvh {
             }
         }
     }
+}
+
+/// `1 / dir` with zero components kept finite, so that flat boxes never
+/// give `0 * inf`.
+#[inline]
+fn safe_inverse(dir: Vec3) -> Vec3 {
+    let safe = |d: f32| {
+        if d.abs() < 1e-30 {
+            1e-30f32.copysign(d)
+        } else {
+            d
+        }
+    };
+    Vec3::new(safe(dir.x), safe(dir.y), safe(dir.z)).recip()
 }
 
 /// The node last kept on `stack` (below `top`) that the ray enters before

@@ -5,11 +5,14 @@
 
 use super::anchors::Bounce;
 use super::anchors::{anchors_met_around, nearest_among, Anchor, Met};
-use super::hits::{cast, front_normal, march_in, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
+use super::hits::{
+    cast_packet, front_normal, march_in, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD,
+};
 use super::lookup::escaped_from_eye;
 use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::shading::shade;
 use super::{RenderSettings, Tally, Visibility};
+use crate::field::bvh::PACKET;
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
 use crate::image::{luminance, Image};
@@ -152,35 +155,61 @@ impl EdgePass<'_> {
     }
 
     /// The radiance of edge pixel `(x, y)`: its centre ray's and
-    /// `edge_samples` more, averaged.
+    /// `edge_samples` more, averaged. The rays that must be cast are cast
+    /// together, a packet at a time.
     fn smoothed(&self, x: usize, y: usize) -> Vec3 {
         let geo = &self.field.geometry;
         let i = y * self.w + x;
         let samples = self.settings.edge_samples;
         let seed = hash(i as u32);
         let mut sum = self.centre[i];
-        for s in 0..samples {
-            let (u, v) = sample_2d(s, samples, seed);
-            let (px, py) = (x as f32 + u, y as f32 + v);
-            let (o, d) = self.camera.ray(px, py, Vec2::ZERO);
-            sum += match self.first_hit((x, y), o, d, (px, py)) {
-                (None, _) => escaped_from_eye(geo, self.settings, d),
-                (Some(hit), k) => self
-                    .radiance_from_centres((px, py), &hit)
-                    .unwrap_or_else(|| {
-                        let seed = hash(seed ^ s);
-                        shade(
-                            self.field,
-                            d,
-                            &hit,
-                            k,
-                            0,
-                            self.settings,
-                            seed,
-                            Bounce::March,
-                        )
-                    }),
-            };
+        let mut first = 0;
+        while first < samples {
+            let count = (samples - first).min(PACKET as u32) as usize;
+            let mut points = [Vec2::ZERO; PACKET];
+            let mut dirs = [Vec3::ZERO; PACKET];
+            let mut met = [(None, UNKNOWN_SUBFIELD); PACKET];
+            let (mut rays, mut cast_at) = (Vec::new(), Vec::new());
+            for (j, point) in points[..count].iter_mut().enumerate() {
+                let (u, v) = sample_2d(first + j as u32, samples, seed);
+                *point = Vec2::new(x as f32 + u, y as f32 + v);
+                let (o, d) = self.camera.ray(point.x, point.y, Vec2::ZERO);
+                dirs[j] = d;
+                match self.known_hit((x, y), o, d, *point) {
+                    Some(found) => met[j] = found,
+                    None => {
+                        rays.push((o, d));
+                        cast_at.push(j);
+                    }
+                }
+            }
+            let mut cast = [None; PACKET];
+            cast_packet(geo, &rays, self.t_min, &mut cast[..rays.len()]);
+            for (&j, hit) in cast_at.iter().zip(cast) {
+                met[j].0 = hit;
+            }
+            for (j, (point, (hit, k))) in points.iter().zip(met).take(count).enumerate() {
+                let (s, d) = (first + j as u32, dirs[j]);
+                sum += match hit {
+                    None => escaped_from_eye(geo, self.settings, d),
+                    Some(hit) => self
+                        .radiance_from_centres((point.x, point.y), &hit)
+                        .unwrap_or_else(|| {
+                            let seed = hash(seed ^ s);
+                            shade(
+                                self.field,
+                                d,
+                                &hit,
+                                k,
+                                0,
+                                self.settings,
+                                seed,
+                                Bounce::March,
+                            )
+                        }),
+                };
+            }
+            first += count as u32;
         }
         sum / (samples + 1) as f32
     }
@@ -222,19 +251,19 @@ impl EdgePass<'_> {
     /// nearest of the surfaces the centre rays of the pixel and its eight
     /// neighbours met (what the image shows there), else as for a pixel
     /// between anchors, among what the anchors around the ray met, else
-    /// marched. With [`Visibility::Exact`] it is cast where the centre rays
-    /// met no surface it meets, or a mesh's triangle (met by a walk over
-    /// the mesh, which costs more than a cast). The centre rays are exact,
-    /// so this misses only a surface that none of the nine centre rays
-    /// around the ray meets and that lies in front of what they meet:
-    /// something under a pixel across between their centres.
-    fn first_hit(
+    /// marched. With [`Visibility::Exact`] it is `None`, to be cast, where
+    /// the centre rays met no surface it meets, or a mesh's triangle (met
+    /// by a walk over the mesh, which costs more than a cast). The centre
+    /// rays are exact, so this misses only a surface that none of the nine
+    /// centre rays around the ray meets and that lies in front of what they
+    /// meet: something under a pixel across between their centres.
+    fn known_hit(
         &self,
         (x, y): (usize, usize),
         o: Vec3,
         d: Vec3,
-        (px, py): (f32, f32),
-    ) -> (Option<SurfaceHit>, usize) {
+        point: Vec2,
+    ) -> Option<(Option<SurfaceHit>, usize)> {
         let geo = &self.field.geometry;
         let around = self.seen_around(x, y);
         let exact = self.settings.visibility == Visibility::Exact;
@@ -243,20 +272,20 @@ impl EdgePass<'_> {
         let mesh = |p: &u32| !geo.mesh[*p as usize].alone();
         if !(exact && around.as_slice().iter().any(mesh)) {
             if let Some(hit) = nearest_among(geo, &around, o, d, self.t_min, NO_PRIM) {
-                return (hit, UNKNOWN_SUBFIELD);
+                return Some((hit, UNKNOWN_SUBFIELD));
             }
         }
         if exact {
-            return (cast(geo, o, d, self.t_min, NO_PRIM), UNKNOWN_SUBFIELD);
+            return None;
         }
         let among = self
             .anchors
-            .and_then(|anchors| anchors_met_around(anchors, px, py))
+            .and_then(|anchors| anchors_met_around(anchors, point.x, point.y))
             .and_then(|met| nearest_among(geo, &met, o, d, self.t_min, NO_PRIM));
-        match among {
+        Some(match among {
             Some(hit) => (hit, UNKNOWN_SUBFIELD),
             None => march_in(geo, o, d, self.t_min, NO_PRIM),
-        }
+        })
     }
 
     /// The primitives the centre rays of pixel `(x, y)` and its eight

@@ -6,7 +6,9 @@ use super::anchors::{anchors_around, nearest_among, nearest_radiance, Anchor, Bo
 use super::defocus::render_defocused;
 use super::edges::smooth_edges;
 use super::exact::render_cast_layers;
-use super::hits::{find, march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
+use super::hits::{
+    cast_packet, find, march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD,
+};
 use super::lookup::{escaped_from_eye, interpolated_radiance};
 use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::paper_lens::render_paper_lens;
@@ -14,6 +16,7 @@ use super::shading::shade;
 use super::{
     FrameCounts, Reconstruction, RenderSettings, Tally, ThinLens, Visibility, MARCH_COUNTS,
 };
+use crate::field::bvh::PACKET;
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
 use crate::image::Image;
@@ -117,24 +120,7 @@ pub(super) fn render_pixels(
         .enumerate()
         .for_each(|(y, row)| {
             for (x, px) in row.iter_mut().enumerate() {
-                let seed = hash((y as u32) * w + x as u32);
-                let mut sum = Vec3::ZERO;
-                for s in 0..samples {
-                    let (jx, jy, lens) = if samples == 1 {
-                        (0.5, 0.5, Vec2::ZERO)
-                    } else {
-                        let (u, v) = sample_2d(s, samples, seed);
-                        let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
-                        (u, v, concentric_disk(a, b))
-                    };
-                    let (o, d) = camera.ray(x as f32 + jx, y as f32 + jy, lens);
-                    sum += if settings.reconstruction == Reconstruction::Nearest {
-                        nearest_radiance(field, o, d)
-                    } else {
-                        interpolated_radiance(field, o, d, 0, settings, seed ^ s)
-                    };
-                }
-                *px = sum / samples as f32;
+                *px = pixel_mean(field, &camera, settings, (x as u32, y as u32, w), samples);
             }
             tally.flush(0, 0);
         });
@@ -161,6 +147,64 @@ pub(super) fn render_pixels(
         smooth_edges(field, view, settings, &seen, None, &mut img, tally);
     }
     img
+}
+
+/// The mean radiance over `samples` rays through pixel `(x, y)` of an
+/// image `w` wide (stratified over the pixel and the lens), each followed
+/// alone; with exact visibility and the interpolated look-up, their first
+/// surfaces cast together, a packet at a time.
+fn pixel_mean(
+    field: &LightField,
+    camera: &crate::scene::CameraRays,
+    settings: &RenderSettings,
+    (x, y, w): (u32, u32, u32),
+    samples: u32,
+) -> Vec3 {
+    let seed = hash(y * w + x);
+    let ray = |s: u32| {
+        let (jx, jy, lens) = if samples == 1 {
+            (0.5, 0.5, Vec2::ZERO)
+        } else {
+            let (u, v) = sample_2d(s, samples, seed);
+            let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
+            (u, v, concentric_disk(a, b))
+        };
+        camera.ray(x as f32 + jx, y as f32 + jy, lens)
+    };
+    let mut sum = Vec3::ZERO;
+    if settings.reconstruction == Reconstruction::Nearest {
+        for s in 0..samples {
+            let (o, d) = ray(s);
+            sum += nearest_radiance(field, o, d);
+        }
+    } else if settings.visibility == Visibility::Field {
+        for s in 0..samples {
+            let (o, d) = ray(s);
+            sum += interpolated_radiance(field, o, d, 0, settings, seed ^ s);
+        }
+    } else {
+        let geo = &field.geometry;
+        let mut first = 0;
+        while first < samples {
+            let rays: Vec<(Vec3, Vec3)> = (first..samples.min(first + PACKET as u32))
+                .map(ray)
+                .collect();
+            let mut hits = [None; PACKET];
+            cast_packet(geo, &rays, surface_epsilon(geo), &mut hits[..rays.len()]);
+            for (j, (&(_, d), hit)) in rays.iter().zip(hits).enumerate() {
+                let s = first + j as u32;
+                sum += match hit {
+                    Some(hit) => {
+                        let k = UNKNOWN_SUBFIELD;
+                        shade(field, d, &hit, k, 0, settings, seed ^ s, Bounce::March)
+                    }
+                    None => escaped_from_eye(geo, settings, d),
+                };
+            }
+            first += rays.len() as u32;
+        }
+    }
+    sum / samples as f32
 }
 
 /// The default frame (one ray per pixel, interpolated): every second pixel

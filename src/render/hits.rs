@@ -116,15 +116,7 @@ pub(super) fn cast(
     t_min: f32,
     leaving: u32,
 ) -> Option<SurfaceHit> {
-    // The side of `prim` met at `t`.
-    let side = |prim: u32, t: f32| {
-        let twin = geo.twins[prim as usize];
-        if twin != NO_TWIN && front_normal(geo, prim, o + d * t).dot(d) > 0.0 {
-            twin
-        } else {
-            prim
-        }
-    };
+    let side = |prim: u32, t: f32| side_met(geo, prim, o, d, t);
     let found = geo
         .exact_bvh()
         .nearest_accepted(o, d, (t_min, f32::INFINITY), |prim, t| {
@@ -141,6 +133,18 @@ pub(super) fn cast(
         point: o + d * t,
         prim: side(prim, t),
     })
+}
+
+/// The side of primitive `prim` that ray `(o, d)` meets at `t`: a
+/// two-sided object's flipped copy where the ray meets its back.
+#[inline]
+fn side_met(geo: &FieldGeometry, prim: u32, o: Vec3, d: Vec3, t: f32) -> u32 {
+    let twin = geo.twins[prim as usize];
+    if twin != NO_TWIN && front_normal(geo, prim, o + d * t).dot(d) > 0.0 {
+        twin
+    } else {
+        prim
+    }
 }
 
 /// The front normal of primitive `prim` at `p` on it: a plane's, or a
@@ -210,5 +214,32 @@ pub(super) fn meet(
         crate::intersect::sphere(sphere.truncate(), sphere.w.abs(), o, d, t_min, t_max)
     } else {
         geo.primitives[prim as usize].intersect(o, d, t_min, t_max)
+    }
+}
+
+/// [`cast`] for a packet of rays (at most [`crate::field::bvh::PACKET`],
+/// leaving no surface, a tile of the camera's rays) cast through the
+/// hierarchy together: each ray's first surface beyond `t_min`, in the
+/// rays' order.
+pub(super) fn cast_packet(
+    geo: &FieldGeometry,
+    rays: &[(Vec3, Vec3)],
+    t_min: f32,
+    found: &mut [Option<SurfaceHit>],
+) {
+    let mut crossings = [None; crate::field::bvh::PACKET];
+    let crossings = &mut crossings[..rays.len()];
+    geo.exact_bvh().nearest_of_packet(rays, t_min, crossings);
+    MARCH_COUNTS.with(|m| {
+        let mut c = m.get();
+        c.casts += rays.len() as u64;
+        m.set(c);
+    });
+    for ((&(o, d), crossing), out) in rays.iter().zip(crossings.iter()).zip(found) {
+        *out = crossing.map(|(prim, t)| SurfaceHit {
+            t,
+            point: o + d * t,
+            prim: side_met(geo, prim, o, d, t),
+        });
     }
 }

@@ -230,3 +230,58 @@ fn normals_follow_the_conventions() {
     assert!(bvh.intersect(o, Vec3::NEG_Z, 1.5).is_none());
     assert!(!bvh.occluded(o, Vec3::NEG_Z, 1.5));
 }
+
+/// A packet of rays finds what each of its rays finds alone: packets of a
+/// pinhole's coherent rays, of rays from scattered origins, and partly
+/// filled ones.
+#[test]
+fn a_packet_finds_what_each_of_its_rays_finds_alone() {
+    let mut rng = Lcg(23);
+    let scene = test_scene(&mut rng);
+    let primitives = crate::field::primitive::primitives_of(&scene);
+    let bvh = Bvh::visibility_of(&primitives);
+    let (mut rays_met, mut packets) = (0, 0);
+    for i in 0..2_000 {
+        let len = if i % 5 == 0 { 1 + i % PACKET } else { PACKET };
+        let eye = rng.vec(3.0);
+        let aim = rng.vec(1.5) - eye;
+        let rays: Vec<(Vec3, Vec3)> = (0..len)
+            .map(|_| {
+                if i % 2 == 0 {
+                    // A tile of a pinhole's rays: one origin, close directions.
+                    (eye, (aim + rng.vec(0.05)).normalize())
+                } else {
+                    let o = rng.vec(3.0);
+                    (o, (rng.vec(2.0) - o).normalize())
+                }
+            })
+            .collect();
+        let t_min = if i % 3 == 0 { rng.next() } else { 1e-4 };
+        let mut found = vec![None; len];
+        bvh.nearest_of_packet(&rays, t_min, &mut found);
+        packets += 1;
+        for (r, (&(o, d), got)) in rays.iter().zip(&found).enumerate() {
+            let alone = bvh.nearest_accepted(o, d, (t_min, f32::INFINITY), |_, _| true);
+            match (alone, *got) {
+                (None, None) => {}
+                (Some((ap, at)), Some((gp, gt))) => {
+                    rays_met += 1;
+                    assert_eq!(at, gt, "packet {i} ray {r}: {alone:?} vs {got:?}");
+                    // The packet's primitive is crossed there (another
+                    // one only in a tie, on a shared edge).
+                    let crossed = primitives[gp as usize].intersect(o, d, t_min, f32::INFINITY);
+                    assert!(
+                        crossed.is_some_and(|t| (t - gt).abs() <= 1e-5 * gt.max(1.0)),
+                        "packet {i} ray {r}: {crossed:?} against {gt}"
+                    );
+                    assert!(ap == gp || at == gt, "packet {i} ray {r}");
+                }
+                _ => panic!("packet {i} ray {r}: alone {alone:?}, in the packet {got:?}"),
+            }
+        }
+    }
+    assert!(
+        rays_met > 5_000,
+        "only {rays_met} of {packets} packets' rays met something"
+    );
+}

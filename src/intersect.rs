@@ -76,23 +76,14 @@ pub fn parallelogram(
     t_min: f32,
     t_max: f32,
 ) -> Option<Crossing> {
-    let normal = edge_u.cross(edge_v);
-    let denom = normal.dot(dir);
-    if denom == 0.0 {
-        return None;
-    }
-    let t = normal.dot(corner - origin) / denom;
-    if !(t > t_min && t < t_max) {
-        return None;
-    }
-    let d = origin + dir * t - corner;
-    // Coordinates along non-orthogonal edges through the dual basis.
-    let (uu, uv, vv) = (edge_u.dot(edge_u), edge_u.dot(edge_v), edge_v.dot(edge_v));
-    let (du, dv) = (d.dot(edge_u), d.dot(edge_v));
-    let det = uu * vv - uv * uv;
-    let s = (du * vv - dv * uv) / det;
-    let r = (dv * uu - du * uv) / det;
-    ((0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&r)).then_some(Crossing { t, s, r })
+    // Moller-Trumbore, as for a triangle, with the parallelogram's bounds
+    // on the coordinates.
+    let m = moller_trumbore(corner, edge_u, edge_v, origin, dir);
+    m.within(t_min, t_max, false).then_some(Crossing {
+        t: m.t,
+        s: m.s,
+        r: m.r,
+    })
 }
 
 /// The crossing in `(t_min, t_max)` of the ray with the triangle
@@ -108,24 +99,62 @@ pub fn triangle(
     t_min: f32,
     t_max: f32,
 ) -> Option<Crossing> {
+    let m = moller_trumbore(a, e1, e2, origin, dir);
+    m.within(t_min, t_max, true).then_some(Crossing {
+        t: m.t,
+        s: m.s,
+        r: m.r,
+    })
+}
+
+/// Where a ray `origin + t dir` meets the plane of `a + s e1 + r e2`
+/// (Moller-Trumbore, without a branch, so that a packet's rays are met
+/// lane by lane in vector registers): `det` is zero or not finite where
+/// the ray is parallel to the plane or the edges degenerate.
+#[derive(Debug, Clone, Copy)]
+pub struct PlaneCrossing {
+    /// The determinant of `[-dir, e1, e2]`.
+    pub det: f32,
+    /// The coordinate along `e1`.
+    pub s: f32,
+    /// The coordinate along `e2`.
+    pub r: f32,
+    /// The ray parameter.
+    pub t: f32,
+}
+
+impl PlaneCrossing {
+    /// Whether the crossing lies in `(t_min, t_max)` and within the
+    /// triangle `a, a + e1, a + e2` (`triangle`) or the parallelogram
+    /// `s, r` in `[0, 1]`.
+    #[inline(always)]
+    pub fn within(&self, t_min: f32, t_max: f32, triangle: bool) -> bool {
+        let far_edge = if triangle { self.s + self.r } else { self.r };
+        self.det != 0.0
+            && self.det.is_finite()
+            && self.s >= 0.0
+            && self.s <= 1.0
+            && self.r >= 0.0
+            && far_edge <= 1.0
+            && self.t > t_min
+            && self.t < t_max
+    }
+}
+
+/// The [`PlaneCrossing`] of ray `origin + t dir` with `a + s e1 + r e2`.
+#[inline(always)]
+pub fn moller_trumbore(a: Vec3, e1: Vec3, e2: Vec3, origin: Vec3, dir: Vec3) -> PlaneCrossing {
     let p = dir.cross(e2);
     let det = e1.dot(p);
-    if det == 0.0 || !det.is_finite() {
-        return None;
-    }
     let inv = 1.0 / det;
     let to_origin = origin - a;
-    let s = to_origin.dot(p) * inv;
-    if !(0.0..=1.0).contains(&s) {
-        return None;
-    }
     let q = to_origin.cross(e1);
-    let r = dir.dot(q) * inv;
-    if !(r >= 0.0 && s + r <= 1.0) {
-        return None;
+    PlaneCrossing {
+        det,
+        s: to_origin.dot(p) * inv,
+        r: dir.dot(q) * inv,
+        t: e2.dot(q) * inv,
     }
-    let t = e2.dot(q) * inv;
-    (t > t_min && t < t_max).then_some(Crossing { t, s, r })
 }
 
 /// Whether point `p` in the plane of triangle `[a, b, c]` lies inside it or

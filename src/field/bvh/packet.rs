@@ -6,7 +6,8 @@
 // `!(x > 0.0)` is meant: it also refuses NaN, which `x <= 0.0` would let through.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::{safe_inverse, Bvh, Node, STACK};
+use super::{safe_inverse, Bvh, CompactKind, Node, STACK};
+use crate::intersect::moller_trumbore;
 use glam::Vec3;
 
 /// The most rays a packet holds: a tile of 4 x 4 pixels.
@@ -14,7 +15,7 @@ pub const PACKET: usize = 16;
 
 /// Where no more than this many of a packet's rays enter a node, each
 /// walks its subtree alone.
-const ALONE: u32 = 2;
+const ALONE: u32 = 4;
 
 /// One value per ray of a packet.
 type Lanes = [f32; PACKET];
@@ -23,6 +24,7 @@ type Lanes = [f32; PACKET];
 /// box tests use.
 struct Rays {
     origin: [Lanes; 3],
+    dir: [Lanes; 3],
     inverse: [Lanes; 3],
 }
 
@@ -30,12 +32,14 @@ impl Rays {
     fn of(rays: &[(Vec3, Vec3)]) -> Rays {
         let mut packet = Rays {
             origin: [[0.0; PACKET]; 3],
+            dir: [[0.0; PACKET]; 3],
             inverse: [[1.0; PACKET]; 3],
         };
         for (i, (o, d)) in rays.iter().enumerate() {
             let inv = safe_inverse(*d);
             for axis in 0..3 {
                 packet.origin[axis][i] = o[axis];
+                packet.dir[axis][i] = d[axis];
                 packet.inverse[axis][i] = inv[axis];
             }
         }
@@ -85,19 +89,35 @@ struct Nearest<'a> {
 }
 
 impl Nearest<'_> {
-    /// Meets the rays among `mask` with the primitives of leaf `node`.
+    /// Meets the rays among `mask` with the primitives of leaf `node`: a
+    /// triangle or a parallelogram lane by lane over the whole packet, a
+    /// sphere ray by ray.
     #[inline]
-    fn leaf(&mut self, bvh: &Bvh, node: &Node, mask: u32) {
+    fn leaf(&mut self, bvh: &Bvh, packet: &Rays, node: &Node, mask: u32) {
         let start = node.offset as usize;
         for p in start..start + node.count as usize {
             let test = &bvh.tests[p];
-            let mut m = mask;
-            while m != 0 {
-                let i = m.trailing_zeros() as usize;
-                m &= m - 1;
-                let (o, d) = self.rays[i];
-                if let Some(c) = test.intersect(o, d, self.t_min, self.t_best[i]) {
-                    self.t_best[i] = c.t;
+            if test.kind == CompactKind::Sphere {
+                let mut m = mask;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let (o, d) = self.rays[i];
+                    if let Some(c) = test.intersect(o, d, self.t_min, self.t_best[i]) {
+                        self.t_best[i] = c.t;
+                        self.best[i] = p as u32;
+                    }
+                }
+                continue;
+            }
+            let triangle = test.kind == CompactKind::Tri;
+            for i in 0..PACKET {
+                let lane = |v: &[Lanes; 3]| Vec3::new(v[0][i], v[1][i], v[2][i]);
+                let (o, d) = (lane(&packet.origin), lane(&packet.dir));
+                let m = moller_trumbore(test.a, test.e1, test.e2, o, d);
+                let met = m.within(self.t_min, self.t_best[i], triangle) && mask >> i & 1 == 1;
+                if met {
+                    self.t_best[i] = m.t;
                     self.best[i] = p as u32;
                 }
             }
@@ -185,7 +205,7 @@ impl Bvh {
                 // alone through the subtree.
                 nearest.alone(self, index, mask);
             } else if node.count > 0 {
-                nearest.leaf(self, node, mask);
+                nearest.leaf(self, &packet, node, mask);
             } else {
                 let (left, right) = (index + 1, node.offset);
                 let (in_left, near_left) =

@@ -145,6 +145,28 @@ fn casts(c: &mut Criterion) {
                 black_box(hits)
             })
         });
+        group.bench_function(
+            format!("300x300 pixel centres, 4 x 4 packets ({name})"),
+            |b| {
+                b.iter(|| {
+                    let mut hits = 0u32;
+                    let mut found = [None; 16];
+                    for y0 in (0..300).step_by(4) {
+                        for x0 in (0..300).step_by(4) {
+                            let rays: Vec<_> = (0..16)
+                                .map(|j| {
+                                    let (x, y) = (x0 + j % 4, y0 + j / 4);
+                                    camera.ray(x as f32 + 0.5, y as f32 + 0.5, glam::Vec2::ZERO)
+                                })
+                                .collect();
+                            bvh.nearest_of_packet(&rays, 1e-4, &mut found[..rays.len()]);
+                            hits += found.iter().flatten().count() as u32;
+                        }
+                    }
+                    black_box(hits)
+                })
+            },
+        );
     }
     group.finish();
 }

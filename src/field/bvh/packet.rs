@@ -15,7 +15,7 @@ pub const PACKET: usize = 16;
 
 /// Where no more than this many of a packet's rays enter a node, each
 /// walks its subtree alone.
-const ALONE: u32 = 4;
+const ALONE: u32 = 6;
 
 /// One value per ray of a packet.
 type Lanes = [f32; PACKET];

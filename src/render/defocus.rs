@@ -19,7 +19,7 @@
 //! keep the pinhole frame's radiance.
 
 use super::frame::render_anchored_layers;
-use super::lookup::interpolated_radiance;
+use super::lookup::summed_radiance;
 use super::{RenderSettings, Tally};
 use crate::field::SurfaceHit;
 use crate::fieldfile::LightField;
@@ -304,19 +304,23 @@ pub(super) fn render_defocused(
                 }
                 let seed = hash(i as u32);
                 let mut sum = Vec3::ZERO;
+                // The samples the image cannot answer, followed through
+                // the field together.
+                let (mut unknown, mut unknown_samples) = (Vec::new(), Vec::new());
                 for s in 0..samples {
                     let (jx, jy) = sample_2d(s, samples, seed);
                     let (a, b) = sample_2d(s, samples, seed ^ 0x5bd1_e995);
                     let u = concentric_disk(a, b);
                     let p = Vec2::new(x as f32 + jx, y as f32 + jy);
-                    sum += match follow(&depth, &tiles, &lens, p, u, reach) {
-                        Seen::Pixel(at) if !edge(at) => pinhole.centre.pixels[at],
+                    match follow(&depth, &tiles, &lens, p, u, reach) {
+                        Seen::Pixel(at) if !edge(at) => sum += pinhole.centre.pixels[at],
                         _ => {
-                            let (o, d) = camera.ray(p.x, p.y, u);
-                            interpolated_radiance(field, o, d, 0, settings, seed ^ s)
+                            unknown.push(camera.ray(p.x, p.y, u));
+                            unknown_samples.push(s);
                         }
-                    };
+                    }
                 }
+                sum += summed_radiance(field, settings, &unknown, |j| seed ^ unknown_samples[j]);
                 *px = sum / samples as f32;
             }
             tally.flush(0, 0);

@@ -6,17 +6,14 @@ use super::anchors::{anchors_around, nearest_among, nearest_radiance, Anchor, Bo
 use super::defocus::render_defocused;
 use super::edges::smooth_edges;
 use super::exact::render_cast_layers;
-use super::hits::{
-    cast_packet, find, march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD,
-};
-use super::lookup::{escaped_from_eye, interpolated_radiance};
+use super::hits::{find, march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
+use super::lookup::{escaped_from_eye, summed_radiance};
 use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::paper_lens::render_paper_lens;
 use super::shading::shade;
 use super::{
     FrameCounts, Reconstruction, RenderSettings, Tally, ThinLens, Visibility, MARCH_COUNTS,
 };
-use crate::field::bvh::PACKET;
 use crate::field::{FieldGeometry, SurfaceHit};
 use crate::fieldfile::LightField;
 use crate::image::Image;
@@ -150,9 +147,9 @@ pub(super) fn render_pixels(
 }
 
 /// The mean radiance over `samples` rays through pixel `(x, y)` of an
-/// image `w` wide (stratified over the pixel and the lens), each followed
-/// alone; with exact visibility and the interpolated look-up, their first
-/// surfaces cast together, a packet at a time.
+/// image `w` wide (stratified over the pixel and the lens); with exact
+/// visibility and the interpolated look-up, their first surfaces cast
+/// together ([`summed_radiance`]).
 fn pixel_mean(
     field: &LightField,
     camera: &crate::scene::CameraRays,
@@ -171,39 +168,16 @@ fn pixel_mean(
         };
         camera.ray(x as f32 + jx, y as f32 + jy, lens)
     };
-    let mut sum = Vec3::ZERO;
     if settings.reconstruction == Reconstruction::Nearest {
+        let mut sum = Vec3::ZERO;
         for s in 0..samples {
             let (o, d) = ray(s);
             sum += nearest_radiance(field, o, d);
         }
-    } else if settings.visibility == Visibility::Field {
-        for s in 0..samples {
-            let (o, d) = ray(s);
-            sum += interpolated_radiance(field, o, d, 0, settings, seed ^ s);
-        }
-    } else {
-        let geo = &field.geometry;
-        let mut first = 0;
-        while first < samples {
-            let rays: Vec<(Vec3, Vec3)> = (first..samples.min(first + PACKET as u32))
-                .map(ray)
-                .collect();
-            let mut hits = [None; PACKET];
-            cast_packet(geo, &rays, surface_epsilon(geo), &mut hits[..rays.len()]);
-            for (j, (&(_, d), hit)) in rays.iter().zip(hits).enumerate() {
-                let s = first + j as u32;
-                sum += match hit {
-                    Some(hit) => {
-                        let k = UNKNOWN_SUBFIELD;
-                        shade(field, d, &hit, k, 0, settings, seed ^ s, Bounce::March)
-                    }
-                    None => escaped_from_eye(geo, settings, d),
-                };
-            }
-            first += rays.len() as u32;
-        }
+        return sum / samples as f32;
     }
+    let rays: Vec<(Vec3, Vec3)> = (0..samples).map(ray).collect();
+    let sum = summed_radiance(field, settings, &rays, |s| seed ^ s as u32);
     sum / samples as f32
 }
 

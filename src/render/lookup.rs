@@ -2,9 +2,11 @@
 //! elements (or a surface's irradiance map) and radiance along a ray.
 
 use super::anchors::Bounce;
-use super::hits::{find, surface_epsilon, NO_PRIM};
+use super::hits::{cast_packet, find, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
 use super::shading::shade;
 use super::RenderSettings;
+use super::Visibility;
+use crate::field::bvh::PACKET;
 use crate::field::{bilinear_footprint, FieldGeometry, NO_ELEMENT};
 use crate::fieldfile::LightField;
 use glam::{Vec2, Vec3};
@@ -144,6 +146,48 @@ pub fn interpolated_radiance(
     seed: u32,
 ) -> Vec3 {
     radiance_along(field, o, d, NO_PRIM, depth, settings, seed).0
+}
+
+/// The sum of [`interpolated_radiance`] along each of `rays` (from the
+/// eye, leaving no surface), ray `j` shaded with seed `seed_of(j)`. With
+/// exact visibility their first surfaces are cast together, a packet of
+/// [`PACKET`] at a time: a pixel's rays through a lens are coherent.
+pub(super) fn summed_radiance(
+    field: &LightField,
+    settings: &RenderSettings,
+    rays: &[(Vec3, Vec3)],
+    seed_of: impl Fn(usize) -> u32,
+) -> Vec3 {
+    let geo = &field.geometry;
+    if settings.visibility == Visibility::Field {
+        return rays
+            .iter()
+            .enumerate()
+            .map(|(j, &(o, d))| interpolated_radiance(field, o, d, 0, settings, seed_of(j)))
+            .fold(Vec3::ZERO, |a, b| a + b);
+    }
+    let mut sum = Vec3::ZERO;
+    for (c, chunk) in rays.chunks(PACKET).enumerate() {
+        let mut hits = [None; PACKET];
+        cast_packet(geo, chunk, surface_epsilon(geo), &mut hits[..chunk.len()]);
+        for (j, (&(_, d), hit)) in chunk.iter().zip(hits).enumerate() {
+            let seed = seed_of(c * PACKET + j);
+            sum += match hit {
+                Some(hit) => shade(
+                    field,
+                    d,
+                    &hit,
+                    UNKNOWN_SUBFIELD,
+                    0,
+                    settings,
+                    seed,
+                    Bounce::March,
+                ),
+                None => escaped_from_eye(geo, settings, d),
+            };
+        }
+    }
+    sum
 }
 
 /// [`interpolated_radiance`] of a ray leaving primitive `leaving`.

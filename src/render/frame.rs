@@ -7,10 +7,9 @@ use super::defocus::render_defocused;
 use super::edges::smooth_edges;
 use super::exact::render_cast_layers;
 use super::hits::{find, march_in, march_met, surface_epsilon, NO_PRIM, UNKNOWN_SUBFIELD};
-use super::lookup::{escaped_from_eye, summed_radiance};
+use super::lookup::{seen_from_eye, summed_radiance};
 use super::order::{bounce_subfield, in_key_order, ordered, Sweep};
 use super::paper_lens::render_paper_lens;
-use super::shading::shade;
 use super::{
     FrameCounts, Reconstruction, RenderSettings, Tally, ThinLens, Visibility, MARCH_COUNTS,
 };
@@ -303,10 +302,7 @@ impl<'a> Frame<'a> {
         bounce: Bounce,
     ) -> Vec3 {
         let seed = hash(y * self.w + x);
-        match hit {
-            Some(hit) => shade(self.field, d, &hit, k, 0, self.settings, seed, bounce),
-            None => escaped_from_eye(self.geo(), self.settings, d),
-        }
+        seen_from_eye(self.field, self.settings, d, hit, k, seed, bounce)
     }
 
     /// The first `rows` rows of anchors ([`Self::anchor_row`]). Where the

@@ -122,17 +122,23 @@ pub(super) fn cast(
         .nearest_accepted(o, d, (t_min, f32::INFINITY), |prim, t| {
             side(prim, t) != leaving
         });
-    MARCH_COUNTS.with(|m| {
-        let mut c = m.get();
-        c.casts += 1;
-        m.set(c);
-    });
+    count_casts(1);
     let (prim, t) = found?;
     Some(SurfaceHit {
         t,
         point: o + d * t,
         prim: side(prim, t),
     })
+}
+
+/// Adds `n` casts to this thread's frame counts.
+#[inline]
+fn count_casts(n: u64) {
+    MARCH_COUNTS.with(|m| {
+        let mut c = m.get();
+        c.casts += n;
+        m.set(c);
+    });
 }
 
 /// The side of primitive `prim` that ray `(o, d)` meets at `t`: a
@@ -227,14 +233,13 @@ pub(super) fn cast_packet(
     t_min: f32,
     found: &mut [Option<SurfaceHit>],
 ) {
+    if rays.is_empty() {
+        return;
+    }
     let mut crossings = [None; crate::field::bvh::PACKET];
     let crossings = &mut crossings[..rays.len()];
     geo.exact_bvh().nearest_of_packet(rays, t_min, crossings);
-    MARCH_COUNTS.with(|m| {
-        let mut c = m.get();
-        c.casts += rays.len() as u64;
-        m.set(c);
-    });
+    count_casts(rays.len() as u64);
     for ((&(o, d), crossing), out) in rays.iter().zip(crossings.iter()).zip(found) {
         *out = crossing.map(|(prim, t)| SurfaceHit {
             t,

@@ -7,7 +7,7 @@ use super::shading::shade;
 use super::RenderSettings;
 use super::Visibility;
 use crate::field::bvh::PACKET;
-use crate::field::{bilinear_footprint, FieldGeometry, NO_ELEMENT};
+use crate::field::{bilinear_footprint, FieldGeometry, SurfaceHit, NO_ELEMENT};
 use crate::fieldfile::LightField;
 use glam::{Vec2, Vec3};
 
@@ -172,19 +172,15 @@ pub(super) fn summed_radiance(
         cast_packet(geo, chunk, surface_epsilon(geo), &mut hits[..chunk.len()]);
         for (j, (&(_, d), hit)) in chunk.iter().zip(hits).enumerate() {
             let seed = seed_of(c * PACKET + j);
-            sum += match hit {
-                Some(hit) => shade(
-                    field,
-                    d,
-                    &hit,
-                    UNKNOWN_SUBFIELD,
-                    0,
-                    settings,
-                    seed,
-                    Bounce::March,
-                ),
-                None => escaped_from_eye(geo, settings, d),
-            };
+            sum += seen_from_eye(
+                field,
+                settings,
+                d,
+                hit,
+                UNKNOWN_SUBFIELD,
+                seed,
+                Bounce::March,
+            );
         }
     }
     sum
@@ -215,6 +211,26 @@ pub(super) fn radiance_along(
         ),
         (None, _) if depth == 0 => (escaped_from_eye(geo, settings, d), Vec3::ZERO),
         (None, _) => (geo.lights.escaped(d), Vec3::ZERO),
+    }
+}
+
+/// The radiance an eye ray along `d` sees at `hit` (found in subfield
+/// `k`), shaded with `seed` and `bounce`; what leaving the scene shows
+/// where it meets nothing.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(super) fn seen_from_eye(
+    field: &LightField,
+    settings: &RenderSettings,
+    d: Vec3,
+    hit: Option<SurfaceHit>,
+    k: usize,
+    seed: u32,
+    bounce: Bounce,
+) -> Vec3 {
+    match hit {
+        Some(hit) => shade(field, d, &hit, k, 0, settings, seed, bounce),
+        None => escaped_from_eye(&field.geometry, settings, d),
     }
 }
 
